@@ -1,0 +1,1 @@
+"""The two-stage controller of the paper, one Drake block per module."""

@@ -1,0 +1,293 @@
+"""Numerical core of the robot's constrained Lagrangian dynamics (pure numpy, no Drake).
+
+Two coordinate choices share one body-level implementation (:func:`assemble_equations`):
+
+* The **singularity-free form** that the plant integrates. State (13 numbers, SI units)::
+
+      [x, y, qw, qx, qy, qz, alpha_D, alpha_P, wx, wy, wz, alpha_D_dot, alpha_P_dot]
+
+  ``(x, y)`` is the sphere centre in the inertial frame I [m]; ``q`` the unit quaternion of
+  ``R_IS`` (shell to inertial); ``alpha_D, alpha_P`` the actuator angles [rad] (continuous, not
+  wrapped); ``w = ω_S`` the shell's angular velocity **expressed in I** [rad/s]; then the two
+  actuator rates [rad/s]. The generalised speeds are ``ν = [ω_S, α̇_D, α̇_P]`` (5): the no-slip
+  constraint (eq. 9) ``ṗ = r ω_S × e_z`` eliminates ``ẋ, ẏ``, so the rolling constraint holds by
+  construction, and no Euler angle appears, so nothing is singular.
+* The **paper's γ-form** (eq. 1, 7–11) in ``paper_model.py``, with XYZ Euler angles and the
+  Pfaffian constraint enforced by multipliers; kept as an independent check.
+
+Equations of motion are assembled from body Jacobians (Kane's / Lagrange's equations
+projected on the generalised speeds): ``M(q) ν̇ = f(q, ν) + B τ`` with
+
+    M = Σ_B m_B J_vBᵀ J_vB + J_ωBᵀ I_B,I J_ωB,
+    f = -Σ_B [m_B J_vBᵀ (b_vB + g e_z) + J_ωBᵀ (I_B,I b_ωB + ω_B × I_B,I ω_B)] - friction,
+
+where ``v_B = J_vB ν`` and ``a_B = J_vB ν̇ + b_vB`` (likewise for ω). The contact point's
+acceleration term uses ``p̈ = r ω̇_S × e_z`` (the geometric contact point, MODEL.md).
+No finite differences anywhere. All functions accept numpy object arrays of AutoDiffXd.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .params import RobotParams
+from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
+
+__all__ = [
+    "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
+    "BodyKinematics", "body_kinematics", "assemble_equations", "mass_matrix_and_forces",
+    "velocity_derivatives", "state_derivatives", "energy", "pfl_torque", "planar_velocity",
+    "solve_linear", "joint_friction", "QUATERNION_STABILISATION",
+]
+
+STATE_SIZE = 13
+NUM_POSITIONS = 8
+NUM_VELOCITIES = 5
+
+#: Rate [1/s] of the term ``-k (|q|² - 1) q`` added to q̇. It pulls integration drift of the
+#: quaternion's norm back to 1 and has no effect on the physics (R is built from q/|q|).
+QUATERNION_STABILISATION = 1.0
+
+
+class StateIndex:
+    """Indices into the plant's 13-element continuous state."""
+
+    X = 0
+    Y = 1
+    QUATERNION = slice(2, 6)
+    ALPHA_D = 6
+    ALPHA_P = 7
+    ALPHA = slice(6, 8)
+    OMEGA = slice(8, 11)
+    ALPHA_D_DOT = 11
+    ALPHA_P_DOT = 12
+    ALPHA_DOT = slice(11, 13)
+    POSITIONS = slice(0, 8)
+    VELOCITIES = slice(8, 13)
+
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+class RobotModel:
+    """Constants derived once from :class:`RobotParams` for the dynamics functions.
+
+    Build it once per parameter set (the plant and the PFL block each hold one); no constant is
+    rebuilt per evaluation.
+    """
+
+    def __init__(self, params: RobotParams | None = None) -> None:
+        self.params = params if params is not None else RobotParams()
+        p = self.params
+        self.radius = p.radius
+        self.gravity = p.gravity
+        self.centre_mass = p.shell_mass + p.spar_mass  # bodies whose centre of mass is at O
+        self.pendulum_mass = p.pendulum_mass
+        self.pendulum_offset = p.pendulum_offset
+        self.shell_inertia = np.array(p.shell_inertia)
+        self.spar_inertia = np.array(p.spar_inertia)
+        self.pendulum_inertia = np.array(p.pendulum_inertia)
+        self.pendulum_com = np.array([0.0, 0.0, -p.pendulum_offset])  # in P
+        self.viscous = np.array([p.spar_viscous, p.pendulum_viscous])
+        self.coulomb = np.array([p.spar_coulomb, p.pendulum_coulomb])
+        self.has_coulomb = bool(np.any(self.coulomb > 0.0))
+        self.coulomb_smoothing = p.coulomb_smoothing
+        r = p.radius
+        # ṗ = r ω × e_z = C ω (eq. 9).
+        self.rolling_matrix = np.array([[0.0, r, 0.0], [-r, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        # Generalised-speed Jacobians of the shell in the singularity-free form.
+        self.shell_angular_jacobian = np.hstack([np.eye(3), np.zeros((3, 2))])
+        self.centre_jacobian = np.hstack([self.rolling_matrix, np.zeros((3, 2))])
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.params!r})"
+
+
+def as_model(params_or_model: RobotParams | RobotModel | None) -> RobotModel:
+    """A :class:`RobotModel` from parameters, a model (returned as is) or ``None`` (defaults)."""
+    if isinstance(params_or_model, RobotModel):
+        return params_or_model
+    return RobotModel(params_or_model)
+
+
+class BodyKinematics(NamedTuple):
+    """Orientations and axes of the three bodies, all expressed in the inertial frame I."""
+
+    R_IS: np.ndarray       # shell
+    R_ID: np.ndarray       # spar: R_IS Rx(αD)
+    R_IP: np.ndarray       # pendulum: R_ID Ry(αP)  (eq. 2)
+    spar_axis: np.ndarray  # x_S: the αD joint axis [unit]
+    pendulum_axis: np.ndarray  # y_D: the αP joint axis [unit]
+    pendulum_com: np.ndarray   # ρ = R_IP (0, 0, -d): centre O to the pendulum's COM [m]
+
+
+def body_kinematics(model: RobotModel, R_IS: np.ndarray, alpha_D, alpha_P) -> BodyKinematics:
+    """Orientations of shell, spar and pendulum from ``R_IS`` and the actuator angles (eq. 2)."""
+    R_ID = R_IS @ rot_x(alpha_D)
+    R_IP = R_ID @ rot_y(alpha_P)
+    return BodyKinematics(R_IS, R_ID, R_IP, R_IS[:, 0], R_ID[:, 1],
+                          -model.pendulum_offset * R_IP[:, 2])
+
+
+def joint_friction(model: RobotModel, alpha_dot: np.ndarray) -> np.ndarray:
+    """Friction torques [N·m] opposing the actuator rates: ``b α̇ + c tanh(α̇/ε)``."""
+    torque = model.viscous * alpha_dot
+    if model.has_coulomb:
+        torque = torque + model.coulomb * np.tanh(alpha_dot / model.coulomb_smoothing)
+    return torque
+
+
+def _world_inertia(R: np.ndarray, principal: np.ndarray) -> np.ndarray:
+    return (R * principal) @ R.T
+
+
+def assemble_equations(model: RobotModel, kin: BodyKinematics, omega_S, alpha_dot,
+                       shell_jacobian: np.ndarray, shell_bias, centre_jacobian: np.ndarray,
+                       centre_bias, alpha_columns: tuple[int, int]) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+    """Mass matrix ``M`` and generalised forces ``f`` (no actuation) for any speed choice.
+
+    Args:
+        kin: the bodies' orientations (:func:`body_kinematics`).
+        omega_S: shell angular velocity in I [rad/s]; alpha_dot: (α̇_D, α̇_P) [rad/s].
+        shell_jacobian, shell_bias: ``ω_S = J ν``, ``ω̇_S = J ν̇ + b`` (3×n, 3).
+        centre_jacobian, centre_bias: the same for the sphere centre's velocity ``ṗ`` [m/s].
+        alpha_columns: the indices of α̇_D and α̇_P in ν.
+
+    Returns:
+        ``(M, f)`` with ``M ν̇ = f + τ_generalised`` (eq. 7 with ``f = -(d + g)``, friction in f).
+    """
+    iD, iP = alpha_columns
+    a1, a2, rho = kin.spar_axis, kin.pendulum_axis, kin.pendulum_com
+    rate_D, rate_P = alpha_dot[0], alpha_dot[1]
+    omega_D = omega_S + rate_D * a1
+    omega_P = omega_D + rate_P * a2
+    J_spar = np.array(shell_jacobian, dtype=np.result_type(shell_jacobian, a1))
+    J_spar[:, iD] = J_spar[:, iD] + a1
+    J_pend = np.array(J_spar, dtype=np.result_type(J_spar, a2))
+    J_pend[:, iP] = J_pend[:, iP] + a2
+    b_spar = shell_bias + rate_D * cross3(omega_S, a1)
+    b_pend = b_spar + rate_P * cross3(omega_D, a2)
+    Jv_pend = centre_jacobian - skew(rho) @ J_pend
+    bv_pend = centre_bias - cross3(rho, b_pend) + cross3(omega_P, cross3(omega_P, rho))
+
+    I_shell = _world_inertia(kin.R_IS, model.shell_inertia)
+    I_spar = _world_inertia(kin.R_ID, model.spar_inertia)
+    I_pend = _world_inertia(kin.R_IP, model.pendulum_inertia)
+    m0, mP, g = model.centre_mass, model.pendulum_mass, model.gravity
+
+    M = (m0 * (centre_jacobian.T @ centre_jacobian) + mP * (Jv_pend.T @ Jv_pend)
+         + shell_jacobian.T @ I_shell @ shell_jacobian + J_spar.T @ I_spar @ J_spar
+         + J_pend.T @ I_pend @ J_pend)
+    f = -(m0 * (centre_jacobian.T @ (centre_bias + g * _E_Z))
+          + mP * (Jv_pend.T @ (bv_pend + g * _E_Z))
+          + shell_jacobian.T @ (I_shell @ shell_bias + cross3(omega_S, I_shell @ omega_S))
+          + J_spar.T @ (I_spar @ b_spar + cross3(omega_D, I_spar @ omega_D))
+          + J_pend.T @ (I_pend @ b_pend + cross3(omega_P, I_pend @ omega_P)))
+    friction = joint_friction(model, alpha_dot)
+    f[iD] = f[iD] - friction[0]
+    f[iP] = f[iP] - friction[1]
+    return M, f
+
+
+def _split(state):
+    state = np.asarray(state)
+    return (rotation_from_quaternion(state[StateIndex.QUATERNION]), state[StateIndex.ALPHA_D],
+            state[StateIndex.ALPHA_P], state[StateIndex.OMEGA], state[StateIndex.ALPHA_DOT])
+
+
+def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, f)`` of the singularity-free form: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]``.
+
+    ``M`` is 5×5 [kg·m², SI mixed], ``f`` holds gravity, Coriolis/centripetal and friction
+    generalised forces [N·m]. ``ν = [ω_S (in I), α̇_D, α̇_P]``.
+    """
+    R_IS, alpha_D, alpha_P, omega, alpha_dot = _split(state)
+    kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
+    zero = np.zeros(3)
+    return assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian, zero,
+                              model.centre_jacobian, zero, (3, 4))
+
+
+def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``A x = b`` for float or AutoDiffXd object arrays (partial pivoting)."""
+    if A.dtype != object and np.asarray(b).dtype != object:
+        return np.linalg.solve(A, b)
+    A = np.array(A, dtype=object)
+    x = np.array(b, dtype=object).reshape(len(b), -1)
+    n = A.shape[0]
+    for k in range(n):
+        pivot = k + int(np.argmax([abs(_value(A[i, k])) for i in range(k, n)]))
+        if pivot != k:
+            A[[k, pivot]] = A[[pivot, k]]
+            x[[k, pivot]] = x[[pivot, k]]
+        for i in range(k + 1, n):
+            factor = A[i, k] / A[k, k]
+            A[i, k:] = A[i, k:] - factor * A[k, k:]
+            x[i] = x[i] - factor * x[k]
+    for k in range(n - 1, -1, -1):
+        x[k] = (x[k] - A[k, k + 1:] @ x[k + 1:]) / A[k, k]
+    return x.reshape(np.shape(b))
+
+
+def _value(x) -> float:
+    return x.value() if hasattr(x, "value") else float(x)
+
+
+def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:
+    """``ν̇ = [ω̇_S (in I) [rad/s²], α̈_D, α̈_P]`` under actuator torques ``(τ_D, τ_P)`` [N·m]."""
+    M, f = mass_matrix_and_forces(model, state)
+    f[3] = f[3] + torque[0]
+    f[4] = f[4] + torque[1]
+    return solve_linear(M, f)
+
+
+def planar_velocity(model: RobotModel, omega) -> np.ndarray:
+    """``(ẋ, ẏ) = (r ω_y, -r ω_x)`` [m/s], inertial frame: the no-slip constraint (eq. 9)."""
+    return np.array([model.radius * omega[1], -model.radius * omega[0]])
+
+
+def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
+    """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m]."""
+    state = np.asarray(state)
+    q = state[StateIndex.QUATERNION]
+    omega = state[StateIndex.OMEGA]
+    nu_dot = velocity_derivatives(model, state, torque)
+    # q̇ = ½ (0, ω) ⊗ q with ω in I, plus the norm stabilisation.
+    w, v = q[0], q[1:]
+    norm_error = QUATERNION_STABILISATION * (q @ q - 1.0)
+    q_dot_w = -0.5 * (omega @ v) - norm_error * w
+    q_dot_v = 0.5 * (w * omega + cross3(omega, v)) - norm_error * v
+    return np.concatenate([planar_velocity(model, omega), [q_dot_w], q_dot_v,
+                           state[StateIndex.ALPHA_DOT], nu_dot])
+
+
+def energy(model: RobotModel, state) -> tuple:
+    """Kinetic and potential energy ``(K, U)`` [J] (eq. 4–6), U measured from the ground z = 0.
+
+    ``K = ½ νᵀ M ν`` and ``U = g Σ m_B z_B``, the height of each centre of mass above the ground.
+    """
+    M, _ = mass_matrix_and_forces(model, state)
+    nu = np.asarray(state)[StateIndex.VELOCITIES]
+    R_IS, alpha_D, alpha_P, _, _ = _split(state)
+    kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
+    total_mass = model.centre_mass + model.pendulum_mass
+    potential = model.gravity * (total_mass * model.radius
+                                 + model.pendulum_mass * kin.pendulum_com[2])
+    return 0.5 * (nu @ M @ nu), potential
+
+
+def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
+    """Exact partial feedback linearisation (eq. 29–32, corrected as in MODEL.md).
+
+    Returns the actuator torques ``(τ_D, τ_P)`` [N·m] that make ``α̈ = u`` for
+    ``u = alpha_ddot_desired`` [rad/s²]. The split is done on the constraint-reduced dynamics
+    ``M ν̇ = f + [0; τ]`` (ν = [ω_S, α̇]), so the rolling constraint's force is kept:
+    ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``.
+    """
+    M, f = mass_matrix_and_forces(model, state)
+    u = np.asarray(alpha_ddot_desired)
+    omega_dot = solve_linear(M[:3, :3], f[:3] - M[:3, 3:] @ u)
+    return M[3:, :3] @ omega_dot + M[3:, 3:] @ u - f[3:]

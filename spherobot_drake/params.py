@@ -1,0 +1,189 @@
+"""Physical parameters of the pendulum-driven spherical robot.
+
+One place for every number of the model. SI units throughout: metres, kilograms, kg·m²,
+seconds, radians. Each inertia is three principal moments about the body's own centre of mass,
+expressed in the body's own frame, whose axes are aligned with the joint axes (MODEL.md,
+"Mechanism and frames"). The shell's and the spar's centres of mass are at the sphere centre O;
+the pendulum's is at ``(0, 0, -pendulum_offset)`` in its frame P.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["RobotParams"]
+
+_INERTIA_FIELDS = ("shell_inertia", "spar_inertia", "pendulum_inertia")
+_MASS_FIELDS = ("shell_mass", "spar_mass", "pendulum_mass")
+_FRICTION_FIELDS = ("spar_viscous", "pendulum_viscous", "spar_coulomb", "pendulum_coulomb")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotParams:
+    """Parameters of the robot (SI units); validated on construction.
+
+    Fields:
+        radius: shell radius r [m], > 0.
+        shell_mass, spar_mass, pendulum_mass: masses [kg], > 0.
+        shell_inertia, spar_inertia, pendulum_inertia: principal moments (Ixx, Iyy, Izz)
+            [kg·m²] about each body's centre of mass, in the body's frame. Each > 0 and
+            physically realisable (triangle inequality Ixx <= Iyy + Izz, etc.).
+        pendulum_offset: d, distance from the sphere centre to the pendulum's centre of mass [m],
+            0 < d < radius.
+        gravity: g [m/s²], > 0.
+        spar_viscous, pendulum_viscous: viscous joint friction b [N·m·s/rad], >= 0.
+        spar_coulomb, pendulum_coulomb: Coulomb joint friction c [N·m], >= 0.
+        coulomb_smoothing: ε [rad/s], > 0. The Coulomb torque is ``c·tanh(α̇/ε)``, a smooth
+            stand-in for ``c·sign(α̇)`` that keeps the ODE non-stiff (MODEL.md, Dynamics).
+
+    Raises:
+        ValueError: naming the field, its value and the allowed range.
+    """
+
+    radius: float = 0.2
+    shell_mass: float = 1.5
+    shell_inertia: tuple[float, float, float] = (0.04, 0.04, 0.04)
+    spar_mass: float = 0.5
+    spar_inertia: tuple[float, float, float] = (0.002, 0.004, 0.004)
+    pendulum_mass: float = 2.0
+    pendulum_offset: float = 0.12
+    pendulum_inertia: tuple[float, float, float] = (0.001, 0.001, 0.001)
+    gravity: float = 9.81
+    spar_viscous: float = 0.01
+    pendulum_viscous: float = 0.01
+    spar_coulomb: float = 0.0
+    pendulum_coulomb: float = 0.0
+    coulomb_smoothing: float = 0.01
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.name in _INERTIA_FIELDS:
+                object.__setattr__(self, field.name, _as_inertia(field.name, value))
+            else:
+                object.__setattr__(self, field.name, _as_finite_float(field.name, value))
+        for name in ("radius", "gravity", "coulomb_smoothing", *_MASS_FIELDS):
+            _require(name, getattr(self, name) > 0.0, getattr(self, name), "> 0")
+        for name in _FRICTION_FIELDS:
+            _require(name, getattr(self, name) >= 0.0, getattr(self, name), ">= 0")
+        d = self.pendulum_offset
+        _require("pendulum_offset", 0.0 < d < self.radius, d,
+                 f"0 < pendulum_offset < radius = {self.radius}")
+
+    @property
+    def total_mass(self) -> float:
+        """M = m_S + m_D + m_P [kg]."""
+        return self.shell_mass + self.spar_mass + self.pendulum_mass
+
+    def replace(self, **changes: Any) -> RobotParams:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def scaled(self, factor: float) -> RobotParams:
+        """A copy with every mass and inertia multiplied by ``factor`` (for mismatch studies)."""
+        changes: dict[str, Any] = {name: getattr(self, name) * factor for name in _MASS_FIELDS}
+        changes.update({name: tuple(v * factor for v in getattr(self, name))
+                        for name in _INERTIA_FIELDS})
+        return self.replace(**changes)
+
+    def to_yaml(self) -> str:
+        """YAML text of these parameters (Drake's ``yaml_dump_typed``)."""
+        from pydrake.common.yaml import yaml_dump_typed
+        return yaml_dump_typed(_yaml_schema()(**_as_plain_dict(self)))
+
+    @classmethod
+    def from_yaml(cls, text: str | None = None, *, filename: str | None = None,
+                  child_name: str | None = None) -> RobotParams:
+        """Load from YAML text or a file (Drake's ``yaml_load_typed``).
+
+        Missing keys keep their defaults. An unknown key, a wrong type or an invalid value is a
+        ``ValueError`` naming it.
+        """
+        return load_params_yaml(text=text, filename=filename, child_name=child_name)
+
+
+def load_params_yaml(*, text: str | None = None, filename: str | None = None,
+                     child_name: str | None = None) -> RobotParams:
+    """See :meth:`RobotParams.from_yaml`."""
+    from pydrake.common.yaml import yaml_load_typed
+    if (text is None) == (filename is None):
+        raise ValueError("give exactly one of text= or filename=")
+    kwargs: dict[str, Any] = {"schema": _yaml_schema()}
+    if child_name is not None:
+        kwargs["child_name"] = child_name
+    try:
+        if filename is not None:
+            loaded = yaml_load_typed(filename=filename, **kwargs)
+        else:
+            loaded = yaml_load_typed(data=text, **kwargs)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f"robot parameters YAML: {error}") from None
+    return RobotParams(**dataclasses.asdict(loaded))
+
+
+def params_yaml_schema() -> type:
+    """The mutable dataclass mirror of :class:`RobotParams` used for YAML (lists, not tuples)."""
+    return _yaml_schema()
+
+
+_SCHEMA_CACHE: list[type] = []
+
+
+def _yaml_schema() -> type:
+    if not _SCHEMA_CACHE:
+        defaults = RobotParams()
+        fields = []
+        for field in dataclasses.fields(RobotParams):
+            value = getattr(defaults, field.name)
+            if field.name in _INERTIA_FIELDS:
+                fields.append((field.name, list[float],
+                               dataclasses.field(default_factory=lambda v=value: list(v))))
+            else:
+                fields.append((field.name, float, dataclasses.field(default=value)))
+        _SCHEMA_CACHE.append(dataclasses.make_dataclass("RobotParamsYaml", fields))
+    return _SCHEMA_CACHE[0]
+
+
+def _as_plain_dict(params: RobotParams) -> dict[str, Any]:
+    return {field.name: (list(getattr(params, field.name)) if field.name in _INERTIA_FIELDS
+                         else getattr(params, field.name))
+            for field in dataclasses.fields(params)}
+
+
+def _require(name: str, ok: bool, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"RobotParams.{name} = {value!r} is invalid; allowed: {allowed}")
+
+
+def _as_finite_float(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"RobotParams.{name} = {value!r} is invalid; allowed: a finite number")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"RobotParams.{name} = {value!r} is invalid; allowed: a finite number") from None
+    _require(name, math.isfinite(number), value, "a finite number")
+    return number
+
+
+def _as_inertia(name: str, value: Any) -> tuple[float, float, float]:
+    allowed = "three finite principal moments > 0 with each <= the sum of the other two"
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) and not hasattr(
+            value, "__len__"):
+        _require(name, False, value, allowed)
+    moments = list(value)
+    _require(name, len(moments) == 3, value, allowed)
+    try:
+        moments = [float(m) for m in moments]
+    except (TypeError, ValueError):
+        _require(name, False, value, allowed)
+    _require(name, all(math.isfinite(m) and m > 0.0 for m in moments), value, allowed)
+    a, b, c = moments
+    tolerance = 1e-12 * (a + b + c)
+    _require(name, a <= b + c + tolerance and b <= a + c + tolerance and c <= a + b + tolerance,
+             value, allowed + " (triangle inequality)")
+    return (a, b, c)

@@ -1,0 +1,138 @@
+"""The robot as a Drake ``LeafSystem``: constrained Lagrangian dynamics (eq. 3–11).
+
+The plant integrates the singularity-free form of ``dynamics.py`` (unit quaternion for the
+shell, no-slip constraint eliminated) and reports the paper's γ coordinates as outputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from .dynamics import STATE_SIZE, RobotModel, StateIndex, state_derivatives
+from .paper_model import gamma_from_state, state_from_gamma
+from .params import RobotParams
+
+__all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
+           "STATE_NAMES"]
+
+#: Names of the 13 continuous-state entries, in order (units in brackets).
+STATE_NAMES = ("x [m]", "y [m]", "qw", "qx", "qy", "qz", "alpha_D [rad]", "alpha_P [rad]",
+               "omega_x [rad/s]", "omega_y [rad/s]", "omega_z [rad/s]",
+               "alpha_D_dot [rad/s]", "alpha_P_dot [rad/s]")
+
+
+class NonFiniteStateError(RuntimeError):
+    """The plant met a non-finite state or actuation; the simulation cannot go on."""
+
+
+def check_finite(name: str, values: np.ndarray, time: float, labels=None) -> None:
+    """Raise :class:`NonFiniteStateError` if a float vector holds NaN or ±inf."""
+    if values.dtype == object or np.all(np.isfinite(values)):
+        return
+    bad = np.flatnonzero(~np.isfinite(values))
+    where = ", ".join((labels[i] if labels else f"[{i}]") + f" = {values[i]}" for i in bad)
+    raise NonFiniteStateError(f"non-finite {name} at t = {time:.6g} s: {where}")
+
+
+@TemplateSystem.define("SphericalRobotPlant_")
+def SphericalRobotPlant_(T):
+    """Templated plant; use :data:`SphericalRobotPlant` for ``float``."""
+
+    class Impl(LeafSystem_[T]):
+        """Pendulum-driven spherical robot rolling without slipping on flat ground.
+
+        Continuous state (13: 8 configuration and 5 speed entries), see
+        ``dynamics.StateIndex``::
+
+            [x, y, qw, qx, qy, qz, alpha_D, alpha_P, wx, wy, wz, alpha_D_dot, alpha_P_dot]
+
+        ``(x, y)`` [m] in the inertial frame I; ``q`` the quaternion of ``R_IS``; actuator
+        angles [rad]; ``ω_S`` the shell's angular velocity expressed in I [rad/s]; actuator
+        rates [rad/s].
+
+        Ports:
+            input ``actuation`` (2): ``(τ_D, τ_P)`` [N·m], the spar motor about the shell's x
+                axis and the pendulum motor about the spar's y axis (eq. 7, ``f``).
+            output ``state`` (13): the continuous state.
+            output ``gamma`` (7): the paper's ``[x, y, φ, θ, ψ, α_D, α_P]`` (eq. 1), Euler
+                angles computed from the orientation.
+            output ``gamma_dot`` (7): its rate (singular at ``cos θ = 0``, see
+                ``paper_model.gamma_from_state``).
+            All outputs depend on the state only (no direct feedthrough).
+
+        A non-finite state or actuation raises :class:`NonFiniteStateError` with the time and
+        the offending entries, so a simulation stops instead of producing NaN.
+        """
+
+        def _construct(self, params: RobotParams | None = None, converter=None) -> None:
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.params = params if params is not None else RobotParams()
+            self.model = RobotModel(self.params)
+            # Default: at rest at the origin, shell upright, pendulum hanging down.
+            default = np.zeros(STATE_SIZE)
+            default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
+            # All 13 entries are declared "misc" state: Drake's q/v split requires nq == nv
+            # for its default q̇ <-> v maps, and here nq = 8, nv = 5.
+            self.DeclareContinuousState(BasicVector_[T](default), 0, 0, STATE_SIZE)
+            self.actuation_port = self.DeclareVectorInputPort("actuation", 2)
+            state_only = {self.all_state_ticket()}
+            self.state_port = self.DeclareVectorOutputPort(
+                "state", STATE_SIZE, self._calc_state, prerequisites_of_calc=state_only)
+            self.gamma_port = self.DeclareVectorOutputPort(
+                "gamma", 7, self._calc_gamma, prerequisites_of_calc=state_only)
+            self.gamma_dot_port = self.DeclareVectorOutputPort(
+                "gamma_dot", 7, self._calc_gamma_dot, prerequisites_of_calc=state_only)
+
+        def _construct_copy(self, other, converter=None) -> None:
+            Impl._construct(self, other.params, converter=converter)
+
+        # --- state -------------------------------------------------------------------
+        def set_state(self, context, state_vector) -> None:
+            """Set the 13-element continuous state (validated for size and finiteness)."""
+            vector = np.asarray(state_vector, dtype=float).reshape(-1)
+            if vector.shape != (STATE_SIZE,):
+                raise ValueError(f"state must have {STATE_SIZE} entries; got {vector.shape}")
+            check_finite("state", vector, context.get_time(), STATE_NAMES)
+            norm = np.linalg.norm(vector[StateIndex.QUATERNION])
+            if abs(norm - 1.0) > 1e-6:
+                raise ValueError(f"state quaternion must have unit norm; got |q| = {norm}")
+            context.SetContinuousState(vector)
+
+        def set_state_from_gamma(self, context, gamma, gamma_dot) -> None:
+            """Set the state from the paper's ``(γ, γ̇)`` (eq. 1).
+
+            Raises ``ValueError`` if ``(ẋ, ẏ)`` violate the rolling constraint (eq. 9).
+            """
+            context.SetContinuousState(state_from_gamma(self.model, gamma, gamma_dot))
+
+        def get_state(self, context) -> np.ndarray:
+            """The 13-element continuous state."""
+            return context.get_continuous_state_vector().CopyToVector()
+
+        # --- outputs -------------------------------------------------------------------
+        def _calc_state(self, context, output) -> None:
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+        def _calc_gamma(self, context, output) -> None:
+            state = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(gamma_from_state(self.model, state)[0])
+
+        def _calc_gamma_dot(self, context, output) -> None:
+            state = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(gamma_from_state(self.model, state)[1])
+
+        # --- dynamics ------------------------------------------------------------------
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            state = context.get_continuous_state_vector().CopyToVector()
+            torque = self.actuation_port.Eval(context)
+            check_finite("plant state", state, context.get_time(), STATE_NAMES)
+            check_finite("actuation", torque, context.get_time(), ("tau_D", "tau_P"))
+            derivatives.get_mutable_vector().SetFromVector(
+                state_derivatives(self.model, state, torque))
+
+    return Impl
+
+
+SphericalRobotPlant = SphericalRobotPlant_[None]

@@ -1,0 +1,130 @@
+"""Rotation helpers shared by the dynamics core and the controller blocks (pure numpy).
+
+Every function works on float arrays and on numpy object arrays of Drake ``AutoDiffXd``
+scalars (only ``np.sin``, ``np.cos``, ``np.sqrt``, ``np.arctan2`` and arithmetic are used), so the
+same code serves the plant, the controllers and their scalar-converted copies.
+
+Conventions (MODEL.md, "Mechanism and frames"): ``rot_x``, ``rot_y``, ``rot_z`` are the active
+elementary rotations; quaternions are ``(w, x, y, z)`` with ``w`` the scalar part; the paper's
+XYZ Euler angles give ``R_IS = Rx(φ) Ry(θ) Rz(ψ)`` (eq. 2, eq. 21).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "rot_x", "rot_y", "rot_z", "cross3", "skew", "rotation_from_quaternion", "quaternion_from_rotation",
+    "euler_xyz_from_rotation", "rotation_from_euler_xyz", "wrap_to_pi", "nearest_branch",
+]
+
+TWO_PI = 2.0 * np.pi
+
+
+def _matrix(rows: list[list]) -> np.ndarray:
+    array = np.array(rows)
+    return array if array.dtype != object else np.array(rows, dtype=object)
+
+
+def rot_x(angle) -> np.ndarray:
+    """Rotation about x by ``angle`` [rad]: ``[[1,0,0],[0,c,-s],[0,s,c]]``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _matrix([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle) -> np.ndarray:
+    """Rotation about y by ``angle`` [rad]: ``[[c,0,s],[0,1,0],[-s,0,c]]``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _matrix([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle) -> np.ndarray:
+    """Rotation about z by ``angle`` [rad]: ``[[c,-s,0],[s,c,0],[0,0,1]]``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _matrix([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def cross3(a, b) -> np.ndarray:
+    """``a × b`` for 3-vectors (faster than ``np.cross`` on small arrays; AutoDiffXd-safe)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def skew(v) -> np.ndarray:
+    """The matrix ``[v]×`` with ``[v]× w = v × w``."""
+    return _matrix([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def rotation_from_quaternion(q) -> np.ndarray:
+    """Rotation matrix of the quaternion ``q = (w, x, y, z)``; ``q`` need not be unit length.
+
+    The quaternion is normalised here, so a slightly drifted integrator state still gives an
+    exact rotation.
+    """
+    w, x, y, z = q
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / n2
+    return _matrix([
+        [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+        [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
+        [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)],
+    ])
+
+
+def quaternion_from_rotation(R) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix (float only)."""
+    R = np.asarray(R, dtype=float)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    if trace > 0.0:
+        s = 2.0 * np.sqrt(trace + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0] * 4
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0.0 else -q
+
+
+def rotation_from_euler_xyz(phi, theta, psi) -> np.ndarray:
+    """``R_IS = Rx(φ) Ry(θ) Rz(ψ)`` (eq. 21)."""
+    return rot_x(phi) @ rot_y(theta) @ rot_z(psi)
+
+
+def euler_xyz_from_rotation(R) -> np.ndarray:
+    """XYZ Euler angles ``(φ, θ, ψ)`` with ``R = Rx(φ) Ry(θ) Rz(ψ)``, ``θ ∈ [-π/2, π/2]``.
+
+    ``φ, ψ ∈ (-π, π]``. At ``cos θ = 0`` (gimbal lock of the paper's coordinates) only
+    ``φ ± ψ`` is defined; the result is still finite.
+    """
+    sin_theta = R[0, 2]
+    cos_theta = np.sqrt(R[0, 0] * R[0, 0] + R[0, 1] * R[0, 1])
+    return np.array([np.arctan2(-R[1, 2], R[2, 2]), np.arctan2(sin_theta, cos_theta),
+                     np.arctan2(-R[0, 1], R[0, 0])])
+
+
+def wrap_to_pi(angle):
+    """``angle`` wrapped to ``[-π, π)`` [rad] (float or AutoDiffXd; derivative 1)."""
+    turns = np.floor((_value(angle) + np.pi) / TWO_PI)
+    return angle - TWO_PI * turns
+
+
+def nearest_branch(angle, reference):
+    """``angle + 2πk`` with the integer ``k`` that brings it nearest to ``reference`` [rad].
+
+    Used to unwrap extracted actuator angles onto the branch of a continuous-rotation joint
+    (MODEL.md, Controller stage 1): the result differs from ``reference`` by at most π.
+    """
+    turns = np.floor((_value(angle) - _value(reference) + np.pi) / TWO_PI)
+    return angle - TWO_PI * turns
+
+
+def _value(x) -> float:
+    """The float value of a float or AutoDiffXd scalar."""
+    return x.value() if hasattr(x, "value") else float(x)
