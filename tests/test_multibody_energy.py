@@ -1,0 +1,177 @@
+"""The numpy dynamics core against an independent Drake MultibodyPlant of the same robot.
+
+``multibody_reference.MultibodyReference`` builds shell, spar and pendulum with Drake's own
+bodies and revolute joints; nothing in it calls ``spherobot_drake.dynamics``. At random states
+(random unit quaternion, position, actuator angles, shell angular velocity and actuator rates;
+the shell's translational velocity from the no-slip constraint) the core's energies, mass
+matrix, generalised forces and quaternion rates must match Drake's to ~1e-12 relative.
+The parameter sets have distinct, asymmetric inertias and unusual masses and offsets, so a
+wrong joint axis, a swapped inertia or a misplaced centre of mass would show; the last tests
+check that such mistakes are indeed detected.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from multibody_reference import MultibodyReference, random_state
+
+from spherobot_drake.dynamics import (RobotModel, StateIndex, energy, mass_matrix_and_forces,
+                                      state_derivatives)
+from spherobot_drake.params import RobotParams
+
+NUM_STATES = 60
+RELATIVE_TOLERANCE = 1e-12
+
+PARAMETER_SETS = {
+    "defaults": RobotParams(),
+    "asymmetric": RobotParams(
+        radius=0.25, shell_mass=1.2, shell_inertia=(0.031, 0.047, 0.066), spar_mass=0.7,
+        spar_inertia=(0.0021, 0.0052, 0.0063), pendulum_mass=1.3, pendulum_offset=0.17,
+        pendulum_inertia=(0.0011, 0.0029, 0.0034), gravity=9.7, spar_viscous=0.03,
+        pendulum_viscous=0.05),
+    "heavy_long_pendulum": RobotParams(
+        radius=0.15, shell_mass=0.4, shell_inertia=(0.009, 0.006, 0.004), spar_mass=0.25,
+        spar_inertia=(0.0008, 0.0003, 0.0006), pendulum_mass=3.5, pendulum_offset=0.145,
+        pendulum_inertia=(0.004, 0.0015, 0.0031), gravity=3.72, spar_viscous=0.0,
+        pendulum_viscous=0.2),
+}
+
+
+def _relative_error(actual, expected) -> float:
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    return float(np.max(np.abs(actual - expected)) / max(np.max(np.abs(expected)), 1e-300))
+
+
+def _states(seed: int, count: int = NUM_STATES) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [random_state(rng) for _ in range(count)]
+
+
+@pytest.fixture(params=sorted(PARAMETER_SETS), scope="module")
+def case(request):
+    params = PARAMETER_SETS[request.param]
+    return params, RobotModel(params), MultibodyReference(params)
+
+
+def test_reference_plant_layout(case):
+    params, _, reference = case
+    plant = reference.plant
+    assert plant.num_positions() == 9     # quaternion, position, two joint angles
+    assert plant.num_velocities() == 8    # w_WS, v_WS, two joint rates
+    for state in _states(1, 5):
+        reference.set_state(state)
+        # The documented free-body layout (w_WS, v_WS in world) is what N assumes.
+        np.testing.assert_array_equal(plant.GetVelocities(reference.context),
+                                      reference.N @ state[StateIndex.VELOCITIES])
+        pose = plant.EvalBodyPoseInWorld(reference.context, reference.shell)
+        np.testing.assert_allclose(pose.translation(),
+                                   [state[StateIndex.X], state[StateIndex.Y], params.radius],
+                                   rtol=0, atol=1e-15)
+
+
+def test_kinetic_and_potential_energy_match_multibody_plant(case):
+    params, model, reference = case
+    worst_kinetic = worst_potential = 0.0
+    for state in _states(2):
+        reference.set_state(state)
+        kinetic_mbp, potential_mbp = reference.energy()
+        kinetic, potential = energy(model, state)
+        assert kinetic > 0.0
+        worst_kinetic = max(worst_kinetic, _relative_error(kinetic, kinetic_mbp))
+        worst_potential = max(worst_potential, _relative_error(potential, potential_mbp))
+    assert worst_kinetic < RELATIVE_TOLERANCE
+    assert worst_potential < RELATIVE_TOLERANCE
+
+
+def test_potential_energy_reference_is_the_ground(case):
+    params, model, reference = case
+    state = np.zeros(13)
+    state[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
+    reference.set_state(state)
+    upright = params.gravity * (params.total_mass * params.radius
+                                - params.pendulum_mass * params.pendulum_offset)
+    assert energy(model, state)[1] == pytest.approx(upright, rel=1e-14)
+    assert reference.energy()[1] == pytest.approx(upright, rel=1e-14)
+
+
+def test_mass_matrix_matches_multibody_plant(case):
+    _, model, reference = case
+    worst = 0.0
+    for state in _states(3):
+        reference.set_state(state)
+        mass_matrix, _ = mass_matrix_and_forces(model, state)
+        worst = max(worst, _relative_error(mass_matrix, reference.reduced_mass_matrix()))
+    assert worst < RELATIVE_TOLERANCE
+
+
+def test_gravity_forces_match_multibody_plant(case):
+    _, model, reference = case
+    worst = 0.0
+    for state in _states(4):
+        state[StateIndex.VELOCITIES] = 0.0  # f is then gravity alone (friction vanishes at rest)
+        reference.set_state(state)
+        _, forces = mass_matrix_and_forces(model, state)
+        worst = max(worst, _relative_error(forces, reference.reduced_gravity_forces()))
+    assert worst < RELATIVE_TOLERANCE
+
+
+def test_velocity_dependent_forces_match_multibody_plant(case):
+    """Gravity, Coriolis/centripetal and viscous friction: ``f = Nᵀ (τ_app − C v)``."""
+    params, model, reference = case
+    assert params.spar_coulomb == params.pendulum_coulomb == 0.0  # not modelled in the MBP
+    worst = 0.0
+    for state in _states(5):
+        reference.set_state(state)
+        _, forces = mass_matrix_and_forces(model, state)
+        worst = max(worst, _relative_error(forces, reference.reduced_forces()))
+    assert worst < RELATIVE_TOLERANCE
+
+
+def test_position_rates_match_multibody_plant(case):
+    """``(ẋ, ẏ)`` from rolling and ``q̇`` from ω in the world frame agree with Drake's."""
+    _, model, reference = case
+    worst = 0.0
+    for state in _states(6):
+        reference.set_state(state)
+        rates = state_derivatives(model, state, [0.0, 0.0])[:6]
+        worst = max(worst, _relative_error(rates, reference.state_rates()))
+    assert worst < RELATIVE_TOLERANCE
+
+
+# --- The comparison detects the mistakes it is meant to catch. -----------------------------
+
+def _worst_mismatch(params: RobotParams, reference: MultibodyReference) -> float:
+    model = RobotModel(params)
+    worst = 0.0
+    for state in _states(7, 20):
+        reference.set_state(state)
+        mass_matrix, _ = mass_matrix_and_forces(model, state)
+        worst = max(worst, _relative_error(energy(model, state)[0], reference.energy()[0]),
+                    _relative_error(mass_matrix, reference.reduced_mass_matrix()))
+    return worst
+
+
+@pytest.mark.parametrize("wrong", [
+    {"spar_axis": (0.0, 1.0, 0.0)},
+    {"spar_axis": (0.0, 0.0, 1.0)},
+    {"pendulum_axis": (1.0, 0.0, 0.0)},
+    {"pendulum_axis": (0.0, 0.0, 1.0)},
+])
+def test_wrong_joint_axis_is_detected(wrong):
+    params = PARAMETER_SETS["asymmetric"]
+    assert _worst_mismatch(params, MultibodyReference(params, **wrong)) > 1e-3
+
+
+@pytest.mark.parametrize("body", ["shell_inertia", "spar_inertia", "pendulum_inertia"])
+def test_swapped_inertia_is_detected(body):
+    params = PARAMETER_SETS["asymmetric"]
+    Ixx, Iyy, Izz = getattr(params, body)
+    swapped = params.replace(**{body: (Iyy, Ixx, Izz)})
+    assert _worst_mismatch(params, MultibodyReference(swapped)) > 1e-4
+
+
+def test_wrong_pendulum_offset_is_detected():
+    params = PARAMETER_SETS["asymmetric"]
+    shifted = params.replace(pendulum_offset=params.pendulum_offset * (1 + 1e-6))
+    assert _worst_mismatch(params, MultibodyReference(shifted)) > 1e-7
