@@ -1,0 +1,102 @@
+"""Stage 2 of the controller: partial feedback linearisation of the actuated angles.
+
+Implements eq. 29–33 of the paper exactly: the printed eq. 32 drops the rolling constraint's
+force from the unactuated equations; here the split is done on the constraint-reduced
+dynamics ``M ν̇ = f + [0; τ]`` of ``dynamics.py`` (MODEL.md, "Controller, stage 2"), so with
+a matched model ``α̈ = u`` holds exactly and the α loop has exactly the designed poles
+``s = −ζ₂ ωn₂ ± j ωn₂ sqrt(1 − ζ₂²)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ..dynamics import RobotModel, pfl_torque
+from ..params import RobotParams
+from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
+                            declare_actuator_loop_ports, saturate_torque)
+from .gains import second_order_gains
+
+__all__ = ["PflConfig", "PflController", "PflController_"]
+
+
+@dataclasses.dataclass
+class PflConfig:
+    """Gains and limits of the PFL block.
+
+    Fields:
+        damping_ratio: ζ₂ [-] of the actuator-angle loop, > 0.
+        natural_frequency: ωn₂ [rad/s], > 0. ``Kp2 = ωn₂²``, ``Kd2 = 2 ζ₂ ωn₂`` (eq. 33).
+        torque_limits: actuator torque limits [N·m].
+    """
+
+    damping_ratio: float = 1.0
+    natural_frequency: float = 15.0
+    torque_limits: TorqueLimits = dataclasses.field(default_factory=TorqueLimits)
+
+    def gains(self) -> tuple[float, float]:
+        """``(Kp2 [1/s²], Kd2 [1/s])``."""
+        return second_order_gains(self.damping_ratio, self.natural_frequency)
+
+
+@TemplateSystem.define("PflController_")
+def PflController_(T):
+    """Templated PFL block; use :data:`PflController` for ``float``."""
+
+    class Impl(LeafSystem_[T]):
+        """Partial feedback linearisation of the actuator angles (eq. 29–33, exact form).
+
+        ``u = Kp2 (α_d − α) + Kd2 (α̇_d − α̇)`` (eq. 33), then the torques that give ``α̈ = u``
+        for the block's own model (``params``, which may differ from the plant's to study
+        mismatch): ``τ = M21 ω̇_S + M22 u − f2`` with ``ω̇_S = M11⁻¹ (f1 − M12 u)``, clipped to
+        the torque limits.
+
+        Ports:
+            input ``alpha_desired`` (2): (α_D,d, α_P,d) [rad], on the actuators' branch.
+            input ``alpha_rate_desired`` (2): their rates [rad/s].
+            input ``state`` (13): the plant state.
+            output ``actuation`` (2): (τ_D, τ_P) [N·m], saturated.
+            output ``alpha_acceleration_command`` (2): ``u`` [rad/s²].
+        """
+
+        def _construct(self, params: RobotParams | None = None,
+                       config: PflConfig | None = None, converter=None) -> None:
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.params = params if params is not None else RobotParams()
+            self.config = config if config is not None else PflConfig()
+            self.model = RobotModel(self.params)
+            self.kp, self.kd = self.config.gains()
+            self.limits = self.config.torque_limits.as_array()
+            self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
+                declare_actuator_loop_ports(self))
+            self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
+            self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
+
+        def _construct_copy(self, other, converter=None) -> None:
+            Impl._construct(self, other.params, other.config, converter=converter)
+
+        def _command(self, context):
+            alpha_desired = self.alpha_desired_port.Eval(context)
+            alpha_rate = self.alpha_rate_port.Eval(context)
+            state = self.state_port.Eval(context)
+            check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
+            check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
+            error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
+            return self.kp * error + self.kd * rate_error, state
+
+        def _calc_command(self, context, output) -> None:
+            output.SetFromVector(self._command(context)[0])
+
+        def _calc_actuation(self, context, output) -> None:
+            u, state = self._command(context)
+            output.SetFromVector(saturate_torque(pfl_torque(self.model, state, u),
+                                                 self.limits))
+
+    return Impl
+
+
+PflController = PflController_[None]

@@ -1,0 +1,82 @@
+"""Model-free alternative to PFL for stage 2: a PD servo on each actuator angle.
+
+The paper notes (Sec. III-B, V) that the second stage "can be replaced with a controller
+without knowledge of the dynamic parameters", e.g. the internal loop of a servo motor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
+                            declare_actuator_loop_ports, saturate_torque)
+from .gains import require_positive_finite, second_order_gains
+
+__all__ = ["ServoConfig", "ServoController", "ServoController_"]
+
+
+@dataclasses.dataclass
+class ServoConfig:
+    """PD servo gains designed for a nominal inertia, and torque limits.
+
+    Fields:
+        damping_ratio: ζ [-], > 0; natural_frequency: ωn [rad/s], > 0.
+        nominal_inertia: J [kg·m²] the gains are scaled by (the pendulum's inertia about its
+            joint, m_P d² + I_P ≈ 0.03 for the defaults): ``Kp = J ωn²`` [N·m/rad],
+            ``Kd = 2 ζ ωn J`` [N·m·s/rad]. No other model knowledge is used.
+        torque_limits: actuator torque limits [N·m].
+    """
+
+    damping_ratio: float = 1.0
+    natural_frequency: float = 15.0
+    nominal_inertia: float = 0.03
+    torque_limits: TorqueLimits = dataclasses.field(default_factory=TorqueLimits)
+
+    def gains(self) -> tuple[float, float]:
+        """``(Kp [N·m/rad], Kd [N·m·s/rad])``."""
+        inertia = require_positive_finite("nominal_inertia", self.nominal_inertia)
+        kp, kd = second_order_gains(self.damping_ratio, self.natural_frequency)
+        return inertia * kp, inertia * kd
+
+
+@TemplateSystem.define("ServoController_")
+def ServoController_(T):
+    """Templated servo block; use :data:`ServoController` for ``float``."""
+
+    class Impl(LeafSystem_[T]):
+        """PD servo: ``τ = Kp (α_d − α) + Kd (α̇_d − α̇)``, clipped to the torque limits.
+
+        Same ports as :class:`PflController` (a drop-in replacement in the closed loop):
+        inputs ``alpha_desired`` (2) [rad], ``alpha_rate_desired`` (2) [rad/s], ``state`` (13);
+        output ``actuation`` (2) [N·m].
+        """
+
+        def _construct(self, config: ServoConfig | None = None, converter=None) -> None:
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.config = config if config is not None else ServoConfig()
+            self.kp, self.kd = self.config.gains()
+            self.limits = self.config.torque_limits.as_array()
+            self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
+                declare_actuator_loop_ports(self))
+            self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
+
+        def _construct_copy(self, other, converter=None) -> None:
+            Impl._construct(self, other.config, converter=converter)
+
+        def _calc_actuation(self, context, output) -> None:
+            alpha_desired = self.alpha_desired_port.Eval(context)
+            alpha_rate = self.alpha_rate_port.Eval(context)
+            check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
+            check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
+            error, rate_error = actuator_errors(alpha_desired, alpha_rate,
+                                                self.state_port.Eval(context))
+            output.SetFromVector(saturate_torque(self.kp * error + self.kd * rate_error,
+                                                 self.limits))
+
+    return Impl
+
+
+ServoController = ServoController_[None]

@@ -1,0 +1,129 @@
+"""Stage 2 blocks: exact PFL (eq. 29–33) and the model-free servo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import InitializeAutoDiff
+
+from spherobot_drake.control.actuator_loop import TorqueLimits
+from spherobot_drake.control.gains import second_order_gains
+from spherobot_drake.control.pfl import PflConfig, PflController
+from spherobot_drake.control.servo import ServoConfig, ServoController
+from spherobot_drake.dynamics import RobotModel, velocity_derivatives
+from spherobot_drake.paper_model import state_from_gamma
+from spherobot_drake.params import RobotParams
+
+from test_plant_physics import ODD, random_gamma
+
+UNLIMITED = PflConfig(torque_limits=TorqueLimits(1e9, 1e9))
+
+
+def evaluate(block, state, alpha_desired, alpha_rate_desired, port="actuation"):
+    context = block.CreateDefaultContext()
+    block.GetInputPort("alpha_desired").FixValue(context, alpha_desired)
+    block.GetInputPort("alpha_rate_desired").FixValue(context, alpha_rate_desired)
+    block.GetInputPort("state").FixValue(context, state)
+    return block.GetOutputPort(port).Eval(context)
+
+
+@pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
+def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
+    model = RobotModel(params)
+    block = PflController(params, UNLIMITED)
+    kp, kd = second_order_gains(UNLIMITED.damping_ratio, UNLIMITED.natural_frequency)
+    rng = np.random.default_rng(21)
+    worst = 0.0
+    for _ in range(100):
+        gamma, gamma_dot = random_gamma(rng, model)
+        state = state_from_gamma(model, gamma, gamma_dot)
+        alpha_d = state[6:8] + rng.normal(scale=0.3, size=2)
+        alpha_rate_d = rng.normal(size=2)
+        u = evaluate(block, state, alpha_d, alpha_rate_d, "alpha_acceleration_command")
+        np.testing.assert_allclose(u, kp * (alpha_d - state[6:8])
+                                   + kd * (alpha_rate_d - state[11:13]), rtol=1e-14)
+        tau = evaluate(block, state, alpha_d, alpha_rate_d)
+        alpha_ddot = velocity_derivatives(model, state, tau)[3:]
+        worst = max(worst, np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u))))
+    assert worst < 1e-8, worst
+
+
+def test_pfl_with_a_mismatched_model_is_not_exact():
+    plant_model = RobotModel(RobotParams())
+    block = PflController(RobotParams().scaled(1.2), UNLIMITED)
+    state = state_from_gamma(plant_model, *random_gamma(np.random.default_rng(1), plant_model))
+    u = evaluate(block, state, state[6:8] + 0.2, np.zeros(2), "alpha_acceleration_command")
+    tau = evaluate(block, state, state[6:8] + 0.2, np.zeros(2))
+    alpha_ddot = velocity_derivatives(plant_model, state, tau)[3:]
+    assert np.max(np.abs(alpha_ddot - u)) > 1e-3
+
+
+def test_printed_eq32_without_the_constraint_force_is_not_exact():
+    """Dropping A1ᵀλ (the paper's eq. 32 as printed) misses α̈ = u: why the exact form matters."""
+    from spherobot_drake.paper_model import paper_terms
+    params = RobotParams()
+    model = RobotModel(params)
+    gamma, gamma_dot = random_gamma(np.random.default_rng(4), model, max_theta=0.5)
+    terms = paper_terms(params, gamma, gamma_dot)
+    H, bias = terms.H, terms.bias
+    u = np.array([1.0, -2.0])
+    H11, H12, H21, H22 = H[:5, :5], H[:5, 5:], H[5:, :5], H[5:, 5:]
+    gamma1_ddot = np.linalg.solve(H11, -H12 @ u - bias[:5])
+    tau_printed = H21 @ gamma1_ddot + H22 @ u + bias[5:]
+    state = state_from_gamma(model, gamma, gamma_dot)
+    alpha_ddot = velocity_derivatives(model, state, tau_printed)[3:]
+    assert np.max(np.abs(alpha_ddot - u)) > 1e-2
+    exact = evaluate(PflController(params, UNLIMITED), state, state[6:8], state[11:13])
+    assert np.max(np.abs(velocity_derivatives(model, state, exact)[3:])) < 1e-12
+
+
+def test_torque_saturation_in_pfl_and_servo():
+    state = np.r_[0, 0, 1, np.zeros(10)]
+    limits = TorqueLimits(spar=0.5, pendulum=0.25)
+    pfl = PflController(RobotParams(), PflConfig(torque_limits=limits))
+    servo = ServoController(ServoConfig(torque_limits=limits))
+    for block in (pfl, servo):
+        tau = evaluate(block, state, [3.0, -3.0], [0.0, 0.0])
+        np.testing.assert_allclose(tau, [0.5, -0.25], rtol=0, atol=0)
+        small = evaluate(block, state, [1e-4, -1e-4], [0.0, 0.0])
+        assert np.all(np.abs(small) < [0.5, 0.25])
+
+
+def test_servo_is_the_pd_law():
+    config = ServoConfig(damping_ratio=0.7, natural_frequency=10.0, nominal_inertia=0.05)
+    kp, kd = config.gains()
+    assert (kp, kd) == pytest.approx((0.05 * 100.0, 0.05 * 2 * 0.7 * 10.0), rel=1e-15)
+    state = np.r_[0, 0, 1, np.zeros(10)]
+    state[6:8] = [0.1, -0.05]
+    state[11:13] = [0.2, 0.3]
+    tau = evaluate(ServoController(config), state, [0.12, -0.02], [0.0, 0.1])
+    np.testing.assert_allclose(tau, kp * np.array([0.02, 0.03]) + kd * np.array([-0.2, -0.2]),
+                               rtol=1e-14)
+
+
+def test_blocks_convert_to_autodiff_and_agree():
+    params = ODD
+    model = RobotModel(params)
+    state = state_from_gamma(model, *random_gamma(np.random.default_rng(9), model))
+    for block in (PflController(params, PflConfig(natural_frequency=9.0)),
+                  ServoController(ServoConfig(natural_frequency=7.0))):
+        block_ad = block.ToAutoDiffXd()
+        assert block_ad.kp == block.kp and block_ad.kd == block.kd
+        expected = evaluate(block, state, state[6:8] + 0.01, [0.1, 0.0])
+        context = block_ad.CreateDefaultContext()
+        block_ad.GetInputPort("alpha_desired").FixValue(context, state[6:8] + 0.01)
+        block_ad.GetInputPort("alpha_rate_desired").FixValue(context, [0.1, 0.0])
+        block_ad.GetInputPort("state").FixValue(context, InitializeAutoDiff(state).ravel())
+        values = [v.value() for v in block_ad.GetOutputPort("actuation").Eval(context)]
+        np.testing.assert_allclose(values, expected, rtol=1e-13)
+
+
+def test_bad_configuration_and_nan_commands_are_clear_errors():
+    with pytest.raises(ValueError, match="natural_frequency"):
+        PflController(RobotParams(), PflConfig(natural_frequency=-1.0))
+    with pytest.raises(ValueError, match="torque_limits.spar"):
+        TorqueLimits(spar=float("nan"))
+    with pytest.raises(ValueError, match="nominal_inertia"):
+        ServoController(ServoConfig(nominal_inertia=0.0))
+    with pytest.raises(ValueError, match="alpha_desired"):
+        evaluate(PflController(), np.r_[0, 0, 1, np.zeros(10)], [np.nan, 0.0], [0.0, 0.0])
