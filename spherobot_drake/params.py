@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence, Set
 from typing import Any
 
 __all__ = ["RobotParams"]
@@ -121,7 +121,32 @@ def load_params_yaml(*, text: str | None = None, filename: str | None = None,
             loaded = yaml_load_typed(data=text, **kwargs)
     except (RuntimeError, TypeError) as error:
         raise ValueError(f"robot parameters YAML: {error}") from None
+    except KeyError:
+        raise ValueError(
+            f"robot parameters YAML: no key {child_name!r} at the top level") from None
+    except ValueError as error:
+        # Drake's loader says "could not convert string to float" without naming the key.
+        raise ValueError(f"robot parameters YAML: {_unconvertible_key(text, filename, child_name)}"
+                         f"{error}") from None
     return RobotParams(**dataclasses.asdict(loaded))
+
+
+def _unconvertible_key(text: str | None, filename: str | None, child_name: str | None) -> str:
+    """``"key = value: "`` for the first entry that ``float()`` rejects, else ``""``."""
+    from pydrake.common.yaml import yaml_load
+    try:
+        document = yaml_load(data=text) if filename is None else yaml_load(filename=filename)
+        if child_name is not None:
+            document = document[child_name]
+        for key, value in document.items():
+            for item in (value if isinstance(value, list) else [value]):
+                try:
+                    float(item)
+                except (TypeError, ValueError):
+                    return f"{key} = {value!r}: "
+    except Exception:  # only to improve a message; the original error is raised anyway
+        pass
+    return ""
 
 
 def params_yaml_schema() -> type:
@@ -158,29 +183,35 @@ def _require(name: str, ok: bool, value: Any, allowed: str) -> None:
         raise ValueError(f"RobotParams.{name} = {value!r} is invalid; allowed: {allowed}")
 
 
-def _as_finite_float(name: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"RobotParams.{name} = {value!r} is invalid; allowed: a finite number")
+def _to_float(value: Any) -> float | None:
+    """``float(value)`` for a real number; ``None`` for bools, strings and non-numbers."""
+    # float("0.2") and float(True) would succeed; numpy bools have dtype kind "b".
+    if isinstance(value, (bool, str, bytes)) or getattr(getattr(value, "dtype", None), "kind",
+                                                        None) == "b":
+        return None
     try:
-        number = float(value)
+        return float(value)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"RobotParams.{name} = {value!r} is invalid; allowed: a finite number") from None
-    _require(name, math.isfinite(number), value, "a finite number")
+        return None
+
+
+def _as_finite_float(name: str, value: Any) -> float:
+    number = _to_float(value)
+    _require(name, number is not None and math.isfinite(number), value, "a finite number")
     return number
 
 
 def _as_inertia(name: str, value: Any) -> tuple[float, float, float]:
     allowed = "three finite principal moments > 0 with each <= the sum of the other two"
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) and not hasattr(
-            value, "__len__"):
+    # Sets and mappings have no order (or the wrong elements), so they cannot name Ixx, Iyy, Izz.
+    if isinstance(value, (str, bytes, Mapping, Set)) or not isinstance(
+            value, Sequence) and not hasattr(value, "__len__"):
         _require(name, False, value, allowed)
-    moments = list(value)
-    _require(name, len(moments) == 3, value, allowed)
     try:
-        moments = [float(m) for m in moments]
-    except (TypeError, ValueError):
-        _require(name, False, value, allowed)
+        moments = [_to_float(m) for m in value]
+    except TypeError:  # e.g. a 0-d numpy array
+        moments = []
+    _require(name, len(moments) == 3 and None not in moments, value, allowed)
     _require(name, all(math.isfinite(m) and m > 0.0 for m in moments), value, allowed)
     a, b, c = moments
     tolerance = 1e-12 * (a + b + c)
