@@ -1,0 +1,151 @@
+"""Tilt of the pendulum versus acceleration of the robot (eq. 13–18), pure numpy.
+
+The 1-D relation (MODEL.md, "1-D relation between tilt and acceleration"): rolling straight
+with the pendulum held at a fixed angle ``β1`` from the vertical,
+
+    a = r m_P g d sin β1 / (J + M r² − m_P r d cos β1),
+
+``M`` the total mass, ``J`` the moment of inertia about the rolling axis of what rolls with
+the shell. The robot accelerates toward the side the pendulum's mass is moved to.
+
+Every function accepts floats and Drake ``AutoDiffXd`` scalars (only ``np.sin``, ``np.cos``,
+``np.sqrt``, ``np.arcsin``, ``np.arctan2``, ``np.arccos`` and arithmetic; branches test values).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from pydrake.autodiffutils import ExtractValue
+
+from ..params import RobotParams
+from ..rotations import wrap_to_pi
+
+__all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_direction",
+           "rolling_inertia", "peak_acceleration_tilt", "tilt_slope", "planar_magnitude"]
+
+_AXES = ("x", "y")
+
+
+def rolling_inertia(params: RobotParams, axis: str = "y") -> float:
+    """``J`` [kg·m²] of what rolls with the shell when the robot rolls along the shell's ``axis``.
+
+    ``axis="y"``: rolling about the spar axis (shell x), the spar stays with the pendulum, so
+    ``J = shell_inertia[0]``. ``axis="x"``: rolling about the shell's y axis, the spar turns
+    with the shell, so ``J = shell_inertia[1] + spar_inertia[1]``.
+    """
+    if axis == "y":
+        return params.shell_inertia[0]
+    if axis == "x":
+        return params.shell_inertia[1] + params.spar_inertia[1]
+    raise ValueError(f"axis = {axis!r} is invalid; allowed: one of {_AXES}")
+
+
+def tilt_acceleration(params: RobotParams, beta1: Any, axis: str = "y") -> Any:
+    """Acceleration ``a`` [m/s²] of the robot for a pendulum tilt ``beta1`` [rad] (eq. 13–16).
+
+    ``a = r m_P g d sin β1 / (J + M r² − m_P r d cos β1)`` with ``J = rolling_inertia(axis)``;
+    ``a`` points toward the side the pendulum's mass is lifted to.
+    """
+    J = rolling_inertia(params, axis)
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    inertia = J + params.total_mass * r * r
+    return r * m * g * d * np.sin(beta1) / (inertia - m * r * d * np.cos(beta1))
+
+
+def tilt_slope(params: RobotParams, axis: str = "y") -> float:
+    """Small-tilt slope ``k = da/dβ1`` at 0 [m/s² per rad]: ``a ≈ k β1`` (the paper's eq. 17)."""
+    J = rolling_inertia(params, axis)
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    return r * m * g * d / (J + params.total_mass * r * r - m * r * d)
+
+
+def peak_acceleration_tilt(params: RobotParams) -> float:
+    """Tilt ``β* = acos(m_P r d / (J + M r²))`` [rad] of the largest reachable acceleration.
+
+    ``J = shell_inertia[0]``. ``a(β1)`` rises on ``[0, β*]`` and falls beyond it.
+    """
+    r, m, d = params.radius, params.pendulum_mass, params.pendulum_offset
+    return float(np.arccos(m * r * d / (params.shell_inertia[0] + params.total_mass * r * r)))
+
+
+class TiltSolution(NamedTuple):
+    """Result of :func:`tilt_for_acceleration`."""
+
+    beta1: Any        #: tilt [rad], in ``[0, max_tilt]``
+    saturated: bool   #: True when the demand needed more than the allowed tilt
+
+
+def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> TiltSolution:
+    """Tilt ``β1`` [rad] that gives the acceleration magnitude ``accel`` [m/s²] (eq. 17, exact).
+
+    Exact inverse of :func:`tilt_acceleration` with ``axis="y"``, i.e. with
+    ``J = shell_inertia[0]`` (rolling along the shell's y, about the spar axis); for other
+    directions it is an approximation (the paper uses one relation for all directions).
+    From ``r m_P d (g sin β + a cos β) = a (J + M r²)``::
+
+        β1 = asin(a (J + M r²) / (r m_P d sqrt(g² + a²))) − atan2(a, g),
+
+    the smaller root (``a(β)`` rises up to ``β* = peak_acceleration_tilt``). The result is
+    clipped to ``[0, max_tilt]``; ``accel <= 0`` gives 0. A demand beyond what any tilt can
+    give (asin argument > 1) returns ``min(max_tilt, β*)``, saturated.
+
+    Args:
+        accel: desired acceleration magnitude [m/s²] (float or AutoDiffXd).
+        max_tilt: largest allowed tilt [rad], > 0.
+
+    Returns:
+        ``TiltSolution(beta1, saturated)``.
+    """
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    inertia = params.shell_inertia[0] + params.total_mass * r * r
+    a_value = _value(accel)
+    if not np.isfinite(a_value):
+        raise ValueError(f"accel = {a_value!r} is invalid; allowed: a finite number")
+    if a_value <= 0.0:
+        return TiltSolution(0.0 * accel, False)
+    argument = accel * inertia / (r * m * d * np.sqrt(g * g + accel * accel))
+    if _value(argument) >= 1.0:
+        return TiltSolution(0.0 * accel + min(max_tilt, peak_acceleration_tilt(params)), True)
+    beta1 = np.arcsin(argument) - np.arctan2(accel, g)
+    if _value(beta1) > max_tilt:
+        return TiltSolution(0.0 * accel + max_tilt, True)
+    return TiltSolution(beta1, False)
+
+
+def tilt_direction(u_d: Any, v_d: Any) -> Any:
+    """Tilt direction ``β2`` [rad] for a desired acceleration ``(u_d, v_d)`` [m/s²], frame I.
+
+    **Convention (differs from the printed eq. 18 by −π/2).** With ``R_IP,d = Rz(β2) Rx(β1)``
+    (eq. 20) the pendulum's mass, at ``−d R_IP,d e_z``, lies horizontally along
+    ``(−sin β2, cos β2)``. The robot accelerates toward the mass, so for it to accelerate along
+    ``(u_d, v_d)``::
+
+        β2 = atan2(v_d, u_d) − π/2          (wrapped to [−π, π))
+
+    The printed ``β2 = atan2(v_d, u_d)`` would send the robot 90° off the command
+    (MODEL.md, Controller stage 1). For ``(u_d, v_d) = (0, 0)`` (no tilt, β2 irrelevant) the
+    result is ``−π/2`` with zero derivatives.
+    """
+    if _value(u_d) == 0.0 and _value(v_d) == 0.0:
+        return 0.0 * u_d - 0.5 * np.pi
+    return wrap_to_pi(np.arctan2(v_d, u_d) - 0.5 * np.pi)
+
+
+def planar_magnitude(u: Any, v: Any) -> Any:
+    """``sqrt(u² + v²)``, with value 0 and zero derivatives at the origin (AutoDiff-safe)."""
+    if _value(u) == 0.0 and _value(v) == 0.0:
+        return 0.0 * u
+    return np.sqrt(u * u + v * v)
+
+
+def _value(x: Any) -> float:
+    """The float value of a float or AutoDiffXd scalar."""
+    return x.value() if hasattr(x, "value") else float(x)
+
+
+def _values(vector: Any) -> np.ndarray:
+    """Float values of a float or AutoDiffXd vector (for finiteness checks)."""
+    vector = np.asarray(vector)
+    return ExtractValue(vector).reshape(-1) if vector.dtype == object else vector
