@@ -1,0 +1,160 @@
+"""Desired pendulum tilt -> desired actuator angles and rates (eq. 20–28).
+
+``R_IP,d = Rz(β2) Rx(β1)`` (eq. 20) is the pendulum attitude wanted in the inertial frame.
+Seen from the shell it is ``R = R_ISᵀ R_IP,d`` (eq. 24–25), written ``Rx(αD) Ry(αP) Rz(αv)``
+(eq. 26) with a virtual angle ``αv`` about the pendulum's own axis that does not matter. Only
+the third column ``n = R e_z = R_ISᵀ z_d`` (the pendulum axis seen from the shell) enters:
+
+    n = (sin αP, −sin αD cos αP, cos αD cos αP),
+    αD,d = atan2(−n_y, n_z),   αP,d = atan2(n_x, sqrt(n_y² + n_z²))      (eq. 27–28)
+
+(the printed eq. 28 uses the first row, ``sqrt(R11² + R12²)``, which equals ``ρ`` here).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ..dynamics import STATE_SIZE, StateIndex
+from ..plant import SCALAR_TYPES, check_finite
+from ..rotations import cross3, nearest_branch, rot_x, rot_z, rotation_from_quaternion
+from .gains import require_positive_finite
+from .tilt import _value, _values
+
+__all__ = ["actuator_angles_for_tilt", "pendulum_axis_desired", "PendulumAngleMapper",
+           "PendulumAngleMapper_", "GIMBAL_LOCK_GUARD"]
+
+#: Default floor on ``ρ = sqrt(n_y² + n_z²) = |cos αP|`` in the rate formulas [-]. Below it
+#: (within 0.057° of the gimbal lock ``αP = ±π/2``) ``α̇D,d = (n_y ṅ_z − n_z ṅ_y)/(ρ·guard)``
+#: instead of ``/ρ²``, so ``|α̇D,d| <= |ṅ| / guard`` stays finite (continuous at ρ = guard).
+GIMBAL_LOCK_GUARD = 1e-3
+
+#: ``ρ`` below which the mechanism counts as exactly at the gimbal lock [-] (round-off level):
+#: αD is then undefined and ``αD,d`` holds the present αD.
+_LOCKED = 1e-12
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+
+
+def pendulum_axis_desired(beta1: Any, beta2: Any) -> np.ndarray:
+    """``z_d = Rz(β2) Rx(β1) e_z`` = ``(sin β2 sin β1, −cos β2 sin β1, cos β1)``, frame I."""
+    return rot_z(beta2) @ (rot_x(beta1) @ _E_Z)
+
+
+def actuator_angles_for_tilt(R_IS: np.ndarray, omega_S: np.ndarray, beta1: Any, beta2: Any,
+                             alpha_now: np.ndarray,
+                             guard: float = GIMBAL_LOCK_GUARD) -> tuple[np.ndarray, np.ndarray]:
+    """Desired actuator angles and rates for a desired tilt (eq. 20–28).
+
+    Args:
+        R_IS: shell orientation (shell -> inertial), 3×3.
+        omega_S: shell angular velocity [rad/s], expressed in I.
+        beta1, beta2: desired tilt magnitude and direction [rad] (see ``tilt.tilt_direction``).
+        alpha_now: present ``(αD, αP)`` [rad], continuous (not wrapped).
+        guard: floor on ``ρ = sqrt(n_y² + n_z²)`` in the rates (see ``GIMBAL_LOCK_GUARD``).
+
+    Returns:
+        ``(alpha_d, alpha_rate_d)``: ``(αD,d, αP,d)`` [rad], each moved to the ``2πk`` branch
+        nearest ``alpha_now`` (continuous-rotation joints), and their rates [rad/s] with the
+        tilt held fixed: ``ṅ = −R_ISᵀ (ω_S × z_d)``,
+        ``α̇D = (n_y ṅ_z − n_z ṅ_y) / ρ²``, ``α̇P = ṅ_x ρ − n_x ρ̇`` (``n_x² + ρ² = 1``),
+        ``ρ̇ = (n_y ṅ_y + n_z ṅ_z) / ρ``; for ``ρ < guard`` one factor ρ of ``ρ²`` is replaced
+        by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``) αD is undefined and
+        ``αD,d`` holds the present αD.
+    """
+    z_d = pendulum_axis_desired(beta1, beta2)
+    R_SI = np.asarray(R_IS).T
+    n = R_SI @ z_d
+    n_dot = -(R_SI @ cross3(omega_S, z_d))
+    rho_squared = n[1] * n[1] + n[2] * n[2]
+    rho_value = np.sqrt(_value(rho_squared))
+    if rho_value < _LOCKED:
+        alpha_D = alpha_now[0] + 0.0 * n[1]
+        rho = 0.0 * n[1]
+        rho_value = 0.0
+    else:
+        alpha_D = nearest_branch(np.arctan2(-n[1], n[2]), alpha_now[0])
+        rho = np.sqrt(rho_squared)
+    alpha_P = nearest_branch(np.arctan2(n[0], rho), alpha_now[1])
+    cross = n[1] * n_dot[2] - n[2] * n_dot[1]   # ~ ρ |ṅ|
+    if rho_value >= guard:
+        rate_D = cross / rho_squared
+        rho_dot = (n[1] * n_dot[1] + n[2] * n_dot[2]) / rho
+    elif rho_value > 0.0:
+        # Near the gimbal lock: one ρ in the denominator floored at `guard`, so
+        # |α̇D| <= |ṅ| / guard; ρ̇ (a projection of ṅ, bounded by |ṅ|) stays exact.
+        rate_D = cross / (rho * guard)
+        rho_dot = (n[1] * n_dot[1] + n[2] * n_dot[2]) / rho
+    else:
+        rate_D = 0.0 * cross
+        rho_dot = 0.0 * cross
+    rate_P = n_dot[0] * rho - n[0] * rho_dot
+    return np.array([alpha_D, alpha_P]), np.array([rate_D, rate_P])
+
+
+@TemplateSystem.define("PendulumAngleMapper_", T_list=SCALAR_TYPES)
+def PendulumAngleMapper_(T):
+    """Templated angle mapper; use :data:`PendulumAngleMapper` for ``float``."""
+
+    class Impl(LeafSystem_[T]):
+        """Desired tilt (β1, β2) -> desired actuator angles and rates (paper eq. 20–28).
+
+        Ports:
+            input ``tilt`` (2): ``(β1, β2)`` [rad]; ``R_IP,d = Rz(β2) Rx(β1)`` (eq. 20),
+                β2 in the convention of ``tilt.tilt_direction``.
+            input ``state`` (13): plant state (``dynamics.StateIndex``); uses ``R_IS`` (from
+                the quaternion), ``ω_S`` [rad/s] in I and the present ``(αD, αP)``.
+            output ``alpha_desired`` (2): ``(αD,d, αP,d)`` [rad], on the branch nearest the
+                present actuator angles (continuous-rotation joints, MODEL.md).
+            output ``alpha_rate_desired`` (2): ``(α̇D,d, α̇P,d)`` [rad/s] for a fixed tilt,
+                finite near the gimbal lock ``αP = ±π/2`` (``ρ`` floored at ``gimbal_lock_guard``).
+            Both outputs are direct feedthrough (no state).
+
+        Args:
+            gimbal_lock_guard: floor on ``ρ = |cos αP,d|`` in the rate formulas [-], in (0, 1).
+
+        A non-finite input raises ``plant.NonFiniteStateError``.
+        """
+
+        def _construct(self, gimbal_lock_guard: float = GIMBAL_LOCK_GUARD,
+                       converter=None) -> None:
+            LeafSystem_[T].__init__(self, converter=converter)
+            guard = require_positive_finite("PendulumAngleMapper.gimbal_lock_guard",
+                                            gimbal_lock_guard)
+            if guard >= 1.0:
+                raise ValueError(f"PendulumAngleMapper.gimbal_lock_guard = {guard!r} is "
+                                 "invalid; allowed: 0 < gimbal_lock_guard < 1")
+            self.gimbal_lock_guard = guard
+            self.tilt_port = self.DeclareVectorInputPort("tilt", 2)
+            self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
+            self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
+            self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
+
+        def _construct_copy(self, other, converter=None) -> None:
+            Impl._construct(self, other.gimbal_lock_guard, converter=converter)
+
+        def _map(self, context) -> tuple[np.ndarray, np.ndarray]:
+            tilt = self.tilt_port.Eval(context)
+            state = self.state_port.Eval(context)
+            time = _value(context.get_time())
+            check_finite("tilt input", _values(tilt), time, ("beta1", "beta2"))
+            check_finite("state input", _values(state), time)
+            R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
+            return actuator_angles_for_tilt(R_IS, state[StateIndex.OMEGA], tilt[0], tilt[1],
+                                            state[StateIndex.ALPHA], self.gimbal_lock_guard)
+
+        def _calc_alpha(self, context, output) -> None:
+            output.SetFromVector(self._map(context)[0])
+
+        def _calc_alpha_rate(self, context, output) -> None:
+            output.SetFromVector(self._map(context)[1])
+
+    return Impl
+
+
+PendulumAngleMapper = PendulumAngleMapper_[None]
+
