@@ -111,6 +111,9 @@ def load_params_yaml(*, text: str | None = None, filename: str | None = None,
     from pydrake.common.yaml import yaml_load_typed
     if (text is None) == (filename is None):
         raise ValueError("give exactly one of text= or filename=")
+    if text is not None and not text.strip():  # Drake would say "expected str ..., not NoneType"
+        raise ValueError("robot parameters YAML: the text is empty; allowed: a mapping of "
+                         "parameter names to values ('{}' for all defaults)")
     kwargs: dict[str, Any] = {"schema": _yaml_schema()}
     if child_name is not None:
         kwargs["child_name"] = child_name
@@ -119,30 +122,32 @@ def load_params_yaml(*, text: str | None = None, filename: str | None = None,
             loaded = yaml_load_typed(filename=filename, **kwargs)
         else:
             loaded = yaml_load_typed(data=text, **kwargs)
-    except (RuntimeError, TypeError) as error:
-        raise ValueError(f"robot parameters YAML: {error}") from None
     except KeyError:
         raise ValueError(
             f"robot parameters YAML: no key {child_name!r} at the top level") from None
-    except ValueError as error:
-        # Drake's loader says "could not convert string to float" without naming the key.
-        raise ValueError(f"robot parameters YAML: {_unconvertible_key(text, filename, child_name)}"
+    except (RuntimeError, TypeError, ValueError) as error:
+        # Drake's messages do not always name the key ("could not convert string to float").
+        raise ValueError(f"robot parameters YAML: {_offending_key(text, filename, child_name)}"
                          f"{error}") from None
     return RobotParams(**dataclasses.asdict(loaded))
 
 
-def _unconvertible_key(text: str | None, filename: str | None, child_name: str | None) -> str:
-    """``"key = value: "`` for the first entry that ``float()`` rejects, else ``""``."""
+def _offending_key(text: str | None, filename: str | None, child_name: str | None) -> str:
+    """``"key = value: "`` for the first entry of the wrong shape or not a number, else ``""``."""
     from pydrake.common.yaml import yaml_load
     try:
         document = yaml_load(data=text) if filename is None else yaml_load(filename=filename)
         if child_name is not None:
             document = document[child_name]
         for key, value in document.items():
+            if (key in _INERTIA_FIELDS) != isinstance(value, list):
+                return f"{key} = {value!r}: "
             for item in (value if isinstance(value, list) else [value]):
                 try:
                     float(item)
                 except (TypeError, ValueError):
+                    return f"{key} = {value!r}: "
+                if isinstance(item, bool):
                     return f"{key} = {value!r}: "
     except Exception:  # only to improve a message; the original error is raised anyway
         pass
