@@ -1,0 +1,234 @@
+"""Controller stage 1: desired acceleration in task space -> pendulum tilt (eq. 17–19).
+
+Three laws give the desired acceleration ``a_d = (u_d, v_d)`` [m/s²] in the inertial x–y
+plane; the tilt then follows from the 1-D relation (``tilt.tilt_for_acceleration``) and the
+direction convention of ``tilt.tilt_direction``.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
+from ..params import RobotParams
+from ..plant import SCALAR_TYPES, check_finite
+from .gains import require_positive_finite, second_order_gains
+from .tilt import _value, _values, planar_magnitude, tilt_direction, tilt_for_acceleration
+
+__all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
+           "trajectory_acceleration", "setpoint_acceleration"]
+
+MODES = ("velocity", "trajectory", "setpoint")
+_REFERENCE_LABELS = ("p_ref_x", "p_ref_y", "v_ref_x", "v_ref_y", "a_ref_x", "a_ref_y")
+
+
+# No `from __future__ import annotations` here: yaml_load_typed needs real (not string)
+# field types.
+@dataclasses.dataclass
+class TaskSpaceConfig:
+    """Settings of :class:`TaskSpaceController` (loadable with ``yaml_load_typed``).
+
+    Fields:
+        mode: ``"velocity"`` (direction control, PID on the velocity error), ``"trajectory"``
+            (eq. 19) or ``"setpoint"`` (speed-limited PD to ``p_ref``).
+        damping_ratio: ζ [-], > 0, of the designed task-space loop.
+        natural_frequency: ωn [rad/s], > 0. Trajectory/setpoint: ``(Kp, Kd) = (ωn², 2ζωn)``;
+            velocity: ``(Ki, Kp) = (ωn², 2ζωn)`` (loop ``s² + Kp s + Ki`` around ``v̇ ≈ a_d``).
+            Keep ωn well below the actuator loop's (stage 2) natural frequency.
+        max_tilt: largest pendulum tilt β1 [rad], 0 < max_tilt <= π/2. With the default
+            robot, 0.5 rad gives about 1.4 m/s².
+        max_speed: speed limit of setpoint mode [m/s], > 0.
+        velocity_derivative_gain: Kd [-] on the velocity error's rate in velocity mode, >= 0
+            (0: PI only, the default).
+        derivative_filter_time_constant: τ [s], > 0, of the first-order filter that estimates
+            the robot's acceleration for the derivative term (used only when Kd > 0).
+
+    The defaults suit the paper's experiments: a step to (0.15, 0.15) m/s in velocity mode
+    (PI with ζ = 1, ωn = 1 rad/s: Kp = 2 1/s, Ki = 1 1/s², no saturation), and the 2 m,
+    0.05 Hz circle in trajectory mode (Kp = 1 1/s², Kd = 2 1/s; the initial 2 m error
+    saturates the tilt briefly).
+    """
+
+    mode: str = "trajectory"
+    damping_ratio: float = 1.0
+    natural_frequency: float = 1.0
+    max_tilt: float = 0.5
+    max_speed: float = 0.3
+    velocity_derivative_gain: float = 0.0
+    derivative_filter_time_constant: float = 0.05
+
+    def validate(self) -> "TaskSpaceConfig":
+        """Raise ``ValueError`` naming the first invalid field; return ``self``."""
+        if self.mode not in MODES:
+            raise ValueError(f"TaskSpaceConfig.mode = {self.mode!r} is invalid; allowed: "
+                             f"one of {MODES}")
+        second_order_gains(self.damping_ratio, self.natural_frequency)
+        tilt = require_positive_finite("TaskSpaceConfig.max_tilt", self.max_tilt)
+        if tilt > 0.5 * math.pi:
+            raise ValueError(f"TaskSpaceConfig.max_tilt = {self.max_tilt!r} is invalid; "
+                             "allowed: 0 < max_tilt <= pi/2")
+        require_positive_finite("TaskSpaceConfig.max_speed", self.max_speed)
+        require_positive_finite("TaskSpaceConfig.velocity_derivative_gain",
+                                self.velocity_derivative_gain, allow_zero=True)
+        require_positive_finite("TaskSpaceConfig.derivative_filter_time_constant",
+                                self.derivative_filter_time_constant)
+        return self
+
+
+def trajectory_acceleration(reference: np.ndarray, position: np.ndarray, velocity: np.ndarray,
+                            kp: float, kd: float) -> np.ndarray:
+    """Eq. 19: ``a_d = a_ref + Kd (v_ref − v) + Kp (p_ref − p)`` [m/s²], inertial frame.
+
+    ``reference = [p_ref (2), v_ref (2), a_ref (2)]``.
+    """
+    return reference[4:6] + kd * (reference[2:4] - velocity) + kp * (reference[0:2] - position)
+
+
+def setpoint_acceleration(target: np.ndarray, position: np.ndarray, velocity: np.ndarray,
+                          kp: float, kd: float, max_speed: float) -> np.ndarray:
+    """Speed-limited PD to a fixed point: ``a_d = Kd (sat(Kp/Kd (p_ref − p), v_max) − v)``.
+
+    ``sat`` scales a vector down to length ``max_speed`` [m/s] keeping its direction, so the
+    robot approaches like the PD (critically damped for ζ = 1, no overshoot) but cruises at
+    ``max_speed`` when far away. Result [m/s²], inertial frame.
+    """
+    speed_command = (kp / kd) * (target - position)
+    speed = _value(planar_magnitude(speed_command[0], speed_command[1]))
+    if speed > max_speed:
+        speed_command = speed_command * (max_speed / planar_magnitude(*speed_command))
+    return kd * (speed_command - velocity)
+
+
+@TemplateSystem.define("TaskSpaceController_", T_list=SCALAR_TYPES)
+def TaskSpaceController_(T):
+    """Templated stage-1 controller; use :data:`TaskSpaceController` for ``float``."""
+
+    class Impl(LeafSystem_[T]):
+        """Task-space controller: reference and state -> pendulum tilt (paper eq. 17–19).
+
+        Laws (``config.mode``), with ``p = (x, y)`` and ``v = planar_velocity`` (eq. 9):
+
+        - ``"trajectory"`` (eq. 19): ``a_d = a_ref + Kd (v_ref − v) + Kp (p_ref − p)``.
+        - ``"setpoint"``: ``a_d = Kd (sat(Kp/Kd (p_ref − p), max_speed) − v)``; ``v_ref``,
+          ``a_ref`` are ignored.
+        - ``"velocity"`` (direction control): ``e = v_ref − v``,
+          ``a_d = a_ref + Kp e + Ki ξ + Kd ė̂`` with ``ξ̇ = e`` (continuous state ``ξ`` [m]).
+          ``ė̂ = a_ref − v̇̂``, ``v̇̂ = (v − z)/τ``, ``ż = (v − z)/τ``: a first-order filtered
+          derivative of the measured velocity (state ``z`` [m/s], only when Kd > 0; filtering
+          ``v`` rather than ``e`` avoids a kick at reference steps).
+          **Anti-windup** (conditional integration): ``ξ̇ = 0`` while the tilt is saturated and
+          the error pushes further into saturation (``a_d · e > 0``); otherwise ``ξ̇ = e``.
+
+        Then ``β1 = tilt_for_acceleration(|a_d|)`` limited to ``max_tilt`` (eq. 17, exact 1-D
+        inverse) and ``β2 = tilt_direction(u_d, v_d)`` (eq. 18 with the project's convention:
+        the robot accelerates toward ``a_d``). Saturation keeps the direction.
+
+        Ports:
+            input ``reference`` (6): ``[p_ref (2) m, v_ref (2) m/s, a_ref (2) m/s²]``, frame I.
+            input ``state`` (13): plant state (``dynamics.StateIndex``).
+            output ``tilt`` (2): ``(β1, β2)`` [rad].
+            output ``acceleration_desired`` (2): ``(u_d, v_d)`` [m/s²], frame I, before the
+                tilt limit.
+            Both outputs are direct feedthrough of both inputs.
+
+        Continuous state: ``ξ`` (2) in velocity mode, plus ``z`` (2) when Kd > 0; none in the
+        other modes. A non-finite input raises ``plant.NonFiniteStateError``.
+        """
+
+        def _construct(self, config: TaskSpaceConfig | None = None,
+                       params: RobotParams | None = None, converter=None) -> None:
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.config = (config if config is not None else TaskSpaceConfig()).validate()
+            self.params = params if params is not None else RobotParams()
+            self.model = RobotModel(self.params)
+            c = self.config
+            self.mode = c.mode
+            if c.mode == "velocity":
+                self.ki, self.kp = second_order_gains(c.damping_ratio, c.natural_frequency)
+            else:
+                self.kp, self.kd = second_order_gains(c.damping_ratio, c.natural_frequency)
+            self.velocity_kd = c.velocity_derivative_gain
+            self.has_filter = c.mode == "velocity" and self.velocity_kd > 0.0
+            state_size = (2 + 2 * self.has_filter) if c.mode == "velocity" else 0
+            if state_size:
+                self.DeclareContinuousState(state_size)
+            self.reference_port = self.DeclareVectorInputPort("reference", 6)
+            self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
+            self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
+            self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
+
+        def _construct_copy(self, other, converter=None) -> None:
+            Impl._construct(self, other.config, other.params, converter=converter)
+
+        # --- control law ---------------------------------------------------------------
+        def _inputs(self, context):
+            reference = self.reference_port.Eval(context)
+            state = self.state_port.Eval(context)
+            time = _value(context.get_time())
+            check_finite("reference input", _values(reference), time, _REFERENCE_LABELS)
+            check_finite("state input", _values(state), time)
+            return reference, state
+
+        def _acceleration(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None."""
+            reference, state = self._inputs(context)
+            position = state[StateIndex.X:StateIndex.Y + 1]
+            velocity = planar_velocity(self.model, state[StateIndex.OMEGA])
+            if self.mode == "trajectory":
+                return trajectory_acceleration(reference, position, velocity, self.kp,
+                                               self.kd), None, velocity
+            if self.mode == "setpoint":
+                return setpoint_acceleration(reference[0:2], position, velocity, self.kp,
+                                             self.kd, self.config.max_speed), None, velocity
+            xc = context.get_continuous_state_vector().CopyToVector()
+            error = reference[2:4] - velocity
+            accel = reference[4:6] + self.kp * error + self.ki * xc[0:2]
+            if self.has_filter:
+                tau = self.config.derivative_filter_time_constant
+                accel_estimate = (velocity - xc[2:4]) / tau
+                accel = accel + self.velocity_kd * (reference[4:6] - accel_estimate)
+            return accel, error, velocity
+
+        def _tilt(self, accel: np.ndarray):
+            magnitude = planar_magnitude(accel[0], accel[1])
+            beta1, saturated = tilt_for_acceleration(self.params, magnitude,
+                                                     self.config.max_tilt)
+            return np.array([beta1, tilt_direction(accel[0], accel[1])]), saturated
+
+        # --- outputs and dynamics ---------------------------------------------------------
+        def _calc_tilt(self, context, output) -> None:
+            output.SetFromVector(self._tilt(self._acceleration(context)[0])[0])
+
+        def _calc_acceleration(self, context, output) -> None:
+            output.SetFromVector(self._acceleration(context)[0])
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            if self.mode != "velocity":
+                return
+            accel, error, velocity = self._acceleration(context)
+            _, saturated = self._tilt(accel)
+            if saturated and _value(accel @ error) > 0.0:
+                integral_rate = 0.0 * error
+            else:
+                integral_rate = error
+            if self.has_filter:
+                xc = context.get_continuous_state_vector().CopyToVector()
+                tau = self.config.derivative_filter_time_constant
+                rates = np.concatenate([integral_rate, (velocity - xc[2:4]) / tau])
+            else:
+                rates = integral_rate
+            derivatives.get_mutable_vector().SetFromVector(rates)
+
+        def integral_state(self, context) -> np.ndarray:
+            """The integral ``ξ = ∫ e dt`` [m] (velocity mode), a copy."""
+            if self.mode != "velocity":
+                raise ValueError(f"integral_state: mode = {self.mode!r} has no integrator")
+            return context.get_continuous_state_vector().CopyToVector()[0:2]
+
+    return Impl
+
+
+TaskSpaceController = TaskSpaceController_[None]
