@@ -7,6 +7,7 @@ shell, no-slip constraint eliminated) and reports the paper's γ coordinates as 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -15,12 +16,17 @@ from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
-           "STATE_NAMES"]
+           "STATE_NAMES", "SCALAR_TYPES", "check_finite"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets).
 STATE_NAMES = ("x [m]", "y [m]", "qw", "qx", "qy", "qz", "alpha_D [rad]", "alpha_P [rad]",
                "omega_x [rad/s]", "omega_y [rad/s]", "omega_z [rad/s]",
                "alpha_D_dot [rad/s]", "alpha_P_dot [rad/s]")
+
+
+#: Scalar types of every templated block: float and AutoDiffXd (for ``Linearize``). Symbolic
+#: ``Expression`` is left out because the blocks branch on values (saturation, unwrapping).
+SCALAR_TYPES = [float, AutoDiffXd]
 
 
 class NonFiniteStateError(RuntimeError):
@@ -36,7 +42,7 @@ def check_finite(name: str, values: np.ndarray, time: float, labels=None) -> Non
     raise NonFiniteStateError(f"non-finite {name} at t = {time:.6g} s: {where}")
 
 
-@TemplateSystem.define("SphericalRobotPlant_")
+@TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES)
 def SphericalRobotPlant_(T):
     """Templated plant; use :data:`SphericalRobotPlant` for ``float``."""
 

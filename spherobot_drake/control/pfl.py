@@ -17,6 +17,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import RobotModel, pfl_torque
 from ..params import RobotParams
+from ..plant import SCALAR_TYPES
 from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
                             declare_actuator_loop_ports, saturate_torque)
 from .gains import second_order_gains
@@ -43,7 +44,7 @@ class PflConfig:
         return second_order_gains(self.damping_ratio, self.natural_frequency)
 
 
-@TemplateSystem.define("PflController_")
+@TemplateSystem.define("PflController_", T_list=SCALAR_TYPES)
 def PflController_(T):
     """Templated PFL block; use :data:`PflController` for ``float``."""
 

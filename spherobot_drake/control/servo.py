@@ -11,6 +11,7 @@ import dataclasses
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ..plant import SCALAR_TYPES
 from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
                             declare_actuator_loop_ports, saturate_torque)
 from .gains import require_positive_finite, second_order_gains
@@ -42,7 +43,7 @@ class ServoConfig:
         return inertia * kp, inertia * kd
 
 
-@TemplateSystem.define("ServoController_")
+@TemplateSystem.define("ServoController_", T_list=SCALAR_TYPES)
 def ServoController_(T):
     """Templated servo block; use :data:`ServoController` for ``float``."""
 

@@ -1,0 +1,300 @@
+"""The closed loop of Fig. 3 as a Drake diagram, and ``simulate`` for the paper's scenarios.
+
+Block diagram (subsystem names in quotes)::
+
+    "reference" --reference--> "task_space" --tilt--> "angle_mapper" --alpha_desired,
+        alpha_rate_desired--> "actuator_controller" --actuation--> "plant" --state--> (all)
+
+``"actuator_controller"`` is the PFL block (eq. 29–33) or, if asked, the PD servo. Loggers
+(``LogVectorOutput``) are named ``"<signal>_log"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import LogVectorOutput
+from pydrake.trajectories import Trajectory
+
+from .control.angle_mapper import PendulumAngleMapper
+from .control.pfl import PflController
+from .control.servo import ServoController
+from .control.task_space import TaskSpaceController
+from .dynamics import RobotModel
+from .paper_model import gamma_from_state
+from .params import RobotParams
+from .plant import NonFiniteStateError, SphericalRobotPlant
+from .references import (CircleReference, ConstantVelocityReference, TrajectoryReference,
+                         WaypointReference)
+from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
+
+__all__ = ["build_closed_loop", "simulate", "SimulationResult", "default_simulator_config",
+           "make_reference", "make_actuator_controller", "task_space_mode_for",
+           "LOGGED_SIGNALS"]
+
+#: Logged signals: name -> (subsystem, output port).
+LOGGED_SIGNALS = {
+    "state": ("plant", "state"),
+    "reference": ("reference", "reference"),
+    "beta": ("task_space", "tilt"),
+    "acceleration_desired": ("task_space", "acceleration_desired"),
+    "alpha_desired": ("angle_mapper", "alpha_desired"),
+    "torque": ("actuator_controller", "actuation"),
+}
+
+_MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
+                       "trajectory": "trajectory", "waypoints": "setpoint"}
+
+
+def default_simulator_config() -> SimulatorConfig:
+    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-6, max step
+    0.02 s (meets the tracking targets; see the README's performance section)."""
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
+                           accuracy=1e-6, use_error_control=True)
+
+
+def task_space_mode_for(reference_kind: str) -> str:
+    """Stage-1 mode that matches a reference kind (velocity → velocity, waypoints →
+    setpoint, circle and trajectory → trajectory)."""
+    return _MODE_FOR_REFERENCE[reference_kind]
+
+
+def make_reference(scenario: Scenario, trajectory: Trajectory | None = None) -> System:
+    """The reference source (output ``reference`` = [p_ref, v_ref, a_ref]) of a scenario."""
+    kind = scenario.reference
+    if kind == "velocity":
+        return ConstantVelocityReference(scenario.velocity, start_time=scenario.velocity_start_time)
+    if kind == "circle":
+        c = scenario.circle
+        return CircleReference(c.radius, c.frequency, centre=c.centre, phase=c.phase)
+    if kind == "waypoints":
+        return WaypointReference(np.asarray(scenario.waypoints, float),
+                                 scenario.waypoint_tolerance)
+    if trajectory is None:
+        raise ValueError("Scenario.reference = 'trajectory' needs a Drake Trajectory of the 2-D "
+                         "position: simulate(scenario, trajectory=...)")
+    return TrajectoryReference(trajectory)
+
+
+def make_actuator_controller(params: RobotParams, controller: ControllerConfig) -> System:
+    """Stage 2: the PFL block (own model = params scaled by ``model_scale``) or the servo."""
+    if controller.stage2 == "pfl":
+        model_params = params if controller.model_scale == 1.0 else params.scaled(
+            controller.model_scale)
+        return PflController(model_params, controller.pfl)
+    if controller.stage2 == "servo":
+        return ServoController(controller.servo)
+    raise ValueError(f"ControllerConfig.stage2 = {controller.stage2!r} is unknown; allowed: "
+                     f"{', '.join(STAGE2_KINDS)}")
+
+
+def build_closed_loop(params: RobotParams | None = None, *, reference: System,
+                      task_space: System | None = None, angle_mapper: System | None = None,
+                      actuator_controller: System | None = None,
+                      controller: ControllerConfig | None = None, log_period: float = 0.02,
+                      with_loggers: bool = True) -> Diagram:
+    """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
+
+    Args:
+        params: the plant's parameters (defaults if None).
+        reference: a system with an output ``reference`` (6); if it has an input ``state``
+            (waypoints) it is fed the plant state.
+        task_space, angle_mapper, actuator_controller: blocks to use instead of the defaults
+            built from ``controller`` (any system with the same port names).
+        controller: gains for the default blocks; ``controller.task_space.mode`` must be set
+            when ``task_space`` is not given.
+        log_period: logger period [s] (0 = every integrator step).
+        with_loggers: add the ``LogVectorOutput`` sinks of :data:`LOGGED_SIGNALS`.
+
+    Returns:
+        The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
+        ``angle_mapper``, ``actuator_controller`` and ``<signal>_log``.
+    """
+    params = params if params is not None else RobotParams()
+    controller = controller if controller is not None else ControllerConfig()
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", SphericalRobotPlant(params))
+    blocks = {
+        "reference": reference,
+        "task_space": task_space or TaskSpaceController(controller.task_space, params),
+        "angle_mapper": angle_mapper or PendulumAngleMapper(),
+        "actuator_controller": actuator_controller or make_actuator_controller(params,
+                                                                               controller),
+    }
+    for name, system in blocks.items():
+        builder.AddNamedSystem(name, system)
+    state = plant.GetOutputPort("state")
+    ref, stage1, mapper, stage2 = (blocks[k] for k in ("reference", "task_space",
+                                                        "angle_mapper", "actuator_controller"))
+    for system in blocks.values():
+        if system.HasInputPort("state"):
+            builder.Connect(state, system.GetInputPort("state"))
+    builder.Connect(ref.GetOutputPort("reference"), stage1.GetInputPort("reference"))
+    builder.Connect(stage1.GetOutputPort("tilt"), mapper.GetInputPort("tilt"))
+    for port in ("alpha_desired", "alpha_rate_desired"):
+        builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
+    builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+    if with_loggers:
+        systems = {"plant": plant, **blocks}
+        for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
+            system = systems[system_name]
+            if system.HasOutputPort(port_name):
+                logger = LogVectorOutput(system.GetOutputPort(port_name), builder, log_period)
+                logger.set_name(f"{signal}_log")
+    diagram = builder.Build()
+    diagram.set_name("spherobot_closed_loop")
+    return diagram
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Logged signals of a closed-loop run; rows are samples at times ``t``.
+
+    Arrays (SI units, inertial frame unless said otherwise):
+        t (N,) [s]; state (N, 13) the plant state; gamma (N, 7), gamma_dot (N, 7) the paper's
+        coordinates (eq. 1); beta (N, 2) tilt (β1, β2) [rad]; acceleration_desired (N, 2)
+        [m/s²]; alpha_desired (N, 2) [rad]; torque (N, 2) [N·m]; p_ref, v_ref, a_ref (N, 2).
+    ``completed`` is False when the run stopped early; ``message`` then says why.
+    """
+
+    scenario: str
+    t: np.ndarray
+    state: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    beta: np.ndarray
+    acceleration_desired: np.ndarray
+    alpha_desired: np.ndarray
+    torque: np.ndarray
+    p_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    completed: bool = True
+    message: str = ""
+    statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def position(self) -> np.ndarray:
+        """(N, 2) sphere-centre position [m]."""
+        return self.gamma[:, 0:2]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(N, 2) sphere-centre velocity [m/s]."""
+        return self.gamma_dot[:, 0:2]
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """(N, 2) actuator angles (α_D, α_P) [rad]."""
+        return self.gamma[:, 5:7]
+
+
+def _resolve(scenario: str | Scenario, duration: float | None) -> Scenario:
+    if isinstance(scenario, str):
+        scenario = named_scenario(scenario)
+    elif not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a name or a Scenario; got {type(scenario).__name__}")
+    else:
+        scenario = dataclasses.replace(scenario)
+    if duration is not None:
+        scenario.duration = duration
+    return scenario.validate()
+
+
+def _controller_for(scenario: Scenario, controller: ControllerConfig | None) -> ControllerConfig:
+    controller = dataclasses.replace(controller) if controller else ControllerConfig()
+    mode = controller.task_space.mode or task_space_mode_for(scenario.reference)
+    controller.task_space = dataclasses.replace(controller.task_space, mode=mode)
+    return controller
+
+
+def simulate(scenario: str | Scenario = "circle", *, duration: float | None = None,
+             params: RobotParams | None = None, controller: ControllerConfig | None = None,
+             trajectory: Trajectory | None = None,
+             simulator_config: SimulatorConfig | None = None,
+             log_period: float = 0.02) -> SimulationResult:
+    """Run a scenario in closed loop and return the logged signals.
+
+    Args:
+        scenario: ``"direction"``, ``"circle"`` or a :class:`Scenario`.
+        duration: overrides the scenario's duration [s].
+        params: plant parameters (defaults if None).
+        controller: gains and stage-2 choice (defaults if None).
+        trajectory: a Drake ``Trajectory`` of the 2-D position, for reference = trajectory.
+        simulator_config: Drake integrator settings (:func:`default_simulator_config`).
+        log_period: logging period [s].
+
+    Raises:
+        ValueError: an unknown scenario name or inconsistent options (the message lists
+            what is valid).
+    """
+    scenario = _resolve(scenario, duration)
+    params = params if params is not None else RobotParams()
+    if trajectory is not None and scenario.reference != "trajectory":
+        raise ValueError(f"a trajectory was given but Scenario.reference = "
+                         f"{scenario.reference!r}; set reference='trajectory'")
+    controller = _controller_for(scenario, controller)
+    diagram = build_closed_loop(params, reference=make_reference(scenario, trajectory),
+                                controller=controller, log_period=log_period)
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
+    context = simulator.get_mutable_context()
+    plant = diagram.GetSubsystemByName("plant")
+    if scenario.initial.gamma:
+        gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
+        plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
+                                   scenario.initial.gamma, gamma_dot)
+    simulator.Initialize()
+    completed, message = True, ""
+    try:
+        status = simulator.AdvanceTo(scenario.duration)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            completed, message = False, status.FormatMessage()
+    except (NonFiniteStateError, RuntimeError) as error:
+        if not isinstance(error, NonFiniteStateError) and "non-finite" not in str(error):
+            raise
+        completed, message = False, str(error)
+    return _collect(diagram, simulator, params, scenario.name, completed, message)
+
+
+def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: str,
+             completed: bool, message: str) -> SimulationResult:
+    context = simulator.get_context()
+    logs = {}
+    for signal in LOGGED_SIGNALS:
+        log = diagram.GetSubsystemByName(f"{signal}_log").FindLog(context)
+        logs[signal] = (log.sample_times(), log.data().T)
+    t, state = logs["state"]
+    model = RobotModel(params)
+    gamma = np.empty((len(t), 7))
+    gamma_dot = np.empty((len(t), 7))
+    for i, row in enumerate(state):
+        gamma[i], gamma_dot[i] = gamma_from_state(model, row)
+    reference = _aligned(logs["reference"], t, 6)
+    integrator = simulator.get_integrator()
+    statistics = {"steps": integrator.get_num_steps_taken(),
+                  "derivative_evaluations": integrator.get_num_derivative_evaluations(),
+                  "final_time": context.get_time()}
+    return SimulationResult(
+        scenario=name, t=t, state=state, gamma=gamma, gamma_dot=gamma_dot,
+        beta=_aligned(logs["beta"], t, 2),
+        acceleration_desired=_aligned(logs["acceleration_desired"], t, 2),
+        alpha_desired=_aligned(logs["alpha_desired"], t, 2),
+        torque=_aligned(logs["torque"], t, 2), p_ref=reference[:, 0:2],
+        v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
+        message=message, statistics=statistics)
+
+
+def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:
+    """Every logger samples at the same times; guard against a sink that missed the last."""
+    times, data = log
+    if len(times) == len(t):
+        return data
+    out = np.full((len(t), width), np.nan)
+    out[:len(times)] = data[:len(t)]
+    return out
+

@@ -1,0 +1,162 @@
+"""Scenarios: what the robot is asked to do, as YAML-friendly dataclasses.
+
+The two named scenarios reproduce the paper's simulations (Sec. IV):
+
+* ``"direction"``: from rest, a step command of 0.15 m/s in x and in y (Fig. 4);
+* ``"circle"``: a 2 m circle at 0.05 Hz, the robot starting at rest at the origin (Figs. 5–7).
+  The circle passes through the origin (centre (−2, 0) m), counter-clockwise, so the reference
+  starts where the robot is, heading along +y. That direction makes the shell roll about its
+  own x axis (the spar axis), the posture that keeps the mechanism far from gimbal lock
+  (MODEL.md, "Gimbal lock of the mechanism").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numpy as np
+
+from .control.gains import require_positive_finite
+from .control.pfl import PflConfig
+from .control.servo import ServoConfig
+from .control.task_space import TaskSpaceConfig
+
+__all__ = ["Scenario", "CircleSpec", "InitialState", "ControllerConfig", "SCENARIO_NAMES",
+           "named_scenario", "REFERENCE_KINDS", "STAGE2_KINDS"]
+
+REFERENCE_KINDS = ("velocity", "circle", "waypoints", "trajectory")
+STAGE2_KINDS = ("pfl", "servo")
+
+
+@dataclasses.dataclass
+class CircleSpec:
+    """Circle reference: ``p = centre + radius (cos(2π f t + phase), sin(2π f t + phase))``.
+
+    radius [m] > 0, frequency f [Hz] > 0, centre [m] (inertial frame), phase [rad].
+    """
+
+    radius: float = 2.0
+    frequency: float = 0.05
+    centre: list[float] = dataclasses.field(default_factory=lambda: [-2.0, 0.0])
+    phase: float = 0.0
+
+
+@dataclasses.dataclass
+class InitialState:
+    """Initial condition in the paper's coordinates (eq. 1): γ (7) and γ̇ (7), SI units.
+
+    Empty lists mean "at rest at the origin, upright, pendulum hanging down". ``gamma_dot``
+    must satisfy the rolling constraint (ẋ = r ω_y, ẏ = −r ω_x).
+    """
+
+    gamma: list[float] = dataclasses.field(default_factory=list)
+    gamma_dot: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class ControllerConfig:
+    """Gains of both controller stages and the stage-2 choice.
+
+    Fields:
+        task_space: stage 1 (its ``mode`` is set from the scenario's reference when empty).
+        stage2: ``"pfl"`` (exact partial feedback linearisation) or ``"servo"`` (PD).
+        pfl, servo: the two stage-2 configurations.
+        model_scale: the PFL block's model is the plant's parameters with every mass and
+            inertia times this factor (1.0 = matched model; 1.2 = 20 % mismatch).
+    """
+
+    task_space: TaskSpaceConfig = dataclasses.field(
+        default_factory=lambda: TaskSpaceConfig(mode=""))
+    stage2: str = "pfl"
+    pfl: PflConfig = dataclasses.field(default_factory=PflConfig)
+    servo: ServoConfig = dataclasses.field(default_factory=ServoConfig)
+    model_scale: float = 1.0
+
+
+@dataclasses.dataclass
+class Scenario:
+    """A complete run: the reference, the initial state and the duration.
+
+    Fields:
+        name: a label for outputs.
+        reference: ``"velocity"``, ``"circle"``, ``"waypoints"`` or ``"trajectory"`` (the last
+            only from Python: pass a Drake ``Trajectory`` of the 2-D position to ``simulate``).
+        velocity: commanded velocity [m/s], inertial frame (reference = velocity).
+        velocity_start_time: time of the velocity step [s].
+        circle: the circle (reference = circle).
+        waypoints: list of (x, y) targets [m] for set-point control (reference = waypoints).
+        waypoint_tolerance: distance at which a waypoint counts as reached [m].
+        initial: initial state.
+        duration: simulated time [s].
+    """
+
+    name: str = "custom"
+    reference: str = "velocity"
+    velocity: list[float] = dataclasses.field(default_factory=lambda: [0.15, 0.15])
+    velocity_start_time: float = 0.0
+    circle: CircleSpec = dataclasses.field(default_factory=CircleSpec)
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)
+    waypoint_tolerance: float = 0.05
+    initial: InitialState = dataclasses.field(default_factory=InitialState)
+    duration: float = 20.0
+
+    def validate(self) -> "Scenario":
+        """Check the fields; raise ``ValueError`` naming the bad one and what is allowed."""
+        if self.reference not in REFERENCE_KINDS:
+            raise ValueError(f"Scenario.reference = {self.reference!r} is unknown; allowed: "
+                             f"{', '.join(REFERENCE_KINDS)}")
+        require_positive_finite("Scenario.duration", self.duration)
+        _require_vector("Scenario.velocity", self.velocity, 2)
+        if not np.isfinite(self.velocity_start_time) or self.velocity_start_time < 0:
+            raise ValueError(f"Scenario.velocity_start_time = {self.velocity_start_time!r} is "
+                             "invalid; allowed: a finite number >= 0")
+        require_positive_finite("Scenario.circle.radius", self.circle.radius)
+        require_positive_finite("Scenario.circle.frequency", self.circle.frequency)
+        _require_vector("Scenario.circle.centre", self.circle.centre, 2)
+        _require_vector("Scenario.circle.phase", [self.circle.phase], 1)
+        if self.reference == "waypoints":
+            if len(self.waypoints) == 0:
+                raise ValueError("Scenario.waypoints is empty; reference 'waypoints' needs at "
+                                 "least one (x, y) point [m]")
+            for i, point in enumerate(self.waypoints):
+                _require_vector(f"Scenario.waypoints[{i}]", point, 2)
+        require_positive_finite("Scenario.waypoint_tolerance", self.waypoint_tolerance)
+        for name in ("gamma", "gamma_dot"):
+            value = getattr(self.initial, name)
+            if len(value) not in (0, 7):
+                raise ValueError(f"Scenario.initial.{name} has {len(value)} entries; allowed: "
+                                 "0 (default) or 7 [x, y, phi, theta, psi, alpha_D, alpha_P]")
+            if value:
+                _require_vector(f"Scenario.initial.{name}", value, 7)
+        return self
+
+
+def _require_vector(name: str, value, size: int) -> None:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
+
+
+def _direction() -> Scenario:
+    return Scenario(name="direction", reference="velocity", velocity=[0.15, 0.15],
+                    duration=20.0)
+
+
+def _circle() -> Scenario:
+    return Scenario(name="circle", reference="circle", circle=CircleSpec(), duration=60.0)
+
+
+_NAMED = {"direction": _direction, "circle": _circle}
+SCENARIO_NAMES = tuple(_NAMED)
+
+
+def named_scenario(name: str) -> Scenario:
+    """The paper's scenarios by name: ``"direction"`` (Fig. 4) or ``"circle"`` (Figs. 5–7)."""
+    try:
+        return _NAMED[name]()
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; valid names: "
+                         f"{', '.join(SCENARIO_NAMES)}") from None
+
