@@ -51,10 +51,10 @@ _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-6, max step
+    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-3, max step
     0.02 s (meets the tracking targets; see the README's performance section)."""
     return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
-                           accuracy=1e-6, use_error_control=True)
+                           accuracy=1e-3, use_error_control=True)
 
 
 def task_space_mode_for(reference_kind: str) -> str:

@@ -47,10 +47,10 @@ def test_config_defaults_yaml_and_validation():
     config = TaskSpaceConfig()
     assert (config.mode, config.damping_ratio, config.natural_frequency, config.max_tilt,
             config.max_speed, config.velocity_derivative_gain) == (
-        "trajectory", 1.0, 1.0, 0.5, 0.3, 0.0)
+        "trajectory", 1.0, 2.0, 0.5, 0.3, 0.0)
     loaded = yaml_load_typed(schema=TaskSpaceConfig,
-                             data="mode: velocity\nnatural_frequency: 2.0\n")
-    assert loaded == dataclasses.replace(config, mode="velocity", natural_frequency=2.0)
+                             data="mode: velocity\nnatural_frequency: 1.5\n")
+    assert loaded == dataclasses.replace(config, mode="velocity", natural_frequency=1.5)
     assert yaml_load_typed(schema=TaskSpaceConfig, data=yaml_dump_typed(loaded)) == loaded
     bad = {"mode": "direction", "damping_ratio": 0.0, "natural_frequency": -1.0,
            "max_tilt": 0.0, "max_speed": np.inf, "velocity_derivative_gain": -0.1,
@@ -103,7 +103,7 @@ def test_trajectory_law_eq19_and_exact_tilt():
 
 
 def test_saturation_keeps_direction():
-    config = TaskSpaceConfig(mode="trajectory", max_tilt=0.4)
+    config = TaskSpaceConfig(mode="trajectory", max_tilt=0.4, natural_frequency=1.0)
     reference = np.r_[-3.0, 4.0, 0.0, 0.0, 0.0, 0.0]
     controller, context = make(config, reference, plant_state())
     tilt, accel = outputs(controller, context)
@@ -132,7 +132,8 @@ def test_setpoint_far_cruises_at_max_speed_near_is_pd():
 
 
 def test_velocity_law_with_integral_state():
-    config = TaskSpaceConfig(mode="velocity", damping_ratio=0.7, natural_frequency=1.2)
+    config = TaskSpaceConfig(mode="velocity", damping_ratio=0.7, natural_frequency=1.2,
+                             velocity_setpoint_weight=1.0)
     kp, ki = 2 * 0.7 * 1.2, 1.44
     reference = np.r_[0.0, 0.0, 0.15, 0.15, 0.01, 0.0]
     velocity = np.array([0.05, 0.1])
@@ -145,11 +146,22 @@ def test_velocity_law_with_integral_state():
     derivatives = controller.EvalTimeDerivatives(context).CopyToVector()
     np.testing.assert_allclose(derivatives, error, atol=1e-16)
     assert np.allclose(controller.integral_state(context), [0.02, -0.03])
+    # Setpoint weight b: the proportional term acts on b v_ref − v (b = 0.25 here).
+    weighted = TaskSpaceConfig(mode="velocity", damping_ratio=0.7, natural_frequency=1.2,
+                               velocity_setpoint_weight=0.25)
+    controller, context = make(weighted, reference, plant_state((5.0, 5.0), velocity))
+    context.SetContinuousState([0.02, -0.03])
+    _, accel = outputs(controller, context)
+    np.testing.assert_allclose(accel, reference[4:6] + kp * (0.25 * reference[2:4] - velocity)
+                               + ki * np.array([0.02, -0.03]), atol=1e-15)
+    with pytest.raises(ValueError, match="velocity_setpoint_weight"):
+        TaskSpaceConfig(mode="velocity", velocity_setpoint_weight=1.5).validate()
 
 
 def test_velocity_derivative_term_uses_filtered_acceleration():
     config = TaskSpaceConfig(mode="velocity", velocity_derivative_gain=0.5,
-                             derivative_filter_time_constant=0.1)
+                             derivative_filter_time_constant=0.1, velocity_setpoint_weight=1.0,
+                             natural_frequency=1.0)
     reference = np.r_[0.0, 0.0, 0.2, 0.0, 0.03, 0.0]
     velocity = np.array([0.1, 0.0])
     controller, context = make(config, reference, plant_state(velocity=velocity))
@@ -163,8 +175,12 @@ def test_velocity_derivative_term_uses_filtered_acceleration():
                                [0.1, 0.0, accel_estimate, 0.0], atol=1e-15)
 
 
+PI_ON_ERROR = TaskSpaceConfig(mode="velocity", velocity_setpoint_weight=1.0,
+                              natural_frequency=1.0)
+
+
 def simulate_integrator(reference, velocity, duration, initial=(0.0, 0.0)):
-    controller, context = make(TaskSpaceConfig(mode="velocity"), reference,
+    controller, context = make(PI_ON_ERROR, reference,
                                plant_state(velocity=velocity))
     context.SetContinuousState(initial)
     simulator = Simulator(controller, context)
@@ -192,7 +208,7 @@ def test_anti_windup_stops_integration_at_the_tilt_limit():
     tilt, _ = outputs(controller, context)
     assert tilt[0] == pytest.approx(0.5, abs=1e-6)
     # Saturated and error pushing further: ξ̇ = 0. Error reversed: it unwinds at once.
-    controller, context = make(TaskSpaceConfig(mode="velocity"), reference, plant_state())
+    controller, context = make(PI_ON_ERROR, reference, plant_state())
     context.SetContinuousState([2.0, 0.0])
     assert tilt_for_acceleration(PARAMS, 3.0, 0.5).saturated
     np.testing.assert_array_equal(controller.EvalTimeDerivatives(context).CopyToVector(), 0.0)
@@ -251,7 +267,8 @@ def test_stage_one_diagram_builds_and_converts():
     builder = DiagramBuilder()
     reference = builder.AddNamedSystem("reference", CircleReference(2.0, 0.05))
     controller = builder.AddNamedSystem("task_space",
-                                        TaskSpaceController(TaskSpaceConfig(), PARAMS))
+                                        TaskSpaceController(
+                                            TaskSpaceConfig(natural_frequency=1.0), PARAMS))
     mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper())
     builder.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
     builder.Connect(controller.GetOutputPort("tilt"), mapper.GetInputPort("tilt"))

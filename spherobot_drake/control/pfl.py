@@ -36,7 +36,7 @@ class PflConfig:
     """
 
     damping_ratio: float = 1.0
-    natural_frequency: float = 15.0
+    natural_frequency: float = 50.0
     torque_limits: TorqueLimits = dataclasses.field(default_factory=TorqueLimits)
 
     def gains(self) -> tuple[float, float]:

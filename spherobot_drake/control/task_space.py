@@ -43,22 +43,29 @@ class TaskSpaceConfig:
         max_speed: speed limit of setpoint mode [m/s], > 0.
         velocity_derivative_gain: Kd [-] on the velocity error's rate in velocity mode, >= 0
             (0: PI only, the default).
+        velocity_setpoint_weight: b [-] in [0, 1], velocity mode: the proportional term acts on
+            ``b v_ref − v`` (two-degree-of-freedom PI, Åström & Hägglund). b = 1 is PI on the
+            error, whose zero at ``−Ki/Kp`` overshoots a step by 13.5 % for ζ = 1; b = 0 (the
+            default) is I-P: the step response is the designed second order, no overshoot.
         derivative_filter_time_constant: τ [s], > 0, of the first-order filter that estimates
             the robot's acceleration for the derivative term (used only when Kd > 0).
 
-    The defaults suit the paper's experiments: a step to (0.15, 0.15) m/s in velocity mode
-    (PI with ζ = 1, ωn = 1 rad/s: Kp = 2 1/s, Ki = 1 1/s², no saturation), and the 2 m,
-    0.05 Hz circle in trajectory mode (Kp = 1 1/s², Kd = 2 1/s; the initial 2 m error
-    saturates the tilt briefly).
+    The defaults (ζ = 1, ωn = 2 rad/s) suit the paper's experiments: a step to
+    (0.15, 0.15) m/s in velocity mode (I-P with Kp = 4 1/s, Ki = 4 1/s²), and the 2 m,
+    0.05 Hz circle in trajectory mode (Kp = 4 1/s², Kd = 4 1/s; the reference starts at
+    0.63 m/s with the robot at rest, so the tilt saturates for about half a second). A faster
+    loop rejects better the ripple that the rolling mechanism feeds back at the rolling
+    frequency v/r; it must stay well below the actuator loop's ωn₂ (50 rad/s).
     """
 
     mode: str = "trajectory"
     damping_ratio: float = 1.0
-    natural_frequency: float = 1.0
+    natural_frequency: float = 2.0
     max_tilt: float = 0.5
     max_speed: float = 0.3
     velocity_derivative_gain: float = 0.0
     derivative_filter_time_constant: float = 0.05
+    velocity_setpoint_weight: float = 0.0
 
     def validate(self) -> "TaskSpaceConfig":
         """Raise ``ValueError`` naming the first invalid field; return ``self``."""
@@ -75,6 +82,11 @@ class TaskSpaceConfig:
                                 self.velocity_derivative_gain, allow_zero=True)
         require_positive_finite("TaskSpaceConfig.derivative_filter_time_constant",
                                 self.derivative_filter_time_constant)
+        weight = require_positive_finite("TaskSpaceConfig.velocity_setpoint_weight",
+                                         self.velocity_setpoint_weight, allow_zero=True)
+        if weight > 1.0:
+            raise ValueError(f"TaskSpaceConfig.velocity_setpoint_weight = {weight!r} is "
+                             "invalid; allowed: 0 <= weight <= 1")
         return self
 
 
@@ -115,7 +127,8 @@ def TaskSpaceController_(T):
         - ``"setpoint"``: ``a_d = Kd (sat(Kp/Kd (p_ref − p), max_speed) − v)``; ``v_ref``,
           ``a_ref`` are ignored.
         - ``"velocity"`` (direction control): ``e = v_ref − v``,
-          ``a_d = a_ref + Kp e + Ki ξ + Kd ė̂`` with ``ξ̇ = e`` (continuous state ``ξ`` [m]).
+          ``a_d = a_ref + Kp (b v_ref − v) + Ki ξ + Kd ė̂`` with ``ξ̇ = e`` (continuous state
+          ``ξ`` [m]; ``b`` the setpoint weight, b = 1 is PI on the error).
           ``ė̂ = a_ref − v̇̂``, ``v̇̂ = (v − z)/τ``, ``ż = (v − z)/τ``: a first-order filtered
           derivative of the measured velocity (state ``z`` [m/s], only when Kd > 0; filtering
           ``v`` rather than ``e`` avoids a kick at reference steps).
@@ -185,7 +198,8 @@ def TaskSpaceController_(T):
                                              self.kd, self.config.max_speed), None, velocity
             xc = context.get_continuous_state_vector().CopyToVector()
             error = reference[2:4] - velocity
-            accel = reference[4:6] + self.kp * error + self.ki * xc[0:2]
+            weighted_error = self.config.velocity_setpoint_weight * reference[2:4] - velocity
+            accel = reference[4:6] + self.kp * weighted_error + self.ki * xc[0:2]
             if self.has_filter:
                 tau = self.config.derivative_filter_time_constant
                 accel_estimate = (velocity - xc[2:4]) / tau
