@@ -1,0 +1,157 @@
+"""The closed loop end to end: the paper's two experiments against the issue's targets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pydrake.trajectories import PiecewisePolynomial
+
+from spherobot_drake import (ControllerConfig, InitialState, RobotParams, Scenario, ServoConfig,
+                             ServoController, build_closed_loop, simulate)
+from spherobot_drake.closed_loop import make_reference
+from spherobot_drake.control.task_space import TaskSpaceConfig
+
+SPEED = 0.15
+
+
+@pytest.fixture(scope="module")
+def direction():
+    return simulate("direction", duration=20.0)
+
+
+@pytest.fixture(scope="module")
+def circle():
+    return simulate("circle", duration=60.0)
+
+
+@pytest.mark.slow
+def test_direction_control_meets_the_targets(direction):
+    result = direction
+    assert result.completed, result.message
+    t, v = result.t, result.velocity
+    at5 = v[np.searchsorted(t, 5.0)]
+    assert np.all(np.abs(at5 - SPEED) < 0.05 * SPEED), at5
+    late = v[t >= 10.0]
+    assert np.max(np.abs(late - SPEED)) < 1e-3, np.max(np.abs(late - SPEED), axis=0)
+    np.testing.assert_allclose(result.v_ref[-1], [SPEED, SPEED], rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_circle_tracking_meets_the_targets(circle):
+    result = circle
+    assert result.completed, result.message
+    assert result.t[-1] == pytest.approx(60.0)
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)
+    window = (result.t >= 20.0) & (result.t <= 60.0)
+    assert np.sqrt(np.mean(error[window] ** 2)) <= 0.02
+    assert np.max(error[window]) <= 0.05
+    assert np.max(np.abs(result.alpha[:, 1])) < np.pi / 2 - 0.1
+    # The reference is the paper's: radius 2 m, period 20 s, starting at the origin.
+    np.testing.assert_allclose(result.p_ref[0], [0.0, 0.0], atol=1e-12)
+    centre = np.array([-2.0, 0.0])
+    np.testing.assert_allclose(np.linalg.norm(result.p_ref - centre, axis=1), 2.0, rtol=1e-12)
+    speed = np.linalg.norm(result.v_ref, axis=1)
+    np.testing.assert_allclose(speed, 2.0 * 2 * np.pi * 0.05, rtol=1e-12)
+
+
+def test_result_arrays_have_consistent_shapes_and_units():
+    result = simulate("circle", duration=1.0, log_period=0.1)
+    n = len(result.t)
+    assert n == 11
+    shapes = {"state": 13, "gamma": 7, "gamma_dot": 7, "beta": 2, "alpha_desired": 2,
+              "torque": 2, "p_ref": 2, "v_ref": 2, "a_ref": 2, "acceleration_desired": 2}
+    for name, width in shapes.items():
+        assert getattr(result, name).shape == (n, width), name
+        assert np.all(np.isfinite(getattr(result, name))), name
+    # γ̇'s x, y rates are the rolling velocity of the logged state.
+    radius = RobotParams().radius
+    np.testing.assert_allclose(result.velocity[:, 0], radius * result.state[:, 9], rtol=1e-15)
+    np.testing.assert_allclose(result.velocity[:, 1], -radius * result.state[:, 8], rtol=1e-15)
+    assert result.statistics["steps"] > 0
+
+
+@pytest.mark.parametrize("heading_deg", [0, 45, 90, 135, 180, 225, 270, 315])
+def test_velocity_commands_in_eight_directions_move_the_robot_that_way(heading_deg):
+    heading = np.deg2rad(heading_deg)
+    command = 0.1 * np.array([np.cos(heading), np.sin(heading)])
+    result = simulate(Scenario(reference="velocity", velocity=command.tolist(), duration=1.5),
+                      log_period=0.05)
+    assert result.completed, result.message
+    displacement = result.position[-1] - result.position[0]
+    direction = displacement / np.linalg.norm(displacement)
+    assert direction @ command / 0.1 > np.cos(np.deg2rad(3.0))
+    # The robot accelerates toward the command from the very start (no 90° error).
+    early = result.velocity[np.searchsorted(result.t, 0.5)]
+    assert early @ command > 0.5 * np.linalg.norm(early) * 0.1
+
+
+def test_waypoints_are_reached_and_the_robot_stops():
+    scenario = Scenario(reference="waypoints", waypoints=[[0.3, 0.0], [0.3, 0.3]],
+                        waypoint_tolerance=0.03, duration=8.0)
+    result = simulate(scenario, log_period=0.05)
+    assert result.completed, result.message
+    np.testing.assert_allclose(result.p_ref[-1], [0.3, 0.3], atol=0)
+    assert np.linalg.norm(result.position[-1] - [0.3, 0.3]) < 0.01
+    assert np.linalg.norm(result.velocity[-1]) < 0.01
+
+
+def test_the_servo_block_swaps_in_for_pfl():
+    controller = ControllerConfig(stage2="servo", servo=ServoConfig(natural_frequency=30.0))
+    result = simulate("direction", duration=4.0, controller=controller, log_period=0.05)
+    assert result.completed, result.message
+    assert np.all(np.abs(result.velocity[-1] - SPEED) < 0.1 * SPEED)
+    scenario = Scenario(reference="velocity")
+    diagram = build_closed_loop(
+        RobotParams(), reference=make_reference(scenario),
+        controller=ControllerConfig(task_space=TaskSpaceConfig(mode="velocity")),
+        actuator_controller=ServoController(ServoConfig()))
+    assert isinstance(diagram.GetSubsystemByName("actuator_controller"), ServoController)
+    for name in ("plant", "reference", "task_space", "angle_mapper", "state_log", "torque_log"):
+        assert diagram.HasSubsystemNamed(name), name
+
+
+def test_closed_loop_converts_to_autodiff():
+    diagram = build_closed_loop(RobotParams(), reference=make_reference(Scenario()),
+                                controller=ControllerConfig(
+                                    task_space=TaskSpaceConfig(mode="velocity")),
+                                with_loggers=False)
+    diagram_ad = diagram.ToAutoDiffXd()
+    assert diagram_ad.num_continuous_states() == 13 + 2
+
+
+def test_bad_scenarios_are_clear_errors():
+    with pytest.raises(ValueError, match="unknown scenario 'square'.*direction, circle"):
+        simulate("square")
+    with pytest.raises(ValueError, match="Scenario.reference = 'spiral'.*velocity, circle"):
+        simulate(Scenario(reference="spiral"))
+    with pytest.raises(ValueError, match="Scenario.duration"):
+        simulate("circle", duration=-1.0)
+    with pytest.raises(ValueError, match="Scenario.velocity"):
+        simulate(Scenario(velocity=[np.nan, 0.0]))
+    with pytest.raises(ValueError, match="needs a Drake Trajectory"):
+        simulate(Scenario(reference="trajectory"))
+    with pytest.raises(ValueError, match="Scenario.waypoints is empty"):
+        simulate(Scenario(reference="waypoints"))
+    with pytest.raises(ValueError, match="stage2 = 'magic'.*pfl, servo"):
+        simulate("direction", controller=ControllerConfig(stage2="magic"))
+    with pytest.raises(ValueError, match="rolling constraint"):
+        simulate(Scenario(initial=InitialState(gamma=[0] * 7,
+                                               gamma_dot=[0.1, 0, 0, 0, 0, 0, 0])))
+    with pytest.raises(ValueError, match="reference='trajectory'"):
+        simulate("circle", trajectory=PiecewisePolynomial.FirstOrderHold([0, 1],
+                                                                        np.zeros((2, 2))))
+
+
+def test_tracks_a_drake_trajectory_with_its_derivatives_as_feed_forward():
+    times = [0.0, 4.0, 8.0]
+    knots = np.array([[0.0, 0.4, 1.0], [0.0, 0.3, 0.2]])
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        times, knots, np.zeros((2, 1)), np.zeros((2, 1)))
+    result = simulate(Scenario(reference="trajectory", duration=10.0), trajectory=spline,
+                      log_period=0.05)
+    assert result.completed, result.message
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)
+    assert np.max(error) < 0.02
+    np.testing.assert_allclose(result.p_ref[-1], [1.0, 0.2], atol=1e-12)
+    assert np.linalg.norm(result.position[-1] - [1.0, 0.2]) < 0.005
