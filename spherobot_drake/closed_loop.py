@@ -12,11 +12,12 @@ Block diagram (subsystem names in quotes)::
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, System
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import Trajectory
 
@@ -216,7 +217,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              params: RobotParams | None = None, controller: ControllerConfig | None = None,
              trajectory: Trajectory | None = None,
              simulator_config: SimulatorConfig | None = None,
-             log_period: float = 0.02) -> SimulationResult:
+             log_period: float = 0.02,
+             progress: Callable[[float, float], None] | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -227,6 +229,9 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         trajectory: a Drake ``Trajectory`` of the 2-D position, for reference = trajectory.
         simulator_config: Drake integrator settings (:func:`default_simulator_config`).
         log_period: logging period [s].
+        progress: if given, called after every integrator step as ``progress(t, duration)``
+            (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
+            monitor; the library itself never prints).
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -248,6 +253,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
         plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
                                    scenario.initial.gamma, gamma_dot)
+    if progress is not None:
+        def monitor(root_context) -> EventStatus:
+            progress(root_context.get_time(), scenario.duration)
+            return EventStatus.Succeeded()
+        simulator.set_monitor(monitor)
     simulator.Initialize()
     completed, message = True, ""
     try:
