@@ -1,0 +1,144 @@
+"""Figures of a closed-loop run (the paper's Figs. 4–7, plus torques and tilt), with matplotlib.
+
+Every function takes a :class:`SimulationResult` and returns a new ``matplotlib.figure.Figure``
+drawn on the Agg canvas. No pyplot: nothing is registered in pyplot's global figure list, so
+nothing leaks and no display is needed. :func:`save_figures` writes them all as PNG.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Callable
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .closed_loop import SimulationResult
+
+__all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
+           "torque_figure", "tilt_figure", "FIGURES", "save_figures"]
+
+_REFERENCE = dict(color="k", linestyle="--", linewidth=1.0)
+
+
+def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0),
+            **kwargs) -> tuple[Figure, np.ndarray]:
+    figure = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = np.atleast_1d(figure.subplots(rows, cols, squeeze=False, **kwargs)).ravel()
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    return figure, axes
+
+
+def _title(figure: Figure, result: SimulationResult, what: str) -> None:
+    figure.suptitle(f"{result.scenario}: {what}")
+
+
+def velocity_figure(result: SimulationResult) -> Figure:
+    """Fig. 4: velocity components ẋ, ẏ [m/s] against the desired ones, vs time [s]."""
+    figure, (ax,) = _figure()
+    for i, (axis, color) in enumerate(zip("xy", ("C0", "C1"))):
+        ax.plot(result.t, result.velocity[:, i], color=color, label=f"$\\dot {axis}$")
+        ax.plot(result.t, result.v_ref[:, i], color=color, linestyle="--", linewidth=1.0,
+                label=f"$\\dot {axis}_{{ref}}$")
+    ax.set(xlabel="t [s]", ylabel="velocity [m/s]")
+    ax.legend(loc="lower right")
+    _title(figure, result, "velocity components and desired (Fig. 4)")
+    return figure
+
+
+def path_figure(result: SimulationResult) -> Figure:
+    """Fig. 5: path y against x [m] with the reference path, equal axes."""
+    figure, (ax,) = _figure(size=(5.5, 5.5))
+    ax.plot(result.p_ref[:, 0], result.p_ref[:, 1], label="reference", **_REFERENCE)
+    ax.plot(result.position[:, 0], result.position[:, 1], color="C0", label="robot")
+    ax.plot(*result.position[0], "o", color="C0", label="start")
+    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    ax.legend(loc="best")
+    _title(figure, result, "path (Fig. 5)")
+    return figure
+
+
+def position_velocity_figure(result: SimulationResult) -> Figure:
+    """Fig. 6: x, y [m] and ẋ, ẏ [m/s] against their references, vs time [s]."""
+    figure, axes = _figure(2, 2, size=(9.0, 6.0), sharex=True)
+    series = [(result.position, result.p_ref, "{} [m]"),
+              (result.velocity, result.v_ref, "$\\dot {}$ [m/s]")]
+    for row, (actual, reference, label) in enumerate(series):
+        for col, axis in enumerate("xy"):
+            ax = axes[2 * row + col]
+            ax.plot(result.t, reference[:, col], label="reference", **_REFERENCE)
+            ax.plot(result.t, actual[:, col], color=f"C{col}", label="robot")
+            ax.set(ylabel=label.format(axis))
+            if row == 1:
+                ax.set(xlabel="t [s]")
+    axes[0].legend(loc="best")
+    _title(figure, result, "position and velocity components (Fig. 6)")
+    return figure
+
+
+def alpha_p_figure(result: SimulationResult) -> Figure:
+    """Fig. 7: pendulum angle α_P [rad] vs time [s], with the gimbal-lock lines ±π/2."""
+    figure, (ax,) = _figure()
+    ax.plot(result.t, result.alpha[:, 1], color="C2", label="$\\alpha_P$")
+    for sign in (1, -1):
+        ax.axhline(sign * 0.5 * math.pi, color="r", linestyle=":",
+                   label="$\\pm\\pi/2$" if sign > 0 else None)
+    ax.set(xlabel="t [s]", ylabel="$\\alpha_P$ [rad]", ylim=(-1.9, 1.9))
+    ax.legend(loc="lower right")
+    _title(figure, result, "pendulum angle (Fig. 7)")
+    return figure
+
+
+def torque_figure(result: SimulationResult) -> Figure:
+    """Actuator torques τ_D (spar) and τ_P (pendulum) [N·m] vs time [s]."""
+    figure, (ax,) = _figure()
+    for i, name in enumerate(("D", "P")):
+        ax.plot(result.t, result.torque[:, i], color=f"C{i + 3}", label=f"$\\tau_{name}$")
+    ax.set(xlabel="t [s]", ylabel="torque [N·m]")
+    ax.legend(loc="best")
+    _title(figure, result, "actuator torques")
+    return figure
+
+
+def tilt_figure(result: SimulationResult) -> Figure:
+    """Commanded pendulum tilt β1 (magnitude) and β2 (direction) [rad] vs time [s]."""
+    figure, axes = _figure(2, 1, size=(7.0, 5.0), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.plot(result.t, result.beta[:, i], color=f"C{i + 5}")
+        ax.set(ylabel=f"$\\beta_{i + 1}$ [rad]")
+    axes[-1].set(xlabel="t [s]")
+    _title(figure, result, "commanded tilt")
+    return figure
+
+
+#: Figure file stem -> function.
+FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {
+    "fig4_velocity": velocity_figure,
+    "fig5_path": path_figure,
+    "fig6_position_velocity": position_velocity_figure,
+    "fig7_alpha_p": alpha_p_figure,
+    "torques": torque_figure,
+    "tilt": tilt_figure,
+}
+
+
+def save_figures(result: SimulationResult, directory: pathlib.Path, *, prefix: str = "",
+                 dpi: int = 110) -> list[pathlib.Path]:
+    """Draw every figure of :data:`FIGURES` and save it as ``<prefix><stem>.png``.
+
+    Returns:
+        The written paths, in the order of :data:`FIGURES`.
+    """
+    directory = pathlib.Path(directory)
+    paths = []
+    for stem, make in FIGURES.items():
+        figure = make(result)
+        path = directory / f"{prefix}{stem}.png"
+        figure.savefig(path, dpi=dpi)
+        figure.clear()  # drop the artists now rather than at garbage collection
+        paths.append(path)
+    return paths
