@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import Trajectory
 
@@ -26,6 +26,7 @@ from .control.pfl import PflController
 from .control.servo import ServoController
 from .control.task_space import TaskSpaceController
 from .dynamics import RobotModel
+from .monitor import MonitorConfig, RunMonitor
 from .paper_model import gamma_from_state
 from .params import RobotParams
 from .plant import NonFiniteStateError, SphericalRobotPlant
@@ -34,6 +35,7 @@ from .references import (CircleReference, ConstantVelocityReference, TrajectoryR
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 
 __all__ = ["build_closed_loop", "simulate", "SimulationResult", "default_simulator_config",
+           "saturation_report",
            "make_reference", "make_actuator_controller", "task_space_mode_for",
            "LOGGED_SIGNALS"]
 
@@ -45,6 +47,7 @@ LOGGED_SIGNALS = {
     "acceleration_desired": ("task_space", "acceleration_desired"),
     "alpha_desired": ("angle_mapper", "alpha_desired"),
     "torque": ("actuator_controller", "actuation"),
+    "torque_demanded": ("actuator_controller", "actuation_demanded"),
 }
 
 _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
@@ -159,7 +162,11 @@ class SimulationResult:
         t (N,) [s]; state (N, 13) the plant state; gamma (N, 7), gamma_dot (N, 7) the paper's
         coordinates (eq. 1); beta (N, 2) tilt (β1, β2) [rad]; acceleration_desired (N, 2)
         [m/s²]; alpha_desired (N, 2) [rad]; torque (N, 2) [N·m]; p_ref, v_ref, a_ref (N, 2).
+        torque_demanded (N, 2) [N·m]: stage 2's torque before saturation (None if the block
+        has no ``actuation_demanded`` output).
     ``completed`` is False when the run stopped early; ``message`` then says why.
+    ``saturation``: seconds each limit was active (:func:`saturation_report`).
+    ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
     """
 
     scenario: str
@@ -174,9 +181,12 @@ class SimulationResult:
     p_ref: np.ndarray
     v_ref: np.ndarray
     a_ref: np.ndarray
+    torque_demanded: np.ndarray | None = None
     completed: bool = True
     message: str = ""
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
+    saturation: dict[str, float] = dataclasses.field(default_factory=dict)
+    gimbal_lock_time: float | None = None
 
     @property
     def position(self) -> np.ndarray:
@@ -218,7 +228,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              trajectory: Trajectory | None = None,
              simulator_config: SimulatorConfig | None = None,
              log_period: float = 0.02,
-             progress: Callable[[float, float], None] | None = None) -> SimulationResult:
+             progress: Callable[[float, float], None] | None = None,
+             monitor: MonitorConfig | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -232,6 +243,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
             monitor; the library itself never prints).
+        monitor: when to stop early (non-finite state, normalisation drift, wall-clock
+            limit, gimbal lock); see :class:`~spherobot_drake.monitor.MonitorConfig`. A run
+            stopped early keeps its logs up to that point, with ``completed = False`` and the
+            reason in ``message``.
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -253,22 +268,38 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
         plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
                                    scenario.initial.gamma, gamma_dot)
-    if progress is not None:
-        def monitor(root_context) -> EventStatus:
-            progress(root_context.get_time(), scenario.duration)
-            return EventStatus.Succeeded()
-        simulator.set_monitor(monitor)
+    run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
+    simulator.set_monitor(run_monitor)
     simulator.Initialize()
+    run_monitor.restart_clock()
     completed, message = True, ""
     try:
         status = simulator.AdvanceTo(scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            completed, message = False, status.FormatMessage()
+            completed, message = False, run_monitor.reason or status.FormatMessage()
     except (NonFiniteStateError, RuntimeError) as error:
         if not isinstance(error, NonFiniteStateError) and "non-finite" not in str(error):
             raise
         completed, message = False, str(error)
-    return _collect(diagram, simulator, params, scenario.name, completed, message)
+    result = _collect(diagram, simulator, params, scenario.name, completed, message)
+    result.gimbal_lock_time = run_monitor.gimbal_lock_time
+    result.saturation = saturation_report(result, controller)
+    return result
+
+
+def saturation_report(result: SimulationResult, controller: ControllerConfig) -> dict[str, float]:
+    """Time [s] each limit was active: ``"tilt"`` (β1 at ``max_tilt``), ``"tau_D"``,
+    ``"tau_P"`` (torque at its limit). Sample-based: each logged sample counts for the time
+    to the next one."""
+    if controller.stage2 == "servo":
+        limits = controller.servo.torque_limits.as_array()
+    else:
+        limits = controller.pfl.torque_limits.as_array()
+    weights = np.diff(result.t, append=result.t[-1]) if len(result.t) else np.zeros(0)
+    hit = {"tilt": result.beta[:, 0] >= controller.task_space.max_tilt * (1 - 1e-9),
+           "tau_D": np.abs(result.torque[:, 0]) >= limits[0] * (1 - 1e-9),
+           "tau_P": np.abs(result.torque[:, 1]) >= limits[1] * (1 - 1e-9)}
+    return {name: float(weights[mask].sum()) for name, mask in hit.items()}
 
 
 def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: str,
@@ -276,6 +307,8 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
     context = simulator.get_context()
     logs = {}
     for signal in LOGGED_SIGNALS:
+        if not diagram.HasSubsystemNamed(f"{signal}_log"):
+            continue
         log = diagram.GetSubsystemByName(f"{signal}_log").FindLog(context)
         logs[signal] = (log.sample_times(), log.data().T)
     t, state = logs["state"]
@@ -294,7 +327,9 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
         beta=_aligned(logs["beta"], t, 2),
         acceleration_desired=_aligned(logs["acceleration_desired"], t, 2),
         alpha_desired=_aligned(logs["alpha_desired"], t, 2),
-        torque=_aligned(logs["torque"], t, 2), p_ref=reference[:, 0:2],
+        torque=_aligned(logs["torque"], t, 2),
+        torque_demanded=(_aligned(logs["torque_demanded"], t, 2)
+                         if "torque_demanded" in logs else None), p_ref=reference[:, 0:2],
         v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
         message=message, statistics=statistics)
 

@@ -61,6 +61,7 @@ def PflController_(T):
             input ``alpha_rate_desired`` (2): their rates [rad/s].
             input ``state`` (13): the plant state.
             output ``actuation`` (2): (τ_D, τ_P) [N·m], saturated.
+            output ``actuation_demanded`` (2): the same before saturation [N·m].
             output ``alpha_acceleration_command`` (2): ``u`` [rad/s²].
         """
 
@@ -75,6 +76,7 @@ def PflController_(T):
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
             self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
+            self.DeclareVectorOutputPort("actuation_demanded", 2, self._calc_demanded)
             self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
 
         def _construct_copy(self, other, converter=None) -> None:
@@ -92,10 +94,15 @@ def PflController_(T):
         def _calc_command(self, context, output) -> None:
             output.SetFromVector(self._command(context)[0])
 
-        def _calc_actuation(self, context, output) -> None:
+        def _demanded(self, context):
             u, state = self._command(context)
-            output.SetFromVector(saturate_torque(pfl_torque(self.model, state, u),
-                                                 self.limits))
+            return pfl_torque(self.model, state, u)
+
+        def _calc_demanded(self, context, output) -> None:
+            output.SetFromVector(self._demanded(context))
+
+        def _calc_actuation(self, context, output) -> None:
+            output.SetFromVector(saturate_torque(self._demanded(context), self.limits))
 
     return Impl
 

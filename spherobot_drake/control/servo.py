@@ -52,7 +52,7 @@ def ServoController_(T):
 
         Same ports as :class:`PflController` (a drop-in replacement in the closed loop):
         inputs ``alpha_desired`` (2) [rad], ``alpha_rate_desired`` (2) [rad/s], ``state`` (13);
-        output ``actuation`` (2) [N·m].
+        outputs ``actuation`` (2) [N·m] and ``actuation_demanded`` (2, before saturation).
         """
 
         def _construct(self, config: ServoConfig | None = None, converter=None) -> None:
@@ -63,19 +63,25 @@ def ServoController_(T):
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
             self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
+            self.DeclareVectorOutputPort("actuation_demanded", 2, self._calc_demanded)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, converter=converter)
 
-        def _calc_actuation(self, context, output) -> None:
+        def _demanded(self, context):
             alpha_desired = self.alpha_desired_port.Eval(context)
             alpha_rate = self.alpha_rate_port.Eval(context)
             check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
             check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
             error, rate_error = actuator_errors(alpha_desired, alpha_rate,
                                                 self.state_port.Eval(context))
-            output.SetFromVector(saturate_torque(self.kp * error + self.kd * rate_error,
-                                                 self.limits))
+            return self.kp * error + self.kd * rate_error
+
+        def _calc_demanded(self, context, output) -> None:
+            output.SetFromVector(self._demanded(context))
+
+        def _calc_actuation(self, context, output) -> None:
+            output.SetFromVector(saturate_torque(self._demanded(context), self.limits))
 
     return Impl
 

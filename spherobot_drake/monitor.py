@@ -1,0 +1,125 @@
+"""A simulation monitor: stop a run with a clear reason, and record what happened on the way.
+
+Used by ``closed_loop.simulate`` as Drake's ``Simulator.set_monitor`` callback, which runs
+after every integrator step. It stops the run (``EventStatus.ReachedTermination``, so the
+logs up to that point are kept) on
+
+* a non-finite plant state;
+* drift of the orientation's normalisation ``| |q| − 1 |`` beyond a tolerance (the one
+  constraint the plant integrates rather than builds in: the no-slip constraint holds by
+  construction, see ``dynamics.py``);
+* a wall-clock limit;
+* optionally, the mechanism reaching gimbal lock (``α_P → ±π/2``, MODEL.md).
+
+It also records the first approach to gimbal lock (time and ``α_P``), which is reported even
+when the run goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, System
+
+from .control.gains import require_positive_finite
+from .dynamics import StateIndex
+from .plant import STATE_NAMES
+
+__all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance"]
+
+
+@dataclasses.dataclass
+class MonitorConfig:
+    """When a run is stopped early, and what is recorded.
+
+    Fields:
+        max_wall_time: wall-clock limit [s]; 0 means none.
+        quaternion_norm_tolerance: largest allowed ``| |q| − 1 |`` [-], > 0.
+        gimbal_lock_margin: ``α_P`` within this of ``±π/2 (mod π)`` counts as gimbal lock
+            [rad], > 0.
+        stop_at_gimbal_lock: stop the run there (default: record it and go on).
+    """
+
+    max_wall_time: float = 0.0
+    quaternion_norm_tolerance: float = 1e-6
+    gimbal_lock_margin: float = 0.05
+    stop_at_gimbal_lock: bool = False
+
+    def validate(self) -> MonitorConfig:
+        """Raise ``ValueError`` naming a bad field; return ``self``."""
+        require_positive_finite("MonitorConfig.max_wall_time", self.max_wall_time,
+                                allow_zero=True)
+        require_positive_finite("MonitorConfig.quaternion_norm_tolerance",
+                                self.quaternion_norm_tolerance)
+        margin = require_positive_finite("MonitorConfig.gimbal_lock_margin",
+                                         self.gimbal_lock_margin)
+        if margin >= math.pi / 2:
+            raise ValueError(f"MonitorConfig.gimbal_lock_margin = {margin!r} is invalid; "
+                             "allowed: 0 < margin < pi/2")
+        return self
+
+
+def gimbal_distance(alpha_P: float | np.ndarray) -> float | np.ndarray:
+    """Distance [rad] of ``α_P`` from the nearest gimbal-lock angle ``π/2 + nπ``."""
+    folded = np.mod(np.asarray(alpha_P) - np.pi / 2, np.pi)
+    return np.minimum(folded, np.pi - folded)
+
+
+class RunMonitor:
+    """The callable given to ``Simulator.set_monitor`` (see the module docstring).
+
+    Attributes after a run: ``reason`` (why it stopped, or ""), ``gimbal_lock_time`` [s] and
+    ``gimbal_lock_alpha_P`` [rad] of the first approach (None if none).
+    """
+
+    def __init__(self, plant: System, config: MonitorConfig | None = None, *,
+                 duration: float = math.inf,
+                 progress: Callable[[float, float], None] | None = None) -> None:
+        self.plant = plant
+        self.config = (config or MonitorConfig()).validate()
+        self.duration = duration
+        self.progress = progress
+        self.reason = ""
+        self.gimbal_lock_time: float | None = None
+        self.gimbal_lock_alpha_P: float | None = None
+        self._start = time.perf_counter()
+
+    def restart_clock(self) -> None:
+        """Start the wall-clock limit now."""
+        self._start = time.perf_counter()
+
+    def __call__(self, root_context) -> EventStatus:
+        t = root_context.get_time()
+        if self.progress is not None:
+            self.progress(t, self.duration)
+        state = self.plant.GetMyContextFromRoot(root_context).get_continuous_state_vector()
+        x = state.CopyToVector()
+        if not np.all(np.isfinite(x)):
+            bad = ", ".join(STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(x)))
+            return self._stop(f"non-finite plant state at t = {t:.4f} s ({bad})")
+        norm_error = abs(float(np.linalg.norm(x[StateIndex.QUATERNION])) - 1.0)
+        if norm_error > self.config.quaternion_norm_tolerance:
+            return self._stop(f"orientation normalisation drifted: | |q| - 1 | = "
+                              f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
+                              f" at t = {t:.4f} s")
+        alpha_P = x[StateIndex.ALPHA_P]
+        if self.gimbal_lock_time is None and (
+                gimbal_distance(alpha_P) < self.config.gimbal_lock_margin):
+            self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, float(alpha_P)
+            if self.config.stop_at_gimbal_lock:
+                return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
+                                  f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
+                                  f"t = {t:.4f} s")
+        limit = self.config.max_wall_time
+        if limit > 0.0 and time.perf_counter() - self._start > limit:
+            return self._stop(f"wall-clock limit of {limit:g} s reached at t = {t:.4f} s "
+                              f"of {self.duration:g} s")
+        return EventStatus.Succeeded()
+
+    def _stop(self, reason: str) -> EventStatus:
+        self.reason = reason
+        return EventStatus.ReachedTermination(self.plant, reason)
