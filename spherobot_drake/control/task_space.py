@@ -16,6 +16,7 @@ from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
 from ..plant import SCALAR_TYPES, check_finite
 from .gains import require_positive_finite, second_order_gains
+from .gimbal_guard import gimbal_guard_acceleration
 from .tilt import _value, _values, planar_magnitude, tilt_direction, tilt_for_acceleration
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
@@ -47,6 +48,10 @@ class TaskSpaceConfig:
             ``b v_ref − v`` (two-degree-of-freedom PI, Åström & Hägglund). b = 1 is PI on the
             error, whose zero at ``−Ki/Kp`` overshoots a step by 13.5 % for ζ = 1; b = 0 (the
             default) is I-P: the step response is the designed second order, no overshoot.
+        gimbal_guard_gain: k [m/s²] >= 0 of the potential-field term that keeps
+            ``|α_P| <= π/2 − margin`` (``gimbal_guard.py``); 0 (default) disables it.
+        gimbal_guard_margin: distance [rad] kept from gimbal lock, in (0, π/2).
+        gimbal_guard_width: width [rad] of the band below the limit where the term acts, > 0.
         derivative_filter_time_constant: τ [s], > 0, of the first-order filter that estimates
             the robot's acceleration for the derivative term (used only when Kd > 0).
 
@@ -66,6 +71,9 @@ class TaskSpaceConfig:
     velocity_derivative_gain: float = 0.0
     derivative_filter_time_constant: float = 0.05
     velocity_setpoint_weight: float = 0.0
+    gimbal_guard_gain: float = 0.0
+    gimbal_guard_margin: float = 0.25
+    gimbal_guard_width: float = 0.5
 
     def validate(self) -> "TaskSpaceConfig":
         """Raise ``ValueError`` naming the first invalid field; return ``self``."""
@@ -82,6 +90,15 @@ class TaskSpaceConfig:
                                 self.velocity_derivative_gain, allow_zero=True)
         require_positive_finite("TaskSpaceConfig.derivative_filter_time_constant",
                                 self.derivative_filter_time_constant)
+        require_positive_finite("TaskSpaceConfig.gimbal_guard_gain", self.gimbal_guard_gain,
+                                allow_zero=True)
+        margin = require_positive_finite("TaskSpaceConfig.gimbal_guard_margin",
+                                         self.gimbal_guard_margin)
+        width = require_positive_finite("TaskSpaceConfig.gimbal_guard_width",
+                                        self.gimbal_guard_width)
+        if margin + width >= 0.5 * math.pi:
+            raise ValueError(f"TaskSpaceConfig.gimbal_guard_margin + gimbal_guard_width = "
+                             f"{margin + width!r} is invalid; allowed: < pi/2")
         weight = require_positive_finite("TaskSpaceConfig.velocity_setpoint_weight",
                                          self.velocity_setpoint_weight, allow_zero=True)
         if weight > 1.0:
@@ -133,7 +150,8 @@ def TaskSpaceController_(T):
           derivative of the measured velocity (state ``z`` [m/s], only when Kd > 0; filtering
           ``v`` rather than ``e`` avoids a kick at reference steps).
           **Anti-windup** (conditional integration): ``ξ̇ = 0`` while the tilt is saturated and
-          the error pushes further into saturation (``a_d · e > 0``); otherwise ``ξ̇ = e``.
+          the error pushes further into saturation (``a_d · e > 0``), or while the gimbal
+          guard opposes the error (``a_guard · e < 0``); otherwise ``ξ̇ = e``.
 
         Then ``β1 = tilt_for_acceleration(|a_d|)`` limited to ``max_tilt`` (eq. 17, exact 1-D
         inverse) and ``β2 = tilt_direction(u_d, v_d)`` (eq. 18 with the project's convention:
@@ -186,6 +204,21 @@ def TaskSpaceController_(T):
             return reference, state
 
         def _acceleration(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """``(a_d, e, v)``: the mode's law plus the gimbal guard (if its gain is > 0)."""
+            accel, error, velocity = self._law_acceleration(context)
+            guard = self._guard(context)
+            return (accel if guard is None else accel + guard), error, velocity
+
+        def _guard(self, context):
+            """The gimbal guard's acceleration [m/s²], or None when it is disabled."""
+            c = self.config
+            if c.gimbal_guard_gain == 0.0:
+                return None
+            quaternion = self.state_port.Eval(context)[StateIndex.QUATERNION]
+            return gimbal_guard_acceleration(quaternion, c.gimbal_guard_gain,
+                                             c.gimbal_guard_margin, c.gimbal_guard_width)
+
+        def _law_acceleration(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None."""
             reference, state = self._inputs(context)
             position = state[StateIndex.X:StateIndex.Y + 1]
@@ -224,7 +257,11 @@ def TaskSpaceController_(T):
                 return
             accel, error, velocity = self._acceleration(context)
             _, saturated = self._tilt(accel)
-            if saturated and _value(accel @ error) > 0.0:
+            guard = self._guard(context)
+            # Anti-windup: hold the integral while the tilt limit or the gimbal guard stops
+            # the error from being corrected.
+            held_by_guard = guard is not None and _value(guard @ error) < 0.0
+            if (saturated and _value(accel @ error) > 0.0) or held_by_guard:
                 integral_rate = 0.0 * error
             else:
                 integral_rate = error
