@@ -55,8 +55,10 @@ from pydrake.systems.framework import (Diagram, DiagramBuilder, EventStatus, Lea
                                        System)
 
 from .closed_loop import (SimulationResult, _collect, _controller_for, _resolve,
-                          build_closed_loop, default_simulator_config, make_reference, simulate)
+                          build_closed_loop, default_simulator_config, make_reference,
+                          saturation_report, simulate)
 from .dynamics import STATE_SIZE, RobotModel, StateIndex, body_kinematics
+from .monitor import RunMonitor
 from .params import RobotParams
 from .plant import NonFiniteStateError
 from .rotations import rotation_from_quaternion
@@ -355,7 +357,7 @@ def _simulate_options(config: Any) -> dict[str, Any]:
     """``simulate`` keyword arguments from ``config`` (see :func:`animate`)."""
     if config is None:
         return {}
-    names = ("params", "controller", "simulator_config", "trajectory")
+    names = ("params", "controller", "simulator_config", "trajectory", "monitor")
     if isinstance(config, Mapping):
         unknown = set(config) - set(names) - {"simulator", "scenario"}
         if unknown:
@@ -375,7 +377,8 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
                    visualizer: RobotVisualizer, fps: float, realtime_rate: float,
                    log_period: float) -> SimulationResult:
     """:func:`simulate` with a :class:`MeshcatRobotVisualizer` in the loop (paced at
-    ``realtime_rate``). Mirrors ``simulate``, whose diagram has no place for extra blocks."""
+    ``realtime_rate``). Mirrors ``simulate`` step for step (its diagram has no place for
+    extra blocks); ``tests/test_visualization.py`` checks that both give the same run."""
     scenario = _resolve(scenario, duration)
     params = options.get("params") or RobotParams()
     controller = _controller_for(scenario, options.get("controller"))
@@ -396,17 +399,23 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
         plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
                                    scenario.initial.gamma,
                                    scenario.initial.gamma_dot or [0.0] * 7)
+    run_monitor = RunMonitor(plant, options.get("monitor"), duration=scenario.duration)
+    simulator.set_monitor(run_monitor)
     simulator.Initialize()
+    run_monitor.restart_clock()
     completed, message = True, ""
     try:
         status = simulator.AdvanceTo(scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            completed, message = False, status.FormatMessage()
+            completed, message = False, run_monitor.reason or status.FormatMessage()
     except (NonFiniteStateError, RuntimeError) as error:
         if not isinstance(error, NonFiniteStateError) and "non-finite" not in str(error):
             raise
         completed, message = False, str(error)
-    return _collect(diagram, simulator, params, scenario.name, completed, message)
+    result = _collect(diagram, simulator, params, scenario.name, completed, message)
+    result.gimbal_lock_time = run_monitor.gimbal_lock_time
+    result.saturation = saturation_report(result, controller)
+    return result
 
 
 def write_html(meshcat: Meshcat, html: pathlib.Path) -> pathlib.Path:
@@ -446,7 +455,8 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
             The server stops when this function returns unless ``meshcat`` is given.
         config: extra ``simulate`` options: None, a mapping, or an object with any of the
             attributes ``params`` (RobotParams), ``controller`` (ControllerConfig),
-            ``simulator_config`` or ``simulator`` (SimulatorConfig), ``trajectory``.
+            ``simulator_config`` or ``simulator`` (SimulatorConfig), ``trajectory``,
+            ``monitor`` (MonitorConfig).
             A ``scenario`` entry in it is ignored (pass the Scenario as ``scenario``).
         fps: frames per second of the recording and of the live view [1/s].
         on_url: called with the live view's URL (live only).
