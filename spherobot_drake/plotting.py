@@ -20,7 +20,7 @@ from .closed_loop import SimulationResult
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
            "torque_figure", "tilt_figure", "FIGURES", "save_figures"]
 
-_REFERENCE = dict(color="k", linestyle="--", linewidth=1.0)
+_REFERENCE = dict(color="k", linestyle="--", linewidth=1.0, zorder=3)  # on top of the robot
 
 
 def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0),

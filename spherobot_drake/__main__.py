@@ -1,0 +1,7 @@
+"""``python -m spherobot_drake``: the ``spherobot`` command line (see :mod:`spherobot_drake.cli`)."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

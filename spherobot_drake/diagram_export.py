@@ -1,0 +1,101 @@
+"""Graphviz export of the closed-loop diagram (Drake's ``GetGraphvizString``), reproducibly.
+
+Drake names the Graphviz nodes and clusters after each system's numeric id (``s12``,
+``cluster12diagram``), a process-wide counter, and lists the edges in an order that follows
+memory addresses. :func:`normalize_graphviz` replaces the node ids by the subsystem names and
+the cluster ids by their order of appearance, and sorts the edges, so the same diagram always
+gives the same text; the export and the staleness test both use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import re
+import shutil
+import subprocess
+
+from pydrake.systems.framework import Diagram
+
+from .closed_loop import build_closed_loop, make_reference, task_space_mode_for
+from .params import RobotParams
+from .scenarios import ControllerConfig, Scenario, named_scenario
+
+__all__ = ["closed_loop_diagram", "graphviz_text", "normalize_graphviz", "render",
+           "RENDER_FORMATS"]
+
+RENDER_FORMATS = ("svg", "png")
+
+_NODE = re.compile(r"^(s\d+) \[", re.MULTILINE)
+_NAME = re.compile(r"^name=(\S+)$", re.MULTILINE)
+_EDGE = re.compile(r"^\S+ -> \S+$")
+_NUMBERED = re.compile(r"(?<=digraph _)(\d+)|(?<=cluster)(\d+)")
+
+
+def closed_loop_diagram(scenario: str | Scenario = "circle", *,
+                        params: RobotParams | None = None,
+                        controller: ControllerConfig | None = None,
+                        log_period: float = 0.02) -> Diagram:
+    """The diagram that ``simulate`` runs for ``scenario`` (loggers included)."""
+    if isinstance(scenario, str):
+        scenario = named_scenario(scenario)
+    controller = dataclasses.replace(controller) if controller else ControllerConfig()
+    mode = controller.task_space.mode or task_space_mode_for(scenario.reference)
+    controller.task_space = dataclasses.replace(controller.task_space, mode=mode)
+    return build_closed_loop(params, reference=make_reference(scenario), controller=controller,
+                             log_period=log_period)
+
+
+def normalize_graphviz(text: str) -> str:
+    """Drake's Graphviz text with stable node ids (subsystem names) and sorted edges."""
+    names: dict[str, str] = {}
+    starts = [m.start() for m in _NODE.finditer(text)] + [len(text)]
+    for start, end in zip(starts, starts[1:]):
+        node = _NODE.match(text, start).group(1)
+        name = _NAME.search(text, start, end)
+        names[node] = f'"{name.group(1)}"' if name else node
+    text = re.sub(r"(?<![\w\"])s\d+(?=[ :])", lambda m: names.get(m.group(0), m.group(0)), text)
+    clusters: dict[str, str] = {}
+    text = _NUMBERED.sub(lambda m: clusters.setdefault(m.group(0), str(len(clusters))), text)
+    lines = text.splitlines()
+    out: list[str] = []
+    edges: list[str] = []
+    for line in lines:
+        if _EDGE.match(line):
+            edges.append(line)
+            continue
+        out.extend(sorted(edges))
+        edges = []
+        out.append(line)
+    out.extend(sorted(edges))
+    return "\n".join(out) + "\n"
+
+
+def graphviz_text(diagram: Diagram | None = None, *, max_depth: int = 1) -> str:
+    """Normalised Graphviz source of ``diagram`` (default: the circle scenario's closed loop)."""
+    diagram = diagram if diagram is not None else closed_loop_diagram("circle")
+    return normalize_graphviz(diagram.GetGraphvizString(max_depth=max_depth))
+
+
+def render(dot_file: pathlib.Path, formats: tuple[str, ...] = RENDER_FORMATS
+           ) -> list[pathlib.Path] | None:
+    """Render ``dot_file`` with Graphviz's ``dot`` next to it (``name.svg``, ``name.png``).
+
+    Returns:
+        The written files, or None when ``dot`` is not on the PATH.
+
+    Raises:
+        RuntimeError: ``dot`` failed (its error output in the message).
+    """
+    dot = shutil.which("dot")
+    if dot is None:
+        return None
+    written = []
+    for fmt in formats:
+        target = dot_file.with_suffix(f".{fmt}")
+        completed = subprocess.run([dot, f"-T{fmt}", str(dot_file), "-o", str(target)],
+                                   capture_output=True, text=True)
+        if completed.returncode != 0:
+            raise RuntimeError(f"dot -T{fmt} {dot_file} failed: {completed.stderr.strip()}")
+        written.append(target)
+    return written
