@@ -38,14 +38,17 @@ class MonitorConfig:
 
     Fields:
         max_wall_time: wall-clock limit [s]; 0 means none.
-        quaternion_norm_tolerance: largest allowed ``| |q| − 1 |`` [-], > 0.
+        quaternion_norm_tolerance: largest allowed ``| |q| − 1 |`` [-], > 0. The plant pulls
+            the norm back to 1 at ``dynamics.QUATERNION_STABILISATION``; with the default
+            integrator accuracy (1e-3) the norm error stays below about 1e-5, so the default
+            1e-3 flags a real integration failure, not round-off.
         gimbal_lock_margin: ``α_P`` within this of ``±π/2 (mod π)`` counts as gimbal lock
             [rad], > 0.
         stop_at_gimbal_lock: stop the run there (default: record it and go on).
     """
 
     max_wall_time: float = 0.0
-    quaternion_norm_tolerance: float = 1e-6
+    quaternion_norm_tolerance: float = 1e-3
     gimbal_lock_margin: float = 0.05
     stop_at_gimbal_lock: bool = False
 

@@ -8,6 +8,12 @@ The two named scenarios reproduce the paper's simulations (Sec. IV):
   starts where the robot is, heading along +y. That direction makes the shell roll about its
   own x axis (the spar axis), the posture that keeps the mechanism far from gimbal lock
   (MODEL.md, "Gimbal lock of the mechanism").
+
+A third, ``"gimbal_lock"``, is the worst case of MODEL.md: from rest, 0.15 m/s straight along
+the shell's x axis (= inertial x at the start). The shell rolls about its y axis, so the spar
+axis turns vertical after ``r·π/2 ≈ 0.31 m`` and ``α_P`` reaches ``±π/2``. Use it with the
+monitor (``MonitorConfig.stop_at_gimbal_lock``) or the gimbal guard
+(``TaskSpaceConfig.gimbal_guard_gain``).
 """
 
 from __future__ import annotations
@@ -148,12 +154,18 @@ def _circle() -> Scenario:
     return Scenario(name="circle", reference="circle", circle=CircleSpec(), duration=60.0)
 
 
-_NAMED = {"direction": _direction, "circle": _circle}
+def _gimbal_lock() -> Scenario:
+    return Scenario(name="gimbal_lock", reference="velocity", velocity=[0.15, 0.0],
+                    duration=10.0)
+
+
+_NAMED = {"direction": _direction, "circle": _circle, "gimbal_lock": _gimbal_lock}
 SCENARIO_NAMES = tuple(_NAMED)
 
 
 def named_scenario(name: str) -> Scenario:
-    """The paper's scenarios by name: ``"direction"`` (Fig. 4) or ``"circle"`` (Figs. 5–7)."""
+    """Scenarios by name: ``"direction"`` (Fig. 4), ``"circle"`` (Figs. 5–7) or
+    ``"gimbal_lock"`` (the mechanism's worst case)."""
     try:
         return _NAMED[name]()
     except KeyError:
