@@ -350,9 +350,11 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    animate = _optional("visualization", "animate", "animate")
+    from .scenarios import named_scenario
+    named_scenario(args.scenario)  # an unknown name is bad input, whatever the build has
     if args.html is None and not args.live:
         raise BadInput("give --html FILE, --live or both")
+    animate = _optional("visualization", "animate", "animate")
     config = None
     if args.config:
         from .config import load_run_config
