@@ -182,7 +182,8 @@ def _run_config(args: argparse.Namespace, *, need_scenario: bool = True):
     if getattr(args, "scenario", None):
         config.scenario = named_scenario(args.scenario)
     elif need_scenario and not config_file:
-        raise BadInput("give a SCENARIO (direction, circle) or --config FILE.yaml")
+        from .scenarios import SCENARIO_NAMES
+        raise BadInput(f"give a SCENARIO ({', '.join(SCENARIO_NAMES)}) or --config FILE.yaml")
     if getattr(args, "duration", None) is not None:
         config.scenario.duration = args.duration
     config.scenario.validate()
@@ -389,6 +390,8 @@ def _positive_float(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``spherobot``."""
+    from .scenarios import SCENARIO_NAMES
+    names = "one of " + ", ".join(SCENARIO_NAMES)
     parser = argparse.ArgumentParser(
         prog="spherobot", description="Pendulum-driven spherical robot on Drake: simulate "
         "the paper's scenarios, draw the figures and the block diagram.",
@@ -402,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run a scenario in closed loop and write <name>.csv (header with units), "
         "<name>.npz, <name>_config.yaml and the figures (PNG) to the output folder.")
     simulate.add_argument("scenario", nargs="?", metavar="SCENARIO",
-                          help="direction or circle (default: the config's scenario)")
+                          help=f"{names} (default: the config's scenario)")
     simulate.add_argument("--duration", **duration)
     simulate.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
                           help="run config (see --print-config); SCENARIO and --duration "
@@ -443,7 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate = commands.add_parser("animate", help="3-D animation (Meshcat)",
                                   description="Animate a scenario with Meshcat: a "
                                   "self-contained HTML file and/or a live viewer.")
-    animate.add_argument("scenario", metavar="SCENARIO", help="direction or circle")
+    animate.add_argument("scenario", metavar="SCENARIO", help=names)
     animate.add_argument("--duration", **duration)
     animate.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml", help="run config")
     animate.add_argument("--html", type=pathlib.Path, metavar="FILE",
