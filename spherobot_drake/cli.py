@@ -62,7 +62,10 @@ def staged_output(out: pathlib.Path) -> Iterator[pathlib.Path]:
     try:
         yield stage
         for path in sorted(stage.iterdir()):
-            os.replace(path, out / path.name)
+            target = out / path.name
+            if path.is_dir() and target.is_dir():  # a sub-folder replaces the old one whole
+                shutil.rmtree(target)
+            os.replace(path, target)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
