@@ -42,6 +42,7 @@ import logging
 import os
 import pathlib
 import shutil
+import signal
 import subprocess
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -268,10 +269,11 @@ class RobotVisualizer:
         return poses
 
     def record(self, result: SimulationResult, *, fps: float = 30.0,
-               draw_reference: bool = True) -> None:
+               draw_reference: bool = True, autoplay: bool = True) -> None:
         """Replace the recording with the run in ``result``, sampled at ``fps`` [1/s], and
         publish it (ready for ``StaticHtml``). Samples are the logged states nearest each
-        frame; the live scene is left at the final state."""
+        frame; the scene is left at the final state, which is what a page shows before (or
+        without, ``autoplay=False``) playing the animation and after it has played."""
         require_fps(fps)
         if len(result.t) == 0:
             raise ValueError("the SimulationResult has no samples to animate")
@@ -287,7 +289,7 @@ class RobotVisualizer:
             self.set_state(result.state[row], time=float(result.t[row]))
         m.StopRecording()
         animation = m.get_mutable_recording()
-        animation.set_autoplay(True)
+        animation.set_autoplay(autoplay)
         animation.set_clamp_when_finished(True)
         m.PublishRecording()
         self.set_state(result.state[-1])
@@ -441,7 +443,7 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
             fps: float = 30.0, on_url: Callable[[str], None] | None = None,
             on_result: Callable[[SimulationResult], None] | None = None,
             meshcat: Meshcat | None = None, realtime_rate: float = 1.0,
-            camera_distance: float | None = None) -> pathlib.Path | None:
+            camera_distance: float | None = None, autoplay: bool = True) -> pathlib.Path | None:
     """Simulate a scenario and show it in Meshcat: an HTML replay and/or a live view.
 
     Args:
@@ -465,6 +467,8 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
         realtime_rate: pacing of the live run (1 = real time, 0 = as fast as possible).
         camera_distance: camera distance from the robot's final position [m] (default from
             the path's extent).
+        autoplay: the replay starts playing when the page opens (else it shows the final
+            state until played from the page's Animations controls).
 
     Returns:
         The HTML path, or None when ``html`` is None (live only).
@@ -496,7 +500,7 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     if on_result is not None:
         on_result(result)
     _frame_run(visualizer, result, camera_distance)
-    visualizer.record(result, fps=fps)
+    visualizer.record(result, fps=fps, autoplay=autoplay)
     return write_html(meshcat, html) if html is not None else None
 
 
@@ -515,8 +519,12 @@ def _frame_run(visualizer: RobotVisualizer, result: SimulationResult,
     robot = np.array([final[StateIndex.X], final[StateIndex.Y]])
     # Look past the robot at the path: stand on the far side of it from the path's centre.
     away = robot - points.mean(axis=0)
-    azimuth = float(np.arctan2(away[1], away[0])) + 0.5 if np.linalg.norm(away) > 0.05 else -1.0
-    visualizer.frame_camera(robot, distance=distance or float(np.clip(0.6 + 0.25 * extent,
+    azimuth, target = -1.0, robot
+    if np.linalg.norm(away) > 0.05:
+        azimuth = float(np.arctan2(away[1], away[0])) + 0.5
+        # Aim a little past the robot, so that it sits low in the picture and more path shows.
+        target = robot - 0.25 * visualizer.model.radius / 0.2 * away / np.linalg.norm(away)
+    visualizer.frame_camera(target, distance=distance or float(np.clip(0.6 + 0.25 * extent,
                                                                       1.0, 3.0)),
                             azimuth=azimuth, elevation=0.55)
 
@@ -533,65 +541,89 @@ def find_chromium() -> str | None:
 
 def screenshot_html(html: pathlib.Path, png: pathlib.Path, *, width: int = 800,
                     height: int = 600, virtual_time_ms: int = 4000, chromium: str | None = None,
-                    timeout: float = 90.0) -> pathlib.Path:
+                    timeout: float = 45.0, attempts: int = 2) -> pathlib.Path:
     """Render an HTML file with headless Chromium (no network: every host resolves to
     nothing and the proxy is a closed local port) and save a ``width`` × ``height`` px PNG.
 
     WebGL runs on SwiftShader (CPU). ``virtual_time_ms`` is the page's virtual-time budget
-    [ms]: how far the animation has played when the picture is taken.
+    [ms]: how far the animation has played when the picture is taken. Headless Chromium
+    occasionally never returns; after ``timeout`` [s] its process group is killed and it is
+    tried again, up to ``attempts`` times.
 
     Raises:
         FileNotFoundError: no Chromium (``chromium`` not on PATH).
-        RuntimeError: Chromium failed or wrote no PNG (the message has its stderr tail).
+        RuntimeError: Chromium failed, timed out or wrote no PNG (with its stderr tail).
     """
     chromium = chromium or find_chromium()
     if chromium is None:
         raise FileNotFoundError("no Chromium found (install Debian's 'chromium' package)")
     html, png = pathlib.Path(html).resolve(), pathlib.Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="spherobot_chromium_") as profile:
-        target = pathlib.Path(profile) / "shot.png"
-        command = [
-            chromium, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync",
-            "--disable-extensions", "--disable-default-apps", "--hide-scrollbars",
-            "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9",
-            f"--user-data-dir={profile}", f"--screenshot={target}",
-            f"--window-size={width},{height}", f"--virtual-time-budget={virtual_time_ms}",
-            html.as_uri(),
-        ]
-        completed = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
-                                   stdin=subprocess.DEVNULL, check=False)
-        if completed.returncode != 0 or not target.exists():
-            tail = "\n".join(completed.stderr.strip().splitlines()[-10:])
-            raise RuntimeError(f"chromium exited with {completed.returncode} and "
-                               f"{'no' if not target.exists() else 'a'} screenshot:\n{tail}")
-        shutil.move(str(target), png)
-    return png
+    failure = ""
+    for _ in range(max(1, attempts)):
+        with tempfile.TemporaryDirectory(prefix="spherobot_chromium_") as profile:
+            target = pathlib.Path(profile) / "shot.png"
+            command = [
+                chromium, "--headless", "--no-sandbox", "--disable-gpu",
+                "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-quic",
+                "--no-first-run", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--disable-extensions",
+                "--disable-default-apps", "--hide-scrollbars",
+                "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9",
+                f"--user-data-dir={profile}", f"--screenshot={target}",
+                f"--window-size={width},{height}", f"--virtual-time-budget={virtual_time_ms}",
+                html.as_uri(),
+            ]
+            returncode, stderr = _run_process_group(command, timeout)
+            if returncode == 0 and target.exists():
+                shutil.move(str(target), png)
+                return png
+            tail = "\n".join(stderr.strip().splitlines()[-10:])
+            failure = (f"timed out after {timeout} s" if returncode is None
+                       else f"exited with {returncode}") + \
+                f" and {'a' if target.exists() else 'no'} screenshot:\n{tail}"
+    raise RuntimeError(f"chromium {failure}")
+
+
+def _run_process_group(command: list[str], timeout: float) -> tuple[int | None, str]:
+    """Run ``command`` in its own process group; on timeout kill that group (Chromium's
+    helper processes too). Returns (exit code or None on timeout, stderr)."""
+    process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _, stderr = process.communicate(timeout=timeout)
+        return process.returncode, stderr
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        _, stderr = process.communicate()
+        return None, stderr
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m spherobot_drake.visualization [--scenario circle] [--duration S]
     [--html FILE] [--screenshot PNG]``: write an HTML replay and optionally its screenshot
-    (the README figure is made with ``--duration 8 --screenshot
+    (the README figure is made with ``--duration 15 --screenshot
     diagrams/figures/animation.png``)."""
     parser = argparse.ArgumentParser(prog="python -m spherobot_drake.visualization",
                                      description=main.__doc__)
     parser.add_argument("--scenario", default="circle")
     parser.add_argument("--duration", type=float, default=8.0, help="simulated time [s]")
     parser.add_argument("--html", type=pathlib.Path, help="HTML replay (default: temporary)")
-    parser.add_argument("--screenshot", type=pathlib.Path, help="PNG of the replay's last frame")
+    parser.add_argument("--screenshot", type=pathlib.Path,
+                        help="PNG of the final state (the HTML then does not autoplay)")
     parser.add_argument("--width", type=int, default=1000)
     parser.add_argument("--height", type=int, default=700)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
         html = args.html or pathlib.Path(folder) / "animation.html"
-        animate(args.scenario, duration=args.duration, html=html)
+        # Playing the replay headless costs real time per frame, so the picture is of the
+        # final state, shown without playing.
+        animate(args.scenario, duration=args.duration, html=html,
+                autoplay=args.screenshot is None)
         if args.screenshot is not None:
-            # Enough virtual time for the whole replay to play and stop on its last frame.
             screenshot_html(html, args.screenshot, width=args.width, height=args.height,
-                            virtual_time_ms=int(1000 * args.duration) + 3000)
+                            virtual_time_ms=2000)
     return 0
 
 
