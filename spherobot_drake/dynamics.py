@@ -28,10 +28,12 @@ No finite differences anywhere. All functions accept numpy object arrays of Auto
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 
+from .memo import float_key
 from .params import RobotParams
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 
@@ -39,7 +41,7 @@ __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
     "BodyKinematics", "body_kinematics", "assemble_equations", "mass_matrix_and_forces",
     "velocity_derivatives", "state_derivatives", "energy", "pfl_torque", "planar_velocity",
-    "solve_linear", "joint_friction", "QUATERNION_STABILISATION",
+    "solve_linear", "joint_friction", "QUATERNION_STABILISATION", "shared_model",
 ]
 
 STATE_SIZE = 13
@@ -100,9 +102,30 @@ class RobotModel:
         # Generalised-speed Jacobians of the shell in the singularity-free form.
         self.shell_angular_jacobian = np.hstack([np.eye(3), np.zeros((3, 2))])
         self.centre_jacobian = np.hstack([self.rolling_matrix, np.zeros((3, 2))])
+        # Precomputed for assemble_equations (stacked shell, spar, pendulum).
+        self.principal_inertias = np.array([self.shell_inertia, self.spar_inertia,
+                                            self.pendulum_inertia])[:, None, :]
+        self.gravity_vector = self.gravity * _E_Z
+        self.zero_vector = np.zeros(3)
+        self.actuation_matrix = np.vstack([np.zeros((3, 2)), np.eye(2)])  # τ -> [0; τ]
+        for array in (self.shell_inertia, self.spar_inertia, self.pendulum_inertia,
+                      self.pendulum_com, self.viscous, self.coulomb, self.rolling_matrix,
+                      self.shell_angular_jacobian, self.centre_jacobian,
+                      self.principal_inertias, self.gravity_vector, self.zero_vector,
+                      self.actuation_matrix):
+            array.setflags(write=False)
+        # Last (state bytes, M, f) of mass_matrix_and_forces, see _equations_at.
+        self._last_equations: tuple | None = None
 
     def __repr__(self) -> str:
         return f"RobotModel({self.params!r})"
+
+
+@functools.lru_cache(maxsize=16)
+def shared_model(params: RobotParams) -> RobotModel:
+    """One :class:`RobotModel` per parameter value, so blocks with equal parameters (the plant
+    and a matched PFL block) share its cache of ``M, f`` at the last state."""
+    return RobotModel(params)
 
 
 def as_model(params_or_model: RobotParams | RobotModel | None) -> RobotModel:
@@ -162,34 +185,46 @@ def assemble_equations(model: RobotModel, kin: BodyKinematics, omega_S, alpha_do
     iD, iP = alpha_columns
     a1, a2, rho = kin.spar_axis, kin.pendulum_axis, kin.pendulum_com
     rate_D, rate_P = alpha_dot[0], alpha_dot[1]
+    selector = _column_selector(np.shape(shell_jacobian)[1], iD, iP)  # rows e_iD, e_iP
+    # The three rotating bodies stacked (shell, spar, pendulum), each one joint further out:
+    # ω_B = ω_prev + α̇_j a_j,  J_B = J_prev + a_j e_jᵀ,  b_B = b_prev + α̇_j ω_prev × a_j.
     omega_D = omega_S + rate_D * a1
     omega_P = omega_D + rate_P * a2
-    J_spar = np.array(shell_jacobian, dtype=np.result_type(shell_jacobian, a1))
-    J_spar[:, iD] = J_spar[:, iD] + a1
-    J_pend = np.array(J_spar, dtype=np.result_type(J_spar, a2))
-    J_pend[:, iP] = J_pend[:, iP] + a2
     b_spar = shell_bias + rate_D * cross3(omega_S, a1)
     b_pend = b_spar + rate_P * cross3(omega_D, a2)
+    J_spar = shell_jacobian + a1[:, None] * selector[0]
+    J_pend = J_spar + a2[:, None] * selector[1]
+    # Pendulum centre of mass: v = ṗ + ω_P × ρ, a = p̈ + ω̇_P × ρ + ω_P × (ω_P × ρ).
     Jv_pend = centre_jacobian - skew(rho) @ J_pend
     bv_pend = centre_bias - cross3(rho, b_pend) + cross3(omega_P, cross3(omega_P, rho))
 
-    I_shell = _world_inertia(kin.R_IS, model.shell_inertia)
-    I_spar = _world_inertia(kin.R_ID, model.spar_inertia)
-    I_pend = _world_inertia(kin.R_IP, model.pendulum_inertia)
-    m0, mP, g = model.centre_mass, model.pendulum_mass, model.gravity
-
-    M = (m0 * (centre_jacobian.T @ centre_jacobian) + mP * (Jv_pend.T @ Jv_pend)
-         + shell_jacobian.T @ I_shell @ shell_jacobian + J_spar.T @ I_spar @ J_spar
-         + J_pend.T @ I_pend @ J_pend)
-    f = -(m0 * (centre_jacobian.T @ (centre_bias + g * _E_Z))
-          + mP * (Jv_pend.T @ (bv_pend + g * _E_Z))
-          + shell_jacobian.T @ (I_shell @ shell_bias + cross3(omega_S, I_shell @ omega_S))
-          + J_spar.T @ (I_spar @ b_spar + cross3(omega_D, I_spar @ omega_D))
-          + J_pend.T @ (I_pend @ b_pend + cross3(omega_P, I_pend @ omega_P)))
-    friction = joint_friction(model, alpha_dot)
-    f[iD] = f[iD] - friction[0]
-    f[iP] = f[iP] - friction[1]
+    R = np.array([kin.R_IS, kin.R_ID, kin.R_IP])
+    inertias = (R * model.principal_inertias) @ R.transpose(0, 2, 1)  # I_B in I, (3, 3, 3)
+    omegas = np.array([omega_S, omega_D, omega_P])
+    angular_jacobians = np.array([shell_jacobian, J_spar, J_pend])     # (3, 3, n)
+    # Σ_B J_ωBᵀ I_B J_ωB and Σ_B J_ωBᵀ (I_B b_ωB + ω_B × I_B ω_B) as single products over
+    # the stacked rows; likewise the two translating masses (centre O and pendulum).
+    spin = (inertias @ np.array([shell_bias, b_spar, b_pend])[:, :, None])[:, :, 0]
+    momenta = (inertias @ omegas[:, :, None])[:, :, 0]
+    gyroscopic = np.array([cross3(omegas[i], momenta[i]) for i in range(3)])
+    m0, mP, gravity = model.centre_mass, model.pendulum_mass, model.gravity_vector
+    n = angular_jacobians.shape[2]
+    jacobians = np.concatenate((centre_jacobian, Jv_pend, angular_jacobians.reshape(9, n)))
+    weighted = np.concatenate((m0 * centre_jacobian, mP * Jv_pend,
+                               (inertias @ angular_jacobians).reshape(9, n)))
+    loads = np.concatenate((m0 * (centre_bias + gravity), mP * (bv_pend + gravity),
+                            (spin + gyroscopic).reshape(9)))
+    M = jacobians.T @ weighted
+    f = -(jacobians.T @ loads) - selector.T @ joint_friction(model, alpha_dot)
     return M, f
+
+
+@functools.lru_cache(maxsize=8)
+def _column_selector(n: int, iD: int, iP: int) -> np.ndarray:
+    """Rows ``e_iD, e_iP`` of the n×n identity (2×n, read-only)."""
+    selector = np.eye(n)[[iD, iP]]
+    selector.setflags(write=False)
+    return selector
 
 
 def _split(state):
@@ -202,13 +237,34 @@ def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.nda
     """``(M, f)`` of the singularity-free form: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]``.
 
     ``M`` is 5×5 [kg·m², SI mixed], ``f`` holds gravity, Coriolis/centripetal and friction
-    generalised forces [N·m]. ``ν = [ω_S (in I), α̇_D, α̇_P]``.
+    generalised forces [N·m]. ``ν = [ω_S (in I), α̇_D, α̇_P]``. Returns new arrays.
     """
+    M, f = _equations_at(model, state)
+    return M.copy(), f.copy()
+
+
+def _equations_at(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, f)`` as :func:`mass_matrix_and_forces`, read-only, from the model's one-entry
+    cache when ``state`` is the same float64 array (bit for bit) as at the last call.
+
+    In closed loop the PFL block and the plant evaluate ``M, f`` at the same state in every
+    derivative evaluation; with equal parameters they share one model (:func:`shared_model`)
+    and so compute it once. AutoDiffXd states are never cached.
+    """
+    key = float_key(state)
+    last = model._last_equations
+    if key is not None and last is not None and last[0] == key:
+        return last[1], last[2]
     R_IS, alpha_D, alpha_P, omega, alpha_dot = _split(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
-    zero = np.zeros(3)
-    return assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian, zero,
+    zero = model.zero_vector
+    M, f = assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian, zero,
                               model.centre_jacobian, zero, (3, 4))
+    if key is not None:
+        M.setflags(write=False)
+        f.setflags(write=False)
+        model._last_equations = (key, M, f)
+    return M, f
 
 
 def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -238,10 +294,8 @@ def _value(x) -> float:
 
 def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:
     """``ν̇ = [ω̇_S (in I) [rad/s²], α̈_D, α̈_P]`` under actuator torques ``(τ_D, τ_P)`` [N·m]."""
-    M, f = mass_matrix_and_forces(model, state)
-    f[3] = f[3] + torque[0]
-    f[4] = f[4] + torque[1]
-    return solve_linear(M, f)
+    M, f = _equations_at(model, state)
+    return solve_linear(M, f + model.actuation_matrix @ np.asarray(torque))
 
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:
@@ -252,16 +306,19 @@ def planar_velocity(model: RobotModel, omega) -> np.ndarray:
 def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
     """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m]."""
     state = np.asarray(state)
-    q = state[StateIndex.QUATERNION]
-    omega = state[StateIndex.OMEGA]
     nu_dot = velocity_derivatives(model, state, torque)
+    _, _, w, qx, qy, qz, _, _, wx, wy, wz, alpha_D_dot, alpha_P_dot = state.tolist()
     # q̇ = ½ (0, ω) ⊗ q with ω in I, plus the norm stabilisation.
-    w, v = q[0], q[1:]
-    norm_error = QUATERNION_STABILISATION * (q @ q - 1.0)
-    q_dot_w = -0.5 * (omega @ v) - norm_error * w
-    q_dot_v = 0.5 * (w * omega + cross3(omega, v)) - norm_error * v
-    return np.concatenate([planar_velocity(model, omega), [q_dot_w], q_dot_v,
-                           state[StateIndex.ALPHA_DOT], nu_dot])
+    norm_error = QUATERNION_STABILISATION * (w * w + qx * qx + qy * qy + qz * qz - 1.0)
+    r = model.radius
+    derivatives = np.array([
+        r * wy, -r * wx,                                           # planar_velocity (eq. 9)
+        -0.5 * (wx * qx + wy * qy + wz * qz) - norm_error * w,
+        0.5 * (w * wx + (wy * qz - wz * qy)) - norm_error * qx,
+        0.5 * (w * wy + (wz * qx - wx * qz)) - norm_error * qy,
+        0.5 * (w * wz + (wx * qy - wy * qx)) - norm_error * qz,
+        alpha_D_dot, alpha_P_dot, *nu_dot.tolist()])
+    return derivatives
 
 
 def energy(model: RobotModel, state) -> tuple:
@@ -269,7 +326,7 @@ def energy(model: RobotModel, state) -> tuple:
 
     ``K = ½ νᵀ M ν`` and ``U = g Σ m_B z_B``, the height of each centre of mass above the ground.
     """
-    M, _ = mass_matrix_and_forces(model, state)
+    M, _ = _equations_at(model, state)
     nu = np.asarray(state)[StateIndex.VELOCITIES]
     R_IS, alpha_D, alpha_P, _, _ = _split(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
@@ -287,7 +344,7 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     ``M ν̇ = f + [0; τ]`` (ν = [ω_S, α̇]), so the rolling constraint's force is kept:
     ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``.
     """
-    M, f = mass_matrix_and_forces(model, state)
+    M, f = _equations_at(model, state)
     u = np.asarray(alpha_ddot_desired)
     omega_dot = solve_linear(M[:3, :3], f[:3] - M[:3, 3:] @ u)
     return M[3:, :3] @ omega_dot + M[3:, 3:] @ u - f[3:]

@@ -11,7 +11,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from .dynamics import STATE_SIZE, RobotModel, StateIndex, state_derivatives
+from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 
@@ -35,7 +35,7 @@ class NonFiniteStateError(RuntimeError):
 
 def check_finite(name: str, values: np.ndarray, time: float, labels=None) -> None:
     """Raise :class:`NonFiniteStateError` if a float vector holds NaN or ±inf."""
-    if values.dtype == object or np.all(np.isfinite(values)):
+    if values.dtype == object or np.isfinite(values).all():
         return
     bad = np.flatnonzero(~np.isfinite(values))
     where = ", ".join((labels[i] if labels else f"[{i}]") + f" = {values[i]}" for i in bad)
@@ -75,7 +75,7 @@ def SphericalRobotPlant_(T):
         def _construct(self, params: RobotParams | None = None, converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
-            self.model = RobotModel(self.params)
+            self.model = shared_model(self.params)  # shares M, f with a matched PFL block
             # Default: at rest at the origin, shell upright, pendulum hanging down.
             default = np.zeros(STATE_SIZE)
             default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]

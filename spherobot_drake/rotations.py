@@ -46,8 +46,9 @@ def rot_z(angle) -> np.ndarray:
 
 def cross3(a, b) -> np.ndarray:
     """``a × b`` for 3-vectors (faster than ``np.cross`` on small arrays; AutoDiffXd-safe)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else a  # Python scalars: fast
+    b0, b1, b2 = b.tolist() if isinstance(b, np.ndarray) else b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def skew(v) -> np.ndarray:
@@ -61,7 +62,7 @@ def rotation_from_quaternion(q) -> np.ndarray:
     The quaternion is normalised here, so a slightly drifted integrator state still gives an
     exact rotation.
     """
-    w, x, y, z = q
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q  # Python scalars: fast
     n2 = w * w + x * x + y * y + z * z
     s = 2.0 / n2
     return _matrix([

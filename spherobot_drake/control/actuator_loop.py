@@ -1,7 +1,5 @@
 """What the two stage-2 blocks (PFL and servo) share: ports, PD error and torque limits."""
 
-from __future__ import annotations
-
 import dataclasses
 
 import numpy as np
@@ -41,12 +39,11 @@ def actuator_errors(alpha_desired, alpha_rate_desired, state):
 
 def saturate_torque(torque, limits: np.ndarray):
     """``clip(τ, −limit, +limit)`` per actuator [N·m] (AutoDiffXd-safe)."""
-    return np.array([np.clip(torque[0], -limits[0], limits[0]),
-                     np.clip(torque[1], -limits[1], limits[1])])
+    return np.clip(torque, -limits, limits)
 
 
 def check_finite_inputs(name: str, values, time: float) -> None:
     """Raise ``ValueError`` naming the input port if a float input holds NaN or ±inf."""
     values = np.asarray(values)
-    if values.dtype != object and not np.all(np.isfinite(values)):
+    if values.dtype != object and not np.isfinite(values).all():
         raise ValueError(f"non-finite input '{name}' at t = {time:.6g} s: {values.tolist()}")

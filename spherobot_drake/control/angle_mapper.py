@@ -20,6 +20,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import STATE_SIZE, StateIndex
+from ..memo import LastCallMemo
 from ..plant import SCALAR_TYPES, check_finite
 from ..rotations import cross3, nearest_branch, rot_x, rot_z, rotation_from_quaternion
 from .gains import require_positive_finite
@@ -131,6 +132,8 @@ def PendulumAngleMapper_(T):
             self.gimbal_lock_guard = guard
             self.tilt_port = self.DeclareVectorInputPort("tilt", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
+            # Both outputs come from one computation: done once per (tilt, state).
+            self._mapping = LastCallMemo(self._mapping_of)
             self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
             self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
 
@@ -143,6 +146,9 @@ def PendulumAngleMapper_(T):
             time = _value(context.get_time())
             check_finite("tilt input", _values(tilt), time, ("beta1", "beta2"))
             check_finite("state input", _values(state), time)
+            return self._mapping(tilt, state)
+
+        def _mapping_of(self, tilt, state) -> tuple[np.ndarray, np.ndarray]:
             R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
             return actuator_angles_for_tilt(R_IS, state[StateIndex.OMEGA], tilt[0], tilt[1],
                                             state[StateIndex.ALPHA], self.gimbal_lock_guard)

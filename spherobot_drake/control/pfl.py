@@ -7,15 +7,13 @@ a matched model ``α̈ = u`` holds exactly and the α loop has exactly the desig
 ``s = −ζ₂ ωn₂ ± j ωn₂ sqrt(1 − ζ₂²)``.
 """
 
-from __future__ import annotations
-
 import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..dynamics import RobotModel, pfl_torque
+from ..dynamics import pfl_torque, shared_model
 from ..params import RobotParams
 from ..plant import SCALAR_TYPES
 from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
@@ -70,7 +68,7 @@ def PflController_(T):
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
             self.config = config if config is not None else PflConfig()
-            self.model = RobotModel(self.params)
+            self.model = shared_model(self.params)  # shares M, f with a matched plant
             self.kp, self.kd = self.config.gains()
             self.limits = self.config.torque_limits.as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (

@@ -1,0 +1,273 @@
+"""Simulation speed of spherobot_drake on this machine, and where the time goes (issue 7).
+
+Run from the repository root::
+
+    python benchmarks/run.py            # full: 5 closed-loop runs, ~1 min
+    python benchmarks/run.py --quick    # fewer repetitions, ~15 s
+
+Prints:
+
+* the closed-loop real-time factor (simulated s per wall s) of the ``circle`` scenario over
+  60 s, and of the plant alone under a fixed torque: median, min and max of several runs;
+* microseconds per evaluation of the dynamics core, of the plant's time derivatives and of
+  each controller block's output (cycling through distinct states, so no cache can help);
+* start-up time: ``import spherobot_drake`` in a fresh interpreter, and building the closed
+  loop (diagram, simulator, initialisation);
+* the integrator and accuracy used (``closed_loop.default_simulator_config()``) and Drake's
+  simulator statistics (steps, derivative evaluations, step sizes).
+
+Wall-clock numbers depend on the load of the machine: compare runs made back to back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+import spherobot_drake
+from spherobot_drake import dynamics
+from spherobot_drake.closed_loop import (build_closed_loop, default_simulator_config,
+                                         make_reference, task_space_mode_for)
+from spherobot_drake.control.angle_mapper import PendulumAngleMapper
+from spherobot_drake.control.pfl import PflController
+from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
+from spherobot_drake.params import RobotParams
+from spherobot_drake.plant import SphericalRobotPlant
+from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
+from spherobot_drake.scenarios import ControllerConfig, named_scenario
+
+CIRCLE_DURATION = 60.0
+PLANT_DURATION = 10.0
+PLANT_TORQUE = (0.05, 0.1)  # [N·m]: the robot rolls off slowly and keeps tumbling
+
+
+def sample_states(count: int, seed: int = 0) -> list[np.ndarray]:
+    """``count`` distinct, representative plant states (tilted shell, moving actuators)."""
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        euler = rng.uniform(-0.8, 0.8, 3)
+        state = np.zeros(dynamics.STATE_SIZE)
+        state[0:2] = rng.uniform(-2.0, 2.0, 2)
+        state[dynamics.StateIndex.QUATERNION] = quaternion_from_rotation(
+            rotation_from_euler_xyz(*euler))
+        state[dynamics.StateIndex.ALPHA] = rng.uniform(-1.0, 1.0, 2)
+        state[dynamics.StateIndex.OMEGA] = rng.uniform(-3.0, 3.0, 3)
+        state[dynamics.StateIndex.ALPHA_DOT] = rng.uniform(-2.0, 2.0, 2)
+        states.append(state)
+    return states
+
+
+def per_call_us(function, calls: int, repeats: int) -> float:
+    """Median over ``repeats`` of the mean time of one ``function(i)`` call [µs]."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for i in range(calls):
+            function(i)
+        times.append((time.perf_counter() - start) / calls * 1e6)
+    return statistics.median(times)
+
+
+def spread(values: list[float]) -> str:
+    return (f"median {statistics.median(values):7.2f}  min {min(values):7.2f}  "
+            f"max {max(values):7.2f}")
+
+
+# --- start-up ---------------------------------------------------------------------------
+def import_time_s(repeats: int) -> list[float]:
+    code = ("import time; t = time.perf_counter(); import spherobot_drake; "
+            "print(time.perf_counter() - t)")
+    return [float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                 text=True).stdout) for _ in range(repeats)]
+
+
+def circle_closed_loop():
+    scenario = named_scenario("circle")
+    controller = ControllerConfig()
+    controller.task_space = TaskSpaceConfig(mode=task_space_mode_for(scenario.reference))
+    return build_closed_loop(RobotParams(), reference=make_reference(scenario),
+                             controller=controller)
+
+
+def build_times_s(repeats: int) -> tuple[list[float], list[float]]:
+    builds, simulators = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        diagram = circle_closed_loop()
+        middle = time.perf_counter()
+        simulator = Simulator(diagram)
+        ApplySimulatorConfig(default_simulator_config(), simulator)
+        simulator.Initialize()
+        simulators.append(time.perf_counter() - middle)
+        builds.append(middle - start)
+    return builds, simulators
+
+
+# --- real-time factors --------------------------------------------------------------------
+def circle_runs(repeats: int) -> tuple[list[float], dict]:
+    walls, stats = [], {}
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = spherobot_drake.simulate("circle", duration=CIRCLE_DURATION)
+        walls.append(time.perf_counter() - start)
+        stats = result.statistics
+        if not result.completed:
+            raise RuntimeError(f"circle run did not complete: {result.message}")
+    return walls, stats
+
+
+def instrumented_circle_run() -> dict:
+    """One run with direct access to Drake's integrator statistics."""
+    diagram = circle_closed_loop()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(default_simulator_config(), simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(CIRCLE_DURATION)
+    integrator = simulator.get_integrator()
+    return {
+        "steps": integrator.get_num_steps_taken(),
+        "derivative evaluations": integrator.get_num_derivative_evaluations(),
+        "smallest step [s]": integrator.get_smallest_adapted_step_size_taken(),
+        "largest step [s]": integrator.get_largest_step_size_taken(),
+        "error-control shrinkages": integrator.get_num_step_shrinkages_from_error_control(),
+        "publishes": simulator.get_num_publishes(),
+    }
+
+
+def plant_runs(repeats: int) -> tuple[list[float], dict]:
+    walls, stats = [], {}
+    plant = SphericalRobotPlant(RobotParams())
+    for _ in range(repeats):
+        simulator = Simulator(plant)
+        ApplySimulatorConfig(default_simulator_config(), simulator)
+        context = simulator.get_mutable_context()
+        plant.get_input_port().FixValue(context, np.array(PLANT_TORQUE))
+        simulator.Initialize()
+        start = time.perf_counter()
+        simulator.AdvanceTo(PLANT_DURATION)
+        walls.append(time.perf_counter() - start)
+        integrator = simulator.get_integrator()
+        stats = {"steps": integrator.get_num_steps_taken(),
+                 "derivative_evaluations": integrator.get_num_derivative_evaluations()}
+    return walls, stats
+
+
+# --- per-evaluation costs -----------------------------------------------------------------
+def core_costs(calls: int, repeats: int) -> dict[str, float]:
+    model = dynamics.RobotModel(RobotParams())
+    states = sample_states(calls)
+    torque = np.array([0.1, -0.2])
+    u = np.array([3.0, -1.0])
+    return {
+        "dynamics.state_derivatives": per_call_us(
+            lambda i: dynamics.state_derivatives(model, states[i], torque), calls, repeats),
+        "dynamics.mass_matrix_and_forces": per_call_us(
+            lambda i: dynamics.mass_matrix_and_forces(model, states[i]), calls, repeats),
+        "dynamics.pfl_torque": per_call_us(
+            lambda i: dynamics.pfl_torque(model, states[i], u), calls, repeats),
+    }
+
+
+def block_costs(calls: int, repeats: int) -> dict[str, float]:
+    """µs per output (or derivative) evaluation of each block on fixed, cycling inputs.
+
+    Each call fixes a new input value (so nothing is served from a cache) and evaluates; the
+    cost of the FixValue alone is measured and subtracted.
+    """
+    params = RobotParams()
+    states = sample_states(calls, seed=1)
+    references = [np.array([-2.0 + 2.0 * np.cos(a), 2.0 * np.sin(a), -0.6 * np.sin(a),
+                            0.6 * np.cos(a), -0.2 * np.cos(a), -0.2 * np.sin(a)])
+                  for a in np.linspace(0.0, 6.0, calls)]
+    tilts = [np.array([0.2 + 0.1 * np.sin(a), a - 3.0]) for a in np.linspace(0.0, 6.0, calls)]
+    results = {}
+
+    def measure(label, system, fixed, varying_port, varying_values, evaluate):
+        context = system.CreateDefaultContext()
+        for port_name, value in fixed.items():
+            system.GetInputPort(port_name).FixValue(context, value)
+        port = system.GetInputPort(varying_port)
+        fix_only = per_call_us(lambda i: port.FixValue(context, varying_values[i]), calls,
+                               repeats)
+        total = per_call_us(lambda i: (port.FixValue(context, varying_values[i]),
+                                       evaluate(context)), calls, repeats)
+        results[label] = total - fix_only
+
+    plant = SphericalRobotPlant(params)
+    context = plant.CreateDefaultContext()
+    plant.get_input_port().FixValue(context, np.array([0.1, -0.2]))
+    results["plant EvalTimeDerivatives"] = per_call_us(
+        lambda i: (context.SetContinuousState(states[i]), plant.EvalTimeDerivatives(context)),
+        calls, repeats) - per_call_us(lambda i: context.SetContinuousState(states[i]), calls,
+                                      repeats)
+
+    task_space = TaskSpaceController(TaskSpaceConfig(mode="trajectory"), params)
+    tilt_port = task_space.GetOutputPort("tilt")
+    measure("task_space tilt", task_space, {"reference": references[0]}, "state", states,
+            lambda c: tilt_port.Eval(c))
+
+    mapper = PendulumAngleMapper()
+    alpha_port = mapper.GetOutputPort("alpha_desired")
+    measure("angle_mapper alpha_desired", mapper, {"state": states[0]}, "tilt", tilts,
+            lambda c: alpha_port.Eval(c))
+
+    pfl = PflController(params)
+    actuation_port = pfl.GetOutputPort("actuation")
+    measure("actuator_controller (PFL) actuation", pfl,
+            {"alpha_desired": np.array([0.3, -0.2]), "alpha_rate_desired": np.array([0.1, 0.0])},
+            "state", states, lambda c: actuation_port.Eval(c))
+    return results
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    args = parser.parse_args(argv)
+    runs, calls, repeats = (2, 200, 3) if args.quick else (5, 500, 5)
+
+    config = default_simulator_config()
+    print(f"spherobot_drake {spherobot_drake.__version__}, Python {sys.version.split()[0]}, "
+          f"numpy {np.__version__}")
+    print(f"integrator: {config.integration_scheme}, accuracy {config.accuracy:g}, "
+          f"max step {config.max_step_size:g} s, error control {config.use_error_control}")
+
+    print("\n# start-up [s]")
+    print(f"import spherobot_drake (fresh interpreter): {spread(import_time_s(runs))}")
+    builds, simulators = build_times_s(runs)
+    print(f"build_closed_loop (circle) [ms]:           {spread([1e3 * b for b in builds])}")
+    print(f"Simulator + config + Initialize [ms]:      {spread([1e3 * s for s in simulators])}")
+
+    print(f"\n# closed loop: circle, {CIRCLE_DURATION:g} s simulated, {runs} runs")
+    walls, stats = circle_runs(runs)
+    print(f"wall [s]:              {spread(walls)}")
+    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
+    print(f"simulate() statistics: {stats}")
+    evaluations = stats["derivative_evaluations"]
+    print(f"wall per derivative evaluation (all-in, incl. logging and _collect): "
+          f"{statistics.median(walls) / evaluations * 1e6:.1f} µs")
+    for key, value in instrumented_circle_run().items():
+        print(f"  {key}: {value:g}" if isinstance(value, float) else f"  {key}: {value}")
+
+    print(f"\n# plant alone: fixed torque {PLANT_TORQUE} N·m, {PLANT_DURATION:g} s, {runs} runs")
+    walls, stats = plant_runs(runs)
+    print(f"wall [s]:              {spread(walls)}")
+    print(f"real-time factor [x]:  {spread([PLANT_DURATION / w for w in walls])}")
+    print(f"statistics: {stats}; "
+          f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
+          "derivative evaluation")
+
+    print(f"\n# µs per evaluation (median of {repeats} x {calls} calls, distinct states)")
+    for label, value in {**core_costs(calls, repeats), **block_costs(calls, repeats)}.items():
+        print(f"{label:40s} {value:8.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

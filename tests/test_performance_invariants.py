@@ -1,0 +1,105 @@
+"""The speed-ups must not change results: caches never return stale values."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff, ExtractValue
+
+from spherobot_drake.control.angle_mapper import PendulumAngleMapper
+from spherobot_drake.dynamics import (RobotModel, mass_matrix_and_forces, pfl_torque,
+                                      shared_model, state_derivatives)
+from spherobot_drake.memo import LastCallMemo
+from spherobot_drake.params import RobotParams
+from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
+
+
+def _states(count, seed=0):
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        state = np.zeros(13)
+        state[0:2] = rng.uniform(-1, 1, 2)
+        state[2:6] = quaternion_from_rotation(rotation_from_euler_xyz(*rng.uniform(-1, 1, 3)))
+        state[6:8] = rng.uniform(-1, 1, 2)
+        state[8:13] = rng.uniform(-2, 2, 5)
+        states.append(state)
+    return states
+
+
+def test_mass_matrix_cache_is_bit_identical_and_never_stale():
+    cached = RobotModel()
+    for state in _states(20):
+        cached._last_equations = None
+        fresh = mass_matrix_and_forces(cached, state)          # miss: computed
+        again = mass_matrix_and_forces(cached, state)          # hit
+        for a, b in zip(fresh, again):
+            assert np.array_equal(a, b)
+        # A changed state (even in the last bit) gives new values, not the cached ones.
+        nudged = state.copy()
+        nudged[12] = np.nextafter(nudged[12], np.inf)
+        M_nudged, f_nudged = mass_matrix_and_forces(cached, nudged)
+        reference = RobotModel()
+        M_ref, f_ref = mass_matrix_and_forces(reference, nudged)
+        assert np.array_equal(M_nudged, M_ref) and np.array_equal(f_nudged, f_ref)
+        # The cache must not be corrupted by callers writing into returned arrays.
+        M_nudged[:] = 0.0
+        assert np.array_equal(mass_matrix_and_forces(cached, nudged)[0], M_ref)
+
+
+def test_state_derivatives_and_pfl_agree_with_and_without_cache_in_any_order():
+    shared = RobotModel()
+    for state in _states(10, seed=1):
+        torque, u = np.array([0.1, -0.2]), np.array([2.0, -1.0])
+        tau_first = pfl_torque(shared, state, u)                # fills the cache
+        x_dot = state_derivatives(shared, state, torque)         # served from it
+        clean = RobotModel()
+        assert np.array_equal(x_dot, state_derivatives(clean, state, torque))
+        clean._last_equations = None
+        assert np.array_equal(tau_first, pfl_torque(clean, state, u))
+
+
+def test_shared_model_is_per_parameter_value():
+    assert shared_model(RobotParams()) is shared_model(RobotParams())
+    assert shared_model(RobotParams(pendulum_mass=2.5)) is not shared_model(RobotParams())
+
+
+def test_autodiff_bypasses_the_cache_and_matches_float():
+    model = RobotModel()
+    state = _states(1, seed=2)[0]
+    x_ad = InitializeAutoDiff(state).ravel()
+    values = ExtractValue(state_derivatives(model, x_ad, np.array([0.1, -0.2]))).ravel()
+    np.testing.assert_allclose(values, state_derivatives(model, state, [0.1, -0.2]),
+                               rtol=0, atol=1e-13)
+    assert model._last_equations is None or model._last_equations[0] == state.tobytes()
+
+
+def test_last_call_memo_keys_on_exact_bytes_and_skips_objects():
+    calls = []
+    memo = LastCallMemo(lambda a, b: calls.append(1) or a + b)
+    a, b = np.array([1.0, 2.0]), np.array([3.0])
+    memo(a, b), memo(a, b)
+    assert len(calls) == 1
+    memo(np.array([1.0, np.nextafter(2.0, 3.0)]), b)
+    assert len(calls) == 2
+    obj = np.array([1.0, 2.0], dtype=object)
+    memo(obj, b), memo(obj, b)
+    assert len(calls) == 4
+
+
+def test_angle_mapper_outputs_follow_changed_inputs():
+    mapper = PendulumAngleMapper()
+    context = mapper.CreateDefaultContext()
+    states = _states(3, seed=3)
+    results = []
+    for state in states:
+        mapper.GetInputPort("state").FixValue(context, state)
+        mapper.GetInputPort("tilt").FixValue(context, np.array([0.3, 0.5]))
+        results.append((mapper.GetOutputPort("alpha_desired").Eval(context),
+                        mapper.GetOutputPort("alpha_rate_desired").Eval(context)))
+    for state, (alpha, rate) in zip(states, results):
+        fresh = PendulumAngleMapper()
+        c = fresh.CreateDefaultContext()
+        fresh.GetInputPort("state").FixValue(c, state)
+        fresh.GetInputPort("tilt").FixValue(c, np.array([0.3, 0.5]))
+        assert np.array_equal(alpha, fresh.GetOutputPort("alpha_desired").Eval(c))
+        assert np.array_equal(rate, fresh.GetOutputPort("alpha_rate_desired").Eval(c))
