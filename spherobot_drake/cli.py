@@ -193,11 +193,14 @@ def _run_config(args: argparse.Namespace, *, need_scenario: bool = True):
     return config
 
 
-def run_scenario(config, *, label: str | None = None):
+def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     """Simulate ``config`` (a RunConfig) with a progress bar on stderr.
 
+    With ``partial_ok``, a run that the monitor stopped early is returned (its logs up to the
+    stop, ``completed = False``) instead of raising.
+
     Raises:
-        RunFailed: the run stopped early or diverged (the reason in the message).
+        RunFailed: the run stopped early (unless ``partial_ok``) or diverged.
     """
     from .closed_loop import simulate
     from .config import robot_params
@@ -207,7 +210,8 @@ def run_scenario(config, *, label: str | None = None):
     try:
         result = simulate(config.scenario, params=robot_params(config),
                           controller=config.controller, simulator_config=config.simulator,
-                          log_period=config.log_period, progress=bar)
+                          log_period=config.log_period, progress=bar,
+                          monitor=config.monitor)
     except NonFiniteStateError as error:
         raise RunFailed(f"{label}: the simulation diverged: {error}") from None
     except RuntimeError as error:  # Drake: step size too small, a failed monitor, ...
@@ -215,11 +219,15 @@ def run_scenario(config, *, label: str | None = None):
             from None
     finally:
         bar.close()
-    if not result.completed:
-        stopped = result.statistics.get("final_time", math.nan)
-        raise RunFailed(f"{label}: the simulation stopped at t = {stopped:.4g} s of "
-                        f"{config.scenario.duration:g} s: {result.message}")
+    if not result.completed and not partial_ok:
+        raise RunFailed(_stopped_message(label, config, result))
     return result
+
+
+def _stopped_message(label: str, config, result) -> str:
+    stopped = result.statistics.get("final_time", math.nan)
+    return (f"{label}: the simulation stopped at t = {stopped:.4g} s of "
+            f"{config.scenario.duration:g} s: {result.message}")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -233,7 +241,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else DEFAULT_OUT / stem
     _check_output_dir(out)
     started = time.monotonic()
-    result = run_scenario(config)
+    result = run_scenario(config, partial_ok=True)
     wall = time.monotonic() - started
     with staged_output(out) as stage:
         write_csv(result, stage / f"{stem}.csv")
@@ -246,6 +254,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"({result.statistics.get('steps', '?')} steps); wrote {len(written)} files to {out}:")
     for name in written:
         print(f"  {name}")
+    if not result.completed:
+        # The logs up to the stop are in the files; the run itself failed.
+        raise RunFailed(_stopped_message(config.scenario.name, config, result)
+                        + " (the files hold the signals logged up to the stop)")
     return 0
 
 

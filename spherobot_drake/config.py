@@ -19,6 +19,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 from .closed_loop import default_simulator_config
 from .params import RobotParams, params_yaml_schema
 from .control.gains import require_positive_finite, second_order_gains
+from .monitor import MonitorConfig
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
@@ -26,25 +27,6 @@ __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
 
 #: The YAML mirror of :class:`RobotParams` (inertias as lists).
 RobotParamsYaml = params_yaml_schema()
-
-
-def _resolve_field_types(schema: type) -> None:
-    """Replace string annotations of a dataclass tree by the types they name, in place.
-
-    ``scenarios.py`` and the stage-2 config modules use ``from __future__ import annotations``,
-    so their ``dataclasses.fields(...).type`` are strings, which ``yaml_load_typed`` and
-    ``yaml_dump_typed`` reject (``assert isinstance(schema, type)``). The evaluated types are
-    exactly what the annotations say; nothing else about the classes changes.
-    """
-    hints = typing.get_type_hints(schema)
-    for field in dataclasses.fields(schema):
-        field.type = hints[field.name]
-        if dataclasses.is_dataclass(field.type):
-            _resolve_field_types(field.type)
-
-
-_resolve_field_types(ControllerConfig)
-_resolve_field_types(Scenario)
 
 
 @dataclasses.dataclass
@@ -58,6 +40,8 @@ class RunConfig:
         scenario: reference, initial state and duration [s] (default: the paper's circle).
         simulator: Drake's integrator settings (scheme, accuracy, max step [s]).
         log_period: logging period [s], >= 0 (0 = every integrator step).
+        monitor: when a run stops early (non-finite state, normalisation drift, wall-clock
+            limit, gimbal lock).
     """
 
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
@@ -65,6 +49,7 @@ class RunConfig:
     scenario: Scenario = dataclasses.field(default_factory=lambda: named_scenario("circle"))
     simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
     log_period: float = 0.02
+    monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:
@@ -129,6 +114,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
     checks = [
         ("robot", lambda: robot_params(config)),
         ("scenario", config.scenario.validate),
+        ("monitor", config.monitor.validate),
         ("controller.task_space", lambda: controller.task_space.mode
          and controller.task_space.validate()),
         ("", lambda: _check_choice("controller.stage2", controller.stage2,

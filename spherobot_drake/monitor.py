@@ -15,8 +15,6 @@ It also records the first approach to gimbal lock (time and ``α_P``), which is 
 when the run goes on.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 import time
@@ -52,7 +50,7 @@ class MonitorConfig:
     gimbal_lock_margin: float = 0.05
     stop_at_gimbal_lock: bool = False
 
-    def validate(self) -> MonitorConfig:
+    def validate(self) -> "MonitorConfig":
         """Raise ``ValueError`` naming a bad field; return ``self``."""
         require_positive_finite("MonitorConfig.max_wall_time", self.max_wall_time,
                                 allow_zero=True)

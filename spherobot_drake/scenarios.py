@@ -16,8 +16,6 @@ monitor (``MonitorConfig.stop_at_gimbal_lock``) or the gimbal guard
 (``TaskSpaceConfig.gimbal_guard_gain``).
 """
 
-from __future__ import annotations
-
 import dataclasses
 import numpy as np
 

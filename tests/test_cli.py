@@ -154,12 +154,15 @@ def test_argparse_errors_exit_2_without_traceback(tmp_path):
     assert "--duration" in completed.stderr and "Traceback" not in completed.stderr
 
 
-def test_a_failed_simulation_exits_1_with_the_reason_and_writes_nothing(tmp_path):
+def test_a_failed_simulation_exits_1_with_the_reason_and_keeps_the_partial_logs(tmp_path):
     (tmp_path / "euler.yaml").write_text(DIVERGING)
     completed = spherobot("simulate", "direction", "--duration", 3, "--config", "euler.yaml",
-                          "--out", "out", cwd=tmp_path)
+                          "--out", "out", "--no-plots", cwd=tmp_path)
     assert_one_clear_error(completed, 1, "direction", "stopped at t =")
-    assert not (tmp_path / "out").exists()
+    assert "logged up to the stop" in completed.stderr
+    with np.load(tmp_path / "out" / "direction.npz") as data:
+        assert 0.0 < data["t"][-1] < 3.0
+        assert np.all(np.isfinite(data["state"]))
 
 
 def test_diagram_writes_the_current_dot_and_renders_it(tmp_path):
