@@ -82,8 +82,13 @@ _GRID_RGBA = Rgba(0.55, 0.55, 0.55, 1.0)
 _REFERENCE_RGBA = Rgba(0.9, 0.2, 0.1, 1.0)
 
 
-class MeshcatUnavailableError(RuntimeError):
-    """Meshcat could not be started (e.g. ``DRAKE_ALLOW_NETWORK=none``, or no free port)."""
+class MeshcatUnavailableError(OSError):
+    """Meshcat could not be started (``DRAKE_ALLOW_NETWORK=none``, or no port to listen on).
+
+    Drake raises a bare ``RuntimeError``; this says what to do instead. It is an ``OSError``
+    (the machine's network setting), so callers that report OS errors in one line, like the
+    command line, show its message.
+    """
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,11 +365,12 @@ def _simulate_options(config: Any) -> dict[str, Any]:
     if config is None:
         return {}
     names = ("params", "controller", "simulator_config", "trajectory", "monitor")
+    ignored = ("scenario", "log_period")
     if isinstance(config, Mapping):
-        unknown = set(config) - set(names) - {"simulator", "scenario"}
+        unknown = set(config) - set(names) - {"simulator", "robot", *ignored}
         if unknown:
             raise ValueError(f"config has unknown keys {sorted(unknown)}; allowed: "
-                             f"{', '.join(names)}, simulator")
+                             f"{', '.join(names)}, simulator, robot")
         get = config.get
     else:
         def get(name: str, default: Any = None) -> Any:
@@ -372,7 +378,23 @@ def _simulate_options(config: Any) -> dict[str, Any]:
     options = {name: get(name) for name in names if get(name) is not None}
     if "simulator_config" not in options and get("simulator") is not None:
         options["simulator_config"] = get("simulator")
+    robot = get("robot")
+    if "params" not in options and robot is not None:
+        options["params"] = _as_params(robot)
     return options
+
+
+def _as_params(robot: Any) -> RobotParams:
+    """RobotParams from RobotParams, a dataclass with its fields (the YAML form of the run
+    config) or a mapping; ``ValueError`` names a bad field."""
+    if isinstance(robot, RobotParams):
+        return robot
+    if dataclasses.is_dataclass(robot) and not isinstance(robot, type):
+        return RobotParams(**dataclasses.asdict(robot))
+    if isinstance(robot, Mapping):
+        return RobotParams(**robot)
+    raise ValueError(f"config.robot = {robot!r} is invalid; allowed: RobotParams, its YAML "
+                     "dataclass or a mapping of its fields")
 
 
 def _simulate_live(scenario: str | Scenario, duration: float | None, options: dict[str, Any],
@@ -430,6 +452,9 @@ def write_html(meshcat: Meshcat, html: pathlib.Path) -> pathlib.Path:
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
+        umask = os.umask(0o022)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp's 0600 would hide it from others
         os.replace(temporary, html)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -455,11 +480,12 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
             ``http://localhost:PORT`` (loopback only). The URL goes to ``on_url`` before the
             run starts (nothing is printed); ``on_url`` may block, e.g. until a browser is open.
             The server stops when this function returns unless ``meshcat`` is given.
-        config: extra ``simulate`` options: None, a mapping, or an object with any of the
-            attributes ``params`` (RobotParams), ``controller`` (ControllerConfig),
-            ``simulator_config`` or ``simulator`` (SimulatorConfig), ``trajectory``,
-            ``monitor`` (MonitorConfig).
-            A ``scenario`` entry in it is ignored (pass the Scenario as ``scenario``).
+        config: extra ``simulate`` options: None, a mapping, or an object (e.g. the CLI's
+            ``RunConfig``) with any of ``params`` (RobotParams) or ``robot`` (its fields),
+            ``controller`` (ControllerConfig), ``simulator_config`` or ``simulator``
+            (SimulatorConfig), ``trajectory``, ``monitor`` (MonitorConfig). Its ``scenario``
+            is ignored (pass a Scenario as ``scenario``) and so is ``log_period`` (the log
+            runs at ``fps``).
         fps: frames per second of the recording and of the live view [1/s].
         on_url: called with the live view's URL (live only).
         on_result: called with the :class:`SimulationResult` (e.g. to report an early stop).

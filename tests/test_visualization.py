@@ -7,8 +7,10 @@ Kept short (a few seconds of the circle scenario); Chromium is used only where i
 from __future__ import annotations
 
 import base64
+import dataclasses
 import pathlib
 import re
+import types
 import urllib.request
 
 import matplotlib.image
@@ -16,13 +18,15 @@ import numpy as np
 import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RotationMatrix
+from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
 from spherobot_drake.dynamics import STATE_SIZE, RobotModel, StateIndex
 from spherobot_drake.references import WaypointReference
 from spherobot_drake.visualization import (ROOT_PATH, MeshcatRobotVisualizer,
                                            MeshcatUnavailableError, RobotVisualizer,
-                                           _reference_with_view, animate, body_poses,
+                                           _reference_with_view, _simulate_options, animate,
+                                           body_poses,
                                            find_chromium, screenshot_html, start_meshcat)
 
 DURATION = 3.0  # [s] of the circle scenario
@@ -228,9 +232,26 @@ def test_bad_arguments_and_disabled_meshcat(monkeypatch, tmp_path):
     with pytest.raises(ValueError, match="unknown keys"):
         animate("circle", html=tmp_path / "x.html", config={"paramz": None})
     monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "none")
-    with pytest.raises(MeshcatUnavailableError, match="DRAKE_ALLOW_NETWORK=meshcat"):
+    with pytest.raises(MeshcatUnavailableError, match="DRAKE_ALLOW_NETWORK=meshcat") as error:
         animate("circle", duration=0.1, html=tmp_path / "x.html")
+    assert isinstance(error.value, OSError)  # the CLI reports OSErrors in one line
     assert not (tmp_path / "x.html").exists()
+
+
+def test_run_config_objects_give_simulate_options():
+    @dataclasses.dataclass
+    class RobotYaml:  # the shape of the CLI's RunConfig.robot: RobotParams' fields
+        radius: float = 0.25
+
+    simulator = SimulatorConfig()
+    config = types.SimpleNamespace(robot=RobotYaml(), controller=None, simulator=simulator,
+                                   scenario="ignored", log_period=0.5)
+    options = _simulate_options(config)
+    assert set(options) == {"params", "simulator_config"}
+    assert options["params"].radius == 0.25 and options["simulator_config"] is simulator
+    assert _simulate_options({"params": RobotParams()})["params"] == RobotParams()
+    with pytest.raises(ValueError, match="radius"):
+        _simulate_options({"robot": {"radius": -1.0}})
 
 
 CHROMIUM = find_chromium()
