@@ -4,8 +4,6 @@ The paper notes (Sec. III-B, V) that the second stage "can be replaced with a co
 without knowledge of the dynamic parameters", e.g. the internal loop of a servo motor.
 """
 
-from __future__ import annotations
-
 import dataclasses
 
 from pydrake.systems.framework import LeafSystem_
