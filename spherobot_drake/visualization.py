@@ -285,6 +285,7 @@ class RobotVisualizer:
         if draw_reference:
             self.draw_reference(result.p_ref)
         m = self.meshcat
+        self.sent = []
         m.DeleteRecording()
         m.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
         frame_times = np.arange(0.0, result.t[-1] + 0.5 / fps, 1.0 / fps)
@@ -311,7 +312,7 @@ class MeshcatRobotVisualizer(LeafSystem):
 
     Input port ``state`` (13): the plant state (:class:`StateIndex`). A periodic publish event
     every ``publish_period`` [s] (and forced publishes) calls ``visualizer.set_state(state,
-    time=t)``, so a running recording also captures the frames.
+    time=t)``: shown at once and, if a recording is running, recorded at t.
 
     float only (not templated): add it only to diagrams simulated for viewing, never to one that
     is scalar-converted for ``Linearize``.
@@ -479,7 +480,8 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
         live: simulate with the view in the loop, paced at ``realtime_rate``, on a Meshcat at
             ``http://localhost:PORT`` (loopback only). The URL goes to ``on_url`` before the
             run starts (nothing is printed); ``on_url`` may block, e.g. until a browser is open.
-            The server stops when this function returns unless ``meshcat`` is given.
+            After the run the replay is published to it too. The server stops when this
+            function returns unless ``meshcat`` is given.
         config: extra ``simulate`` options: None, a mapping, or an object (e.g. the CLI's
             ``RunConfig``) with any of ``params`` (RobotParams) or ``robot`` (its fields),
             ``controller`` (ControllerConfig), ``simulator_config`` or ``simulator``
@@ -517,10 +519,8 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     if live:
         if on_url is not None:
             on_url(meshcat.web_url())
-        meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=True)
         result = _simulate_live(scenario, duration, options, visualizer, fps, realtime_rate,
                                 log_period)
-        meshcat.StopRecording()
     else:
         result = simulate(scenario, duration=duration, log_period=log_period, **options)
     if on_result is not None:
