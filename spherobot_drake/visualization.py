@@ -3,8 +3,8 @@
 What is drawn (Meshcat paths; Drake's z-up world frame W = the inertial frame I, metres):
 
 * ``/spherobot/shell``: frame S at the sphere centre O = (x, y, r), orientation R_IS. A
-  translucent sphere of radius r, three great-circle rings (red ⟂ x_S, green ⟂ y_S, blue ⟂ z_S)
-  and coloured dots where x_S, y_S, z_S pierce the shell, so that its rotation shows.
+  translucent sphere of radius r, three great-circle rings (red ⟂ x_S, green ⟂ y_S,
+  blue ⟂ z_S) and coloured dots where x_S, y_S, z_S pierce the shell, so that its rotation shows.
 * ``/spherobot/spar``: frame D (R_ID = R_IS Rx(αD), origin O). A flat bar along x_S, the αD
   axis, with an axle along y_D (the αP axis).
 * ``/spherobot/pendulum``: frame P (R_IP = R_ID Ry(αP), origin O). A rod from O to the bob, and
@@ -225,8 +225,10 @@ class RobotVisualizer:
         n = len(ticks)
         z = np.full(n, 0.0005)
         lo, hi = np.full(n, -half_size), np.full(n, half_size)
-        start = np.hstack([np.vstack([ticks + cx, lo + cy, z]), np.vstack([lo + cx, ticks + cy, z])])
-        end = np.hstack([np.vstack([ticks + cx, hi + cy, z]), np.vstack([hi + cx, ticks + cy, z])])
+        start = np.hstack([np.vstack([ticks + cx, lo + cy, z]),
+                           np.vstack([lo + cx, ticks + cy, z])])
+        end = np.hstack([np.vstack([ticks + cx, hi + cy, z]),
+                         np.vstack([hi + cx, ticks + cy, z])])
         m.SetLineSegments("/ground/grid", start, end, 1.0, _GRID_RGBA)
 
     def draw_reference(self, path_xy: np.ndarray, width: float = 0.03) -> None:
