@@ -375,14 +375,18 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.config:
         from .config import load_run_config
         config = load_run_config(filename=args.config)
+    def show_url(url: str) -> None:
+        print(f"Meshcat (live view, loopback only): {url}", flush=True)
+
+    options = {"duration": args.duration, "live": args.live, "config": config}
+    if args.live:
+        options["on_url"] = show_url
     if args.html is None:
-        path = animate(args.scenario, duration=args.duration, html=None, live=args.live,
-                       config=config)
+        path = animate(args.scenario, html=None, **options)
     else:
         html = pathlib.Path(args.html)
         with staged_output(html.parent) as stage:
-            animate(args.scenario, duration=args.duration, html=stage / html.name,
-                    live=args.live, config=config)
+            animate(args.scenario, html=stage / html.name, **options)
         path = html
     if path is not None:
         print(f"wrote {path}")
