@@ -43,7 +43,7 @@ from pydrake.systems.primitives import (ConstantVectorSource, FirstOrderTaylorAp
 from .closed_loop import make_actuator_controller, simulate
 from .control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
 from .control.pfl import PflConfig
-from .control.task_space import TaskSpaceConfig, TaskSpaceController
+from .control.task_space import TaskSpaceController
 from .control.tilt import tilt_direction, tilt_for_acceleration
 from .dynamics import QUATERNION_STABILISATION, STATE_SIZE, StateIndex
 from .params import RobotParams

@@ -100,7 +100,9 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       task_space: System | None = None, angle_mapper: System | None = None,
                       actuator_controller: System | None = None,
                       controller: ControllerConfig | None = None, log_period: float = 0.02,
-                      with_loggers: bool = True) -> Diagram:
+                      with_loggers: bool = True,
+                      add_systems: Callable[[DiagramBuilder, System], None] | None = None
+                      ) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -113,6 +115,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             when ``task_space`` is not given.
         log_period: logger period [s] (0 = every integrator step).
         with_loggers: add the ``LogVectorOutput`` sinks of :data:`LOGGED_SIGNALS`.
+        add_systems: called as ``add_systems(builder, plant)`` before ``Build()``, to add
+            blocks that watch the loop (e.g. a live viewer fed by ``plant``'s ``state``).
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -149,6 +153,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             if system.HasOutputPort(port_name):
                 logger = LogVectorOutput(system.GetOutputPort(port_name), builder, log_period)
                 logger.set_name(f"{signal}_log")
+    if add_systems is not None:
+        add_systems(builder, plant)
     diagram = builder.Build()
     diagram.set_name("spherobot_closed_loop")
     return diagram
@@ -229,7 +235,9 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              simulator_config: SimulatorConfig | None = None,
              log_period: float = 0.02,
              progress: Callable[[float, float], None] | None = None,
-             monitor: MonitorConfig | None = None) -> SimulationResult:
+             monitor: MonitorConfig | None = None,
+             add_systems: Callable[[DiagramBuilder, System], None] | None = None,
+             realtime_rate: float = 0.0) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -247,6 +255,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             limit, gimbal lock); see :class:`~spherobot_drake.monitor.MonitorConfig`. A run
             stopped early keeps its logs up to that point, with ``completed = False`` and the
             reason in ``message``.
+        add_systems: extra blocks for the diagram (see :func:`build_closed_loop`).
+        realtime_rate: pace the run against the wall clock (0: as fast as possible).
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -259,9 +269,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                          f"{scenario.reference!r}; set reference='trajectory'")
     controller = _controller_for(scenario, controller)
     diagram = build_closed_loop(params, reference=make_reference(scenario, trajectory),
-                                controller=controller, log_period=log_period)
+                                controller=controller, log_period=log_period,
+                                add_systems=add_systems)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
+    simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     plant = diagram.GetSubsystemByName("plant")
     if scenario.initial.gamma:

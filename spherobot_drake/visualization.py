@@ -51,17 +51,11 @@ from typing import Any
 import numpy as np
 from pydrake.geometry import Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import (Diagram, DiagramBuilder, EventStatus, LeafSystem,
-                                       System)
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, System
 
-from .closed_loop import (SimulationResult, _collect, _controller_for, _resolve,
-                          build_closed_loop, default_simulator_config, make_reference,
-                          saturation_report, simulate)
+from .closed_loop import SimulationResult, _resolve, make_reference, simulate
 from .dynamics import STATE_SIZE, RobotModel, StateIndex, body_kinematics
-from .monitor import RunMonitor
 from .params import RobotParams
-from .plant import NonFiniteStateError
 from .rotations import rotation_from_quaternion
 from .scenarios import Scenario
 
@@ -334,21 +328,6 @@ class MeshcatRobotVisualizer(LeafSystem):
         return EventStatus.Succeeded()
 
 
-def _reference_with_view(reference: System, view: System) -> Diagram:
-    """The reference source and the view block as one system with ports ``reference`` (out)
-    and ``state`` (in, fed to both), so ``build_closed_loop`` wires the view to the plant."""
-    builder = DiagramBuilder()
-    ref = builder.AddNamedSystem("source", reference)
-    builder.AddNamedSystem("view", view)
-    builder.ExportOutput(ref.GetOutputPort("reference"), "reference")
-    state = builder.ExportInput(view.get_input_port(0), "state")
-    if ref.HasInputPort("state"):
-        builder.ConnectInput(state, ref.GetInputPort("state"))
-    diagram = builder.Build()
-    diagram.set_name("reference_with_view")
-    return diagram
-
-
 def _sample_reference(reference: System, duration: float, samples: int = 400) -> np.ndarray | None:
     """p_ref (N, 2) [m] of a time-only reference over [0, duration] s; None if it reads the
     state (waypoints: its path depends on the run)."""
@@ -403,46 +382,21 @@ def _as_params(robot: Any) -> RobotParams:
 def _simulate_live(scenario: str | Scenario, duration: float | None, options: dict[str, Any],
                    visualizer: RobotVisualizer, fps: float, realtime_rate: float,
                    log_period: float) -> SimulationResult:
-    """:func:`simulate` with a :class:`MeshcatRobotVisualizer` in the loop (paced at
-    ``realtime_rate``). Mirrors ``simulate`` step for step (its diagram has no place for
-    extra blocks); ``tests/test_visualization.py`` checks that both give the same run."""
-    scenario = _resolve(scenario, duration)
-    params = options.get("params") or RobotParams()
-    controller = _controller_for(scenario, options.get("controller"))
-    source = make_reference(scenario, options.get("trajectory"))
-    path = _sample_reference(source, scenario.duration)
+    """:func:`simulate` with a :class:`MeshcatRobotVisualizer` fed by the plant state, paced
+    at ``realtime_rate``."""
+    resolved = _resolve(scenario, duration)
+    path = _sample_reference(make_reference(resolved, options.get("trajectory")),
+                             resolved.duration)
     if path is not None:
         visualizer.draw_reference(path)
-    reference = _reference_with_view(source, MeshcatRobotVisualizer(visualizer, 1.0 / fps))
-    diagram = build_closed_loop(params, reference=reference, controller=controller,
-                                log_period=log_period)
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(options.get("simulator_config") or default_simulator_config(),
-                         simulator)
-    simulator.set_target_realtime_rate(realtime_rate)
-    context = simulator.get_mutable_context()
-    plant = diagram.GetSubsystemByName("plant")
-    if scenario.initial.gamma:
-        plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
-                                   scenario.initial.gamma,
-                                   scenario.initial.gamma_dot or [0.0] * 7)
-    run_monitor = RunMonitor(plant, options.get("monitor"), duration=scenario.duration)
-    simulator.set_monitor(run_monitor)
-    simulator.Initialize()
-    run_monitor.restart_clock()
-    completed, message = True, ""
-    try:
-        status = simulator.AdvanceTo(scenario.duration)
-        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            completed, message = False, run_monitor.reason or status.FormatMessage()
-    except (NonFiniteStateError, RuntimeError) as error:
-        if not isinstance(error, NonFiniteStateError) and "non-finite" not in str(error):
-            raise
-        completed, message = False, str(error)
-    result = _collect(diagram, simulator, params, scenario.name, completed, message)
-    result.gimbal_lock_time = run_monitor.gimbal_lock_time
-    result.saturation = saturation_report(result, controller)
-    return result
+
+    def add_view(builder: DiagramBuilder, plant: System) -> None:
+        view = builder.AddNamedSystem("meshcat_view",
+                                      MeshcatRobotVisualizer(visualizer, 1.0 / fps))
+        builder.Connect(plant.GetOutputPort("state"), view.get_input_port(0))
+
+    return simulate(resolved, log_period=log_period, add_systems=add_view,
+                    realtime_rate=realtime_rate, **options)
 
 
 def write_html(meshcat: Meshcat, html: pathlib.Path) -> pathlib.Path:

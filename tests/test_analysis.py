@@ -1,6 +1,5 @@
 """Tests of spherobot_drake.analysis: designed poles, step metrics, nonlinear vs linear steps."""
 
-import dataclasses
 import math
 
 import numpy as np

@@ -22,10 +22,9 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
 from spherobot_drake.dynamics import STATE_SIZE, RobotModel, StateIndex
-from spherobot_drake.references import WaypointReference
 from spherobot_drake.visualization import (ROOT_PATH, MeshcatRobotVisualizer,
                                            MeshcatUnavailableError, RobotVisualizer,
-                                           _reference_with_view, _simulate_options, animate,
+                                           _simulate_options, animate,
                                            body_poses,
                                            find_chromium, screenshot_html, start_meshcat)
 
@@ -207,17 +206,15 @@ def _listen_addresses(port: int) -> list[str]:
     return found
 
 
-def test_view_block_is_fed_the_plant_state_and_keeps_the_reference_input():
+def test_view_block_is_fed_the_plant_state():
     meshcat = _meshcat_or_skip()
     view = MeshcatRobotVisualizer(RobotVisualizer(meshcat), publish_period=0.1)
-    wrapped = _reference_with_view(WaypointReference(np.array([[1.0, 0.0]]), 0.05), view)
-    assert wrapped.HasInputPort("state") and wrapped.HasOutputPort("reference")
-    context = wrapped.CreateDefaultContext()
+    context = view.CreateDefaultContext()
     state = np.zeros(STATE_SIZE)
     state[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
     state[StateIndex.X] = 0.5
-    wrapped.GetInputPort("state").FixValue(context, state)
-    wrapped.ForcedPublish(context)
+    view.GetInputPort("state").FixValue(context, state)
+    view.ForcedPublish(context)
     (t, poses), = view.visualizer.sent
     np.testing.assert_allclose(poses.shell.translation(), [0.5, 0.0, RobotParams().radius])
     with pytest.raises(ValueError, match="publish_period"):

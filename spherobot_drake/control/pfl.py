@@ -9,7 +9,6 @@ a matched model ``α̈ = u`` holds exactly and the α loop has exactly the desig
 
 import dataclasses
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
