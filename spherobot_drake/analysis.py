@@ -15,16 +15,12 @@ What is here (issue 4):
   and the second-order formulas (:func:`step_metrics`, :func:`second_order_step_metrics`).
 * :func:`write_analysis_report`: figures and a markdown report (``spherobot analyze``).
 
-**The tilt interface is not differentiable at zero demand.** The task-space block hands the
-mapper polar coordinates ``(β1, β2)`` of the desired tilt; at ``a_d = 0`` their derivative
-does not exist (``β1 ∝ |a_d|`` is a cone, ``β2`` undefined) and the blocks return zero
-derivatives there (``tilt.planar_magnitude``, ``tilt.tilt_direction``). The composite map
-``a_d → z_d`` (desired pendulum axis) is smooth (``sin β1 / |a_d|`` is even in ``|a_d|``), so
-the true Jacobian exists, but Drake's AutoDiff ``Linearize`` at rest returns the outer loop
-*cut*. At points with ``a_d = 0`` this module therefore differentiates the same Drake diagram
-by central differences (``jacobian="central_difference"``, error O(h²) + O(ε/h) ≈ 1e-9
-relative for h = 1e-6) and keeps Drake's result for comparison
-(``LinearModel.autodiff_A``).
+**Jacobians come from Drake's AutoDiff** (``Linearize`` at equilibria,
+``FirstOrderTaylorApproximation`` elsewhere). This works at rest because the task-space block
+feeds the mapper a Cartesian tilt vector ``β1 â`` (``tilt.tilt_vector_for_acceleration``),
+which is smooth through zero demand; the polar pair ``(β1, β2)`` has no derivative there.
+Central differences of the same diagram (``jacobian="central_difference"``) remain as an
+independent cross-check (tests: they agree to ~1e-8).
 """
 
 from __future__ import annotations
@@ -229,7 +225,7 @@ def make_analysis_closed_loop(params: RobotParams | None = None,
     state = plant.GetOutputPort("state")
     for system in (stage1, mapper, stage2):
         builder.Connect(state, system.GetInputPort("state"))
-    builder.Connect(stage1.GetOutputPort("tilt"), mapper.GetInputPort("tilt"))
+    builder.Connect(stage1.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
     for port in ("alpha_desired", "alpha_rate_desired"):
         builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
     builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
@@ -407,17 +403,15 @@ def linearize_closed_loop(params: RobotParams | None = None,
 
     Operating points:
         ``"rest"``: upright, pendulum down, zero velocity, ``ξ = 0`` and a zero reference: an
-            equilibrium. ``a_d = 0`` there, where the polar tilt interface has no derivative
-            (module docstring), so ``jacobian="auto"`` uses central differences of the Drake
-            diagram; Drake's ``Linearize`` result (outer loop cut) is kept in ``autodiff_A``.
+            equilibrium (Drake ``Linearize``).
         ``"tilt"``: at rest with the pendulum already at the tilt for a constant acceleration
             demand ``a_ref = acceleration_demand`` [m/s², frame I] (``v_ref = 0``, ``ξ = 0``):
             the robot accelerates, so this is **not** an equilibrium and Drake's
             ``FirstOrderTaylorApproximation`` is used (``f0`` = the acceleration).
 
     Args:
-        jacobian: ``"auto"``, ``"autodiff"`` (always Drake's AutoDiff result) or
-            ``"central_difference"``.
+        jacobian: ``"auto"`` / ``"autodiff"`` (Drake's AutoDiff result) or
+            ``"central_difference"`` (a cross-check).
     """
     params = params if params is not None else RobotParams()
     controller = _velocity_controller(controller)
@@ -427,7 +421,6 @@ def linearize_closed_loop(params: RobotParams | None = None,
     if operating_point == "rest":
         plant_state = _rest_state()
         description = "closed loop at rest, pendulum down, zero reference"
-        smooth = False
     elif operating_point == "tilt":
         demand = np.asarray(acceleration_demand, float)
         if demand.shape != (2,) or not np.all(np.isfinite(demand)) or not np.any(demand):
@@ -439,13 +432,12 @@ def linearize_closed_loop(params: RobotParams | None = None,
         description = (f"closed loop at rest with a constant acceleration demand a_ref = "
                        f"{demand.tolist()} m/s^2 (tilt beta1 = {beta[0]:.4f} rad, beta2 = "
                        f"{beta[1]:.4f} rad), pendulum at that tilt")
-        smooth = True
     else:
         raise ValueError(f"operating_point = {operating_point!r} is invalid; allowed: "
                          "'rest', 'tilt'")
     x0 = np.concatenate([plant_state, np.zeros(len(extra))])
     if jacobian == "auto":
-        jacobian = "autodiff" if smooth else "central_difference"
+        jacobian = "autodiff"
     model = _linearize(diagram, x0, reference, jacobian=jacobian,
                        state_names=STATE_NAMES + extra, input_names=REFERENCE_NAMES,
                        output_names=STATE_NAMES, description=description)
@@ -1052,14 +1044,10 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
               f"{_double_pole_summary(inner, pfl)}", ""]
     lines += _mode_table(inner) + [""]
     lines += ["## Closed loop at rest (equilibrium)", "", rest.method + ".", "",
-              "Drake's AutoDiff `Linearize` here returns the outer loop cut: the task-space "
-              "block hands (beta1, beta2), polar coordinates of the tilt, which have no "
-              "derivative at a_d = 0 (the blocks return zero derivatives). Its eigenvalues: "
-              + ", ".join(f"{v.real:.4g}" for v in sorted(np.linalg.eigvals(rest.autodiff_A),
-                                                         key=lambda v: v.real)[:5])
-              + ", ... (no outer-loop poles). The composite map a_d -> pendulum axis is "
-              "smooth, so central differences of the same diagram give the true Jacobian.",
-              ""]
+              "The task-space block feeds the mapper the tilt as a Cartesian vector "
+              "beta1 * a_d/|a_d|, smooth through zero demand, so Drake's AutoDiff `Linearize` "
+              "sees the outer loop here (the polar pair (beta1, beta2) has no derivative at "
+              "a_d = 0).", ""]
     lines += _mode_table(rest) + [""]
     lines += ["Note: in the full loop the 'alpha loop' is not the designed one. The angle mapper "
               "makes alpha_d follow the shell's orientation (it holds the pendulum's absolute "

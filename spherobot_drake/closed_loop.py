@@ -142,7 +142,7 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         if system.HasInputPort("state"):
             builder.Connect(state, system.GetInputPort("state"))
     builder.Connect(ref.GetOutputPort("reference"), stage1.GetInputPort("reference"))
-    builder.Connect(stage1.GetOutputPort("tilt"), mapper.GetInputPort("tilt"))
+    builder.Connect(stage1.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
     for port in ("alpha_desired", "alpha_rate_desired"):
         builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
     builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
@@ -203,6 +203,13 @@ class SimulationResult:
     def velocity(self) -> np.ndarray:
         """(N, 2) sphere-centre velocity [m/s]."""
         return self.gamma_dot[:, 0:2]
+
+    @property
+    def peak_torque_demanded(self) -> np.ndarray | None:
+        """(2,) largest |τ_D|, |τ_P| [N·m] that stage 2 asked for (before saturation)."""
+        if self.torque_demanded is None or len(self.t) == 0:
+            return None
+        return np.max(np.abs(self.torque_demanded), axis=0)
 
     @property
     def alpha(self) -> np.ndarray:

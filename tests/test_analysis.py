@@ -66,9 +66,13 @@ def test_closed_loop_rest_is_equilibrium_and_outer_loop_present():
     outer = [v for v in ev if 1.0 < -v.real < 3.0 and abs(v.imag) < 1e-9 and
              abs(v + 2.0) > 1e-6]
     assert len(outer) == 4   # two axes × I-P second order, near the designed −2
-    # Drake's AutoDiff result at a_d = 0 has the outer loop cut (documented limitation).
-    ad = np.linalg.eigvals(model.autodiff_A)
-    assert not any(1.0 < -v.real < 3.0 and abs(v + 2.0) > 1e-6 for v in ad)
+    # Drake's AutoDiff Linearize (the Cartesian tilt vector is smooth through zero demand)
+    # agrees with central differences of the same diagram.
+    assert "Linearize" in model.method
+    check = analysis.linearize_closed_loop(controller=_controller(),
+                                           jacobian="central_difference")
+    np.testing.assert_allclose(model.A, check.A, atol=1e-7 * np.abs(model.A).max())
+    np.testing.assert_allclose(model.B, check.B, atol=1e-7 * np.abs(model.B).max())
     for mode in model.modes:
         assert mode.explanation, mode.describe()
 

@@ -7,7 +7,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from spherobot_drake.control.angle_mapper import (
-    PendulumAngleMapper, actuator_angles_for_tilt, pendulum_axis_desired)
+    PendulumAngleMapper, actuator_angles_for_axis, actuator_angles_for_tilt,
+    pendulum_axis_desired, pendulum_axis_from_tilt_vector)
+from spherobot_drake.control.tilt import tilt_vector
 from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.rotations import (
     cross3, quaternion_from_rotation, rot_x, rot_y, rot_z, rotation_from_quaternion, skew)
@@ -129,15 +131,16 @@ def test_exact_gimbal_lock_holds_alpha_D():
 
 # --- the block --------------------------------------------------------------------------
 def fixed_context(system, tilt, state):
+    """Context with the polar tilt ``(β1, β2)`` fed as the block's tilt vector."""
     context = system.CreateDefaultContext()
-    system.GetInputPort("tilt").FixValue(context, tilt)
+    system.GetInputPort("tilt_vector").FixValue(context, tilt_vector(*tilt))
     system.GetInputPort("state").FixValue(context, state)
     return context
 
 
 def test_block_ports_and_values():
     mapper = PendulumAngleMapper()
-    assert [mapper.get_input_port(i).get_name() for i in range(2)] == ["tilt", "state"]
+    assert [mapper.get_input_port(i).get_name() for i in range(2)] == ["tilt_vector", "state"]
     assert [mapper.get_input_port(i).size() for i in range(2)] == [2, 13]
     assert [mapper.get_output_port(i).get_name() for i in range(2)] == [
         "alpha_desired", "alpha_rate_desired"]
@@ -170,22 +173,39 @@ def test_block_autodiff_agrees_and_differentiates():
     state = state_vector(R_IS, omega, alpha_now)
     context = fixed_context(mapper, [0.3, 0.4], state)
     context_ad = mapper_ad.CreateDefaultContext()
-    tilt_ad = InitializeAutoDiff(np.array([0.3, 0.4])).reshape(-1)
-    mapper_ad.GetInputPort("tilt").FixValue(context_ad, tilt_ad)
+    tilt0 = tilt_vector(0.3, 0.4)
+    tilt_ad = InitializeAutoDiff(tilt0).reshape(-1)
+    mapper_ad.GetInputPort("tilt_vector").FixValue(context_ad, tilt_ad)
     mapper_ad.GetInputPort("state").FixValue(context_ad, [AutoDiffXd(s) for s in state])
     for name in ("alpha_desired", "alpha_rate_desired"):
         value_ad = mapper_ad.GetOutputPort(name).Eval(context_ad)
         np.testing.assert_allclose([v.value() for v in value_ad],
                                    mapper.GetOutputPort(name).Eval(context), atol=1e-15)
-    # d alpha_desired / d tilt against a central difference of the float block.
+    # d alpha_desired / d tilt vector against a central difference of the float function.
     gradient = ExtractGradient(mapper_ad.GetOutputPort("alpha_desired").Eval(context_ad))
     h = 1e-6
+
+    def alpha_of(t):
+        return actuator_angles_for_axis(R_IS, omega, pendulum_axis_from_tilt_vector(t),
+                                        alpha_now)[0]
+
     for j in range(2):
         step = np.zeros(2)
         step[j] = h
-        plus = actuator_angles_for_tilt(R_IS, omega, *(np.array([0.3, 0.4]) + step), alpha_now)[0]
-        minus = actuator_angles_for_tilt(R_IS, omega, *(np.array([0.3, 0.4]) - step), alpha_now)[0]
-        np.testing.assert_allclose(gradient[:, j], (plus - minus) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(gradient[:, j],
+                                   (alpha_of(tilt0 + step) - alpha_of(tilt0 - step)) / (2 * h),
+                                   atol=1e-8)
+
+
+def test_tilt_vector_axis_equals_the_polar_one_and_is_smooth_at_zero():
+    for beta1 in (0.0, 1e-9, 1e-5, 0.01, 0.3, 1.2):
+        for beta2 in np.linspace(-np.pi, np.pi, 7):
+            np.testing.assert_allclose(
+                pendulum_axis_from_tilt_vector(tilt_vector(beta1, beta2)),
+                pendulum_axis_desired(beta1, beta2), atol=1e-15)
+    # At zero tilt the axis' derivative is exact: z_d ≈ (−t_x, −t_y, 1 − |t|²/2).
+    axis = pendulum_axis_from_tilt_vector(InitializeAutoDiff(np.zeros(2)).reshape(-1))
+    np.testing.assert_array_equal(ExtractGradient(axis), [[-1, 0], [0, -1], [0, 0]])
 
 
 def test_block_rejects_nan_and_bad_guard():
@@ -207,10 +227,10 @@ def test_block_rejects_nan_and_bad_guard():
 def test_block_in_a_diagram_converts():
     builder = DiagramBuilder()
     mapper = builder.AddNamedSystem("mapper", PendulumAngleMapper())
-    tilt = builder.AddSystem(ConstantVectorSource([0.2, 0.1]))
+    tilt = builder.AddSystem(ConstantVectorSource(tilt_vector(0.2, 0.1)))
     state = builder.AddSystem(ConstantVectorSource(state_vector(np.eye(3), np.zeros(3),
                                                                 np.zeros(2))))
-    builder.Connect(tilt.get_output_port(), mapper.GetInputPort("tilt"))
+    builder.Connect(tilt.get_output_port(), mapper.GetInputPort("tilt_vector"))
     builder.Connect(state.get_output_port(), mapper.GetInputPort("state"))
     builder.ExportOutput(mapper.GetOutputPort("alpha_desired"), "alpha_desired")
     diagram = builder.Build()

@@ -93,13 +93,13 @@ def test_angle_mapper_outputs_follow_changed_inputs():
     results = []
     for state in states:
         mapper.GetInputPort("state").FixValue(context, state)
-        mapper.GetInputPort("tilt").FixValue(context, np.array([0.3, 0.5]))
+        mapper.GetInputPort("tilt_vector").FixValue(context, np.array([0.3, 0.5]))
         results.append((mapper.GetOutputPort("alpha_desired").Eval(context),
                         mapper.GetOutputPort("alpha_rate_desired").Eval(context)))
     for state, (alpha, rate) in zip(states, results):
         fresh = PendulumAngleMapper()
         c = fresh.CreateDefaultContext()
         fresh.GetInputPort("state").FixValue(c, state)
-        fresh.GetInputPort("tilt").FixValue(c, np.array([0.3, 0.5]))
+        fresh.GetInputPort("tilt_vector").FixValue(c, np.array([0.3, 0.5]))
         assert np.array_equal(alpha, fresh.GetOutputPort("alpha_desired").Eval(c))
         assert np.array_equal(rate, fresh.GetOutputPort("alpha_rate_desired").Eval(c))

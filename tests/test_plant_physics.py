@@ -75,6 +75,13 @@ def test_energy_is_conserved_without_friction_or_torque():
     # Quaternion stays unit length.
     norms = np.linalg.norm(states[:, StateIndex.QUATERNION], axis=1)
     assert np.max(np.abs(norms - 1.0)) < 1e-9
+    # Rolling constraint along the run: the contact point's velocity ṗ + ω × (−r e_z) = 0.
+    residual = 0.0
+    for s in states:
+        xdot = state_derivatives(model, s, np.zeros(2))
+        contact = np.r_[xdot[0:2], 0.0] + cross3(s[StateIndex.OMEGA], [0, 0, -model.radius])
+        residual = max(residual, np.max(np.abs(contact)))
+    assert residual < 1e-9, residual
 
 
 def test_rolling_constraint_residual_and_contact_point_at_rest():

@@ -67,7 +67,7 @@ def test_ports():
     assert [(controller.get_input_port(i).get_name(), controller.get_input_port(i).size())
             for i in range(2)] == [("reference", 6), ("state", 13)]
     assert [(controller.get_output_port(i).get_name(), controller.get_output_port(i).size())
-            for i in range(2)] == [("tilt", 2), ("acceleration_desired", 2)]
+            for i in range(3)] == [("tilt", 2), ("tilt_vector", 2), ("acceleration_desired", 2)]
     assert controller.num_continuous_states() == 0
     assert controller.HasAnyDirectFeedthrough()
     velocity = TaskSpaceController(TaskSpaceConfig(mode="velocity"), PARAMS)
@@ -271,7 +271,7 @@ def test_stage_one_diagram_builds_and_converts():
                                             TaskSpaceConfig(natural_frequency=1.0), PARAMS))
     mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper())
     builder.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
-    builder.Connect(controller.GetOutputPort("tilt"), mapper.GetInputPort("tilt"))
+    builder.Connect(controller.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
     builder.ExportInput(controller.GetInputPort("state"), "state")
     builder.ConnectInput("state", mapper.GetInputPort("state"))
     builder.ExportOutput(mapper.GetOutputPort("alpha_desired"), "alpha_desired")

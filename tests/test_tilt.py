@@ -135,3 +135,25 @@ def test_planar_magnitude():
     assert planar_magnitude(3.0, 4.0) == 5.0
     zero = planar_magnitude(AutoDiffXd(0.0, [1.0]), AutoDiffXd(0.0, [1.0]))
     assert zero.value() == 0.0 and np.all(np.isfinite(zero.derivatives()))
+
+
+def test_tilt_vector_is_the_polar_tilt_and_smooth_through_zero_demand():
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+    from spherobot_drake.control.tilt import (tilt_from_vector, tilt_slope, tilt_vector,
+                                              tilt_vector_for_acceleration)
+    for accel in ([0.3, -0.4], [-1.0, 0.2], [2.0, 2.0]):
+        vector, saturated = tilt_vector_for_acceleration(PARAMS, np.array(accel), 0.5)
+        beta1, beta2 = tilt_from_vector(vector)
+        expected = tilt_for_acceleration(PARAMS, np.hypot(*accel), 0.5)
+        assert beta1 == pytest.approx(expected.beta1, abs=1e-15)
+        assert saturated == expected.saturated
+        assert beta2 == pytest.approx(tilt_direction(*accel), abs=1e-15)
+        np.testing.assert_allclose(tilt_vector(beta1, beta2), vector, atol=1e-15)
+    # At zero demand the derivative exists and is 1/k (the polar pair has none).
+    vector, _ = tilt_vector_for_acceleration(
+        PARAMS, InitializeAutoDiff(np.zeros(2)).reshape(-1), 0.5)
+    np.testing.assert_allclose(ExtractGradient(vector), np.eye(2) / tilt_slope(PARAMS),
+                               rtol=1e-15)
+    small, _ = tilt_vector_for_acceleration(PARAMS, np.array([1e-7, 0.0]), 0.5)
+    assert small[0] == pytest.approx(1e-7 / tilt_slope(PARAMS), rel=1e-6)

@@ -26,7 +26,8 @@ from ..rotations import cross3, nearest_branch, rot_x, rot_z, rotation_from_quat
 from .gains import require_positive_finite
 from .tilt import _value, _values
 
-__all__ = ["actuator_angles_for_tilt", "pendulum_axis_desired", "PendulumAngleMapper",
+__all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
+           "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
            "PendulumAngleMapper_", "GIMBAL_LOCK_GUARD"]
 
 #: Default floor on ``ρ = sqrt(n_y² + n_z²) = |cos αP|`` in the rate formulas [-]. Below it
@@ -46,7 +47,29 @@ def pendulum_axis_desired(beta1: Any, beta2: Any) -> np.ndarray:
     return rot_z(beta2) @ (rot_x(beta1) @ _E_Z)
 
 
+def pendulum_axis_from_tilt_vector(tilt: Any) -> np.ndarray:
+    """``z_d`` of a tilt vector ``t = β1 (−sin β2, cos β2)`` (``tilt.tilt_vector``), frame I:
+    ``(−t_x sin β1/β1, −t_y sin β1/β1, cos β1)`` with ``β1 = |t|``; equal to
+    :func:`pendulum_axis_desired` and smooth through ``t = 0`` (series there)."""
+    squared = tilt[0] * tilt[0] + tilt[1] * tilt[1]
+    if _value(squared) < 1e-8:
+        sinc = 1.0 - squared / 6.0 + squared * squared / 120.0
+        cosine = 1.0 - squared / 2.0 + squared * squared / 24.0
+    else:
+        beta1 = np.sqrt(squared)
+        sinc, cosine = np.sin(beta1) / beta1, np.cos(beta1)
+    return np.array([-tilt[0] * sinc, -tilt[1] * sinc, cosine])
+
+
 def actuator_angles_for_tilt(R_IS: np.ndarray, omega_S: np.ndarray, beta1: Any, beta2: Any,
+                             alpha_now: np.ndarray,
+                             guard: float = GIMBAL_LOCK_GUARD) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`actuator_angles_for_axis` for the polar tilt ``(β1, β2)`` [rad] (eq. 20)."""
+    return actuator_angles_for_axis(R_IS, omega_S, pendulum_axis_desired(beta1, beta2),
+                                    alpha_now, guard)
+
+
+def actuator_angles_for_axis(R_IS: np.ndarray, omega_S: np.ndarray, z_d: np.ndarray,
                              alpha_now: np.ndarray,
                              guard: float = GIMBAL_LOCK_GUARD) -> tuple[np.ndarray, np.ndarray]:
     """Desired actuator angles and rates for a desired tilt (eq. 20–28).
@@ -54,7 +77,7 @@ def actuator_angles_for_tilt(R_IS: np.ndarray, omega_S: np.ndarray, beta1: Any, 
     Args:
         R_IS: shell orientation (shell -> inertial), 3×3.
         omega_S: shell angular velocity [rad/s], expressed in I.
-        beta1, beta2: desired tilt magnitude and direction [rad] (see ``tilt.tilt_direction``).
+        z_d: desired pendulum axis ``R_IP,d e_z`` in I (eq. 20; unit vector).
         alpha_now: present ``(αD, αP)`` [rad], continuous (not wrapped).
         guard: floor on ``ρ = sqrt(n_y² + n_z²)`` in the rates (see ``GIMBAL_LOCK_GUARD``).
 
@@ -67,7 +90,6 @@ def actuator_angles_for_tilt(R_IS: np.ndarray, omega_S: np.ndarray, beta1: Any, 
         by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``) αD is undefined and
         ``αD,d`` holds the present αD.
     """
-    z_d = pendulum_axis_desired(beta1, beta2)
     R_SI = np.asarray(R_IS).T
     n = R_SI @ z_d
     n_dot = -(R_SI @ cross3(omega_S, z_d))
@@ -102,11 +124,13 @@ def PendulumAngleMapper_(T):
     """Templated angle mapper; use :data:`PendulumAngleMapper` for ``float``."""
 
     class Impl(LeafSystem_[T]):
-        """Desired tilt (β1, β2) -> desired actuator angles and rates (paper eq. 20–28).
+        """Desired tilt -> desired actuator angles and rates (paper eq. 20–28).
 
         Ports:
-            input ``tilt`` (2): ``(β1, β2)`` [rad]; ``R_IP,d = Rz(β2) Rx(β1)`` (eq. 20),
-                β2 in the convention of ``tilt.tilt_direction``.
+            input ``tilt_vector`` (2): the tilt ``t = β1 (−sin β2, cos β2)`` [rad], frame I
+                (``tilt.tilt_vector``; ``R_IP,d = Rz(β2) Rx(β1)``, eq. 20, β2 in the convention
+                of ``tilt.tilt_direction``). Cartesian rather than polar so the map is smooth
+                through zero tilt (AutoDiff ``Linearize`` at rest).
             input ``state`` (13): plant state (``dynamics.StateIndex``); uses ``R_IS`` (from
                 the quaternion), ``ω_S`` [rad/s] in I and the present ``(αD, αP)``.
             output ``alpha_desired`` (2): ``(αD,d, αP,d)`` [rad], on the branch nearest the
@@ -130,7 +154,7 @@ def PendulumAngleMapper_(T):
                 raise ValueError(f"PendulumAngleMapper.gimbal_lock_guard = {guard!r} is "
                                  "invalid; allowed: 0 < gimbal_lock_guard < 1")
             self.gimbal_lock_guard = guard
-            self.tilt_port = self.DeclareVectorInputPort("tilt", 2)
+            self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             # Both outputs come from one computation: done once per (tilt, state).
             self._mapping = LastCallMemo(self._mapping_of)
@@ -144,13 +168,14 @@ def PendulumAngleMapper_(T):
             tilt = self.tilt_port.Eval(context)
             state = self.state_port.Eval(context)
             time = _value(context.get_time())
-            check_finite("tilt input", _values(tilt), time, ("beta1", "beta2"))
+            check_finite("tilt_vector input", _values(tilt), time, ("t_x", "t_y"))
             check_finite("state input", _values(state), time)
             return self._mapping(tilt, state)
 
         def _mapping_of(self, tilt, state) -> tuple[np.ndarray, np.ndarray]:
             R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
-            return actuator_angles_for_tilt(R_IS, state[StateIndex.OMEGA], tilt[0], tilt[1],
+            return actuator_angles_for_axis(R_IS, state[StateIndex.OMEGA],
+                                            pendulum_axis_from_tilt_vector(tilt),
                                             state[StateIndex.ALPHA], self.gimbal_lock_guard)
 
         def _calc_alpha(self, context, output) -> None:

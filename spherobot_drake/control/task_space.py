@@ -17,7 +17,8 @@ from ..params import RobotParams
 from ..plant import SCALAR_TYPES, check_finite
 from .gains import require_positive_finite, second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
-from .tilt import _value, _values, planar_magnitude, tilt_direction, tilt_for_acceleration
+from .tilt import (_value, _values, planar_magnitude, tilt_from_vector,
+                   tilt_vector_for_acceleration)
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
            "trajectory_acceleration", "setpoint_acceleration"]
@@ -160,7 +161,10 @@ def TaskSpaceController_(T):
         Ports:
             input ``reference`` (6): ``[p_ref (2) m, v_ref (2) m/s, a_ref (2) m/s²]``, frame I.
             input ``state`` (13): plant state (``dynamics.StateIndex``).
-            output ``tilt`` (2): ``(β1, β2)`` [rad].
+            output ``tilt`` (2): ``(β1, β2)`` [rad] (eq. 17–18), for logging and plots.
+            output ``tilt_vector`` (2): the same tilt as ``β1 (−sin β2, cos β2)`` [rad],
+                frame I, pointing where the mass is moved; smooth through zero demand, so it
+                is what the angle mapper is wired to (``tilt.tilt_vector_for_acceleration``).
             output ``acceleration_desired`` (2): ``(u_d, v_d)`` [m/s²], frame I, before the
                 tilt limit.
             Both outputs are direct feedthrough of both inputs.
@@ -189,6 +193,7 @@ def TaskSpaceController_(T):
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
+            self.DeclareVectorOutputPort("tilt_vector", 2, self._calc_tilt_vector)
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
 
         def _construct_copy(self, other, converter=None) -> None:
@@ -240,13 +245,14 @@ def TaskSpaceController_(T):
             return accel, error, velocity
 
         def _tilt(self, accel: np.ndarray):
-            magnitude = planar_magnitude(accel[0], accel[1])
-            beta1, saturated = tilt_for_acceleration(self.params, magnitude,
-                                                     self.config.max_tilt)
-            return np.array([beta1, tilt_direction(accel[0], accel[1])]), saturated
+            """``(t, saturated)``: the tilt vector ``β1 â`` and whether β1 hit max_tilt."""
+            return tilt_vector_for_acceleration(self.params, accel, self.config.max_tilt)
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
+            output.SetFromVector(tilt_from_vector(self._tilt(self._acceleration(context)[0])[0]))
+
+        def _calc_tilt_vector(self, context, output) -> None:
             output.SetFromVector(self._tilt(self._acceleration(context)[0])[0])
 
         def _calc_acceleration(self, context, output) -> None:

@@ -23,6 +23,7 @@ from ..params import RobotParams
 from ..rotations import wrap_to_pi
 
 __all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_direction",
+           "tilt_vector_for_acceleration", "tilt_vector", "tilt_from_vector",
            "rolling_inertia", "peak_acceleration_tilt", "tilt_slope", "planar_magnitude"]
 
 _AXES = ("x", "y")
@@ -112,6 +113,34 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
     if _value(beta1) > max_tilt:
         return TiltSolution(0.0 * accel + max_tilt, True)
     return TiltSolution(beta1, False)
+
+
+def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
+                                 max_tilt: float) -> TiltSolution:
+    """The tilt as a horizontal vector ``t = β1 â`` [rad], ``â = a_d / |a_d|`` (frame I).
+
+    ``accel`` is the desired acceleration ``(u_d, v_d)`` [m/s²]; ``β1`` is
+    :func:`tilt_for_acceleration` of ``|a_d|``. ``t`` points where the pendulum's mass is moved
+    to (the robot accelerates that way). Unlike the polar pair ``(β1, β2)``, ``t`` is a smooth
+    function of ``a_d`` through zero (``t ≈ a_d / k`` there, ``k = tilt_slope``), so Drake's
+    AutoDiff ``Linearize`` sees the outer loop at rest. Returned in ``TiltSolution.beta1``.
+    """
+    magnitude = planar_magnitude(accel[0], accel[1])
+    if _value(magnitude) < 1e-12:
+        return TiltSolution(np.asarray(accel) / tilt_slope(params), False)
+    solution = tilt_for_acceleration(params, magnitude, max_tilt)
+    return TiltSolution(np.asarray(accel) * (solution.beta1 / magnitude), solution.saturated)
+
+
+def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
+    """``t = β1 (−sin β2, cos β2)`` [rad]: the polar tilt (eq. 20) as a horizontal vector."""
+    return np.array([-beta1 * np.sin(beta2), beta1 * np.cos(beta2)])
+
+
+def tilt_from_vector(vector: Any) -> np.ndarray:
+    """``(β1, β2)`` [rad] of a tilt vector (inverse of :func:`tilt_vector`)."""
+    return np.array([planar_magnitude(vector[0], vector[1]),
+                     tilt_direction(vector[0], vector[1])])
 
 
 def tilt_direction(u_d: Any, v_d: Any) -> Any:
