@@ -330,7 +330,10 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
             continue
         log = diagram.GetSubsystemByName(f"{signal}_log").FindLog(context)
         logs[signal] = (log.sample_times(), log.data().T)
-    t, state = logs["state"]
+    # Loggers publish in one event, so they hold the same sample times; a run stopped by an
+    # error inside that event can leave some a sample short: keep the common samples.
+    common = min(len(times) for times, _ in logs.values())
+    t, state = logs["state"][0][:common], logs["state"][1][:common]
     model = RobotModel(params)
     gamma = np.empty((len(t), 7))
     gamma_dot = np.empty((len(t), 7))
@@ -354,11 +357,7 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
 
 
 def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:
-    """Every logger samples at the same times; guard against a sink that missed the last."""
+    """A logger's samples at the times ``t`` (all loggers publish together; a run stopped by
+    an error inside a publish event may leave one a sample behind: see ``_collect``)."""
     times, data = log
-    if len(times) == len(t):
-        return data
-    out = np.full((len(t), width), np.nan)
-    out[:len(times)] = data[:len(t)]
-    return out
-
+    return data[:len(t)].reshape(len(t), width)
