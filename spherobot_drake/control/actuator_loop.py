@@ -6,7 +6,8 @@ import numpy as np
 
 from .gains import require_positive_finite
 
-__all__ = ["TorqueLimits", "declare_actuator_loop_ports", "actuator_errors", "saturate_torque"]
+__all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
+           "pd_command", "actuator_errors", "saturate_torque"]
 
 
 @dataclasses.dataclass
@@ -47,3 +48,26 @@ def check_finite_inputs(name: str, values, time: float) -> None:
     values = np.asarray(values)
     if values.dtype != object and not np.isfinite(values).all():
         raise ValueError(f"non-finite input '{name}' at t = {time:.6g} s: {values.tolist()}")
+
+
+def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
+    """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
+    ``actuation_demanded`` (2, before the clip) [N·m] on ``system``."""
+    system.DeclareVectorOutputPort(
+        "actuation", 2,
+        lambda context, output: output.SetFromVector(saturate_torque(demanded(context), limits)))
+    system.DeclareVectorOutputPort(
+        "actuation_demanded", 2,
+        lambda context, output: output.SetFromVector(demanded(context)))
+
+
+def pd_command(system, context):
+    """``(Kp (α_d − α) + Kd (α̇_d − α̇), state)`` (eq. 33) from the ports of
+    :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``."""
+    alpha_desired = system.alpha_desired_port.Eval(context)
+    alpha_rate = system.alpha_rate_port.Eval(context)
+    state = system.state_port.Eval(context)
+    check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
+    check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
+    error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
+    return system.kp * error + system.kd * rate_error, state

@@ -15,8 +15,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from ..dynamics import pfl_torque, shared_model
 from ..params import RobotParams
 from ..plant import SCALAR_TYPES
-from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
-                            declare_actuator_loop_ports, saturate_torque)
+from .actuator_loop import (TorqueLimits, declare_actuation_outputs,
+                            declare_actuator_loop_ports, pd_command)
 from .gains import second_order_gains
 
 __all__ = ["PflConfig", "PflController", "PflController_"]
@@ -72,34 +72,18 @@ def PflController_(T):
             self.limits = self.config.torque_limits.as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
-            self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
-            self.DeclareVectorOutputPort("actuation_demanded", 2, self._calc_demanded)
+            declare_actuation_outputs(self, self._demanded, self.limits)
             self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.params, other.config, converter=converter)
 
-        def _command(self, context):
-            alpha_desired = self.alpha_desired_port.Eval(context)
-            alpha_rate = self.alpha_rate_port.Eval(context)
-            state = self.state_port.Eval(context)
-            check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
-            check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
-            error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
-            return self.kp * error + self.kd * rate_error, state
-
         def _calc_command(self, context, output) -> None:
-            output.SetFromVector(self._command(context)[0])
+            output.SetFromVector(pd_command(self, context)[0])
 
         def _demanded(self, context):
-            u, state = self._command(context)
+            u, state = pd_command(self, context)
             return pfl_torque(self.model, state, u)
-
-        def _calc_demanded(self, context, output) -> None:
-            output.SetFromVector(self._demanded(context))
-
-        def _calc_actuation(self, context, output) -> None:
-            output.SetFromVector(saturate_torque(self._demanded(context), self.limits))
 
     return Impl
 

@@ -10,8 +10,8 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..plant import SCALAR_TYPES
-from .actuator_loop import (TorqueLimits, actuator_errors, check_finite_inputs,
-                            declare_actuator_loop_ports, saturate_torque)
+from .actuator_loop import (TorqueLimits, declare_actuation_outputs,
+                            declare_actuator_loop_ports, pd_command)
 from .gains import require_positive_finite, second_order_gains
 
 __all__ = ["ServoConfig", "ServoController", "ServoController_"]
@@ -60,26 +60,11 @@ def ServoController_(T):
             self.limits = self.config.torque_limits.as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
-            self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
-            self.DeclareVectorOutputPort("actuation_demanded", 2, self._calc_demanded)
+            declare_actuation_outputs(self, lambda context: pd_command(self, context)[0],
+                                      self.limits)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, converter=converter)
-
-        def _demanded(self, context):
-            alpha_desired = self.alpha_desired_port.Eval(context)
-            alpha_rate = self.alpha_rate_port.Eval(context)
-            check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
-            check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
-            error, rate_error = actuator_errors(alpha_desired, alpha_rate,
-                                                self.state_port.Eval(context))
-            return self.kp * error + self.kd * rate_error
-
-        def _calc_demanded(self, context, output) -> None:
-            output.SetFromVector(self._demanded(context))
-
-        def _calc_actuation(self, context, output) -> None:
-            output.SetFromVector(saturate_torque(self._demanded(context), self.limits))
 
     return Impl
 
