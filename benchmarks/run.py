@@ -28,7 +28,7 @@ import sys
 import time
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
 import spherobot_drake
 from spherobot_drake import dynamics
@@ -111,11 +111,18 @@ def build_times_s(repeats: int) -> tuple[list[float], list[float]]:
 
 
 # --- real-time factors --------------------------------------------------------------------
-def circle_runs(repeats: int) -> tuple[list[float], dict]:
+#: A looser integrator (error-controlled RK3, accuracy 1e-2, max step and log period 0.04 s):
+#: on the circle its path stays within ~1e-5 m of an accuracy-1e-5 reference.
+LOOSE = {"simulator_config": SimulatorConfig(integration_scheme="runge_kutta3",
+                                             max_step_size=0.04, accuracy=1e-2),
+         "log_period": 0.04}
+
+
+def circle_runs(repeats: int, **options) -> tuple[list[float], dict]:
     walls, stats = [], {}
     for _ in range(repeats):
         start = time.perf_counter()
-        result = spherobot_drake.simulate("circle", duration=CIRCLE_DURATION)
+        result = spherobot_drake.simulate("circle", duration=CIRCLE_DURATION, **options)
         walls.append(time.perf_counter() - start)
         stats = result.statistics
         if not result.completed:
@@ -209,13 +216,13 @@ def block_costs(calls: int, repeats: int) -> dict[str, float]:
                                       repeats)
 
     task_space = TaskSpaceController(TaskSpaceConfig(mode="trajectory"), params)
-    tilt_port = task_space.GetOutputPort("tilt")
-    measure("task_space tilt", task_space, {"reference": references[0]}, "state", states,
+    tilt_port = task_space.GetOutputPort("tilt_vector")
+    measure("task_space tilt_vector", task_space, {"reference": references[0]}, "state", states,
             lambda c: tilt_port.Eval(c))
 
     mapper = PendulumAngleMapper()
     alpha_port = mapper.GetOutputPort("alpha_desired")
-    measure("angle_mapper alpha_desired", mapper, {"state": states[0]}, "tilt", tilts,
+    measure("angle_mapper alpha_desired", mapper, {"state": states[0]}, "tilt_vector", tilts,
             lambda c: alpha_port.Eval(c))
 
     pfl = PflController(params)
@@ -254,6 +261,11 @@ def main(argv=None) -> int:
           f"{statistics.median(walls) / evaluations * 1e6:.1f} µs")
     for key, value in instrumented_circle_run().items():
         print(f"  {key}: {value:g}" if isinstance(value, float) else f"  {key}: {value}")
+    print("\n# the same with the looser integrator (accuracy 1e-2, max step / log 0.04 s)")
+    walls, stats = circle_runs(runs, **LOOSE)
+    print(f"wall [s]:              {spread(walls)}")
+    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
+    print(f"simulate() statistics: {stats}")
 
     print(f"\n# plant alone: fixed torque {PLANT_TORQUE} N·m, {PLANT_DURATION:g} s, {runs} runs")
     walls, stats = plant_runs(runs)
