@@ -211,7 +211,7 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
         result = simulate(config.scenario, params=robot_params(config),
                           controller=config.controller, simulator_config=config.simulator,
                           log_period=config.log_period, progress=bar,
-                          monitor=config.monitor)
+                          monitor=config.monitor, sensor=config.sensor)
     except NonFiniteStateError as error:
         raise RunFailed(f"{label}: the simulation diverged: {error}") from None
     except RuntimeError as error:  # Drake: step size too small, a failed monitor, ...

@@ -30,6 +30,7 @@ from .monitor import MonitorConfig, RunMonitor
 from .paper_model import gamma_from_state
 from .params import RobotParams
 from .plant import NonFiniteStateError, SphericalRobotPlant
+from .sensors import NoisySensor, SensorConfig
 from .references import (CircleReference, ConstantVelocityReference, TrajectoryReference,
                          WaypointReference)
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
@@ -101,8 +102,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       actuator_controller: System | None = None,
                       controller: ControllerConfig | None = None, log_period: float = 0.02,
                       with_loggers: bool = True,
-                      add_systems: Callable[[DiagramBuilder, System], None] | None = None
-                      ) -> Diagram:
+                      add_systems: Callable[[DiagramBuilder, System], None] | None = None,
+                      sensor: System | None = None) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -117,6 +118,9 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         with_loggers: add the ``LogVectorOutput`` sinks of :data:`LOGGED_SIGNALS`.
         add_systems: called as ``add_systems(builder, plant)`` before ``Build()``, to add
             blocks that watch the loop (e.g. a live viewer fed by ``plant``'s ``state``).
+        sensor: a measurement block (input ``state``, output ``measured_state``, e.g.
+            :class:`~spherobot_drake.sensors.NoisySensor`) between the plant and every block
+            that reads the state; loggers keep the true state. Subsystem name ``sensor``.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -136,6 +140,10 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     for name, system in blocks.items():
         builder.AddNamedSystem(name, system)
     state = plant.GetOutputPort("state")
+    if sensor is not None:
+        builder.AddNamedSystem("sensor", sensor)
+        builder.Connect(state, sensor.GetInputPort("state"))
+        state = sensor.GetOutputPort("measured_state")
     ref, stage1, mapper, stage2 = (blocks[k] for k in ("reference", "task_space",
                                                         "angle_mapper", "actuator_controller"))
     for system in blocks.values():
@@ -244,7 +252,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              progress: Callable[[float, float], None] | None = None,
              monitor: MonitorConfig | None = None,
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
-             realtime_rate: float = 0.0) -> SimulationResult:
+             realtime_rate: float = 0.0,
+             sensor: SensorConfig | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -264,6 +273,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             reason in ``message``.
         add_systems: extra blocks for the diagram (see :func:`build_closed_loop`).
         realtime_rate: pace the run against the wall clock (0: as fast as possible).
+        sensor: sampling, noise and delay of the state the controllers see (None: they read
+            the true state); see :class:`~spherobot_drake.sensors.SensorConfig`.
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -277,7 +288,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     controller = _controller_for(scenario, controller)
     diagram = build_closed_loop(params, reference=make_reference(scenario, trajectory),
                                 controller=controller, log_period=log_period,
-                                add_systems=add_systems)
+                                add_systems=add_systems,
+                                sensor=NoisySensor(sensor) if sensor is not None else None)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
     simulator.set_target_realtime_rate(realtime_rate)

@@ -11,7 +11,7 @@ import dataclasses
 import math
 import pathlib
 import typing
-from typing import Any
+from typing import Any, Optional
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
@@ -20,6 +20,7 @@ from .closed_loop import default_simulator_config
 from .params import RobotParams, params_yaml_schema
 from .control.gains import require_positive_finite, second_order_gains
 from .monitor import MonitorConfig
+from .sensors import SensorConfig
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
@@ -42,6 +43,8 @@ class RunConfig:
         log_period: logging period [s], >= 0 (0 = every integrator step).
         monitor: when a run stops early (non-finite state, normalisation drift, wall-clock
             limit, gimbal lock).
+        sensor: sampling, noise and delay of the state the controllers see (omitted: the
+            true state).
     """
 
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
@@ -50,6 +53,7 @@ class RunConfig:
     simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
     log_period: float = 0.02
     monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
+    sensor: Optional[SensorConfig] = None
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:
@@ -115,6 +119,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
         ("robot", lambda: robot_params(config)),
         ("scenario", config.scenario.validate),
         ("monitor", config.monitor.validate),
+        ("sensor", lambda: config.sensor is None or config.sensor.validate()),
         ("controller.task_space", lambda: controller.task_space.mode
          and controller.task_space.validate()),
         ("", lambda: _check_choice("controller.stage2", controller.stage2,

@@ -12,6 +12,7 @@ from spherobot_drake.closed_loop import make_reference
 from spherobot_drake.control.gimbal_guard import gimbal_guard_acceleration, spar_elevation
 from spherobot_drake.monitor import MonitorConfig, gimbal_distance
 from spherobot_drake.rotations import quaternion_from_rotation, rot_y
+from spherobot_drake.sensors import SensorConfig
 
 GUARDED = ControllerConfig(task_space=TaskSpaceConfig(mode="", gimbal_guard_gain=0.5))
 
@@ -144,3 +145,65 @@ def test_diagram_with_guard_still_converts_to_autodiff():
                                     mode="velocity", gimbal_guard_gain=0.5)),
                                 with_loggers=False)
     assert diagram.ToAutoDiffXd().num_continuous_states() == 15
+
+
+NOISY = SensorConfig(position_noise=0.002, orientation_noise=0.005, shell_rate_noise=0.01,
+                     actuator_angle_noise=0.002, actuator_rate_noise=0.01,
+                     sample_period=0.005, delay=0.005, seed=3)
+
+
+def test_circle_is_still_tracked_with_sensor_noise_and_delay():
+    result = simulate("circle", duration=40.0, sensor=NOISY)
+    assert result.completed, result.message
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)[result.t >= 20.0]
+    assert np.sqrt(np.mean(error ** 2)) < 0.01
+    assert np.max(np.abs(result.alpha[:, 1])) < np.pi / 2 - 0.1
+
+
+def test_sensor_samples_adds_seeded_noise_and_delays():
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource
+    from pydrake.systems.framework import DiagramBuilder
+
+    from spherobot_drake.sensors import NoisySensor
+
+    def measured(config, duration):
+        builder = DiagramBuilder()
+        state = np.r_[0.3, -0.2, 1.0, np.zeros(10)]
+        source = builder.AddSystem(ConstantVectorSource(state))
+        sensor = builder.AddSystem(NoisySensor(config))
+        builder.Connect(source.get_output_port(), sensor.GetInputPort("state"))
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(duration)
+        context = sensor.GetMyContextFromRoot(simulator.get_context())
+        return state, sensor.GetOutputPort("measured_state").Eval(context)
+
+    state, clean = measured(SensorConfig(delay=0.02), 0.1)
+    np.testing.assert_array_equal(clean, state)
+    # Delay: x(t) = t, sampled every 10 ms, handed on 20 ms late.
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+    knots = np.zeros((13, 2))
+    knots[2] = 1.0
+    knots[0, 1] = 1.0
+    builder = DiagramBuilder()
+    ramp = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold([0, 1],
+                                                                                 knots)))
+    sensor = builder.AddSystem(NoisySensor(SensorConfig(sample_period=0.01, delay=0.02)))
+    builder.Connect(ramp.get_output_port(), sensor.GetInputPort("state"))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.105)
+    out = sensor.GetOutputPort("measured_state").Eval(
+        sensor.GetMyContextFromRoot(simulator.get_context()))
+    assert out[0] == pytest.approx(0.08, abs=1e-12)
+    state, noisy = measured(NOISY, 0.1)
+    _, again = measured(NOISY, 0.1)
+    np.testing.assert_array_equal(noisy, again)                     # seeded: reproducible
+    assert 0 < np.max(np.abs(noisy[0:2] - state[0:2])) < 5 * 0.002
+    assert np.linalg.norm(noisy[2:6]) == pytest.approx(1.0, abs=1e-15)
+    _, other = measured(SensorConfig(**{**NOISY.__dict__, "seed": 4}), 0.1)
+    assert not np.array_equal(noisy, other)
+    with pytest.raises(ValueError, match="SensorConfig.delay"):
+        NoisySensor(SensorConfig(delay=0.015, sample_period=0.01))
+    with pytest.raises(ValueError, match="SensorConfig.position_noise"):
+        NoisySensor(SensorConfig(position_noise=-1.0))
