@@ -23,6 +23,10 @@ projected on the generalised speeds): ``M(q) ν̇ = f(q, ν) + B τ`` with
 
 where ``v_B = J_vB ν`` and ``a_B = J_vB ν̇ + b_vB`` (likewise for ω). The contact point's
 acceleration term uses ``p̈ = r ω̇_S × e_z`` (the geometric contact point, MODEL.md).
+:func:`assemble_equations` evaluates these sums for any choice of speeds (the γ-form uses it);
+the plant and the PFL block get the same ``M, f`` for ``ν = [ω_S, α̇]`` from the closed form
+in ``reduced_equations.py`` (tested against it to 1e-13) and solve with one ``LDLᵀ`` factor of
+``M`` per state (``ldl.py``).
 No finite differences anywhere. All functions accept numpy object arrays of AutoDiffXd.
 """
 
@@ -33,8 +37,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .ldl import LdlFactor, ldl_factor, ldl_solve
 from .memo import float_key
 from .params import RobotParams
+from .reduced_equations import joint_friction_scalar, reduced_equations
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 
 __all__ = [
@@ -96,6 +102,12 @@ class RobotModel:
         self.coulomb = np.array([p.spar_coulomb, p.pendulum_coulomb])
         self.has_coulomb = bool(np.any(self.coulomb > 0.0))
         self.coulomb_smoothing = p.coulomb_smoothing
+        # The same constants as Python floats, for reduced_equations.
+        self.shell_inertia_moments = tuple(float(v) for v in p.shell_inertia)
+        self.spar_inertia_moments = tuple(float(v) for v in p.spar_inertia)
+        self.pendulum_inertia_moments = tuple(float(v) for v in p.pendulum_inertia)
+        self.viscous_coefficients = (float(p.spar_viscous), float(p.pendulum_viscous))
+        self.coulomb_coefficients = (float(p.spar_coulomb), float(p.pendulum_coulomb))
         r = p.radius
         # ṗ = r ω × e_z = C ω (eq. 9).
         self.rolling_matrix = np.array([[0.0, r, 0.0], [-r, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -114,7 +126,7 @@ class RobotModel:
                       self.principal_inertias, self.gravity_vector, self.zero_vector,
                       self.actuation_matrix):
             array.setflags(write=False)
-        # Last (state bytes, M, f) of mass_matrix_and_forces, see _equations_at.
+        # Last (state bytes, _Equations) of _equations_at.
         self._last_equations: tuple | None = None
 
     def __repr__(self) -> str:
@@ -156,10 +168,7 @@ def body_kinematics(model: RobotModel, R_IS: np.ndarray, alpha_D, alpha_P) -> Bo
 
 def joint_friction(model: RobotModel, alpha_dot: np.ndarray) -> np.ndarray:
     """Friction torques [N·m] opposing the actuator rates: ``b α̇ + c tanh(α̇/ε)``."""
-    torque = model.viscous * alpha_dot
-    if model.has_coulomb:
-        torque = torque + model.coulomb * np.tanh(alpha_dot / model.coulomb_smoothing)
-    return torque
+    return np.array(joint_friction_scalar(model, alpha_dot[0], alpha_dot[1]))
 
 
 def _world_inertia(R: np.ndarray, principal: np.ndarray) -> np.ndarray:
@@ -233,38 +242,43 @@ def _split(state):
             state[StateIndex.ALPHA_P], state[StateIndex.OMEGA], state[StateIndex.ALPHA_DOT])
 
 
+class _Equations(NamedTuple):
+    """``M`` (rows), ``f`` and the ``LDLᵀ`` factor of ``M`` at one state (Python scalars)."""
+
+    mass: list
+    forces: list
+    factor: LdlFactor
+
+
 def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
     """``(M, f)`` of the singularity-free form: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]``.
 
     ``M`` is 5×5 [kg·m², SI mixed], ``f`` holds gravity, Coriolis/centripetal and friction
     generalised forces [N·m]. ``ν = [ω_S (in I), α̇_D, α̇_P]``. Returns new arrays.
     """
-    M, f = _equations_at(model, state)
-    return M.copy(), f.copy()
+    equations = _equations_at(model, state)
+    return np.array(equations.mass), np.array(equations.forces)
 
 
-def _equations_at(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
-    """``(M, f)`` as :func:`mass_matrix_and_forces`, read-only, from the model's one-entry
-    cache when ``state`` is the same float64 array (bit for bit) as at the last call.
+def _equations_at(model: RobotModel, state) -> _Equations:
+    """``M, f`` and the factor of ``M`` (:mod:`.reduced_equations`, :mod:`.ldl`), from the
+    model's one-entry cache when ``state`` is the same float64 array (bit for bit) as at the
+    last call.
 
     In closed loop the PFL block and the plant evaluate ``M, f`` at the same state in every
     derivative evaluation; with equal parameters they share one model (:func:`shared_model`)
-    and so compute it once. AutoDiffXd states are never cached.
+    and so compute and factor it once. AutoDiffXd states are never cached. The entries are
+    shared with the cache: callers must not modify them.
     """
     key = float_key(state)
     last = model._last_equations
     if key is not None and last is not None and last[0] == key:
-        return last[1], last[2]
-    R_IS, alpha_D, alpha_P, omega, alpha_dot = _split(state)
-    kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
-    zero = model.zero_vector
-    M, f = assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian, zero,
-                              model.centre_jacobian, zero, (3, 4))
+        return last[1]
+    mass, forces = reduced_equations(model, np.asarray(state).tolist())
+    equations = _Equations(mass, forces, ldl_factor(mass))
     if key is not None:
-        M.setflags(write=False)
-        f.setflags(write=False)
-        model._last_equations = (key, M, f)
-    return M, f
+        model._last_equations = (key, equations)
+    return equations
 
 
 def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -294,8 +308,15 @@ def _value(x) -> float:
 
 def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:
     """``ν̇ = [ω̇_S (in I) [rad/s²], α̈_D, α̈_P]`` under actuator torques ``(τ_D, τ_P)`` [N·m]."""
-    M, f = _equations_at(model, state)
-    return solve_linear(M, f + model.actuation_matrix @ np.asarray(torque))
+    return np.array(_accelerations(model, state, torque))
+
+
+def _accelerations(model: RobotModel, state, torque) -> list:
+    """``ν̇`` as a list: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]`` solved with the cached factor."""
+    equations = _equations_at(model, state)
+    tau_D, tau_P = np.asarray(torque).tolist()
+    f = equations.forces
+    return ldl_solve(equations.factor, [f[0], f[1], f[2], f[3] + tau_D, f[4] + tau_P])
 
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:
@@ -306,7 +327,7 @@ def planar_velocity(model: RobotModel, omega) -> np.ndarray:
 def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
     """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m]."""
     state = np.asarray(state)
-    nu_dot = velocity_derivatives(model, state, torque)
+    nu_dot = _accelerations(model, state, torque)
     _, _, w, qx, qy, qz, _, _, wx, wy, wz, alpha_D_dot, alpha_P_dot = state.tolist()
     # q̇ = ½ (0, ω) ⊗ q with ω in I, plus the norm stabilisation.
     norm_error = QUATERNION_STABILISATION * (w * w + qx * qx + qy * qy + qz * qz - 1.0)
@@ -317,7 +338,7 @@ def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
         0.5 * (w * wx + (wy * qz - wz * qy)) - norm_error * qx,
         0.5 * (w * wy + (wz * qx - wx * qz)) - norm_error * qy,
         0.5 * (w * wz + (wx * qy - wy * qx)) - norm_error * qz,
-        alpha_D_dot, alpha_P_dot, *nu_dot.tolist()])
+        alpha_D_dot, alpha_P_dot, *nu_dot])
     return derivatives
 
 
@@ -326,7 +347,7 @@ def energy(model: RobotModel, state) -> tuple:
 
     ``K = ½ νᵀ M ν`` and ``U = g Σ m_B z_B``, the height of each centre of mass above the ground.
     """
-    M, _ = _equations_at(model, state)
+    M = np.array(_equations_at(model, state).mass)
     nu = np.asarray(state)[StateIndex.VELOCITIES]
     R_IS, alpha_D, alpha_P, _, _ = _split(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
@@ -344,7 +365,8 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     ``M ν̇ = f + [0; τ]`` (ν = [ω_S, α̇]), so the rolling constraint's force is kept:
     ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``.
     """
-    M, f = _equations_at(model, state)
-    u = np.asarray(alpha_ddot_desired)
-    omega_dot = solve_linear(M[:3, :3], f[:3] - M[:3, 3:] @ u)
-    return M[3:, :3] @ omega_dot + M[3:, 3:] @ u - f[3:]
+    M, f, factor = _equations_at(model, state)
+    u_D, u_P = np.asarray(alpha_ddot_desired).tolist()
+    omega_dot = ldl_solve(factor, [f[i] - M[i][3] * u_D - M[i][4] * u_P for i in range(3)], 3)
+    return np.array([M[j][0] * omega_dot[0] + M[j][1] * omega_dot[1] + M[j][2] * omega_dot[2]
+                     + M[j][3] * u_D + M[j][4] * u_P - f[j] for j in (3, 4)])

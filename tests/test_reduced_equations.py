@@ -1,0 +1,119 @@
+"""The closed-form ``M, f`` (reduced_equations) and the LDLᵀ solve against independent routes.
+
+The general body-Jacobian assembly (``dynamics.assemble_equations``, which also serves the
+paper's γ-form) and numpy's LU solve are the references; the MultibodyPlant comparison of the
+same quantities is in ``test_multibody_energy.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from spherobot_drake.dynamics import (RobotModel, _split, assemble_equations, body_kinematics,
+                                      mass_matrix_and_forces, pfl_torque, velocity_derivatives)
+from spherobot_drake.ldl import ldl_factor, ldl_solve
+from spherobot_drake.params import RobotParams
+from spherobot_drake.reduced_equations import reduced_equations
+
+from multibody_reference import random_state
+
+#: Unequal principal moments on every body and both friction kinds, so no term can hide
+#: behind a symmetry of the default robot (isotropic shell and pendulum).
+ASYMMETRIC = RobotParams(shell_inertia=(0.03, 0.04, 0.05), spar_inertia=(0.002, 0.003, 0.0045),
+                         pendulum_inertia=(0.001, 0.0017, 0.0023), spar_viscous=0.003,
+                         pendulum_viscous=0.004, spar_coulomb=0.01, pendulum_coulomb=0.02)
+
+
+def _general_route(model: RobotModel, state: np.ndarray):
+    R_IS, alpha_D, alpha_P, omega, alpha_dot = _split(state)
+    kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
+    return assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian,
+                              model.zero_vector, model.centre_jacobian, model.zero_vector,
+                              (3, 4))
+
+
+@pytest.mark.parametrize("params", [RobotParams(), ASYMMETRIC], ids=["default", "asymmetric"])
+def test_closed_form_equals_general_body_jacobian_assembly(params):
+    model = RobotModel(params)
+    rng = np.random.default_rng(7)
+    worst_M = worst_f = 0.0
+    for _ in range(200):
+        state = random_state(rng)
+        M_ref, f_ref = _general_route(model, state)
+        M, f = mass_matrix_and_forces(model, state)
+        worst_M = max(worst_M, np.max(np.abs(M - M_ref)) / np.max(np.abs(M_ref)))
+        worst_f = max(worst_f, np.max(np.abs(f - f_ref)) / np.max(np.abs(f_ref)))
+        assert np.array_equal(M, M.T)
+    assert worst_M < 1e-13 and worst_f < 1e-13, (worst_M, worst_f)
+
+
+def test_the_comparison_detects_a_missing_term():
+    """Mutation check: drop the spar's inertia from the closed form only; M and f then differ
+    from the general route far beyond the tolerance above."""
+    model = RobotModel(ASYMMETRIC)
+    state = random_state(np.random.default_rng(1))
+    M_ref, f_ref = _general_route(model, state)
+    model.spar_inertia_moments = (0.0, 0.0, 0.0)
+    M, f = reduced_equations(model, state.tolist())
+    assert np.max(np.abs(np.array(M) - M_ref)) / np.max(np.abs(M_ref)) > 1e-3
+    assert np.max(np.abs(np.array(f) - f_ref)) / np.max(np.abs(f_ref)) > 1e-4
+
+
+def test_accelerations_and_pfl_use_the_factor_correctly():
+    model = RobotModel(ASYMMETRIC)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        state = random_state(rng)
+        torque = rng.uniform(-1.0, 1.0, 2)
+        M_ref, f_ref = _general_route(model, state)
+        expected = np.linalg.solve(M_ref, f_ref + np.r_[0.0, 0.0, 0.0, torque])
+        np.testing.assert_allclose(velocity_derivatives(model, state, torque), expected,
+                                   rtol=1e-12, atol=1e-12 * np.max(np.abs(expected)))
+        u = rng.uniform(-20.0, 20.0, 2)
+        omega_dot = np.linalg.solve(M_ref[:3, :3], f_ref[:3] - M_ref[:3, 3:] @ u)
+        tau = M_ref[3:, :3] @ omega_dot + M_ref[3:, 3:] @ u - f_ref[3:]
+        np.testing.assert_allclose(pfl_torque(model, state, u), tau, rtol=1e-11,
+                                   atol=1e-12 * np.max(np.abs(tau)))
+
+
+def test_autodiff_closed_form_matches_values_and_central_differences():
+    model = RobotModel(ASYMMETRIC)
+    state = random_state(np.random.default_rng(11))
+    ad_state = InitializeAutoDiff(state).reshape(-1)
+    M_ad, f_ad = reduced_equations(model, ad_state.tolist())
+    f_ad = np.array(f_ad, dtype=object)
+    M_value, f_value = reduced_equations(model, state.tolist())
+    np.testing.assert_array_equal(ExtractValue(f_ad).reshape(-1), f_value)
+    assert all(isinstance(entry, AutoDiffXd) for row in M_ad for entry in row)
+    gradient = ExtractGradient(f_ad)
+    step = 1e-6
+    for i in range(13):
+        up, down = state.copy(), state.copy()
+        up[i] += step
+        down[i] -= step
+        numeric = (np.array(reduced_equations(model, up.tolist())[1])
+                   - np.array(reduced_equations(model, down.tolist())[1])) / (2 * step)
+        np.testing.assert_allclose(gradient[:, i], numeric, rtol=1e-6, atol=1e-7)
+
+
+def test_ldl_solves_spd_systems_and_their_leading_blocks():
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 5, 7):
+        A = rng.normal(size=(n, n))
+        A = A @ A.T + n * np.eye(n)
+        b = rng.normal(size=n)
+        factor = ldl_factor(A.tolist())
+        np.testing.assert_allclose(ldl_solve(factor, b.tolist()), np.linalg.solve(A, b),
+                                   rtol=1e-12, atol=1e-13)
+        k = max(1, n - 2)
+        np.testing.assert_allclose(ldl_solve(factor, b[:k].tolist(), k),
+                                   np.linalg.solve(A[:k, :k], b[:k]), rtol=1e-12, atol=1e-13)
+
+
+def test_ldl_rejects_a_matrix_that_is_not_positive_definite():
+    with pytest.raises(ValueError, match="not positive definite: pivot 1"):
+        ldl_factor([[1.0, 2.0], [2.0, 1.0]])
+    with pytest.raises(ValueError, match="pivot 0"):
+        ldl_factor([[float("nan")]])
