@@ -38,9 +38,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .ldl import LdlFactor, ldl_factor, ldl_solve
-from .memo import float_key
 from .params import RobotParams
 from .reduced_equations import joint_friction_scalar, reduced_equations
+from .scalar import value_of
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 
 __all__ = [
@@ -250,6 +250,13 @@ class _Equations(NamedTuple):
     factor: LdlFactor
 
 
+def _float_key(array) -> bytes | None:
+    """Exact key of a float64 array (its bytes), or None for anything else (AutoDiffXd)."""
+    if type(array) is not np.ndarray or array.dtype != np.float64:
+        return None
+    return array.tobytes()
+
+
 def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
     """``(M, f)`` of the singularity-free form: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]``.
 
@@ -270,7 +277,7 @@ def _equations_at(model: RobotModel, state) -> _Equations:
     and so compute and factor it once. AutoDiffXd states are never cached. The entries are
     shared with the cache: callers must not modify them.
     """
-    key = float_key(state)
+    key = _float_key(state)
     last = model._last_equations
     if key is not None and last is not None and last[0] == key:
         return last[1]
@@ -289,7 +296,7 @@ def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     x = np.array(b, dtype=object).reshape(len(b), -1)
     n = A.shape[0]
     for k in range(n):
-        pivot = k + int(np.argmax([abs(_value(A[i, k])) for i in range(k, n)]))
+        pivot = k + int(np.argmax([abs(value_of(A[i, k])) for i in range(k, n)]))
         if pivot != k:
             A[[k, pivot]] = A[[pivot, k]]
             x[[k, pivot]] = x[[pivot, k]]
@@ -301,9 +308,6 @@ def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
         x[k] = (x[k] - A[k, k + 1:] @ x[k + 1:]) / A[k, k]
     return x.reshape(np.shape(b))
 
-
-def _value(x) -> float:
-    return x.value() if hasattr(x, "value") else float(x)
 
 
 def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:

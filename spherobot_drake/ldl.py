@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+from .scalar import value_of
+
 __all__ = ["LdlFactor", "ldl_factor", "ldl_solve"]
 
 
@@ -21,9 +23,6 @@ class LdlFactor(NamedTuple):
     lower: list[list[Any]]
     diagonal: list[Any]
 
-
-def _value(x: Any) -> float:
-    return x.value() if hasattr(x, "value") else float(x)
 
 
 def ldl_factor(matrix: list[list[Any]]) -> LdlFactor:
@@ -39,8 +38,8 @@ def ldl_factor(matrix: list[list[Any]]) -> LdlFactor:
         pivot = matrix[j][j]
         for k in range(j):
             pivot = pivot - row_j[k] * row_j[k] * diagonal[k]
-        if not _value(pivot) > 0.0:
-            raise ValueError(f"matrix is not positive definite: pivot {j} = {_value(pivot)!r}")
+        if not value_of(pivot) > 0.0:
+            raise ValueError(f"matrix is not positive definite: pivot {j} = {value_of(pivot)!r}")
         diagonal.append(pivot)
         for i in range(j + 1, n):
             row_i = lower[i]

@@ -6,9 +6,12 @@ shell, no-slip constraint eliminated) and reports the paper's γ coordinates as 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
@@ -16,7 +19,8 @@ from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
-           "STATE_NAMES", "SCALAR_TYPES", "check_finite"]
+           "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite",
+           "declare_python_cache_entry"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets).
 STATE_NAMES = ("x [m]", "y [m]", "qw", "qx", "qy", "qz", "alpha_D [rad]", "alpha_P [rad]",
@@ -33,9 +37,28 @@ class NonFiniteStateError(RuntimeError):
     """The plant met a non-finite state or actuation; the simulation cannot go on."""
 
 
+def declare_python_cache_entry(system, description: str, calc):
+    """Declare on ``system`` a Drake cache entry holding any Python object, computed by
+    ``calc(context, abstract_value)`` (which calls ``abstract_value.set_value(...)``) from the
+    system's inputs, state, parameters and time; ``entry.Eval(context)`` returns the object.
+
+    Outputs that share one computation read it from here, so Drake computes it once per
+    context and invalidates it whenever a prerequisite changes.
+    """
+    model = AbstractValue.Make(None)
+    return system.DeclareCacheEntry(description, ValueProducer(allocate=model.Clone, calc=calc),
+                                    {system.all_sources_ticket()})
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """Whether a float array holds no NaN or ±inf (fast for the short vectors of the loop)."""
+    # A sum of finite floats is finite unless it overflows; only then look at each entry.
+    return math.isfinite(sum(values.tolist())) or bool(np.isfinite(values).all())
+
+
 def check_finite(name: str, values: np.ndarray, time: float, labels=None) -> None:
     """Raise :class:`NonFiniteStateError` if a float vector holds NaN or ±inf."""
-    if values.dtype == object or np.isfinite(values).all():
+    if values.dtype == object or all_finite(values):
         return
     bad = np.flatnonzero(~np.isfinite(values))
     where = ", ".join((labels[i] if labels else f"[{i}]") + f" = {values[i]}" for i in bad)

@@ -31,17 +31,9 @@ numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from .scalar import scalar_math
 
-import pydrake.math as drake_math
-
-__all__ = ["reduced_equations", "scalar_math", "joint_friction_scalar"]
-
-
-def scalar_math(value: Any):
-    """``math`` for a float, ``pydrake.math`` (AutoDiffXd-aware sin, cos, ...) otherwise."""
-    return math if isinstance(value, float) else drake_math
+__all__ = ["reduced_equations", "joint_friction_scalar"]
 
 
 def _cross(a, b):

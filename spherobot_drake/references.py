@@ -17,7 +17,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
 from .control.gains import require_positive_finite
-from .control.tilt import _value, _values
+from .scalar import value_of, values_of
 from .dynamics import STATE_SIZE, StateIndex
 from .plant import SCALAR_TYPES, check_finite
 
@@ -84,7 +84,7 @@ def ConstantVelocityReference_(T):
         def _calc(self, context, output) -> None:
             t = context.get_time()
             p0, v = np.array(self.start_position), np.array(self.velocity)
-            if _value(t) < self.start_time:
+            if value_of(t) < self.start_time:
                 output.SetFromVector(np.concatenate([p0 + 0.0 * t, np.zeros(4) + 0.0 * t]))
                 return
             output.SetFromVector(np.concatenate([p0 + v * (t - self.start_time),
@@ -179,7 +179,7 @@ def TrajectoryReference_(T):
             Impl._construct(self, other.trajectory, converter=converter)
 
         def _calc(self, context, output) -> None:
-            t = _value(context.get_time())
+            t = value_of(context.get_time())
             traj = self.trajectory
             start, end = traj.start_time(), traj.end_time()
             if t < start or t > end:
@@ -249,15 +249,15 @@ def WaypointReference_(T):
 
         def active_index(self, context) -> int:
             """The active waypoint's index ``k``."""
-            return int(round(_value(context.get_discrete_state_vector().GetAtIndex(0))))
+            return int(round(value_of(context.get_discrete_state_vector().GetAtIndex(0))))
 
         def _update(self, context, discrete_state) -> None:
             index = self.active_index(context)
             if index >= len(self.waypoints) - 1:
                 return
             state = self.state_port.Eval(context)
-            check_finite("state input", _values(state), _value(context.get_time()))
-            offset = _values(state[StateIndex.X:StateIndex.Y + 1]) - self.waypoints[index]
+            check_finite("state input", values_of(state), value_of(context.get_time()))
+            offset = values_of(state[StateIndex.X:StateIndex.Y + 1]) - self.waypoints[index]
             if float(np.hypot(offset[0], offset[1])) <= self.tolerance:
                 current = context.get_discrete_state_vector().GetAtIndex(0)
                 discrete_state.get_mutable_vector().SetAtIndex(0, current + 1.0)

@@ -11,17 +11,22 @@ XYZ Euler angles give ``R_IS = Rx(φ) Ry(θ) Rz(ψ)`` (eq. 2, eq. 21).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .scalar import value_of
+
 __all__ = [
-    "rot_x", "rot_y", "rot_z", "cross3", "skew", "rotation_from_quaternion", "quaternion_from_rotation",
+    "rot_x", "rot_y", "rot_z", "cross3", "skew", "rotation_from_quaternion", "rotation_rows",
+    "quaternion_from_rotation",
     "euler_xyz_from_rotation", "rotation_from_euler_xyz", "wrap_to_pi", "nearest_branch",
 ]
 
 TWO_PI = 2.0 * np.pi
 
 
-def _matrix(rows: list[list]) -> np.ndarray:
+def _matrix(rows) -> np.ndarray:
     array = np.array(rows)
     return array if array.dtype != object else np.array(rows, dtype=object)
 
@@ -62,14 +67,17 @@ def rotation_from_quaternion(q) -> np.ndarray:
     The quaternion is normalised here, so a slightly drifted integrator state still gives an
     exact rotation.
     """
+    return _matrix(rotation_rows(q))
+
+
+def rotation_rows(q) -> tuple[tuple, tuple, tuple]:
+    """The rows of :func:`rotation_from_quaternion` as tuples of Python scalars (no array)."""
     w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q  # Python scalars: fast
     n2 = w * w + x * x + y * y + z * z
     s = 2.0 / n2
-    return _matrix([
-        [1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-        [s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)],
-        [s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)],
-    ])
+    return ((1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)),
+            (s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)),
+            (s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)))
 
 
 def quaternion_from_rotation(R) -> np.ndarray:
@@ -112,7 +120,7 @@ def euler_xyz_from_rotation(R) -> np.ndarray:
 
 def wrap_to_pi(angle):
     """``angle`` wrapped to ``[-π, π)`` [rad] (float or AutoDiffXd; derivative 1)."""
-    turns = np.floor((_value(angle) + np.pi) / TWO_PI)
+    turns = np.floor((value_of(angle) + np.pi) / TWO_PI)
     return angle - TWO_PI * turns
 
 
@@ -122,10 +130,5 @@ def nearest_branch(angle, reference):
     Used to unwrap extracted actuator angles onto the branch of a continuous-rotation joint
     (MODEL.md, Controller stage 1): the result differs from ``reference`` by at most π.
     """
-    turns = np.floor((_value(angle) - _value(reference) + np.pi) / TWO_PI)
+    turns = math.floor((value_of(angle) - value_of(reference) + math.pi) / TWO_PI)
     return angle - TWO_PI * turns
-
-
-def _value(x) -> float:
-    """The float value of a float or AutoDiffXd scalar."""
-    return x.value() if hasattr(x, "value") else float(x)

@@ -8,7 +8,6 @@ from pydrake.autodiffutils import InitializeAutoDiff, ExtractValue
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.dynamics import (RobotModel, mass_matrix_and_forces, pfl_torque,
                                       shared_model, state_derivatives)
-from spherobot_drake.memo import LastCallMemo
 from spherobot_drake.params import RobotParams
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 
@@ -71,19 +70,6 @@ def test_autodiff_bypasses_the_cache_and_matches_float():
     np.testing.assert_allclose(values, state_derivatives(model, state, [0.1, -0.2]),
                                rtol=0, atol=1e-13)
     assert model._last_equations is None or model._last_equations[0] == state.tobytes()
-
-
-def test_last_call_memo_keys_on_exact_bytes_and_skips_objects():
-    calls = []
-    memo = LastCallMemo(lambda a, b: calls.append(1) or a + b)
-    a, b = np.array([1.0, 2.0]), np.array([3.0])
-    memo(a, b), memo(a, b)
-    assert len(calls) == 1
-    memo(np.array([1.0, np.nextafter(2.0, 3.0)]), b)
-    assert len(calls) == 2
-    obj = np.array([1.0, 2.0], dtype=object)
-    memo(obj, b), memo(obj, b)
-    assert len(calls) == 4
 
 
 def test_angle_mapper_outputs_follow_changed_inputs():

@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 
+from ..plant import all_finite, declare_python_cache_entry
 from .gains import require_positive_finite
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
@@ -46,19 +47,23 @@ def saturate_torque(torque, limits: np.ndarray):
 def check_finite_inputs(name: str, values, time: float) -> None:
     """Raise ``ValueError`` naming the input port if a float input holds NaN or ±inf."""
     values = np.asarray(values)
-    if values.dtype != object and not np.isfinite(values).all():
+    if values.dtype != object and not all_finite(values):
         raise ValueError(f"non-finite input '{name}' at t = {time:.6g} s: {values.tolist()}")
 
 
 def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
     """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
-    ``actuation_demanded`` (2, before the clip) [N·m] on ``system``."""
+    ``actuation_demanded`` (2, before the clip) [N·m] on ``system``; ``demanded`` runs once
+    per context (a Drake cache entry) however many of the two are evaluated."""
+    torque = declare_python_cache_entry(
+        system, "torque demanded", lambda context, value: value.set_value(demanded(context)))
     system.DeclareVectorOutputPort(
         "actuation", 2,
-        lambda context, output: output.SetFromVector(saturate_torque(demanded(context), limits)))
+        lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
+                                                                     limits)))
     system.DeclareVectorOutputPort(
         "actuation_demanded", 2,
-        lambda context, output: output.SetFromVector(demanded(context)))
+        lambda context, output: output.SetFromVector(torque.Eval(context)))
 
 
 def pd_command(system, context):

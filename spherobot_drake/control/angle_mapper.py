@@ -13,18 +13,18 @@ the third column ``n = R e_z = R_ISᵀ z_d`` (the pendulum axis seen from the sh
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..dynamics import STATE_SIZE, StateIndex
-from ..memo import LastCallMemo
-from ..plant import SCALAR_TYPES, check_finite
-from ..rotations import cross3, nearest_branch, rot_x, rot_z, rotation_from_quaternion
+from ..dynamics import STATE_SIZE
+from ..plant import SCALAR_TYPES, check_finite, declare_python_cache_entry
+from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from .gains import require_positive_finite
-from .tilt import _value, _values
+from ..scalar import scalar_math, value_of, values_of
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
@@ -51,14 +51,19 @@ def pendulum_axis_from_tilt_vector(tilt: Any) -> np.ndarray:
     """``z_d`` of a tilt vector ``t = β1 (−sin β2, cos β2)`` (``tilt.tilt_vector``), frame I:
     ``(−t_x sin β1/β1, −t_y sin β1/β1, cos β1)`` with ``β1 = |t|``; equal to
     :func:`pendulum_axis_desired` and smooth through ``t = 0`` (series there)."""
-    squared = tilt[0] * tilt[0] + tilt[1] * tilt[1]
-    if _value(squared) < 1e-8:
+    return np.array(_axis_from_tilt(tilt[0], tilt[1]))
+
+
+def _axis_from_tilt(t_x: Any, t_y: Any) -> tuple:
+    squared = t_x * t_x + t_y * t_y
+    if value_of(squared) < 1e-8:
         sinc = 1.0 - squared / 6.0 + squared * squared / 120.0
         cosine = 1.0 - squared / 2.0 + squared * squared / 24.0
     else:
-        beta1 = np.sqrt(squared)
-        sinc, cosine = np.sin(beta1) / beta1, np.cos(beta1)
-    return np.array([-tilt[0] * sinc, -tilt[1] * sinc, cosine])
+        ops = scalar_math(squared)
+        beta1 = ops.sqrt(squared)
+        sinc, cosine = ops.sin(beta1) / beta1, ops.cos(beta1)
+    return (-t_x * sinc, -t_y * sinc, cosine)
 
 
 def actuator_angles_for_tilt(R_IS: np.ndarray, omega_S: np.ndarray, beta1: Any, beta2: Any,
@@ -90,32 +95,51 @@ def actuator_angles_for_axis(R_IS: np.ndarray, omega_S: np.ndarray, z_d: np.ndar
         by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``) αD is undefined and
         ``αD,d`` holds the present αD.
     """
-    R_SI = np.asarray(R_IS).T
-    n = R_SI @ z_d
-    n_dot = -(R_SI @ cross3(omega_S, z_d))
-    rho_squared = n[1] * n[1] + n[2] * n[2]
-    rho_value = np.sqrt(_value(rho_squared))
+    return _angles_for_axis(_scalars(R_IS), _scalars(omega_S), _scalars(z_d),
+                            _scalars(alpha_now), guard)
+
+
+def _scalars(array: Any):
+    """Nested Python scalars (lists) of an array; other sequences as they are."""
+    return array.tolist() if isinstance(array, np.ndarray) else array
+
+
+def _angles_for_axis(R_IS, omega_S, z_d, alpha_now, guard: float):
+    """:func:`actuator_angles_for_axis` on Python scalars (``R_IS`` as rows)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_IS
+    z0, z1, z2 = z_d
+    w0, w1, w2 = omega_S
+    # n = R_ISᵀ z_d and ṅ = −R_ISᵀ (ω_S × z_d).
+    n0, n1, n2 = (r00 * z0 + r10 * z1 + r20 * z2, r01 * z0 + r11 * z1 + r21 * z2,
+                  r02 * z0 + r12 * z1 + r22 * z2)
+    c0, c1, c2 = w1 * z2 - w2 * z1, w2 * z0 - w0 * z2, w0 * z1 - w1 * z0
+    d0 = -(r00 * c0 + r10 * c1 + r20 * c2)
+    d1 = -(r01 * c0 + r11 * c1 + r21 * c2)
+    d2 = -(r02 * c0 + r12 * c1 + r22 * c2)
+    rho_squared = n1 * n1 + n2 * n2
+    ops = scalar_math(rho_squared)
+    rho_value = math.sqrt(value_of(rho_squared))
     if rho_value < _LOCKED:
-        alpha_D = alpha_now[0] + 0.0 * n[1]
-        rho = 0.0 * n[1]
+        alpha_D = alpha_now[0] + 0.0 * n1
+        rho = 0.0 * n1
         rho_value = 0.0
     else:
-        alpha_D = nearest_branch(np.arctan2(-n[1], n[2]), alpha_now[0])
-        rho = np.sqrt(rho_squared)
-    alpha_P = nearest_branch(np.arctan2(n[0], rho), alpha_now[1])
-    cross = n[1] * n_dot[2] - n[2] * n_dot[1]   # ~ ρ |ṅ|
+        alpha_D = nearest_branch(ops.atan2(-n1, n2), alpha_now[0])
+        rho = ops.sqrt(rho_squared)
+    alpha_P = nearest_branch(ops.atan2(n0, rho), alpha_now[1])
+    cross = n1 * d2 - n2 * d1   # ~ ρ |ṅ|
     if rho_value >= guard:
         rate_D = cross / rho_squared
-        rho_dot = (n[1] * n_dot[1] + n[2] * n_dot[2]) / rho
+        rho_dot = (n1 * d1 + n2 * d2) / rho
     elif rho_value > 0.0:
         # Near the gimbal lock: one ρ in the denominator floored at `guard`, so
         # |α̇D| <= |ṅ| / guard; ρ̇ (a projection of ṅ, bounded by |ṅ|) stays exact.
         rate_D = cross / (rho * guard)
-        rho_dot = (n[1] * n_dot[1] + n[2] * n_dot[2]) / rho
+        rho_dot = (n1 * d1 + n2 * d2) / rho
     else:
         rate_D = 0.0 * cross
         rho_dot = 0.0 * cross
-    rate_P = n_dot[0] * rho - n[0] * rho_dot
+    rate_P = d0 * rho - n0 * rho_dot
     return np.array([alpha_D, alpha_P]), np.array([rate_D, rate_P])
 
 
@@ -156,33 +180,31 @@ def PendulumAngleMapper_(T):
             self.gimbal_lock_guard = guard
             self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-            # Both outputs come from one computation: done once per (tilt, state).
-            self._mapping = LastCallMemo(self._mapping_of)
+            # Both outputs come from one computation, which Drake caches per context.
+            self.mapping_cache = declare_python_cache_entry(self, "actuator angles and rates",
+                                                            self._calc_mapping)
             self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
             self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.gimbal_lock_guard, converter=converter)
 
-        def _map(self, context) -> tuple[np.ndarray, np.ndarray]:
+        def _calc_mapping(self, context, value) -> None:
             tilt = self.tilt_port.Eval(context)
             state = self.state_port.Eval(context)
-            time = _value(context.get_time())
-            check_finite("tilt_vector input", _values(tilt), time, ("t_x", "t_y"))
-            check_finite("state input", _values(state), time)
-            return self._mapping(tilt, state)
-
-        def _mapping_of(self, tilt, state) -> tuple[np.ndarray, np.ndarray]:
-            R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
-            return actuator_angles_for_axis(R_IS, state[StateIndex.OMEGA],
-                                            pendulum_axis_from_tilt_vector(tilt),
-                                            state[StateIndex.ALPHA], self.gimbal_lock_guard)
+            time = value_of(context.get_time())
+            check_finite("tilt_vector input", values_of(tilt), time, ("t_x", "t_y"))
+            check_finite("state input", values_of(state), time)
+            scalars = state.tolist()
+            value.set_value(_angles_for_axis(
+                rotation_rows(scalars[2:6]), scalars[8:11], _axis_from_tilt(*tilt.tolist()),
+                scalars[6:8], self.gimbal_lock_guard))
 
         def _calc_alpha(self, context, output) -> None:
-            output.SetFromVector(self._map(context)[0])
+            output.SetFromVector(self.mapping_cache.Eval(context)[0])
 
         def _calc_alpha_rate(self, context, output) -> None:
-            output.SetFromVector(self._map(context)[1])
+            output.SetFromVector(self.mapping_cache.Eval(context)[1])
 
     return Impl
 

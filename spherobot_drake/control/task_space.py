@@ -7,6 +7,7 @@ direction convention of ``tilt.tilt_direction``.
 
 import dataclasses
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
@@ -14,10 +15,11 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
-from ..plant import SCALAR_TYPES, check_finite
+from ..plant import SCALAR_TYPES, check_finite, declare_python_cache_entry
+from ..scalar import value_of, values_of
 from .gains import require_positive_finite, second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
-from .tilt import (_value, _values, planar_magnitude, tilt_from_vector,
+from .tilt import (planar_magnitude, tilt_from_vector,
                    tilt_vector_for_acceleration)
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
@@ -108,6 +110,17 @@ class TaskSpaceConfig:
         return self
 
 
+class _LawValues(NamedTuple):
+    """One evaluation of the task-space law (the block's cache entry)."""
+
+    acceleration: Any   # a_d incl. the gimbal guard [m/s²]
+    error: Any          # velocity error (velocity mode) or None [m/s]
+    velocity: Any       # planar velocity [m/s]
+    guard: Any          # the gimbal guard's acceleration [m/s²] or None
+    tilt: Any           # tilt vector [rad]
+    saturated: bool     # β1 hit max_tilt
+
+
 def trajectory_acceleration(reference: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                             kp: float, kd: float) -> np.ndarray:
     """Eq. 19: ``a_d = a_ref + Kd (v_ref − v) + Kp (p_ref − p)`` [m/s²], inertial frame.
@@ -126,7 +139,7 @@ def setpoint_acceleration(target: np.ndarray, position: np.ndarray, velocity: np
     ``max_speed`` when far away. Result [m/s²], inertial frame.
     """
     speed_command = (kp / kd) * (target - position)
-    speed = _value(planar_magnitude(speed_command[0], speed_command[1]))
+    speed = value_of(planar_magnitude(speed_command[0], speed_command[1]))
     if speed > max_speed:
         speed_command = speed_command * (max_speed / planar_magnitude(*speed_command))
     return kd * (speed_command - velocity)
@@ -192,6 +205,8 @@ def TaskSpaceController_(T):
                 self.DeclareContinuousState(state_size)
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
+            # The outputs and the integrator share one evaluation of the law per context.
+            self.law_cache = declare_python_cache_entry(self, "control law", self._calc_law)
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
             self.DeclareVectorOutputPort("tilt_vector", 2, self._calc_tilt_vector)
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
@@ -203,16 +218,18 @@ def TaskSpaceController_(T):
         def _inputs(self, context):
             reference = self.reference_port.Eval(context)
             state = self.state_port.Eval(context)
-            time = _value(context.get_time())
-            check_finite("reference input", _values(reference), time, _REFERENCE_LABELS)
-            check_finite("state input", _values(state), time)
+            time = value_of(context.get_time())
+            check_finite("reference input", values_of(reference), time, _REFERENCE_LABELS)
+            check_finite("state input", values_of(state), time)
             return reference, state
 
-        def _acceleration(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """``(a_d, e, v)``: the mode's law plus the gimbal guard (if its gain is > 0)."""
+        def _calc_law(self, context, value) -> None:
             accel, error, velocity = self._law_acceleration(context)
             guard = self._guard(context)
-            return (accel if guard is None else accel + guard), error, velocity
+            if guard is not None:
+                accel = accel + guard
+            tilt, saturated = self._tilt(accel)
+            value.set_value(_LawValues(accel, error, velocity, guard, tilt, saturated))
 
         def _guard(self, context):
             """The gimbal guard's acceleration [m/s²], or None when it is disabled."""
@@ -250,31 +267,30 @@ def TaskSpaceController_(T):
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
-            output.SetFromVector(tilt_from_vector(self._tilt(self._acceleration(context)[0])[0]))
+            output.SetFromVector(tilt_from_vector(self.law_cache.Eval(context).tilt))
 
         def _calc_tilt_vector(self, context, output) -> None:
-            output.SetFromVector(self._tilt(self._acceleration(context)[0])[0])
+            output.SetFromVector(self.law_cache.Eval(context).tilt)
 
         def _calc_acceleration(self, context, output) -> None:
-            output.SetFromVector(self._acceleration(context)[0])
+            output.SetFromVector(self.law_cache.Eval(context).acceleration)
 
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
             if self.mode != "velocity":
                 return
-            accel, error, velocity = self._acceleration(context)
-            _, saturated = self._tilt(accel)
-            guard = self._guard(context)
+            law = self.law_cache.Eval(context)
+            accel, error, guard = law.acceleration, law.error, law.guard
             # Anti-windup: hold the integral while the tilt limit or the gimbal guard stops
             # the error from being corrected.
-            held_by_guard = guard is not None and _value(guard @ error) < 0.0
-            if (saturated and _value(accel @ error) > 0.0) or held_by_guard:
+            held_by_guard = guard is not None and value_of(guard @ error) < 0.0
+            if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:
                 integral_rate = 0.0 * error
             else:
                 integral_rate = error
             if self.has_filter:
                 xc = context.get_continuous_state_vector().CopyToVector()
                 tau = self.config.derivative_filter_time_constant
-                rates = np.concatenate([integral_rate, (velocity - xc[2:4]) / tau])
+                rates = np.concatenate([integral_rate, (law.velocity - xc[2:4]) / tau])
             else:
                 rates = integral_rate
             derivatives.get_mutable_vector().SetFromVector(rates)

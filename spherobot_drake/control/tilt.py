@@ -8,19 +8,19 @@ with the pendulum held at a fixed angle ``β1`` from the vertical,
 ``M`` the total mass, ``J`` the moment of inertia about the rolling axis of what rolls with
 the shell. The robot accelerates toward the side the pendulum's mass is moved to.
 
-Every function accepts floats and Drake ``AutoDiffXd`` scalars (only ``np.sin``, ``np.cos``,
-``np.sqrt``, ``np.arcsin``, ``np.arctan2``, ``np.arccos`` and arithmetic; branches test values).
+Every function accepts floats and Drake ``AutoDiffXd`` scalars (elementary functions from
+``scalar.scalar_math`` or numpy, and arithmetic; branches test values).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from pydrake.autodiffutils import ExtractValue
-
 from ..params import RobotParams
 from ..rotations import wrap_to_pi
+from ..scalar import scalar_math, value_of
 
 __all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_direction",
            "tilt_vector_for_acceleration", "tilt_vector", "tilt_from_vector",
@@ -101,16 +101,17 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
     """
     r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
     inertia = params.shell_inertia[0] + params.total_mass * r * r
-    a_value = _value(accel)
-    if not np.isfinite(a_value):
+    a_value = value_of(accel)
+    if not math.isfinite(a_value):
         raise ValueError(f"accel = {a_value!r} is invalid; allowed: a finite number")
     if a_value <= 0.0:
         return TiltSolution(0.0 * accel, False)
-    argument = accel * inertia / (r * m * d * np.sqrt(g * g + accel * accel))
-    if _value(argument) >= 1.0:
+    ops = scalar_math(accel)
+    argument = accel * inertia / (r * m * d * ops.sqrt(g * g + accel * accel))
+    if value_of(argument) >= 1.0:
         return TiltSolution(0.0 * accel + min(max_tilt, peak_acceleration_tilt(params)), True)
-    beta1 = np.arcsin(argument) - np.arctan2(accel, g)
-    if _value(beta1) > max_tilt:
+    beta1 = ops.asin(argument) - ops.atan2(accel, g)
+    if value_of(beta1) > max_tilt:
         return TiltSolution(0.0 * accel + max_tilt, True)
     return TiltSolution(beta1, False)
 
@@ -126,7 +127,7 @@ def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
     AutoDiff ``Linearize`` sees the outer loop at rest. Returned in ``TiltSolution.beta1``.
     """
     magnitude = planar_magnitude(accel[0], accel[1])
-    if _value(magnitude) < 1e-12:
+    if value_of(magnitude) < 1e-12:
         return TiltSolution(np.asarray(accel) / tilt_slope(params), False)
     solution = tilt_for_acceleration(params, magnitude, max_tilt)
     return TiltSolution(np.asarray(accel) * (solution.beta1 / magnitude), solution.saturated)
@@ -157,24 +158,13 @@ def tilt_direction(u_d: Any, v_d: Any) -> Any:
     (MODEL.md, Controller stage 1). For ``(u_d, v_d) = (0, 0)`` (no tilt, β2 irrelevant) the
     result is ``−π/2`` with zero derivatives.
     """
-    if _value(u_d) == 0.0 and _value(v_d) == 0.0:
+    if value_of(u_d) == 0.0 and value_of(v_d) == 0.0:
         return 0.0 * u_d - 0.5 * np.pi
-    return wrap_to_pi(np.arctan2(v_d, u_d) - 0.5 * np.pi)
+    return wrap_to_pi(scalar_math(u_d).atan2(v_d, u_d) - 0.5 * np.pi)
 
 
 def planar_magnitude(u: Any, v: Any) -> Any:
     """``sqrt(u² + v²)``, with value 0 and zero derivatives at the origin (AutoDiff-safe)."""
-    if _value(u) == 0.0 and _value(v) == 0.0:
+    if value_of(u) == 0.0 and value_of(v) == 0.0:
         return 0.0 * u
-    return np.sqrt(u * u + v * v)
-
-
-def _value(x: Any) -> float:
-    """The float value of a float or AutoDiffXd scalar."""
-    return x.value() if hasattr(x, "value") else float(x)
-
-
-def _values(vector: Any) -> np.ndarray:
-    """Float values of a float or AutoDiffXd vector (for finiteness checks)."""
-    vector = np.asarray(vector)
-    return ExtractValue(vector).reshape(-1) if vector.dtype == object else vector
+    return scalar_math(u).sqrt(u * u + v * v)
