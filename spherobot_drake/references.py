@@ -17,7 +17,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
 from .control.gains import require_positive_finite
-from .scalar import value_of, values_of
+from .scalar import scalar_math, value_of, values_of
 from .dynamics import STATE_SIZE, StateIndex
 from .plant import SCALAR_TYPES, check_finite
 
@@ -130,7 +130,8 @@ def CircleReference_(T):
         def _calc(self, context, output) -> None:
             omega = 2.0 * np.pi * self.frequency
             angle = omega * context.get_time() + self.phase
-            c, s = np.cos(angle), np.sin(angle)
+            ops = scalar_math(angle)
+            c, s = ops.cos(angle), ops.sin(angle)
             R = self.radius
             output.SetFromVector(np.array([
                 self.centre[0] + R * c, self.centre[1] + R * s,

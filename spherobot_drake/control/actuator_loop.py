@@ -41,7 +41,11 @@ def actuator_errors(alpha_desired, alpha_rate_desired, state):
 
 def saturate_torque(torque, limits: np.ndarray):
     """``clip(τ, −limit, +limit)`` per actuator [N·m] (AutoDiffXd-safe)."""
-    return np.clip(torque, -limits, limits)
+    torque = np.asarray(torque)
+    if torque.dtype == object:
+        return np.clip(torque, -limits, limits)
+    (tau_D, tau_P), (limit_D, limit_P) = torque.tolist(), limits.tolist()
+    return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
 
 
 def check_finite_inputs(name: str, values, time: float) -> None:
@@ -74,5 +78,12 @@ def pd_command(system, context):
     state = system.state_port.Eval(context)
     check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
     check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
-    error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
-    return system.kp * error + system.kd * rate_error, state
+    if state.dtype == object:
+        error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
+        return system.kp * error + system.kd * rate_error, state
+    # The same on Python floats (numpy's per-call cost dominates on 2-vectors).
+    (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
+    x = state.tolist()
+    kp, kd = system.kp, system.kd
+    return np.array([kp * (desired_D - x[6]) + kd * (rate_D - x[11]),
+                     kp * (desired_P - x[7]) + kd * (rate_P - x[12])]), state
