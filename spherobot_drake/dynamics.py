@@ -25,8 +25,9 @@ where ``v_B = J_vB ν`` and ``a_B = J_vB ν̇ + b_vB`` (likewise for ω). The co
 acceleration term uses ``p̈ = r ω̇_S × e_z`` (the geometric contact point, MODEL.md).
 :func:`assemble_equations` evaluates these sums for any choice of speeds (the γ-form uses it);
 the plant and the PFL block get the same ``M, f`` for ``ν = [ω_S, α̇]`` from the closed form
-in ``reduced_equations.py`` (tested against it to 1e-13) and solve with one ``LDLᵀ`` factor of
-``M`` per state (``ldl.py``).
+in ``reduced_equations.py`` (tested against it to 1e-13), reduced once per state onto the
+actuated speeds (``τ = S α̈ + h``, ``ActuatorReduction``), which gives both the forward
+dynamics and the PFL law.
 No finite differences anywhere. All functions accept numpy object arrays of AutoDiffXd.
 """
 
@@ -37,9 +38,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .ldl import LdlFactor, ldl_factor, ldl_solve
 from .params import RobotParams
-from .reduced_equations import joint_friction_scalar, reduced_equations
+from .reduced_equations import (ActuatorReduction, actuator_reduction, joint_friction_scalar,
+                                reduced_equations)
 from .scalar import value_of
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 
@@ -243,11 +244,12 @@ def _split(state):
 
 
 class _Equations(NamedTuple):
-    """``M`` (rows), ``f`` and the ``LDLᵀ`` factor of ``M`` at one state (Python scalars)."""
+    """``M`` (rows), ``f`` and their reduction onto the actuators at one state (Python
+    scalars)."""
 
     mass: list
     forces: list
-    factor: LdlFactor
+    reduction: ActuatorReduction
 
 
 def _float_key(array) -> bytes | None:
@@ -268,13 +270,13 @@ def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.nda
 
 
 def _equations_at(model: RobotModel, state) -> _Equations:
-    """``M, f`` and the factor of ``M`` (:mod:`.reduced_equations`, :mod:`.ldl`), from the
-    model's one-entry cache when ``state`` is the same float64 array (bit for bit) as at the
+    """``M, f`` and their :class:`~.reduced_equations.ActuatorReduction`, from the model's
+    one-entry cache when ``state`` is the same float64 array (bit for bit) as at the
     last call.
 
     In closed loop the PFL block and the plant evaluate ``M, f`` at the same state in every
     derivative evaluation; with equal parameters they share one model (:func:`shared_model`)
-    and so compute and factor it once. AutoDiffXd states are never cached. The entries are
+    and so compute and reduce it once. AutoDiffXd states are never cached. The entries are
     shared with the cache: callers must not modify them.
     """
     key = _float_key(state)
@@ -282,7 +284,7 @@ def _equations_at(model: RobotModel, state) -> _Equations:
     if key is not None and last is not None and last[0] == key:
         return last[1]
     mass, forces = reduced_equations(model, np.asarray(state).tolist())
-    equations = _Equations(mass, forces, ldl_factor(mass))
+    equations = _Equations(mass, forces, actuator_reduction(mass, forces))
     if key is not None:
         model._last_equations = (key, equations)
     return equations
@@ -316,11 +318,14 @@ def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:
 
 
 def _accelerations(model: RobotModel, state, torque) -> list:
-    """``ν̇`` as a list: ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]`` solved with the cached factor."""
-    equations = _equations_at(model, state)
-    tau_D, tau_P = np.asarray(torque).tolist()
-    f = equations.forces
-    return ldl_solve(equations.factor, [f[0], f[1], f[2], f[3] + tau_D, f[4] + tau_P])
+    """``ν̇`` as a list, from ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]`` via the actuator reduction:
+    ``α̈ = S⁻¹ (τ − h)``, ``ω̇_S = g − K α̈``."""
+    g, K, _, S_inverse, h = _equations_at(model, state).reduction
+    tau_D, tau_P = torque.tolist() if isinstance(torque, np.ndarray) else torque
+    e_D, e_P = tau_D - h[0], tau_P - h[1]
+    acc_D = S_inverse[0][0] * e_D + S_inverse[0][1] * e_P
+    acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P
+    return [g[i] - K[i][0] * acc_D - K[i][1] * acc_P for i in range(3)] + [acc_D, acc_P]
 
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:
@@ -367,10 +372,10 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     Returns the actuator torques ``(τ_D, τ_P)`` [N·m] that make ``α̈ = u`` for
     ``u = alpha_ddot_desired`` [rad/s²]. The split is done on the constraint-reduced dynamics
     ``M ν̇ = f + [0; τ]`` (ν = [ω_S, α̇]), so the rolling constraint's force is kept:
-    ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``.
+    ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``, i.e. ``τ = S u + h`` with
+    the effective inertia ``S`` and bias ``h`` of :class:`~.reduced_equations.ActuatorReduction`.
     """
-    M, f, factor = _equations_at(model, state)
-    u_D, u_P = np.asarray(alpha_ddot_desired).tolist()
-    omega_dot = ldl_solve(factor, [f[i] - M[i][3] * u_D - M[i][4] * u_P for i in range(3)], 3)
-    return np.array([M[j][0] * omega_dot[0] + M[j][1] * omega_dot[1] + M[j][2] * omega_dot[2]
-                     + M[j][3] * u_D + M[j][4] * u_P - f[j] for j in (3, 4)])
+    _, _, S, _, h = _equations_at(model, state).reduction
+    u = alpha_ddot_desired
+    u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
+    return np.array([S[0][0] * u_D + S[0][1] * u_P + h[0], S[1][0] * u_D + S[1][1] * u_P + h[1]])

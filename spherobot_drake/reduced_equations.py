@@ -31,9 +31,12 @@ numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
 
 from __future__ import annotations
 
-from .scalar import scalar_math
+from typing import NamedTuple
 
-__all__ = ["reduced_equations", "joint_friction_scalar"]
+from .scalar import scalar_math, value_of
+
+__all__ = ["reduced_equations", "joint_friction_scalar", "ActuatorReduction",
+           "actuator_reduction"]
 
 
 def _cross(a, b):
@@ -65,16 +68,16 @@ def _inertia_times(moments, axes, v):
             kx * x[2] + ky * y[2] + kz * z[2])
 
 
-def _add_inertia(total: list, moments, axes) -> None:
-    """``total += Σ_k I_k c_k c_kᵀ`` on the six entries (xx, yy, zz, xy, xz, yz)."""
-    for moment, c in zip(moments, axes):
-        mx, my = moment * c[0], moment * c[1]
-        total[0] += mx * c[0]
-        total[1] += my * c[1]
-        total[2] += moment * c[2] * c[2]
-        total[3] += mx * c[1]
-        total[4] += mx * c[2]
-        total[5] += my * c[2]
+def _inertia_sum(bodies) -> tuple:
+    """``Σ_B Σ_k I_Bk c_k c_kᵀ`` as its six entries (xx, yy, zz, xy, xz, yz), for ``bodies``
+    given as (principal moments, unit axes in I) pairs."""
+    xx = yy = zz = xy = xz = yz = 0.0
+    for moments, axes in bodies:
+        for moment, (cx, cy, cz) in zip(moments, axes):
+            mx, my = moment * cx, moment * cy
+            xx, yy, zz = xx + mx * cx, yy + my * cy, zz + moment * cz * cz
+            xy, xz, yz = xy + mx * cy, xz + mx * cz, yz + my * cz
+    return xx, yy, zz, xy, xz, yz
 
 
 def _body_load(moments, axes, omega, bias):
@@ -117,10 +120,7 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     a1_rho, a2_rho = _cross(a1, rho), _cross(a2, rho)
 
     # --- mass matrix ---------------------------------------------------------------------
-    inertia = [0.0] * 6  # Σ_B I_B: xx, yy, zz, xy, xz, yz
-    _add_inertia(inertia, IS, shell_axes)
-    _add_inertia(inertia, ID, spar_axes)
-    _add_inertia(inertia, IP, pendulum_axes)
+    inertia = _inertia_sum(((IS, shell_axes), (ID, spar_axes), (IP, pendulum_axes)))
     uu = _dot(u, u)
     m_xx = inertia[0] + m0 * r * r + mP * (uu - u[0] * u[0])
     m_yy = inertia[1] + m0 * r * r + mP * (uu - u[1] * u[1])
@@ -174,3 +174,57 @@ def joint_friction_scalar(model, rate_D, rate_P, ops=None):
         friction_D = friction_D + coulomb_D * ops.tanh(rate_D / eps)
         friction_P = friction_P + coulomb_P * ops.tanh(rate_P / eps)
     return friction_D, friction_P
+
+
+class ActuatorReduction(NamedTuple):
+    """``M, f`` reduced onto the actuated speeds (the collocated form behind PFL, eq. 29–32).
+
+    With ``M = [[M₁₁, M₁₂], [M₂₁, M₂₂]]`` split after the three shell rates and
+    ``G = M₁₁⁻¹``: ``g = G f₁``, ``K = G M₁₂``, the actuators' effective inertia
+    ``S = M₂₂ − M₂₁ K`` (2×2, positive definite) and bias ``h = M₂₁ g − f₂``. Then for any
+    torque ``τ``::
+
+        τ = S α̈ + h,    ω̇_S = g − K α̈,
+
+    which is both the PFL law (``τ`` for a wanted ``α̈ = u``) and the forward dynamics
+    (``α̈ = S⁻¹ (τ − h)``). Entries are Python scalars (rows for matrices).
+    """
+
+    g: tuple
+    K: tuple
+    S: tuple
+    S_inverse: tuple
+    h: tuple
+
+
+def actuator_reduction(M: list, f: list) -> ActuatorReduction:
+    """:class:`ActuatorReduction` of ``M ν̇ = f + [0; τ]`` (closed-form 3×3 and 2×2 inverses).
+
+    Raises ``ValueError`` if ``M₁₁`` or ``S`` is not positive definite (a mass matrix always
+    is; this catches corrupted input).
+    """
+    (a, b, c, m03, m04), (_, d, e, m13, m14), (_, _, k, m23, m24) = M[0], M[1], M[2]
+    # G = M₁₁⁻¹ by cofactors (M₁₁ symmetric).
+    A, B, C = d * k - e * e, c * e - b * k, b * e - c * d
+    D, E, F = a * k - c * c, b * c - a * e, a * d - b * b
+    det = a * A + b * B + c * C
+    if not value_of(det) > 0.0:
+        raise ValueError(f"mass matrix block M11 is not positive definite: det = "
+                         f"{value_of(det)!r}")
+    A, B, C, D, E, F = A / det, B / det, C / det, D / det, E / det, F / det
+    G = ((A, B, C), (B, D, E), (C, E, F))
+    f0, f1, f2 = f[0], f[1], f[2]
+    g = tuple(row[0] * f0 + row[1] * f1 + row[2] * f2 for row in G)
+    K = tuple((row[0] * m03 + row[1] * m13 + row[2] * m23,
+               row[0] * m04 + row[1] * m14 + row[2] * m24) for row in G)
+    coupling = ((m03, m13, m23), (m04, m14, m24))  # M₂₁
+    S = tuple(tuple(M[3 + i][3 + j] - sum(coupling[i][n] * K[n][j] for n in range(3))
+                    for j in range(2)) for i in range(2))
+    h = tuple(coupling[i][0] * g[0] + coupling[i][1] * g[1] + coupling[i][2] * g[2] - f[3 + i]
+              for i in range(2))
+    det_S = S[0][0] * S[1][1] - S[0][1] * S[1][0]
+    if not (value_of(det_S) > 0.0 and value_of(S[0][0]) > 0.0):
+        raise ValueError(f"effective actuator inertia S is not positive definite: det = "
+                         f"{value_of(det_S)!r}")
+    S_inverse = ((S[1][1] / det_S, -S[0][1] / det_S), (-S[1][0] / det_S, S[0][0] / det_S))
+    return ActuatorReduction(g, K, S, S_inverse, h)

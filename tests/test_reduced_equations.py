@@ -1,4 +1,4 @@
-"""The closed-form ``M, f`` (reduced_equations) and the LDLᵀ solve against independent routes.
+"""The closed-form ``M, f`` and the actuator reduction against independent routes.
 
 The general body-Jacobian assembly (``dynamics.assemble_equations``, which also serves the
 paper's γ-form) and numpy's LU solve are the references; the MultibodyPlant comparison of the
@@ -13,9 +13,8 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 
 from spherobot_drake.dynamics import (RobotModel, _split, assemble_equations, body_kinematics,
                                       mass_matrix_and_forces, pfl_torque, velocity_derivatives)
-from spherobot_drake.ldl import ldl_factor, ldl_solve
 from spherobot_drake.params import RobotParams
-from spherobot_drake.reduced_equations import reduced_equations
+from spherobot_drake.reduced_equations import actuator_reduction, reduced_equations
 
 from multibody_reference import random_state
 
@@ -61,7 +60,7 @@ def test_the_comparison_detects_a_missing_term():
     assert np.max(np.abs(np.array(f) - f_ref)) / np.max(np.abs(f_ref)) > 1e-4
 
 
-def test_accelerations_and_pfl_use_the_factor_correctly():
+def test_accelerations_and_pfl_from_the_reduction_match_a_dense_solve():
     model = RobotModel(ASYMMETRIC)
     rng = np.random.default_rng(3)
     for _ in range(50):
@@ -98,22 +97,32 @@ def test_autodiff_closed_form_matches_values_and_central_differences():
         np.testing.assert_allclose(gradient[:, i], numeric, rtol=1e-6, atol=1e-7)
 
 
-def test_ldl_solves_spd_systems_and_their_leading_blocks():
-    rng = np.random.default_rng(5)
-    for n in (1, 2, 3, 5, 7):
-        A = rng.normal(size=(n, n))
-        A = A @ A.T + n * np.eye(n)
-        b = rng.normal(size=n)
-        factor = ldl_factor(A.tolist())
-        np.testing.assert_allclose(ldl_solve(factor, b.tolist()), np.linalg.solve(A, b),
-                                   rtol=1e-12, atol=1e-13)
-        k = max(1, n - 2)
-        np.testing.assert_allclose(ldl_solve(factor, b[:k].tolist(), k),
-                                   np.linalg.solve(A[:k, :k], b[:k]), rtol=1e-12, atol=1e-13)
+def test_actuator_reduction_equals_the_schur_complement():
+    model = RobotModel(ASYMMETRIC)
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        M, f = reduced_equations(model, random_state(rng).tolist())
+        reduction = actuator_reduction(M, f)
+        M, f = np.array(M), np.array(f)
+        G = np.linalg.inv(M[:3, :3])
+        S = M[3:, 3:] - M[3:, :3] @ G @ M[:3, 3:]
+        np.testing.assert_allclose(reduction.S, S, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.array(reduction.S_inverse) @ S, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(reduction.h, M[3:, :3] @ G @ f[:3] - f[3:], rtol=1e-12,
+                                   atol=1e-14)
+        np.testing.assert_allclose(reduction.g, G @ f[:3], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(reduction.K, G @ M[:3, 3:], rtol=1e-12, atol=1e-14)
 
 
-def test_ldl_rejects_a_matrix_that_is_not_positive_definite():
-    with pytest.raises(ValueError, match="not positive definite: pivot 1"):
-        ldl_factor([[1.0, 2.0], [2.0, 1.0]])
-    with pytest.raises(ValueError, match="pivot 0"):
-        ldl_factor([[float("nan")]])
+def test_actuator_reduction_rejects_a_matrix_that_is_not_positive_definite():
+    M = np.eye(5)
+    M[1, 1] = -1.0
+    with pytest.raises(ValueError, match="M11 is not positive definite"):
+        actuator_reduction(M.tolist(), [0.0] * 5)
+    M = np.eye(5)
+    M[3:, :3] = M[:3, 3:].T
+    M[4, 4] = -2.0
+    with pytest.raises(ValueError, match="S is not positive definite"):
+        actuator_reduction(M.tolist(), [0.0] * 5)
+    with pytest.raises(ValueError, match="M11"):
+        actuator_reduction(np.full((5, 5), np.nan).tolist(), [0.0] * 5)
