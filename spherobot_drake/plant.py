@@ -104,11 +104,12 @@ def SphericalRobotPlant_(T):
             default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
             # All 13 entries are declared "misc" state: Drake's q/v split requires nq == nv
             # for its default q̇ <-> v maps, and here nq = 8, nv = 5.
-            self.DeclareContinuousState(BasicVector_[T](default), 0, 0, STATE_SIZE)
+            state_index = self.DeclareContinuousState(BasicVector_[T](default), 0, 0,
+                                                      STATE_SIZE)
             self.actuation_port = self.DeclareVectorInputPort("actuation", 2)
             state_only = {self.all_state_ticket()}
-            self.state_port = self.DeclareVectorOutputPort(
-                "state", STATE_SIZE, self._calc_state, prerequisites_of_calc=state_only)
+            # Drake's own state port: no Python call when the controllers read the state.
+            self.state_port = self.DeclareStateOutputPort("state", state_index)
             self.gamma_port = self.DeclareVectorOutputPort(
                 "gamma", 7, self._calc_gamma, prerequisites_of_calc=state_only)
             self.gamma_dot_port = self.DeclareVectorOutputPort(
@@ -141,9 +142,6 @@ def SphericalRobotPlant_(T):
             return context.get_continuous_state_vector().CopyToVector()
 
         # --- outputs -------------------------------------------------------------------
-        def _calc_state(self, context, output) -> None:
-            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
-
         def _calc_gamma(self, context, output) -> None:
             state = context.get_continuous_state_vector().CopyToVector()
             output.SetFromVector(gamma_from_state(self.model, state)[0])

@@ -212,19 +212,21 @@ def actuator_reduction(M: list, f: list) -> ActuatorReduction:
         raise ValueError(f"mass matrix block M11 is not positive definite: det = "
                          f"{value_of(det)!r}")
     A, B, C, D, E, F = A / det, B / det, C / det, D / det, E / det, F / det
-    G = ((A, B, C), (B, D, E), (C, E, F))
+    # G = [[A, B, C], [B, D, E], [C, E, F]]; M₁₂ has columns (m03, m13, m23), (m04, m14, m24).
     f0, f1, f2 = f[0], f[1], f[2]
-    g = tuple(row[0] * f0 + row[1] * f1 + row[2] * f2 for row in G)
-    K = tuple((row[0] * m03 + row[1] * m13 + row[2] * m23,
-               row[0] * m04 + row[1] * m14 + row[2] * m24) for row in G)
-    coupling = ((m03, m13, m23), (m04, m14, m24))  # M₂₁
-    S = tuple(tuple(M[3 + i][3 + j] - sum(coupling[i][n] * K[n][j] for n in range(3))
-                    for j in range(2)) for i in range(2))
-    h = tuple(coupling[i][0] * g[0] + coupling[i][1] * g[1] + coupling[i][2] * g[2] - f[3 + i]
-              for i in range(2))
-    det_S = S[0][0] * S[1][1] - S[0][1] * S[1][0]
-    if not (value_of(det_S) > 0.0 and value_of(S[0][0]) > 0.0):
+    g = (A * f0 + B * f1 + C * f2, B * f0 + D * f1 + E * f2, C * f0 + E * f1 + F * f2)
+    K = ((A * m03 + B * m13 + C * m23, A * m04 + B * m14 + C * m24),
+         (B * m03 + D * m13 + E * m23, B * m04 + D * m14 + E * m24),
+         (C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))
+    (k0D, k0P), (k1D, k1P), (k2D, k2P) = K
+    s_DD = M[3][3] - (m03 * k0D + m13 * k1D + m23 * k2D)
+    s_DP = M[3][4] - (m03 * k0P + m13 * k1P + m23 * k2P)
+    s_PP = M[4][4] - (m04 * k0P + m14 * k1P + m24 * k2P)
+    S = ((s_DD, s_DP), (s_DP, s_PP))
+    h = (m03 * g[0] + m13 * g[1] + m23 * g[2] - f[3], m04 * g[0] + m14 * g[1] + m24 * g[2] - f[4])
+    det_S = s_DD * s_PP - s_DP * s_DP
+    if not (value_of(det_S) > 0.0 and value_of(s_DD) > 0.0):
         raise ValueError(f"effective actuator inertia S is not positive definite: det = "
                          f"{value_of(det_S)!r}")
-    S_inverse = ((S[1][1] / det_S, -S[0][1] / det_S), (-S[1][0] / det_S, S[0][0] / det_S))
+    S_inverse = ((s_PP / det_S, -s_DP / det_S), (-s_DP / det_S, s_DD / det_S))
     return ActuatorReduction(g, K, S, S_inverse, h)
