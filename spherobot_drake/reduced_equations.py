@@ -60,14 +60,6 @@ def _scale(k, a):
     return (k * a[0], k * a[1], k * a[2])
 
 
-def _inertia_times(moments, axes, v):
-    """``I v`` [in I] for a body with principal ``moments`` about its unit ``axes`` (in I)."""
-    x, y, z = axes
-    kx, ky, kz = moments[0] * _dot(x, v), moments[1] * _dot(y, v), moments[2] * _dot(z, v)
-    return (kx * x[0] + ky * y[0] + kz * z[0], kx * x[1] + ky * y[1] + kz * z[1],
-            kx * x[2] + ky * y[2] + kz * z[2])
-
-
 def _inertia_sum(bodies) -> tuple:
     """``Σ_B Σ_k I_Bk c_k c_kᵀ`` as its six entries (xx, yy, zz, xy, xz, yz), for ``bodies``
     given as (principal moments, unit axes in I) pairs."""
@@ -80,10 +72,22 @@ def _inertia_sum(bodies) -> tuple:
     return xx, yy, zz, xy, xz, yz
 
 
-def _body_load(moments, axes, omega, bias):
-    """``h = I b + ω × (I ω)`` [N·m], in I."""
-    return _add(_inertia_times(moments, axes, bias), _cross(omega, _inertia_times(moments, axes,
-                                                                                  omega)))
+def _body_load(moments, axes, omega, bias=None):
+    """``h = I b + ω × (I ω)`` [N·m] in I, via the body's principal axes (Euler's equations):
+    in body components ``h_x = I_x b_x + (I_z − I_y) ω_y ω_z`` and cyclically."""
+    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = axes
+    w0, w1, w2 = omega
+    wx, wy, wz = x0 * w0 + x1 * w1 + x2 * w2, y0 * w0 + y1 * w1 + y2 * w2, \
+        z0 * w0 + z1 * w1 + z2 * w2
+    Ix, Iy, Iz = moments
+    hx, hy, hz = (Iz - Iy) * wy * wz, (Ix - Iz) * wz * wx, (Iy - Ix) * wx * wy
+    if bias is not None:
+        b0, b1, b2 = bias
+        hx = hx + Ix * (x0 * b0 + x1 * b1 + x2 * b2)
+        hy = hy + Iy * (y0 * b0 + y1 * b1 + y2 * b2)
+        hz = hz + Iz * (z0 * b0 + z1 * b1 + z2 * b2)
+    return (hx * x0 + hy * y0 + hz * z0, hx * x1 + hy * y1 + hz * z1,
+            hx * x2 + hy * y2 + hz * z2)
 
 
 def reduced_equations(model, state: list) -> tuple[list[list], list]:
@@ -147,7 +151,7 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     omega_P = _combine(1.0, omega_D, rate_P, a2)
     bias_D = _scale(rate_D, _cross(omega_S, a1))
     bias_P = _combine(1.0, bias_D, rate_P, _cross(omega_D, a2))
-    h_S = _cross(omega_S, _inertia_times(IS, shell_axes, omega_S))
+    h_S = _body_load(IS, shell_axes, omega_S)
     h_D = _body_load(ID, spar_axes, omega_D, bias_D)
     h_P = _body_load(IP, pendulum_axes, omega_P, bias_P)
     # Pendulum centre of mass: a = J_v ν̇ + b_v, b_v = b_P × ρ + ω_P × (ω_P × ρ).

@@ -20,6 +20,8 @@ __all__ = ["value_of", "values_of", "scalar_math"]
 
 def value_of(x: Any) -> float:
     """The float value of a float or AutoDiffXd scalar."""
+    if type(x) is float:
+        return x
     return x.value() if hasattr(x, "value") else float(x)
 
 
