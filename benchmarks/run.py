@@ -111,11 +111,11 @@ def build_times_s(repeats: int) -> tuple[list[float], list[float]]:
 
 
 # --- real-time factors --------------------------------------------------------------------
-#: A looser integrator (error-controlled RK3, accuracy 1e-2, max step and log period 0.04 s):
-#: on the circle its path stays within ~1e-5 m of an accuracy-1e-5 reference.
-LOOSE = {"simulator_config": SimulatorConfig(integration_scheme="runge_kutta3",
-                                             max_step_size=0.04, accuracy=1e-2),
-         "log_period": 0.04}
+#: The default integrator before issue 7 (error-controlled RK3, accuracy 1e-3, max step
+#: 0.02 s), for the same code at the tighter accuracy (benchmarks/integrator_accuracy.py).
+TIGHTER = {"simulator_config": SimulatorConfig(integration_scheme="runge_kutta3",
+                                               max_step_size=0.02, accuracy=1e-3)}
+TARGET_WALL_S = 2.0  # issue 7: the 60 s circle in under 2 s on a 2-core machine
 
 
 def circle_runs(repeats: int, **options) -> tuple[list[float], dict]:
@@ -261,8 +261,10 @@ def main(argv=None) -> int:
           f"{statistics.median(walls) / evaluations * 1e6:.1f} µs")
     for key, value in instrumented_circle_run().items():
         print(f"  {key}: {value:g}" if isinstance(value, float) else f"  {key}: {value}")
-    print("\n# the same with the looser integrator (accuracy 1e-2, max step / log 0.04 s)")
-    walls, stats = circle_runs(runs, **LOOSE)
+    verdict = "met" if statistics.median(walls) < TARGET_WALL_S else "missed"
+    print(f"target: median wall < {TARGET_WALL_S:g} s -> {verdict}")
+    print("\n# the same at the previous default accuracy (RK3, 1e-3, max step 0.02 s)")
+    walls, stats = circle_runs(runs, **TIGHTER)
     print(f"wall [s]:              {spread(walls)}")
     print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
     print(f"simulate() statistics: {stats}")

@@ -56,10 +56,17 @@ _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-3, max step
-    0.02 s (meets the tracking targets; see the README's performance section)."""
+    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-2, max step
+    0.02 s.
+
+    Chosen by ``benchmarks/integrator_accuracy.py`` (README, "Performance"): against an RK5
+    run at accuracy 1e-8 the 60 s circle stays within 1e-5 m and the direction run within
+    1e-5 m/s, three orders of magnitude below the tracking errors themselves, at about half
+    the derivative evaluations of accuracy 1e-3. Pass a tighter ``SimulatorConfig`` to
+    ``simulate`` for studies that need it.
+    """
     return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
-                           accuracy=1e-3, use_error_control=True)
+                           accuracy=1e-2, use_error_control=True)
 
 
 def task_space_mode_for(reference_kind: str) -> str:

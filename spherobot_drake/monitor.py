@@ -38,8 +38,9 @@ class MonitorConfig:
         max_wall_time: wall-clock limit [s]; 0 means none.
         quaternion_norm_tolerance: largest allowed ``| |q| − 1 |`` [-], > 0. The plant pulls
             the norm back to 1 at ``dynamics.QUATERNION_STABILISATION``; with the default
-            integrator accuracy (1e-3) the norm error stays below about 1e-5, so the default
-            1e-3 flags a real integration failure, not round-off.
+            integrator (accuracy 1e-2) the norm error stays below about 1e-6 on the circle and
+            6e-5 through the gimbal-lock tumble, so the default 1e-3 flags a real integration
+            failure, not round-off.
         gimbal_lock_margin: ``α_P`` within this of ``±π/2 (mod π)`` counts as gimbal lock
             [rad], > 0.
         stop_at_gimbal_lock: stop the run there (default: record it and go on).
