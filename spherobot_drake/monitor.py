@@ -25,7 +25,7 @@ from pydrake.systems.framework import EventStatus, System
 
 from .control.gains import require_positive_finite
 from .dynamics import StateIndex
-from .plant import STATE_NAMES
+from .plant import STATE_NAMES, all_finite
 
 __all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance"]
 
@@ -67,6 +67,9 @@ class MonitorConfig:
 
 def gimbal_distance(alpha_P: float | np.ndarray) -> float | np.ndarray:
     """Distance [rad] of ``α_P`` from the nearest gimbal-lock angle ``π/2 + nπ``."""
+    if isinstance(alpha_P, float):
+        folded = (alpha_P - 0.5 * math.pi) % math.pi  # same as np.mod, without the array
+        return min(folded, math.pi - folded)
     folded = np.mod(np.asarray(alpha_P) - np.pi / 2, np.pi)
     return np.minimum(folded, np.pi - folded)
 
@@ -100,15 +103,16 @@ class RunMonitor:
             self.progress(t, self.duration)
         state = self.plant.GetMyContextFromRoot(root_context).get_continuous_state_vector()
         x = state.CopyToVector()
-        if not np.all(np.isfinite(x)):
+        if not all_finite(x):
             bad = ", ".join(STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(x)))
             return self._stop(f"non-finite plant state at t = {t:.4f} s ({bad})")
-        norm_error = abs(float(np.linalg.norm(x[StateIndex.QUATERNION])) - 1.0)
+        qw, qx, qy, qz = x[StateIndex.QUATERNION].tolist()
+        norm_error = abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0)
         if norm_error > self.config.quaternion_norm_tolerance:
             return self._stop(f"orientation normalisation drifted: | |q| - 1 | = "
                               f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
                               f" at t = {t:.4f} s")
-        alpha_P = x[StateIndex.ALPHA_P]
+        alpha_P = float(x[StateIndex.ALPHA_P])
         if self.gimbal_lock_time is None and (
                 gimbal_distance(alpha_P) < self.config.gimbal_lock_margin):
             self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, float(alpha_P)

@@ -7,7 +7,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spherobot_drake import RobotParams
-from spherobot_drake.control.angle_mapper import actuator_angles_for_tilt, pendulum_axis_desired
+from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
+
+from spherobot_drake.control.angle_mapper import (actuator_angles_for_axis,
+                                                  actuator_angles_for_tilt,
+                                                  pendulum_axis_desired,
+                                                  pendulum_axis_from_tilt_vector)
+from spherobot_drake.monitor import gimbal_distance
 from spherobot_drake.control.tilt import (peak_acceleration_tilt, tilt_acceleration,
                                           tilt_direction, tilt_for_acceleration)
 from spherobot_drake.rotations import (euler_xyz_from_rotation, nearest_branch,
@@ -74,3 +80,27 @@ def test_euler_and_quaternion_round_trips(phi, theta, psi):
                                atol=1e-12)
     np.testing.assert_allclose(rotation_from_quaternion(quaternion_from_rotation(R)), R,
                                atol=1e-12)
+
+
+@given(alpha_P=finite)
+def test_gimbal_distance_float_path_equals_the_array_path(alpha_P):
+    scalar = gimbal_distance(alpha_P)
+    assert isinstance(scalar, float) and 0.0 <= scalar <= np.pi / 2
+    assert abs(scalar - float(gimbal_distance(np.array([alpha_P]))[0])) < 1e-12
+
+
+@given(q=unit_quaternion, omega=st.tuples(finite, finite, finite),
+       tilt=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+       alpha_now=st.tuples(finite, finite))
+@settings(max_examples=200)
+def test_mapper_scalar_path_equals_the_autodiff_path(q, omega, tilt, alpha_now):
+    """The float path (math module) and the AutoDiffXd path (pydrake.math) of the mapper are
+    one code; their values agree."""
+    R_IS = rotation_from_quaternion(q)
+    z_d = pendulum_axis_from_tilt_vector(np.array(tilt))
+    alpha, rate = actuator_angles_for_axis(R_IS, np.array(omega), z_d, np.array(alpha_now))
+    as_ad = [InitializeAutoDiff(np.asarray(a, dtype=float)).reshape(np.shape(a))
+             for a in (R_IS, np.array(omega), z_d, np.array(alpha_now))]
+    alpha_ad, rate_ad = actuator_angles_for_axis(*as_ad)
+    np.testing.assert_allclose(ExtractValue(alpha_ad).ravel(), alpha, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ExtractValue(rate_ad).ravel(), rate, rtol=1e-12, atol=1e-12)
