@@ -14,7 +14,8 @@ Prints:
 * start-up time: ``import spherobot_drake`` in a fresh interpreter, and building the closed
   loop (diagram, simulator, initialisation);
 * the integrator and accuracy used (``closed_loop.default_simulator_config()``) and Drake's
-  simulator statistics (steps, derivative evaluations, step sizes).
+  simulator statistics (steps, derivative evaluations, step sizes);
+* the framework floor: the same diagram with blocks that compute nothing.
 
 Wall-clock numbers depend on the load of the machine: compare runs made back to back.
 """
@@ -29,6 +30,7 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 import spherobot_drake
 from spherobot_drake import dynamics
@@ -38,7 +40,8 @@ from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
-from spherobot_drake.plant import SphericalRobotPlant
+from spherobot_drake.plant import SphericalRobotPlant, declare_python_cache_entry
+from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 
@@ -166,6 +169,71 @@ def plant_runs(repeats: int) -> tuple[list[float], dict]:
     return walls, stats
 
 
+# --- framework floor ----------------------------------------------------------------------
+def empty_blocks_diagram():
+    """The closed loop's topology (plant, circle reference, task space, mapper with a cache
+    entry, stage 2 with a cache entry) with blocks that read their inputs and return zeros:
+    what Drake's framework and the Python callbacks cost with no computation at all."""
+    zeros2, rates = np.zeros(2), np.full(dynamics.STATE_SIZE, 1e-3)
+
+    class Plant(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            index = self.DeclareContinuousState(dynamics.STATE_SIZE)
+            self.actuation = self.DeclareVectorInputPort("actuation", 2)
+            self.DeclareStateOutputPort("state", index)
+
+        def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802
+            context.get_continuous_state_vector().CopyToVector()
+            self.actuation.Eval(context)
+            derivatives.get_mutable_vector().SetFromVector(rates)
+
+    class Reader(LeafSystem):
+        def __init__(self, inputs, outputs):
+            super().__init__()
+            self.ports = [self.DeclareVectorInputPort(name, size) for name, size in inputs]
+            cache = declare_python_cache_entry(
+                self, "zeros", lambda c, v: ([p.Eval(c) for p in self.ports],
+                                             v.set_value(zeros2)))
+            for name in outputs:
+                self.DeclareVectorOutputPort(
+                    name, 2, lambda c, o: o.SetFromVector(cache.Eval(c)))
+
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(Plant())
+    reference = builder.AddSystem(CircleReference())
+    task = builder.AddSystem(Reader([("reference", 6), ("state", 13)], ["tilt_vector"]))
+    mapper = builder.AddSystem(Reader([("tilt_vector", 2), ("state", 13)],
+                                      ["alpha_desired", "alpha_rate_desired"]))
+    stage2 = builder.AddSystem(Reader([("alpha_desired", 2), ("alpha_rate_desired", 2),
+                                       ("state", 13)], ["actuation"]))
+    state = plant.GetOutputPort("state")
+    for system in (task, mapper, stage2):
+        builder.Connect(state, system.GetInputPort("state"))
+    builder.Connect(reference.GetOutputPort("reference"), task.GetInputPort("reference"))
+    builder.Connect(task.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
+    for name in ("alpha_desired", "alpha_rate_desired"):
+        builder.Connect(mapper.GetOutputPort(name), stage2.GetInputPort(name))
+    builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+    return builder.Build()
+
+
+def framework_floor_us(repeats: int) -> list[float]:
+    """µs per derivative evaluation of :func:`empty_blocks_diagram` (fixed-step RK3, 5 ms)."""
+    results = []
+    for _ in range(repeats):
+        simulator = Simulator(empty_blocks_diagram())
+        ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3",
+                                             max_step_size=0.005, use_error_control=False),
+                             simulator)
+        simulator.Initialize()
+        start = time.perf_counter()
+        simulator.AdvanceTo(10.0)
+        wall = time.perf_counter() - start
+        results.append(wall / simulator.get_integrator().get_num_derivative_evaluations() * 1e6)
+    return results
+
+
 # --- per-evaluation costs -----------------------------------------------------------------
 def core_costs(calls: int, repeats: int) -> dict[str, float]:
     model = dynamics.RobotModel(RobotParams())
@@ -276,6 +344,9 @@ def main(argv=None) -> int:
     print(f"statistics: {stats}; "
           f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
           "derivative evaluation")
+
+    print("\n# framework floor: the same diagram with blocks that compute nothing")
+    print(f"µs per derivative evaluation: {spread(framework_floor_us(runs))}")
 
     print(f"\n# µs per evaluation (median of {repeats} x {calls} calls, distinct states)")
     for label, value in {**core_costs(calls, repeats), **block_costs(calls, repeats)}.items():

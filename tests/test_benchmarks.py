@@ -1,0 +1,56 @@
+"""The benchmark scripts stay runnable (they are not timed here: speed is measured, not
+asserted); their accuracy arithmetic is checked on short runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import SimulatorConfig
+
+from spherobot_drake.closed_loop import default_simulator_config, simulate
+
+BENCHMARKS = pathlib.Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_run_helpers_measure_every_block_and_the_framework_floor():
+    run = _load("run")
+    costs = {**run.core_costs(3, 1), **run.block_costs(3, 1)}
+    assert len(costs) == 7 and all(np.isfinite(v) for v in costs.values())
+    floor = run.framework_floor_us(1)
+    assert len(floor) == 1 and floor[0] > 0.0
+    # The empty-block diagram has the closed loop's five blocks and wiring.
+    assert len(run.empty_blocks_diagram().GetSystems()) == 5
+
+
+def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
+    study = _load("integrator_accuracy")
+    scenario = "direction"
+    tight = simulate(scenario, duration=2.0, simulator_config=SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=0.02, accuracy=1e-4))
+    again = simulate(scenario, duration=2.0, simulator_config=SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=0.02, accuracy=1e-4))
+    loose = simulate(scenario, duration=2.0, simulator_config=default_simulator_config())
+    assert all(v == 0.0 for v in study.deviation(again, tight).values())
+    d = study.deviation(loose, tight)
+    assert 0.0 < d["position_m"] < 1e-4 and 0.0 < d["velocity_m_s"] < 1e-3
+    assert set(study.CANDIDATES) >= {"rk3 1e-2 (default)", "rk3 1e-3 (previous default)"}
+    default = default_simulator_config()
+    labelled = study.CANDIDATES["rk3 1e-2 (default)"]
+    assert (labelled.integration_scheme, labelled.accuracy, labelled.max_step_size) == (
+        default.integration_scheme, default.accuracy, default.max_step_size)
+
+
+@pytest.mark.slow
+def test_check_targets_passes_at_the_default_integrator(capsys):
+    assert _load("check_targets").main([]) == 0
+    assert "ALL TARGETS MET" in capsys.readouterr().out
