@@ -8,7 +8,7 @@ from ..plant import all_finite, declare_python_cache_entry
 from .gains import require_positive_finite
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
-           "pd_command", "actuator_errors", "saturate_torque"]
+           "pd_command", "saturate_torque"]
 
 
 @dataclasses.dataclass
@@ -32,11 +32,6 @@ def declare_actuator_loop_ports(system, state_size: int = 13):
     return (system.DeclareVectorInputPort("alpha_desired", 2),
             system.DeclareVectorInputPort("alpha_rate_desired", 2),
             system.DeclareVectorInputPort("state", state_size))
-
-
-def actuator_errors(alpha_desired, alpha_rate_desired, state):
-    """``(α_d − α, α̇_d − α̇)`` from the plant state [rad, rad/s] (eq. 33)."""
-    return alpha_desired - state[6:8], alpha_rate_desired - state[11:13]
 
 
 def saturate_torque(torque, limits: np.ndarray):
@@ -78,10 +73,7 @@ def pd_command(system, context):
     state = system.state_port.Eval(context)
     check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
     check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
-    if state.dtype == object:
-        error, rate_error = actuator_errors(alpha_desired, alpha_rate, state)
-        return system.kp * error + system.kd * rate_error, state
-    # The same on Python floats (numpy's per-call cost dominates on 2-vectors).
+    # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
     x = state.tolist()
     kp, kd = system.kp, system.kd

@@ -127,10 +127,7 @@ def trajectory_acceleration(reference: np.ndarray, position: np.ndarray, velocit
 
     ``reference = [p_ref (2), v_ref (2), a_ref (2)]``.
     """
-    if np.asarray(reference).dtype == object or np.asarray(position).dtype == object:
-        return (reference[4:6] + kd * (reference[2:4] - velocity)
-                + kp * (reference[0:2] - position))
-    px, py, vx, vy, ax, ay = np.asarray(reference).tolist()
+    px, py, vx, vy, ax, ay = np.asarray(reference).tolist()  # Python scalars: fast
     (x, y), (u, v) = np.asarray(position).tolist(), np.asarray(velocity).tolist()
     return np.array([ax + kd * (vx - u) + kp * (px - x), ay + kd * (vy - v) + kp * (py - y)])
 
