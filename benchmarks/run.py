@@ -337,6 +337,12 @@ def main(argv=None) -> int:
     print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
     print(f"simulate() statistics: {stats}")
 
+    print("\n# the same (default integrator) logging at 10 Hz instead of 50 Hz (log_period 0.1 s)")
+    walls, stats = circle_runs(runs, log_period=0.1)
+    print(f"wall [s]:              {spread(walls)}")
+    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
+    print(f"simulate() statistics: {stats}")
+
     print(f"\n# plant alone: fixed torque {PLANT_TORQUE} N·m, {PLANT_DURATION:g} s, {runs} runs")
     walls, stats = plant_runs(runs)
     print(f"wall [s]:              {spread(walls)}")
