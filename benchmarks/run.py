@@ -40,7 +40,8 @@ from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
-from spherobot_drake.plant import SphericalRobotPlant, declare_python_cache_entry
+from spherobot_drake.caching import declare_python_cache_entry
+from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario

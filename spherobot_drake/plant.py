@@ -10,8 +10,7 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
@@ -19,8 +18,7 @@ from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
-           "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite",
-           "declare_python_cache_entry"]
+           "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets).
 STATE_NAMES = ("x [m]", "y [m]", "qw", "qx", "qy", "qz", "alpha_D [rad]", "alpha_P [rad]",
@@ -35,19 +33,6 @@ SCALAR_TYPES = [float, AutoDiffXd]
 
 class NonFiniteStateError(RuntimeError):
     """The plant met a non-finite state or actuation; the simulation cannot go on."""
-
-
-def declare_python_cache_entry(system, description: str, calc):
-    """Declare on ``system`` a Drake cache entry holding any Python object, computed by
-    ``calc(context, abstract_value)`` (which calls ``abstract_value.set_value(...)``) from the
-    system's inputs, state, parameters and time; ``entry.Eval(context)`` returns the object.
-
-    Outputs that share one computation read it from here, so Drake computes it once per
-    context and invalidates it whenever a prerequisite changes.
-    """
-    model = AbstractValue.Make(None)
-    return system.DeclareCacheEntry(description, ValueProducer(allocate=model.Clone, calc=calc),
-                                    {system.all_sources_ticket()})
 
 
 def all_finite(values: np.ndarray) -> bool:

@@ -89,3 +89,29 @@ def test_angle_mapper_outputs_follow_changed_inputs():
         fresh.GetInputPort("tilt_vector").FixValue(c, np.array([0.3, 0.5]))
         assert np.array_equal(alpha, fresh.GetOutputPort("alpha_desired").Eval(c))
         assert np.array_equal(rate, fresh.GetOutputPort("alpha_rate_desired").Eval(c))
+
+
+def test_python_cache_entry_computes_once_per_context_and_follows_inputs():
+    from pydrake.systems.framework import LeafSystem
+
+    from spherobot_drake.caching import declare_python_cache_entry
+
+    calls = []
+
+    class Doubler(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.u = self.DeclareVectorInputPort("u", 2)
+            entry = declare_python_cache_entry(
+                self, "doubled", lambda c, v: (calls.append(1), v.set_value(2 * self.u.Eval(c))))
+            self.DeclareVectorOutputPort("a", 2, lambda c, o: o.SetFromVector(entry.Eval(c)))
+            self.DeclareVectorOutputPort("b", 2, lambda c, o: o.SetFromVector(-entry.Eval(c)))
+
+    system = Doubler()
+    context = system.CreateDefaultContext()
+    system.get_input_port().FixValue(context, [1.0, 2.0])
+    a, b = (system.GetOutputPort(n).Eval(context) for n in ("a", "b"))
+    assert len(calls) == 1 and a.tolist() == [2.0, 4.0] and b.tolist() == [-2.0, -4.0]
+    system.get_input_port().FixValue(context, [3.0, 0.5])
+    assert system.GetOutputPort("b").Eval(context).tolist() == [-6.0, -1.0]
+    assert system.GetOutputPort("a").Eval(context).tolist() == [6.0, 1.0] and len(calls) == 2

@@ -4,7 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from ..plant import all_finite, declare_python_cache_entry
+from ..caching import declare_python_cache_entry
+from ..plant import all_finite
 from .gains import require_positive_finite
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",

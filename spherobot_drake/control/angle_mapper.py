@@ -21,7 +21,8 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import STATE_SIZE
-from ..plant import SCALAR_TYPES, check_finite, declare_python_cache_entry
+from ..caching import declare_python_cache_entry
+from ..plant import SCALAR_TYPES, check_finite
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from .gains import require_positive_finite
 from ..scalar import scalar_math, value_of, values_of

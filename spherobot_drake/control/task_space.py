@@ -15,7 +15,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
-from ..plant import SCALAR_TYPES, check_finite, declare_python_cache_entry
+from ..caching import declare_python_cache_entry
+from ..plant import SCALAR_TYPES, check_finite
 from ..scalar import value_of, values_of
 from .gains import require_positive_finite, second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
