@@ -60,10 +60,11 @@ def default_simulator_config() -> SimulatorConfig:
     0.02 s.
 
     Chosen by ``benchmarks/integrator_accuracy.py`` (README, "Performance"): against an RK5
-    run at accuracy 1e-8 the 60 s circle stays within 1e-5 m and the direction run within
-    1e-5 m/s, three orders of magnitude below the tracking errors themselves, at about half
-    the derivative evaluations of accuracy 1e-3. Pass a tighter ``SimulatorConfig`` to
-    ``simulate`` for studies that need it.
+    run at accuracy 1e-8 the 60 s circle's path stays within 1e-5 m (its tracking error is
+    1.8 mm RMS) and the direction run's velocity within 2e-4 m/s, at about half the
+    derivative evaluations of accuracy 1e-3; every tracking target is met. Runs that sit on
+    the torque and tilt limits are less accurate (millimetres); pass a tighter
+    ``SimulatorConfig`` to ``simulate`` for studies that need it.
     """
     return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
                            accuracy=1e-2, use_error_control=True)
