@@ -31,6 +31,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
 
 import spherobot_drake
 from spherobot_drake import dynamics
@@ -235,6 +236,42 @@ def framework_floor_us(repeats: int) -> list[float]:
     return results
 
 
+def publish_reevaluation_counts(log_period: float | None) -> dict[str, int]:
+    """A one-state system whose derivative reads its own output, simulated 10 s (RK3,
+    accuracy 1e-2) with or without a logger: counts of output and derivative evaluations and
+    publishes. With a logger, outputs = derivatives + publishes: Drake evaluates again after
+    each publish (the next step starts by invalidating state-dependent caches)."""
+    counts = {"outputs": 0, "derivatives": 0}
+
+    class Decay(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclareContinuousState(1)
+            self.y = self.DeclareVectorOutputPort("y", 1, self._output,
+                                                  prerequisites_of_calc={
+                                                      self.all_state_ticket()})
+
+        def _output(self, context, output):
+            counts["outputs"] += 1
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+        def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802
+            counts["derivatives"] += 1
+            derivatives.get_mutable_vector().SetFromVector(-self.y.Eval(context))
+
+    builder = DiagramBuilder()
+    system = builder.AddSystem(Decay())
+    if log_period is not None:
+        LogVectorOutput(system.y, builder, log_period)
+    simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.1,
+                                         accuracy=1e-2), simulator)
+    simulator.get_mutable_context().SetContinuousState([1.0])
+    simulator.Initialize()
+    simulator.AdvanceTo(10.0)
+    return {**counts, "publishes": simulator.get_num_publishes()}
+
+
 # --- per-evaluation costs -----------------------------------------------------------------
 def core_costs(calls: int, repeats: int) -> dict[str, float]:
     model = dynamics.RobotModel(RobotParams())
@@ -351,6 +388,10 @@ def main(argv=None) -> int:
     print(f"statistics: {stats}; "
           f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
           "derivative evaluation")
+
+    print("\n# re-evaluation after publishes (one-state toy system, 10 s)")
+    for period in (None, 0.1):
+        print(f"logger period {period}: {publish_reevaluation_counts(period)}")
 
     print("\n# framework floor: the same diagram with blocks that compute nothing")
     print(f"µs per derivative evaluation: {spread(framework_floor_us(runs))}")

@@ -30,6 +30,9 @@ def test_run_helpers_measure_every_block_and_the_framework_floor():
     assert len(floor) == 1 and floor[0] > 0.0
     # The empty-block diagram has the closed loop's five blocks and wiring.
     assert len(run.empty_blocks_diagram().GetSystems()) == 5
+    plain, logged = run.publish_reevaluation_counts(None), run.publish_reevaluation_counts(0.1)
+    assert plain["publishes"] == 0 and plain["outputs"] == plain["derivatives"]
+    assert logged["outputs"] == logged["derivatives"] + logged["publishes"] > 0
 
 
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
