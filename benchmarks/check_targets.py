@@ -12,55 +12,39 @@ import argparse
 import sys
 import time
 
-import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 import spherobot_drake
 from spherobot_drake.closed_loop import default_simulator_config
-
-SPEED = 0.15
-
-
-def circle_metrics(result) -> dict:
-    error = np.linalg.norm(result.position - result.p_ref, axis=1)
-    window = (result.t >= 20.0) & (result.t <= 60.0)
-    return {"rms_error_m": float(np.sqrt(np.mean(error[window] ** 2))),
-            "max_error_m": float(np.max(error[window])),
-            "max_abs_alpha_P": float(np.max(np.abs(result.alpha[:, 1])))}
-
-
-def direction_metrics(result) -> dict:
-    t, v = result.t, result.velocity
-    at5 = v[np.searchsorted(t, 5.0)]
-    late = v[t >= 10.0]
-    return {"rel_error_at_5s": float(np.max(np.abs(at5 - SPEED)) / SPEED),
-            "max_error_after_10s": float(np.max(np.abs(late - SPEED)))}
-
+from spherobot_drake.metrics import circle_metrics, direction_metrics
 
 def check(config: SimulatorConfig) -> bool:
-    ok = True
+    """Run both scenarios at ``config``, print each target metric against its limit (the
+    library's :mod:`spherobot_drake.metrics`, as ``spherobot demo``), return all met."""
     start = time.perf_counter()
     circle = spherobot_drake.simulate("circle", duration=60.0, simulator_config=config)
     wall = time.perf_counter() - start
     m = circle_metrics(circle)
-    limits = {"rms_error_m": 0.02, "max_error_m": 0.05, "max_abs_alpha_P": np.pi / 2 - 0.1}
     print(f"circle 60 s: wall {wall:.2f} s, {circle.statistics}, completed={circle.completed}")
-    for key, limit in limits.items():
-        passed = circle.completed and m[key] < limit
-        ok &= passed
-        print(f"  {key:22s} {m[key]:.6g}  (limit {limit:.4g})  {'ok' if passed else 'FAIL'}")
+    rows = [("rms_error_m", m.rms_error, m.rms_tolerance),
+            ("max_error_m", m.max_error, m.max_tolerance),
+            ("max_abs_alpha_P", m.max_abs_alpha_p, m.alpha_p_limit)]
+    ok = _report(rows, circle.completed and m.passed)
     start = time.perf_counter()
     direction = spherobot_drake.simulate("direction", duration=20.0, simulator_config=config)
     wall = time.perf_counter() - start
-    m = direction_metrics(direction)
-    limits = {"rel_error_at_5s": 0.05, "max_error_after_10s": 1e-3}
+    d = direction_metrics(direction)
     print(f"direction 20 s: wall {wall:.2f} s, {direction.statistics}, "
           f"completed={direction.completed}")
-    for key, limit in limits.items():
-        passed = direction.completed and m[key] < limit
-        ok &= passed
-        print(f"  {key:22s} {m[key]:.6g}  (limit {limit:.4g})  {'ok' if passed else 'FAIL'}")
-    return ok
+    rows = [("rel_error_at_5s", max(d.relative_error_at_check), d.tolerance),
+            ("max_error_after_10s", d.steady_max_error, d.steady_tolerance)]
+    return _report(rows, direction.completed and d.passed) and ok
+
+
+def _report(rows, passed: bool) -> bool:
+    for key, value, limit in rows:
+        print(f"  {key:22s} {value:.6g}  (limit {limit:.4g})  {'ok' if value <= limit else 'FAIL'}")
+    return passed
 
 
 def main(argv=None) -> int:

@@ -8,7 +8,8 @@ Run from the repository root::
 For each candidate ``SimulatorConfig`` and scenario, prints Drake's derivative evaluations, the
 wall time, and the deviation from a tight reference run at the logged samples: position [m],
 velocity [m/s], actuator angles [rad], and the seconds each limit was active
-(``SimulationResult.saturation``). The scenarios are the two tracking experiments (reference:
+(``SimulationResult.saturation``), and the tightest tracking target as measured (circle: RMS
+error; direction: the velocity ripple after 10 s). The scenarios are the two tracking experiments (reference:
 RK5, accuracy 1e-8, max step 5 ms) and two infeasible commands that drive the loop into its
 torque and tilt limits, where the right-hand side is only piecewise smooth and the error
 control works hardest (reference: RK3, accuracy 1e-5, max step 5 ms; tighter runs take
@@ -25,6 +26,7 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake.closed_loop import default_simulator_config, simulate
+from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.scenarios import CircleSpec, Scenario
 
 SMOOTH_REFERENCE = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.005,
@@ -62,6 +64,15 @@ def run(scenario, duration: float, config: SimulatorConfig):
     return result, time.perf_counter() - start
 
 
+def target_metric(name: str, result) -> str:
+    """The scenario's tightest tracking target, as measured (``spherobot_drake.metrics``)."""
+    if name == "circle":
+        return f"RMS {circle_metrics(result).rms_error * 1e3:.3f} mm"
+    if name == "direction":
+        return f"ripple {direction_metrics(result).steady_max_error * 1e3:.3f} mm/s"
+    return ""
+
+
 def deviation(result, reference) -> dict[str, float]:
     """Largest differences from the reference at the common sample times."""
     assert np.array_equal(result.t, reference.t), "logs are sampled at the same times"
@@ -90,15 +101,15 @@ def main(argv=None) -> int:
         print(f"\n# {name}, {duration:g} s (reference {reference_config.integration_scheme} "
               f"{reference_config.accuracy:g}: "
               f"{reference.statistics['derivative_evaluations']} evaluations, {wall:.1f} s; "
-              f"saturation {reference.saturation})")
+              f"saturation {reference.saturation}) {target_metric(name, reference)}")
         print(f"{'config':30s} {'evals':>7s} {'wall s':>7s} {'dpos m':>9s} {'dvel m/s':>9s} "
-              f"{'dalpha rad':>10s} {'dsat s':>7s}")
+              f"{'dalpha rad':>10s} {'dsat s':>7s}  target metric")
         for label, config in CANDIDATES.items():
             result, wall = run(scenario, duration, config)
             d = deviation(result, reference)
             print(f"{label:30s} {result.statistics['derivative_evaluations']:7d} {wall:7.2f} "
                   f"{d['position_m']:9.2e} {d['velocity_m_s']:9.2e} {d['alpha_rad']:10.2e} "
-                  f"{d['saturation_s']:7.3f}")
+                  f"{d['saturation_s']:7.3f}  {target_metric(name, result)}")
     return 0
 
 
