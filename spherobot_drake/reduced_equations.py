@@ -25,7 +25,7 @@ centre-of-mass acceleration bias)::
 
 (``m₀`` the shell and spar, whose centres of mass are at O; ``a₁ᵀ I_P a₂ = 0``). All
 quantities in the inertial frame I, SI units. The arithmetic is on Python floats, or on Drake
-``AutoDiffXd`` scalars (then ``pydrake.math`` supplies sin, cos, tanh), so the float path avoids
+``AutoDiffXd`` scalars (then numpy's ufuncs supply sin, cos, tanh), so the float path avoids
 numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
 """
 

@@ -126,3 +126,22 @@ def test_actuator_reduction_rejects_a_matrix_that_is_not_positive_definite():
         actuator_reduction(M.tolist(), [0.0] * 5)
     with pytest.raises(ValueError, match="M11"):
         actuator_reduction(np.full((5, 5), np.nan).tolist(), [0.0] * 5)
+
+
+@pytest.mark.parametrize("module", ["dynamics", "reduced_equations", "scalar", "rotations",
+                                    "paper_model"])
+def test_numerical_core_modules_do_not_import_drake(module):
+    """The core is numpy and plain Python; Drake systems live in plant.py and the blocks."""
+    import ast
+    import pathlib
+
+    import spherobot_drake
+
+    source = pathlib.Path(spherobot_drake.__file__).with_name(f"{module}.py").read_text()
+    imported = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            imported.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            imported.add(node.module)
+    assert not [name for name in imported if name.startswith("pydrake")], imported
