@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .rotations import rotation_rows
 from .scalar import scalar_math, value_of
 
 __all__ = ["reduced_equations", "joint_friction_scalar", "ActuatorReduction",
@@ -100,11 +101,8 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     """
     _, _, qw, qx, qy, qz, alpha_D, alpha_P, wx, wy, wz, rate_D, rate_P = state
     ops = scalar_math(alpha_D)
-    # R_IS from the quaternion (normalised here); its columns are the shell's axes in I.
-    s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
-    shell_x = (1.0 - s * (qy * qy + qz * qz), s * (qx * qy + qw * qz), s * (qx * qz - qw * qy))
-    shell_y = (s * (qx * qy - qw * qz), 1.0 - s * (qx * qx + qz * qz), s * (qy * qz + qw * qx))
-    shell_z = (s * (qx * qz + qw * qy), s * (qy * qz - qw * qx), 1.0 - s * (qx * qx + qy * qy))
+    # The columns of R_IS (quaternion normalised) are the shell's axes in I.
+    shell_x, shell_y, shell_z = zip(*rotation_rows((qw, qx, qy, qz)))
     # R_ID = R_IS Rx(αD), R_IP = R_ID Ry(αP) (eq. 2).
     cD, sD, cP, sP = ops.cos(alpha_D), ops.sin(alpha_D), ops.cos(alpha_P), ops.sin(alpha_P)
     spar_y = _combine(cD, shell_y, sD, shell_z)

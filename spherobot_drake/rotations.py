@@ -74,6 +74,9 @@ def rotation_rows(q) -> tuple[tuple, tuple, tuple]:
     """The rows of :func:`rotation_from_quaternion` as tuples of Python scalars (no array)."""
     w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q  # Python scalars: fast
     n2 = w * w + x * x + y * y + z * z
+    if not value_of(n2) > 0.0:
+        raise ValueError(f"quaternion {(value_of(w), value_of(x), value_of(y), value_of(z))} "
+                         "has no rotation; allowed: a non-zero, finite quaternion")
     s = 2.0 / n2
     return ((1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)),
             (s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)),

@@ -145,3 +145,12 @@ def test_numerical_core_modules_do_not_import_drake(module):
         elif isinstance(node, ast.ImportFrom) and node.module:
             imported.add(node.module)
     assert not [name for name in imported if name.startswith("pydrake")], imported
+
+
+def test_a_zero_or_nan_quaternion_is_a_clear_error():
+    state = np.zeros(13)
+    with pytest.raises(ValueError, match=r"quaternion \(0.0, 0.0, 0.0, 0.0\) has no rotation"):
+        reduced_equations(RobotModel(), state.tolist())
+    state[2] = np.nan
+    with pytest.raises(ValueError, match="non-zero, finite quaternion"):
+        reduced_equations(RobotModel(), state.tolist())
