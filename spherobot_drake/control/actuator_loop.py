@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 
 from ..caching import declare_python_cache_entry
+from ..dynamics import StateIndex
 from ..plant import all_finite
 from .gains import require_positive_finite
 
@@ -77,6 +78,8 @@ def pd_command(system, context):
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
     x = state.tolist()
+    alpha_D, alpha_P = x[StateIndex.ALPHA]
+    alpha_D_dot, alpha_P_dot = x[StateIndex.ALPHA_DOT]
     kp, kd = system.kp, system.kd
-    return np.array([kp * (desired_D - x[6]) + kd * (rate_D - x[11]),
-                     kp * (desired_P - x[7]) + kd * (rate_P - x[12])]), state
+    return np.array([kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot),
+                     kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)]), state

@@ -20,7 +20,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..dynamics import STATE_SIZE
+from ..dynamics import STATE_SIZE, StateIndex
 from ..caching import declare_python_cache_entry
 from ..plant import SCALAR_TYPES, check_finite
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
@@ -196,10 +196,10 @@ def PendulumAngleMapper_(T):
             time = value_of(context.get_time())
             check_finite("tilt_vector input", values_of(tilt), time, ("t_x", "t_y"))
             check_finite("state input", values_of(state), time)
-            scalars = state.tolist()
+            x = state.tolist()
             value.set_value(_angles_for_axis(
-                rotation_rows(scalars[2:6]), scalars[8:11], _axis_from_tilt(*tilt.tolist()),
-                scalars[6:8], self.gimbal_lock_guard))
+                rotation_rows(x[StateIndex.QUATERNION]), x[StateIndex.OMEGA],
+                _axis_from_tilt(*tilt.tolist()), x[StateIndex.ALPHA], self.gimbal_lock_guard))
 
         def _calc_alpha(self, context, output) -> None:
             output.SetFromVector(self.mapping_cache.Eval(context)[0])
