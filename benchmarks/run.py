@@ -35,8 +35,9 @@ from pydrake.systems.primitives import LogVectorOutput
 
 import spherobot_drake
 from spherobot_drake import dynamics
-from spherobot_drake.closed_loop import (build_closed_loop, default_simulator_config,
-                                         make_reference, task_space_mode_for)
+from spherobot_drake.closed_loop import (build_closed_loop, connect_loop,
+                                         default_simulator_config, make_reference,
+                                         task_space_mode_for)
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
@@ -209,14 +210,8 @@ def empty_blocks_diagram():
                                       ["alpha_desired", "alpha_rate_desired"]))
     stage2 = builder.AddSystem(Reader([("alpha_desired", 2), ("alpha_rate_desired", 2),
                                        ("state", 13)], ["actuation"]))
-    state = plant.GetOutputPort("state")
-    for system in (task, mapper, stage2):
-        builder.Connect(state, system.GetInputPort("state"))
-    builder.Connect(reference.GetOutputPort("reference"), task.GetInputPort("reference"))
-    builder.Connect(task.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
-    for name in ("alpha_desired", "alpha_rate_desired"):
-        builder.Connect(mapper.GetOutputPort(name), stage2.GetInputPort(name))
-    builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+    connect_loop(builder, plant, plant.GetOutputPort("state"), reference=reference,
+                 task_space=task, angle_mapper=mapper, actuator_controller=stage2)
     return builder.Build()
 
 

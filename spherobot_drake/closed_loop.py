@@ -35,7 +35,8 @@ from .references import (CircleReference, ConstantVelocityReference, TrajectoryR
                          WaypointReference)
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 
-__all__ = ["build_closed_loop", "simulate", "SimulationResult", "default_simulator_config",
+__all__ = ["build_closed_loop", "connect_loop", "simulate", "SimulationResult",
+           "default_simulator_config",
            "saturation_report",
            "make_reference", "make_actuator_controller", "task_space_mode_for",
            "LOGGED_SIGNALS"]
@@ -152,16 +153,7 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         builder.AddNamedSystem("sensor", sensor)
         builder.Connect(state, sensor.GetInputPort("state"))
         state = sensor.GetOutputPort("measured_state")
-    ref, stage1, mapper, stage2 = (blocks[k] for k in ("reference", "task_space",
-                                                        "angle_mapper", "actuator_controller"))
-    for system in blocks.values():
-        if system.HasInputPort("state"):
-            builder.Connect(state, system.GetInputPort("state"))
-    builder.Connect(ref.GetOutputPort("reference"), stage1.GetInputPort("reference"))
-    builder.Connect(stage1.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
-    for port in ("alpha_desired", "alpha_rate_desired"):
-        builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
-    builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+    connect_loop(builder, plant, state, **blocks)
     if with_loggers:
         systems = {"plant": plant, **blocks}
         for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
@@ -174,6 +166,25 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     diagram = builder.Build()
     diagram.set_name("spherobot_closed_loop")
     return diagram
+
+
+def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: System,
+                 task_space: System, angle_mapper: System,
+                 actuator_controller: System) -> None:
+    """Wire the loop's ports (all systems already added to ``builder``): ``state`` (an output
+    port, the plant's or a sensor's) to every block with a ``state`` input, reference →
+    task space → mapper (``tilt_vector``) → stage 2 (``alpha_desired``,
+    ``alpha_rate_desired``) → plant (``actuation``)."""
+    for system in (reference, task_space, angle_mapper, actuator_controller):
+        if system.HasInputPort("state"):
+            builder.Connect(state, system.GetInputPort("state"))
+    builder.Connect(reference.GetOutputPort("reference"), task_space.GetInputPort("reference"))
+    builder.Connect(task_space.GetOutputPort("tilt_vector"),
+                    angle_mapper.GetInputPort("tilt_vector"))
+    for port in ("alpha_desired", "alpha_rate_desired"):
+        builder.Connect(angle_mapper.GetOutputPort(port), actuator_controller.GetInputPort(port))
+    builder.Connect(actuator_controller.GetOutputPort("actuation"),
+                    plant.GetInputPort("actuation"))
 
 
 @dataclasses.dataclass
