@@ -41,8 +41,8 @@ import numpy as np
 from .params import RobotParams
 from .reduced_equations import (ActuatorReduction, actuator_reduction, joint_friction_scalar,
                                 reduced_equations)
-from .scalar import value_of
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
+from .scalar import value_of
 
 __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
@@ -99,16 +99,14 @@ class RobotModel:
         self.spar_inertia = np.array(p.spar_inertia)
         self.pendulum_inertia = np.array(p.pendulum_inertia)
         self.pendulum_com = np.array([0.0, 0.0, -p.pendulum_offset])  # in P
-        self.viscous = np.array([p.spar_viscous, p.pendulum_viscous])
-        self.coulomb = np.array([p.spar_coulomb, p.pendulum_coulomb])
-        self.has_coulomb = bool(np.any(self.coulomb > 0.0))
         self.coulomb_smoothing = p.coulomb_smoothing
-        # The same constants as Python floats, for reduced_equations.
+        # Python floats for reduced_equations (cheaper than numpy scalars in its arithmetic).
         self.shell_inertia_moments = tuple(float(v) for v in p.shell_inertia)
         self.spar_inertia_moments = tuple(float(v) for v in p.spar_inertia)
         self.pendulum_inertia_moments = tuple(float(v) for v in p.pendulum_inertia)
         self.viscous_coefficients = (float(p.spar_viscous), float(p.pendulum_viscous))
         self.coulomb_coefficients = (float(p.spar_coulomb), float(p.pendulum_coulomb))
+        self.has_coulomb = any(c > 0.0 for c in self.coulomb_coefficients)
         r = p.radius
         # ṗ = r ω × e_z = C ω (eq. 9).
         self.rolling_matrix = np.array([[0.0, r, 0.0], [-r, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -120,12 +118,10 @@ class RobotModel:
                                             self.pendulum_inertia])[:, None, :]
         self.gravity_vector = self.gravity * _E_Z
         self.zero_vector = np.zeros(3)
-        self.actuation_matrix = np.vstack([np.zeros((3, 2)), np.eye(2)])  # τ -> [0; τ]
         for array in (self.shell_inertia, self.spar_inertia, self.pendulum_inertia,
-                      self.pendulum_com, self.viscous, self.coulomb, self.rolling_matrix,
-                      self.shell_angular_jacobian, self.centre_jacobian,
-                      self.principal_inertias, self.gravity_vector, self.zero_vector,
-                      self.actuation_matrix):
+                      self.pendulum_com, self.rolling_matrix, self.shell_angular_jacobian,
+                      self.centre_jacobian, self.principal_inertias, self.gravity_vector,
+                      self.zero_vector):
             array.setflags(write=False)
         # Last (state bytes, _Equations) of _equations_at.
         self._last_equations: tuple | None = None
@@ -309,7 +305,6 @@ def solve_linear(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     for k in range(n - 1, -1, -1):
         x[k] = (x[k] - A[k, k + 1:] @ x[k + 1:]) / A[k, k]
     return x.reshape(np.shape(b))
-
 
 
 def velocity_derivatives(model: RobotModel, state, torque) -> np.ndarray:

@@ -115,7 +115,7 @@ class RunMonitor:
         alpha_P = float(x[StateIndex.ALPHA_P])
         if self.gimbal_lock_time is None and (
                 gimbal_distance(alpha_P) < self.config.gimbal_lock_margin):
-            self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, float(alpha_P)
+            self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P
             if self.config.stop_at_gimbal_lock:
                 return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
                                   f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
