@@ -18,6 +18,7 @@ import spherobot_drake
 from spherobot_drake.closed_loop import default_simulator_config
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 
+
 def check(config: SimulatorConfig) -> bool:
     """Run both scenarios at ``config``, print each target metric against its limit (the
     library's :mod:`spherobot_drake.metrics`, as ``spherobot demo``), return all met."""

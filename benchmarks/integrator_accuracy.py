@@ -9,7 +9,8 @@ For each candidate ``SimulatorConfig`` and scenario, prints Drake's derivative e
 wall time, and the deviation from a tight reference run at the logged samples: position [m],
 velocity [m/s], actuator angles [rad], and the seconds each limit was active
 (``SimulationResult.saturation``), and the tightest tracking target as measured (circle: RMS
-error; direction: the velocity ripple after 10 s). The scenarios are the two tracking experiments (reference:
+error; direction: the velocity ripple after 10 s). The scenarios are the two tracking
+experiments (reference:
 RK5, accuracy 1e-8, max step 5 ms) and two infeasible commands that drive the loop into its
 torque and tilt limits, where the right-hand side is only piecewise smooth and the error
 control works hardest (reference: RK3, accuracy 1e-5, max step 5 ms; tighter runs take

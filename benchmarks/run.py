@@ -35,14 +35,18 @@ from pydrake.systems.primitives import LogVectorOutput
 
 import spherobot_drake
 from spherobot_drake import dynamics
-from spherobot_drake.closed_loop import (build_closed_loop, connect_loop,
-                                         default_simulator_config, make_reference,
-                                         task_space_mode_for)
+from spherobot_drake.caching import declare_python_cache_entry
+from spherobot_drake.closed_loop import (
+    build_closed_loop,
+    connect_loop,
+    default_simulator_config,
+    make_reference,
+    task_space_mode_for,
+)
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
-from spherobot_drake.caching import declare_python_cache_entry
 from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz

@@ -15,10 +15,20 @@ from .dynamics import RobotModel, StateIndex
 from .paper_model import gamma_from_state, paper_accelerations, state_from_gamma
 from .params import RobotParams
 from .plant import NonFiniteStateError, SphericalRobotPlant
-from .references import (CircleReference, ConstantVelocityReference, TrajectoryReference,
-                         WaypointReference)
-from .scenarios import (SCENARIO_NAMES, CircleSpec, ControllerConfig, InitialState, Scenario,
-                        named_scenario)
+from .references import (
+                         CircleReference,
+                         ConstantVelocityReference,
+                         TrajectoryReference,
+                         WaypointReference,
+)
+from .scenarios import (
+                         SCENARIO_NAMES,
+                         CircleSpec,
+                         ControllerConfig,
+                         InitialState,
+                         Scenario,
+                         named_scenario,
+)
 
 __version__ = "0.1.0"
 

@@ -1,4 +1,4 @@
-"""``python -m spherobot_drake``: the ``spherobot`` command line (see :mod:`spherobot_drake.cli`)."""
+"""``python -m spherobot_drake``: the ``spherobot`` command line (:mod:`spherobot_drake.cli`)."""
 
 import sys
 

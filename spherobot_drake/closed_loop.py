@@ -30,10 +30,14 @@ from .monitor import MonitorConfig, RunMonitor
 from .paper_model import gamma_from_state
 from .params import RobotParams
 from .plant import NonFiniteStateError, SphericalRobotPlant
-from .sensors import NoisySensor, SensorConfig
-from .references import (CircleReference, ConstantVelocityReference, TrajectoryReference,
-                         WaypointReference)
+from .references import (
+    CircleReference,
+    ConstantVelocityReference,
+    TrajectoryReference,
+    WaypointReference,
+)
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
+from .sensors import NoisySensor, SensorConfig
 
 __all__ = ["build_closed_loop", "connect_loop", "simulate", "SimulationResult",
            "default_simulator_config",

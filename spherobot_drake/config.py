@@ -11,17 +11,17 @@ import dataclasses
 import math
 import pathlib
 import typing
-from typing import Any, Optional
+from typing import Any
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from .closed_loop import default_simulator_config
-from .params import RobotParams, params_yaml_schema
 from .control.gains import require_positive_finite, second_order_gains
 from .monitor import MonitorConfig
-from .sensors import SensorConfig
+from .params import RobotParams, params_yaml_schema
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
+from .sensors import SensorConfig
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
            "default_run_config", "robot_params"]
@@ -53,7 +53,7 @@ class RunConfig:
     simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
     log_period: float = 0.02
     monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
-    sensor: Optional[SensorConfig] = None
+    sensor: SensorConfig | None = None
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:

@@ -39,8 +39,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .params import RobotParams
-from .reduced_equations import (ActuatorReduction, actuator_reduction, joint_friction_scalar,
-                                reduced_equations)
+from .reduced_equations import (
+    ActuatorReduction,
+    actuator_reduction,
+    joint_friction_scalar,
+    reduced_equations,
+)
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 from .scalar import value_of
 

@@ -16,11 +16,23 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .dynamics import (RobotModel, StateIndex, as_model, assemble_equations, body_kinematics,
-                       planar_velocity, solve_linear)
+from .dynamics import (
+    RobotModel,
+    StateIndex,
+    as_model,
+    assemble_equations,
+    body_kinematics,
+    planar_velocity,
+    solve_linear,
+)
 from .params import RobotParams
-from .rotations import (cross3, euler_xyz_from_rotation, quaternion_from_rotation,
-                        rotation_from_euler_xyz, rotation_from_quaternion)
+from .rotations import (
+    cross3,
+    euler_xyz_from_rotation,
+    quaternion_from_rotation,
+    rotation_from_euler_xyz,
+    rotation_from_quaternion,
+)
 
 __all__ = ["PaperTerms", "paper_terms", "paper_accelerations", "gamma_from_state",
            "state_from_gamma", "euler_rate_matrix", "SINGULARITY_TOLERANCE"]

@@ -17,9 +17,9 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
 from .control.gains import require_positive_finite
-from .scalar import scalar_math, value_of, values_of
 from .dynamics import STATE_SIZE, StateIndex
 from .plant import SCALAR_TYPES, check_finite
+from .scalar import scalar_math, value_of, values_of
 
 __all__ = ["ConstantVelocityReference", "ConstantVelocityReference_", "CircleReference",
            "CircleReference_", "TrajectoryReference", "TrajectoryReference_",

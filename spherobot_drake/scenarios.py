@@ -17,6 +17,7 @@ monitor (``MonitorConfig.stop_at_gimbal_lock``) or the gimbal guard
 """
 
 import dataclasses
+
 import numpy as np
 
 from .control.gains import require_positive_finite
@@ -138,7 +139,7 @@ def _require_vector(name: str, value, size: int) -> None:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
+        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers") from None
     if array.shape != (size,) or not np.all(np.isfinite(array)):
         raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
 

@@ -26,8 +26,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import (MultibodyForces, RevoluteJoint, RotationalInertia,
-                                    SpatialInertia)
+from pydrake.multibody.tree import MultibodyForces, RevoluteJoint, RotationalInertia, SpatialInertia
 
 from spherobot_drake.params import RobotParams
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.autodiffutils import InitializeAutoDiff
+from test_plant_physics import ODD, random_gamma
 
 from spherobot_drake.control.actuator_loop import TorqueLimits
 from spherobot_drake.control.gains import second_order_gains
@@ -13,8 +14,6 @@ from spherobot_drake.control.servo import ServoConfig, ServoController
 from spherobot_drake.dynamics import RobotModel, velocity_derivatives
 from spherobot_drake.paper_model import state_from_gamma
 from spherobot_drake.params import RobotParams
-
-from test_plant_physics import ODD, random_gamma
 
 UNLIMITED = PflConfig(torque_limits=TorqueLimits(1e9, 1e9))
 

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import Linearize
 
-from spherobot_drake import ConstantVelocityReference, RobotParams, build_closed_loop
-from spherobot_drake import analysis
+from spherobot_drake import ConstantVelocityReference, RobotParams, analysis, build_closed_loop
 from spherobot_drake.control.pfl import PflConfig
 from spherobot_drake.control.task_space import TaskSpaceConfig
 from spherobot_drake.dynamics import QUATERNION_STABILISATION, StateIndex

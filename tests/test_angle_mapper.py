@@ -2,17 +2,28 @@
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff, ExtractGradient
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from spherobot_drake.control.angle_mapper import (
-    PendulumAngleMapper, actuator_angles_for_axis, actuator_angles_for_tilt,
-    pendulum_axis_desired, pendulum_axis_from_tilt_vector)
+    PendulumAngleMapper,
+    actuator_angles_for_axis,
+    actuator_angles_for_tilt,
+    pendulum_axis_desired,
+    pendulum_axis_from_tilt_vector,
+)
 from spherobot_drake.control.tilt import tilt_vector
 from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.rotations import (
-    cross3, quaternion_from_rotation, rot_x, rot_y, rot_z, rotation_from_quaternion, skew)
+    cross3,
+    quaternion_from_rotation,
+    rot_x,
+    rot_y,
+    rot_z,
+    rotation_from_quaternion,
+    skew,
+)
 
 E_Z = np.array([0.0, 0.0, 1.0])
 RNG = np.random.default_rng(20240517)

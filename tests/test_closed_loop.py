@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from pydrake.trajectories import PiecewisePolynomial
 
-from spherobot_drake import (ControllerConfig, InitialState, RobotParams, Scenario, ServoConfig,
-                             ServoController, build_closed_loop, simulate)
+from spherobot_drake import (
+    ControllerConfig,
+    InitialState,
+    RobotParams,
+    Scenario,
+    ServoConfig,
+    ServoController,
+    build_closed_loop,
+    simulate,
+)
 from spherobot_drake.closed_loop import make_reference
 from spherobot_drake.control.task_space import TaskSpaceConfig
 

@@ -16,8 +16,13 @@ import numpy as np
 import pytest
 from multibody_reference import MultibodyReference, random_state
 
-from spherobot_drake.dynamics import (RobotModel, StateIndex, energy, mass_matrix_and_forces,
-                                      state_derivatives)
+from spherobot_drake.dynamics import (
+    RobotModel,
+    StateIndex,
+    energy,
+    mass_matrix_and_forces,
+    state_derivatives,
+)
 from spherobot_drake.params import RobotParams
 
 NUM_STATES = 60

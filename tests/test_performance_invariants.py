@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.autodiffutils import InitializeAutoDiff, ExtractValue
+from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
 
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
-from spherobot_drake.dynamics import (RobotModel, mass_matrix_and_forces, pfl_torque,
-                                      shared_model, state_derivatives)
+from spherobot_drake.dynamics import (
+    RobotModel,
+    mass_matrix_and_forces,
+    pfl_torque,
+    shared_model,
+    state_derivatives,
+)
 from spherobot_drake.params import RobotParams
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 

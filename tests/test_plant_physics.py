@@ -9,13 +9,24 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from spherobot_drake.dynamics import (RobotModel, StateIndex, energy, mass_matrix_and_forces,
-                                      planar_velocity, state_derivatives, velocity_derivatives)
-from spherobot_drake.paper_model import (euler_rate_matrix, gamma_from_state,
-                                         paper_accelerations, state_from_gamma)
+from spherobot_drake.dynamics import (
+    RobotModel,
+    StateIndex,
+    energy,
+    mass_matrix_and_forces,
+    planar_velocity,
+    state_derivatives,
+    velocity_derivatives,
+)
+from spherobot_drake.paper_model import (
+    euler_rate_matrix,
+    gamma_from_state,
+    paper_accelerations,
+    state_from_gamma,
+)
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import NonFiniteStateError, SphericalRobotPlant
-from spherobot_drake.rotations import (cross3, rot_x, rot_y, rotation_from_quaternion)
+from spherobot_drake.rotations import cross3, rot_x, rot_y, rotation_from_quaternion
 
 FRICTIONLESS = RobotParams(spar_viscous=0.0, pendulum_viscous=0.0)
 #: Non-default, asymmetric parameters (with Coulomb friction) so that swapped axes would show.

@@ -5,20 +5,31 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from spherobot_drake import RobotParams
 from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
 
-from spherobot_drake.control.angle_mapper import (actuator_angles_for_axis,
-                                                  actuator_angles_for_tilt,
-                                                  pendulum_axis_desired,
-                                                  pendulum_axis_from_tilt_vector)
+from spherobot_drake import RobotParams
+from spherobot_drake.control.angle_mapper import (
+    actuator_angles_for_axis,
+    actuator_angles_for_tilt,
+    pendulum_axis_desired,
+    pendulum_axis_from_tilt_vector,
+)
+from spherobot_drake.control.tilt import (
+    peak_acceleration_tilt,
+    tilt_acceleration,
+    tilt_direction,
+    tilt_for_acceleration,
+)
 from spherobot_drake.monitor import gimbal_distance
-from spherobot_drake.control.tilt import (peak_acceleration_tilt, tilt_acceleration,
-                                          tilt_direction, tilt_for_acceleration)
-from spherobot_drake.rotations import (euler_xyz_from_rotation, nearest_branch,
-                                       quaternion_from_rotation, rot_x, rot_y,
-                                       rotation_from_euler_xyz, rotation_from_quaternion)
+from spherobot_drake.rotations import (
+    euler_xyz_from_rotation,
+    nearest_branch,
+    quaternion_from_rotation,
+    rot_x,
+    rot_y,
+    rotation_from_euler_xyz,
+    rotation_from_quaternion,
+)
 
 PARAMS = RobotParams()
 finite = st.floats(min_value=-50.0, max_value=50.0, allow_nan=False)

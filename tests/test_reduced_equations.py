@@ -9,14 +9,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from multibody_reference import random_state
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from spherobot_drake.dynamics import (RobotModel, _split, assemble_equations, body_kinematics,
-                                      mass_matrix_and_forces, pfl_torque, velocity_derivatives)
+from spherobot_drake.dynamics import (
+    RobotModel,
+    _split,
+    assemble_equations,
+    body_kinematics,
+    mass_matrix_and_forces,
+    pfl_torque,
+    velocity_derivatives,
+)
 from spherobot_drake.params import RobotParams
 from spherobot_drake.reduced_equations import actuator_reduction, reduced_equations
-
-from multibody_reference import random_state
 
 #: Unequal principal moments on every body and both friction kinds, so no term can hide
 #: behind a symmetry of the default robot (isotropic shell and pendulum).

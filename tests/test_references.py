@@ -8,7 +8,11 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.references import (
-    CircleReference, ConstantVelocityReference, TrajectoryReference, WaypointReference)
+    CircleReference,
+    ConstantVelocityReference,
+    TrajectoryReference,
+    WaypointReference,
+)
 
 TIMES = (0.0, 0.3, 1.7, 5.0, 13.2)
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import LeafSystem
 
-from spherobot_drake import (CircleSpec, ControllerConfig, RobotParams, Scenario,
-                             TaskSpaceConfig, build_closed_loop, simulate)
+from spherobot_drake import (
+    CircleSpec,
+    ControllerConfig,
+    RobotParams,
+    Scenario,
+    TaskSpaceConfig,
+    build_closed_loop,
+    simulate,
+)
 from spherobot_drake.closed_loop import make_reference
 from spherobot_drake.control.gimbal_guard import gimbal_guard_acceleration, spar_elevation
 from spherobot_drake.monitor import MonitorConfig, gimbal_distance
@@ -162,8 +169,8 @@ def test_circle_is_still_tracked_with_sensor_noise_and_delay():
 
 def test_sensor_samples_adds_seeded_noise_and_delays():
     from pydrake.systems.analysis import Simulator
-    from pydrake.systems.primitives import ConstantVectorSource
     from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
 
     from spherobot_drake.sensors import NoisySensor
 

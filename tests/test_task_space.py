@@ -11,7 +11,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.task_space import (
-    TaskSpaceConfig, TaskSpaceController, setpoint_acceleration)
+    TaskSpaceConfig,
+    TaskSpaceController,
+    setpoint_acceleration,
+)
 from spherobot_drake.control.tilt import tilt_acceleration, tilt_for_acceleration
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import NonFiniteStateError

@@ -5,8 +5,14 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
 from spherobot_drake.control.tilt import (
-    peak_acceleration_tilt, planar_magnitude, rolling_inertia, tilt_acceleration,
-    tilt_direction, tilt_for_acceleration, tilt_slope)
+    peak_acceleration_tilt,
+    planar_magnitude,
+    rolling_inertia,
+    tilt_acceleration,
+    tilt_direction,
+    tilt_for_acceleration,
+    tilt_slope,
+)
 from spherobot_drake.dynamics import RobotModel, mass_matrix_and_forces
 from spherobot_drake.params import RobotParams
 from spherobot_drake.rotations import rot_x, rot_z
@@ -140,8 +146,12 @@ def test_planar_magnitude():
 def test_tilt_vector_is_the_polar_tilt_and_smooth_through_zero_demand():
     from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-    from spherobot_drake.control.tilt import (tilt_from_vector, tilt_slope, tilt_vector,
-                                              tilt_vector_for_acceleration)
+    from spherobot_drake.control.tilt import (
+        tilt_from_vector,
+        tilt_slope,
+        tilt_vector,
+        tilt_vector_for_acceleration,
+    )
     for accel in ([0.3, -0.4], [-1.0, 0.2], [2.0, 2.0]):
         vector, saturated = tilt_vector_for_acceleration(PARAMS, np.array(accel), 0.5)
         beta1, beta2 = tilt_from_vector(vector)

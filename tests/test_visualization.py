@@ -22,11 +22,18 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
 from spherobot_drake.dynamics import STATE_SIZE, RobotModel, StateIndex
-from spherobot_drake.visualization import (ROOT_PATH, MeshcatRobotVisualizer,
-                                           MeshcatUnavailableError, RobotVisualizer,
-                                           _simulate_options, animate,
-                                           body_poses,
-                                           find_chromium, screenshot_html, start_meshcat)
+from spherobot_drake.visualization import (
+    ROOT_PATH,
+    MeshcatRobotVisualizer,
+    MeshcatUnavailableError,
+    RobotVisualizer,
+    _simulate_options,
+    animate,
+    body_poses,
+    find_chromium,
+    screenshot_html,
+    start_meshcat,
+)
 
 DURATION = 3.0  # [s] of the circle scenario
 FPS = 30.0

@@ -23,16 +23,40 @@ Central differences of the same diagram (``jacobian="central_difference"``) rema
 independent cross-check (tests: they agree to ~1e-8).
 """
 
-from .controllability_rank import (TANGENT_STATE_NAMES, controllability,
-                                   describe_uncontrollable, pbh_test, tangent_space_projection)
-from .linearization import (designed_poles, label_modes, linearize_actuator_loop,
-                            linearize_closed_loop, linearize_plant, make_actuator_loop,
-                            make_analysis_closed_loop, steady_rolling_state)
-from .models import (REFERENCE_NAMES, ControllabilityResult, LinearModel, Mode, StepMetrics,
-                     StepResponse)
+from .controllability_rank import (
+                                   TANGENT_STATE_NAMES,
+                                   controllability,
+                                   describe_uncontrollable,
+                                   pbh_test,
+                                   tangent_space_projection,
+)
+from .linearization import (
+                                   designed_poles,
+                                   label_modes,
+                                   linearize_actuator_loop,
+                                   linearize_closed_loop,
+                                   linearize_plant,
+                                   make_actuator_loop,
+                                   make_analysis_closed_loop,
+                                   steady_rolling_state,
+)
+from .models import (
+                                   REFERENCE_NAMES,
+                                   ControllabilityResult,
+                                   LinearModel,
+                                   Mode,
+                                   StepMetrics,
+                                   StepResponse,
+)
 from .report import write_analysis_report
-from .steps import (alpha_step, second_order_step, second_order_step_metrics,
-                    simulate_linear_step, step_metrics, velocity_step)
+from .steps import (
+                                   alpha_step,
+                                   second_order_step,
+                                   second_order_step_metrics,
+                                   simulate_linear_step,
+                                   step_metrics,
+                                   velocity_step,
+)
 
 __all__ = [
     "LinearModel", "Mode", "StepMetrics", "StepResponse", "ControllabilityResult",

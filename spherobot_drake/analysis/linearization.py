@@ -4,12 +4,16 @@ mode labels and explanations (issue 4)."""
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortSelection
-from pydrake.systems.primitives import (ConstantVectorSource, FirstOrderTaylorApproximation,
-                                        Linearize, LogVectorOutput)
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    FirstOrderTaylorApproximation,
+    Linearize,
+    LogVectorOutput,
+)
 
 from ..closed_loop import make_actuator_controller
 from ..control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
@@ -19,8 +23,14 @@ from ..dynamics import QUATERNION_STABILISATION, STATE_SIZE, StateIndex
 from ..params import RobotParams
 from ..plant import STATE_NAMES, SphericalRobotPlant
 from ..scenarios import ControllerConfig
-from .models import (REFERENCE_NAMES, _TORQUE_NAMES, _ALPHA_DESIRED_NAMES, _DIFFERENCE_STEP, Mode,
-                     LinearModel)
+from .models import (
+    _ALPHA_DESIRED_NAMES,
+    _DIFFERENCE_STEP,
+    _TORQUE_NAMES,
+    REFERENCE_NAMES,
+    LinearModel,
+    Mode,
+)
 
 
 # --------------------------------------------------------------------------------------
@@ -383,7 +393,8 @@ def _explain_closed_loop(model: LinearModel, params: RobotParams,
                 text = ("heading coupled to the commanded tilt (slow; a Taylor model along an "
                         "accelerating motion, so not a stability statement)")
             elif abs(lam) < 10.0:
-                text = (f"outer (velocity) loop, designed -zeta wn = {-config.damping_ratio * config.natural_frequency:g} "
+                designed = -config.damping_ratio * config.natural_frequency
+                text = (f"outer (velocity) loop, designed -zeta wn = {designed:g} "
                         f"(wn = {config.natural_frequency:g} rad/s, I-P); moved by the finite "
                         "inner-loop bandwidth")
             else:

@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 from pydrake.systems.primitives import LinearSystem
 
-
 REFERENCE_NAMES = ("p_ref_x [m]", "p_ref_y [m]", "v_ref_x [m/s]", "v_ref_y [m/s]",
                    "a_ref_x [m/s^2]", "a_ref_y [m/s^2]")
 _TORQUE_NAMES = ("tau_D [N m]", "tau_P [N m]")

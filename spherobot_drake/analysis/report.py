@@ -10,11 +10,20 @@ import numpy as np
 from ..control.pfl import PflConfig
 from ..dynamics import StateIndex
 from ..params import RobotParams
+from .controllability_rank import (
+    TANGENT_STATE_NAMES,
+    controllability,
+    describe_uncontrollable,
+    tangent_space_projection,
+)
+from .linearization import (
+    _velocity_controller,
+    designed_poles,
+    linearize_actuator_loop,
+    linearize_closed_loop,
+    linearize_plant,
+)
 from .models import LinearModel, StepResponse
-from .linearization import (_velocity_controller, designed_poles, linearize_closed_loop,
-                            linearize_actuator_loop, linearize_plant)
-from .controllability_rank import (TANGENT_STATE_NAMES, controllability,
-                                   describe_uncontrollable, tangent_space_projection)
 from .steps import alpha_step, velocity_step
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -14,9 +14,13 @@ from ..closed_loop import simulate
 from ..dynamics import StateIndex
 from ..params import RobotParams
 from ..scenarios import ControllerConfig, Scenario
+from .linearization import (
+    _velocity_controller,
+    linearize_actuator_loop,
+    linearize_closed_loop,
+    make_actuator_loop,
+)
 from .models import LinearModel, StepMetrics, StepResponse
-from .linearization import (_velocity_controller, make_actuator_loop, linearize_closed_loop,
-                            linearize_actuator_loop)
 
 
 # --------------------------------------------------------------------------------------

@@ -20,12 +20,12 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..dynamics import STATE_SIZE, StateIndex
 from ..caching import declare_python_cache_entry
+from ..dynamics import STATE_SIZE, StateIndex
 from ..plant import SCALAR_TYPES, check_finite
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
-from .gains import require_positive_finite
 from ..scalar import scalar_math, value_of, values_of
+from .gains import require_positive_finite
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
@@ -93,8 +93,8 @@ def actuator_angles_for_axis(R_IS: np.ndarray, omega_S: np.ndarray, z_d: np.ndar
         tilt held fixed: ``ṅ = −R_ISᵀ (ω_S × z_d)``,
         ``α̇D = (n_y ṅ_z − n_z ṅ_y) / ρ²``, ``α̇P = ṅ_x ρ − n_x ρ̇`` (``n_x² + ρ² = 1``),
         ``ρ̇ = (n_y ṅ_y + n_z ṅ_z) / ρ``; for ``ρ < guard`` one factor ρ of ``ρ²`` is replaced
-        by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``) αD is undefined and
-        ``αD,d`` holds the present αD.
+        by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``)
+        αD is undefined and ``αD,d`` holds the present αD.
     """
     return _angles_for_axis(_scalars(R_IS), _scalars(omega_S), _scalars(z_d),
                             _scalars(alpha_now), guard)

@@ -15,8 +15,12 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from ..dynamics import pfl_torque, shared_model
 from ..params import RobotParams
 from ..plant import SCALAR_TYPES
-from .actuator_loop import (TorqueLimits, declare_actuation_outputs,
-                            declare_actuator_loop_ports, pd_command)
+from .actuator_loop import (
+    TorqueLimits,
+    declare_actuation_outputs,
+    declare_actuator_loop_ports,
+    pd_command,
+)
 from .gains import second_order_gains
 
 __all__ = ["PflConfig", "PflController", "PflController_"]

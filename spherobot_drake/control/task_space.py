@@ -13,15 +13,14 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
-from ..caching import declare_python_cache_entry
 from ..plant import SCALAR_TYPES, check_finite
 from ..scalar import value_of, values_of
 from .gains import require_positive_finite, second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
-from .tilt import (planar_magnitude, tilt_from_vector,
-                   tilt_vector_for_acceleration)
+from .tilt import planar_magnitude, tilt_from_vector, tilt_vector_for_acceleration
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
            "trajectory_acceleration", "setpoint_acceleration"]

@@ -18,6 +18,7 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
+
 from ..params import RobotParams
 from ..rotations import wrap_to_pi
 from ..scalar import scalar_math, value_of
