@@ -86,23 +86,18 @@ def _file_stem(name: str) -> str:
 
 def signal_columns(result) -> list[tuple[str, np.ndarray]]:
     """The logged signals as ``(header with unit, values (N,))`` columns, for CSV."""
-    from .plant import STATE_NAMES
-    gamma = ("x [m]", "y [m]", "phi [rad]", "theta [rad]", "psi [rad]", "alpha_D [rad]",
-             "alpha_P [rad]")
-    gamma_dot = tuple(re.sub(r"^(\w+) \[(.*)\]$", r"\1_dot [\2/s]", n) for n in gamma)
+    from . import signals
+    reference = np.column_stack([result.p_ref, result.v_ref, result.a_ref])
     groups = [
-        (("t [s]",), result.t[:, None]),
-        (gamma, result.gamma),
-        (gamma_dot, result.gamma_dot),
-        (("beta1 [rad]", "beta2 [rad]"), result.beta),
-        (("a_desired_x [m/s^2]", "a_desired_y [m/s^2]"), result.acceleration_desired),
-        (("alpha_D_desired [rad]", "alpha_P_desired [rad]"), result.alpha_desired),
-        (("tau_D [N*m]", "tau_P [N*m]"), result.torque),
-        (("p_ref_x [m]", "p_ref_y [m]"), result.p_ref),
-        (("v_ref_x [m/s]", "v_ref_y [m/s]"), result.v_ref),
-        (("a_ref_x [m/s^2]", "a_ref_y [m/s^2]"), result.a_ref),
-        (tuple(f"state.{n}" if "[" in n else f"state.{n} [-]" for n in STATE_NAMES),
-         result.state),
+        (signals.TIME.column_labels, result.t[:, None]),
+        (signals.GAMMA.column_labels, result.gamma),
+        (signals.GAMMA_DOT.column_labels, result.gamma_dot),
+        (signals.TILT.column_labels, result.beta),
+        (signals.ACCELERATION_DESIRED.column_labels, result.acceleration_desired),
+        (signals.ALPHA_DESIRED.column_labels, result.alpha_desired),
+        (signals.ACTUATION.column_labels, result.torque),
+        (signals.REFERENCE.column_labels, reference),
+        (tuple(f"state.{label}" for label in signals.STATE.column_labels), result.state),
     ]
     return [(name, values[:, i]) for names, values in groups for i, name in enumerate(names)]
 

@@ -21,6 +21,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import Trajectory
 
+from . import signals
 from .control.angle_mapper import PendulumAngleMapper
 from .control.pfl import PflController
 from .control.servo import ServoController
@@ -45,16 +46,9 @@ __all__ = ["build_closed_loop", "connect_loop", "simulate", "SimulationResult",
            "make_reference", "make_actuator_controller", "task_space_mode_for",
            "LOGGED_SIGNALS"]
 
-#: Logged signals: name -> (subsystem, output port).
-LOGGED_SIGNALS = {
-    "state": ("plant", "state"),
-    "reference": ("reference", "reference"),
-    "beta": ("task_space", "tilt"),
-    "acceleration_desired": ("task_space", "acceleration_desired"),
-    "alpha_desired": ("angle_mapper", "alpha_desired"),
-    "torque": ("actuator_controller", "actuation"),
-    "torque_demanded": ("actuator_controller", "actuation_demanded"),
-}
+#: Logged signals: name -> (subsystem, output port) (``signals.LOGGED``; names and units of
+#: their entries in ``signals``).
+LOGGED_SIGNALS = signals.LOGGED
 
 _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
                        "trajectory": "trajectory", "waypoints": "setpoint"}

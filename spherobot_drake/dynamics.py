@@ -47,6 +47,7 @@ from .reduced_equations import (
 )
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 from .scalar import value_of
+from .signals import STATE
 
 __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
@@ -55,9 +56,9 @@ __all__ = [
     "solve_linear", "joint_friction", "QUATERNION_STABILISATION", "shared_model",
 ]
 
-STATE_SIZE = 13
-NUM_POSITIONS = 8
-NUM_VELOCITIES = 5
+STATE_SIZE = STATE.size
+NUM_POSITIONS = STATE.index("alpha_P") + 1
+NUM_VELOCITIES = STATE_SIZE - NUM_POSITIONS
 
 #: Rate [1/s] of the term ``-k (|q|² - 1) q`` added to q̇. It pulls integration drift of the
 #: quaternion's norm back to 1 and has no effect on the physics (R is built from q/|q|).
@@ -65,20 +66,20 @@ QUATERNION_STABILISATION = 1.0
 
 
 class StateIndex:
-    """Indices into the plant's 13-element continuous state."""
+    """Indices into the plant's 13-element continuous state (entries of ``signals.STATE``)."""
 
-    X = 0
-    Y = 1
-    QUATERNION = slice(2, 6)
-    ALPHA_D = 6
-    ALPHA_P = 7
-    ALPHA = slice(6, 8)
-    OMEGA = slice(8, 11)
-    ALPHA_D_DOT = 11
-    ALPHA_P_DOT = 12
-    ALPHA_DOT = slice(11, 13)
-    POSITIONS = slice(0, 8)
-    VELOCITIES = slice(8, 13)
+    X = STATE.index("x")
+    Y = STATE.index("y")
+    QUATERNION = STATE.span("qw", "qz")
+    ALPHA_D = STATE.index("alpha_D")
+    ALPHA_P = STATE.index("alpha_P")
+    ALPHA = STATE.span("alpha_D", "alpha_P")
+    OMEGA = STATE.span("omega_x", "omega_z")
+    ALPHA_D_DOT = STATE.index("alpha_D_dot")
+    ALPHA_P_DOT = STATE.index("alpha_P_dot")
+    ALPHA_DOT = STATE.span("alpha_D_dot", "alpha_P_dot")
+    POSITIONS = STATE.span("x", "alpha_P")
+    VELOCITIES = STATE.span("omega_x", "alpha_P_dot")
 
 
 _E_Z = np.array([0.0, 0.0, 1.0])

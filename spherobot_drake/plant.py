@@ -16,14 +16,13 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
+from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
            "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
 
-#: Names of the 13 continuous-state entries, in order (units in brackets).
-STATE_NAMES = ("x [m]", "y [m]", "qw", "qx", "qy", "qz", "alpha_D [rad]", "alpha_P [rad]",
-               "omega_x [rad/s]", "omega_y [rad/s]", "omega_z [rad/s]",
-               "alpha_D_dot [rad/s]", "alpha_P_dot [rad/s]")
+#: Names of the 13 continuous-state entries, in order (units in brackets): ``signals.STATE``.
+STATE_NAMES = STATE.labels
 
 
 #: Scalar types of every templated block: float and AutoDiffXd (for ``Linearize``). Symbolic
@@ -91,14 +90,14 @@ def SphericalRobotPlant_(T):
             # for its default q̇ <-> v maps, and here nq = 8, nv = 5.
             state_index = self.DeclareContinuousState(BasicVector_[T](default), 0, 0,
                                                       STATE_SIZE)
-            self.actuation_port = self.DeclareVectorInputPort("actuation", 2)
+            self.actuation_port = self.DeclareVectorInputPort("actuation", ACTUATION.size)
             state_only = {self.all_state_ticket()}
             # Drake's own state port: no Python call when the controllers read the state.
             self.state_port = self.DeclareStateOutputPort("state", state_index)
             self.gamma_port = self.DeclareVectorOutputPort(
-                "gamma", 7, self._calc_gamma, prerequisites_of_calc=state_only)
+                "gamma", GAMMA.size, self._calc_gamma, prerequisites_of_calc=state_only)
             self.gamma_dot_port = self.DeclareVectorOutputPort(
-                "gamma_dot", 7, self._calc_gamma_dot, prerequisites_of_calc=state_only)
+                "gamma_dot", GAMMA_DOT.size, self._calc_gamma_dot, prerequisites_of_calc=state_only)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.params, converter=converter)
@@ -140,7 +139,7 @@ def SphericalRobotPlant_(T):
             state = context.get_continuous_state_vector().CopyToVector()
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context.get_time(), STATE_NAMES)
-            check_finite("actuation", torque, context.get_time(), ("tau_D", "tau_P"))
+            check_finite("actuation", torque, context.get_time(), ACTUATION.labels)
             derivatives.get_mutable_vector().SetFromVector(
                 state_derivatives(self.model, state, torque))
 

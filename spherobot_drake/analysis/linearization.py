@@ -24,10 +24,11 @@ from ..params import RobotParams
 from ..plant import STATE_NAMES, SphericalRobotPlant
 from ..scenarios import ControllerConfig
 from .models import (
-    _ALPHA_DESIRED_NAMES,
-    _DIFFERENCE_STEP,
-    _TORQUE_NAMES,
+    ALPHA_DESIRED_NAMES,
+    DIFFERENCE_STEP,
     REFERENCE_NAMES,
+    TASK_SPACE_STATE_NAMES,
+    TORQUE_NAMES,
     LinearModel,
     Mode,
 )
@@ -109,10 +110,7 @@ def _controller_state_names(controller: ControllerConfig) -> tuple[str, ...]:
     config = controller.task_space
     if config.mode != "velocity":
         return ()
-    names = ("xi_x [m]", "xi_y [m]")
-    if config.velocity_derivative_gain > 0.0:
-        names += ("z_vx [m/s]", "z_vy [m/s]")
-    return names
+    return TASK_SPACE_STATE_NAMES[:4 if config.velocity_derivative_gain > 0.0 else 2]
 
 
 def _rest_state() -> np.ndarray:
@@ -133,7 +131,7 @@ def _derivatives(system, x: np.ndarray, u: np.ndarray | None) -> np.ndarray:
 
 
 def _central_difference(system, x0: np.ndarray, u0: np.ndarray | None,
-                        h: float = _DIFFERENCE_STEP) -> tuple[np.ndarray, np.ndarray]:
+                        h: float = DIFFERENCE_STEP) -> tuple[np.ndarray, np.ndarray]:
     """``(∂ẋ/∂x, ∂ẋ/∂u)`` of a float Drake system by central differences (step ``h``)."""
     def column(f, z, i):
         e = np.zeros_like(z)
@@ -303,7 +301,7 @@ def linearize_actuator_loop(params: RobotParams | None = None,
     x0 = _rest_state()
     x0[StateIndex.ALPHA] = alpha_desired
     model = _linearize(diagram, x0, np.asarray(alpha_desired, float), jacobian="autodiff",
-                       state_names=STATE_NAMES, input_names=_ALPHA_DESIRED_NAMES,
+                       state_names=STATE_NAMES, input_names=ALPHA_DESIRED_NAMES,
                        output_names=STATE_NAMES,
                        description="inner loop: plant + stage 2 with alpha_d as input")
     _explain_actuator_loop(model, controller)
@@ -346,7 +344,7 @@ def linearize_plant(params: RobotParams | None = None, *, operating_point: str =
                          "'rest', 'rolling'")
     plant = SphericalRobotPlant(params)
     model = _linearize(plant, x0, np.zeros(2), jacobian="autodiff", state_names=STATE_NAMES,
-                       input_names=_TORQUE_NAMES, output_names=STATE_NAMES,
+                       input_names=TORQUE_NAMES, output_names=STATE_NAMES,
                        description=description)
     return model
 

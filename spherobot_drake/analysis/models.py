@@ -7,13 +7,17 @@ import dataclasses
 import numpy as np
 from pydrake.systems.primitives import LinearSystem
 
-REFERENCE_NAMES = ("p_ref_x [m]", "p_ref_y [m]", "v_ref_x [m/s]", "v_ref_y [m/s]",
-                   "a_ref_x [m/s^2]", "a_ref_y [m/s^2]")
-_TORQUE_NAMES = ("tau_D [N m]", "tau_P [N m]")
-_ALPHA_DESIRED_NAMES = ("alpha_D_desired [rad]", "alpha_P_desired [rad]")
+from ..signals import ACTUATION, ALPHA_DESIRED, REFERENCE, TASK_SPACE_STATE
+
+#: Names of the linear models' inputs and states, with units (from ``signals``).
+REFERENCE_NAMES = REFERENCE.labels
+TORQUE_NAMES = ACTUATION.labels
+ALPHA_DESIRED_NAMES = ALPHA_DESIRED.labels
+#: Names of the task-space block's states (velocity mode: ξ, then z when Kd > 0).
+TASK_SPACE_STATE_NAMES = TASK_SPACE_STATE.labels
 
 #: Central-difference step [state units] for Jacobians at non-differentiable points.
-_DIFFERENCE_STEP = 1e-6
+DIFFERENCE_STEP = 1e-6
 
 
 # --------------------------------------------------------------------------------------

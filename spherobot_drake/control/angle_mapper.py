@@ -20,6 +20,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from .. import signals
 from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, StateIndex
 from ..plant import SCALAR_TYPES, check_finite
@@ -194,8 +195,8 @@ def PendulumAngleMapper_(T):
             tilt = self.tilt_port.Eval(context)
             state = self.state_port.Eval(context)
             time = value_of(context.get_time())
-            check_finite("tilt_vector input", values_of(tilt), time, ("t_x", "t_y"))
-            check_finite("state input", values_of(state), time)
+            check_finite("tilt_vector input", values_of(tilt), time, signals.TILT_VECTOR.labels)
+            check_finite("state input", values_of(state), time, signals.STATE.labels)
             x = state.tolist()
             value.set_value(_angles_for_axis(
                 rotation_rows(x[StateIndex.QUATERNION]), x[StateIndex.OMEGA],

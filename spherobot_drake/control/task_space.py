@@ -13,6 +13,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from .. import signals
 from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
@@ -26,7 +27,6 @@ __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MO
            "trajectory_acceleration", "setpoint_acceleration"]
 
 MODES = ("velocity", "trajectory", "setpoint")
-_REFERENCE_LABELS = ("p_ref_x", "p_ref_y", "v_ref_x", "v_ref_y", "a_ref_x", "a_ref_y")
 
 
 # No `from __future__ import annotations` here: yaml_load_typed needs real (not string)
@@ -221,8 +221,9 @@ def TaskSpaceController_(T):
             reference = self.reference_port.Eval(context)
             state = self.state_port.Eval(context)
             time = value_of(context.get_time())
-            check_finite("reference input", values_of(reference), time, _REFERENCE_LABELS)
-            check_finite("state input", values_of(state), time)
+            check_finite("reference input", values_of(reference), time,
+                         signals.REFERENCE.labels)
+            check_finite("state input", values_of(state), time, signals.STATE.labels)
             return reference, state
 
         def _calc_law(self, context, value) -> None:
