@@ -20,7 +20,7 @@ import dataclasses
 
 import numpy as np
 
-from .control.gains import require_positive_finite
+from .control.gains import gains_for_latency, require_positive_finite
 from .control.pfl import PflConfig
 from .control.servo import ServoConfig
 from .control.task_space import TaskSpaceConfig
@@ -75,6 +75,40 @@ class ControllerConfig:
     pfl: PflConfig = dataclasses.field(default_factory=PflConfig)
     servo: ServoConfig = dataclasses.field(default_factory=ServoConfig)
     model_scale: float = 1.0
+
+    @classmethod
+    def for_latency(cls, sample_period: float, delay: float, *, predicted: bool = False,
+                    base: "ControllerConfig | None" = None,
+                    max_stage2_frequency: float | None = None) -> "ControllerConfig":
+        """``base`` (defaults if None) with both stages' bandwidths from the latency rule.
+
+        :func:`~spherobot_drake.control.gains.gains_for_latency` (SIMC: crossover 1/(2θ),
+        θ = delay + sample_period/2 [s]) sets the PFL's ωn₂ and the task-space ωn₁ (kept
+        5× slower), never above ``base``'s own values; the servo's ωn is capped the same way.
+        ``max_stage2_frequency`` [rad/s] adds another bound on ωn₂ (e.g. from the torque
+        limits). ``predicted``: a state predictor compensates the delay (θ = 0).
+        """
+        config = dataclasses.replace(base) if base is not None else cls()
+        stage2_max = config.pfl.natural_frequency
+        if max_stage2_frequency is not None:
+            stage2_max = min(stage2_max, max_stage2_frequency)
+        rule = gains_for_latency(sample_period, delay, predicted=predicted,
+                                 damping_ratio=config.pfl.damping_ratio,
+                                 max_stage2_frequency=stage2_max,
+                                 max_stage1_frequency=config.task_space.natural_frequency)
+        servo = gains_for_latency(sample_period, delay, predicted=predicted,
+                                  damping_ratio=config.servo.damping_ratio,
+                                  max_stage2_frequency=min(stage2_max,
+                                                           config.servo.natural_frequency))
+        config.pfl = dataclasses.replace(config.pfl,
+                                         natural_frequency=rule.stage2_natural_frequency)
+        config.servo = dataclasses.replace(config.servo,
+                                           natural_frequency=servo.stage2_natural_frequency)
+        stage1 = rule if config.stage2 == "pfl" else servo
+        config.task_space = dataclasses.replace(
+            config.task_space, natural_frequency=min(config.task_space.natural_frequency,
+                                                     stage1.stage1_natural_frequency))
+        return config
 
 
 @dataclasses.dataclass
