@@ -392,6 +392,16 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 # Parser and entry point
 
 
+def _cmd_export_model(args: argparse.Namespace) -> int:
+    from .config import robot_params
+    from .model_file import write_robot_sdf
+    config = _run_config(args, need_scenario=False)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_robot_sdf(str(args.out), robot_params(config), config.controller.pfl.torque_limits)
+    print(f"wrote {args.out} (SDFormat; load with pydrake.multibody.parsing.Parser)")
+    return 0
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -467,6 +477,18 @@ def build_parser() -> argparse.ArgumentParser:
                          help="write a self-contained HTML animation")
     animate.add_argument("--live", action="store_true", help="serve a live Meshcat viewer")
     animate.set_defaults(handler=_cmd_animate)
+
+    export = commands.add_parser(
+        "export-model", help="the robot as an SDFormat model file",
+        description="Write the robot (bodies, inertias, joints with damping, actuators with "
+        "the torque limits as effort limits, collision sphere, visuals) as SDFormat for "
+        "Drake's Parser.")
+    export.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
+                        help="run config whose robot and torque limits to export "
+                        "(default: the defaults)")
+    export.add_argument("--out", type=pathlib.Path, metavar="FILE.sdf", required=True,
+                        help="output file")
+    export.set_defaults(handler=_cmd_export_model)
     return parser
 
 

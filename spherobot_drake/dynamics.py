@@ -48,6 +48,7 @@ from .reduced_equations import (
 from .rotations import cross3, rot_x, rot_y, rotation_from_quaternion, skew
 from .scalar import value_of
 from .signals import STATE
+from .terrain import FLAT, Terrain
 
 __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
@@ -92,8 +93,11 @@ class RobotModel:
     rebuilt per evaluation.
     """
 
-    def __init__(self, params: RobotParams | None = None) -> None:
+    def __init__(self, params: RobotParams | None = None, terrain: Terrain | None = None) -> None:
+        """``terrain``: the plane the robot rolls on (flat if None); its slope tilts gravity
+        relative to the ground normal (``terrain.py``), its friction plays no part here."""
         self.params = params if params is not None else RobotParams()
+        self.terrain = (terrain if terrain is not None else FLAT).validate()
         p = self.params
         self.radius = p.radius
         self.gravity = p.gravity
@@ -121,7 +125,11 @@ class RobotModel:
         # Precomputed for assemble_equations (stacked shell, spar, pendulum).
         self.principal_inertias = np.array([self.shell_inertia, self.spar_inertia,
                                             self.pendulum_inertia])[:, None, :]
-        self.gravity_vector = self.gravity * _E_Z
+        # g up_G: minus gravity's acceleration in the ground frame (g e_z on flat ground).
+        self.gravity_vector = (self.gravity * _E_Z if self.terrain.is_flat
+                               else self.gravity * self.terrain.up_in_ground())
+        self.gravity_components = tuple(float(v) for v in self.gravity_vector)
+        self.is_tilted = not self.terrain.is_flat
         self.zero_vector = np.zeros(3)
         for array in (self.shell_inertia, self.spar_inertia, self.pendulum_inertia,
                       self.pendulum_com, self.rolling_matrix, self.shell_angular_jacobian,
@@ -132,14 +140,22 @@ class RobotModel:
         self._last_equations: tuple | None = None
 
     def __repr__(self) -> str:
+        if self.is_tilted:
+            return f"RobotModel({self.params!r}, {self.terrain!r})"
         return f"RobotModel({self.params!r})"
 
 
+def shared_model(params: RobotParams, terrain: Terrain | None = None) -> RobotModel:
+    """One :class:`RobotModel` per parameter value and slope, so blocks with equal parameters
+    (the plant and a matched PFL block) share its cache of ``M, f`` at the last state."""
+    key = (terrain if terrain is not None else FLAT).validate().key()
+    return _shared_model(params, key)
+
+
 @functools.lru_cache(maxsize=16)
-def shared_model(params: RobotParams) -> RobotModel:
-    """One :class:`RobotModel` per parameter value, so blocks with equal parameters (the plant
-    and a matched PFL block) share its cache of ``M, f`` at the last state."""
-    return RobotModel(params)
+def _shared_model(params: RobotParams, slope_key: tuple[float, float]) -> RobotModel:
+    slope, downhill = slope_key
+    return RobotModel(params, Terrain(slope=slope, downhill_direction=downhill))
 
 
 def as_model(params_or_model: RobotParams | RobotModel | None) -> RobotModel:
@@ -354,13 +370,21 @@ def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
 def energy(model: RobotModel, state) -> tuple:
     """Kinetic and potential energy ``(K, U)`` [J] (eq. 4–6), U measured from the ground z = 0.
 
-    ``K = ½ νᵀ M ν`` and ``U = g Σ m_B z_B``, the height of each centre of mass above the ground.
+    ``K = ½ νᵀ M ν`` and ``U = g Σ m_B z_B``, the height of each centre of mass above the ground
+    plane's origin: on a slope ``U = g up_G · Σ m_B p_B`` with the positions in G
+    (``terrain.py``).
     """
     M = np.array(_equations_at(model, state).mass)
     nu = np.asarray(state)[StateIndex.VELOCITIES]
     R_IS, alpha_D, alpha_P, _, _ = _split(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
     total_mass = model.centre_mass + model.pendulum_mass
+    if model.is_tilted:
+        state = np.asarray(state)
+        centre = np.array([state[StateIndex.X], state[StateIndex.Y], model.radius])
+        potential = model.gravity_vector @ (total_mass * centre
+                                            + model.pendulum_mass * kin.pendulum_com)
+        return 0.5 * (nu @ M @ nu), potential
     potential = model.gravity * (total_mass * model.radius
                                  + model.pendulum_mass * kin.pendulum_com[2])
     return 0.5 * (nu @ M @ nu), potential

@@ -17,6 +17,7 @@ from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
+from .terrain import Terrain
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
            "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
@@ -54,7 +55,10 @@ def SphericalRobotPlant_(T):
     """Templated plant; use :data:`SphericalRobotPlant` for ``float``."""
 
     class Impl(LeafSystem_[T]):
-        """Pendulum-driven spherical robot rolling without slipping on flat ground.
+        """Pendulum-driven spherical robot rolling without slipping on a plane.
+
+        The plane is flat unless a :class:`~spherobot_drake.terrain.Terrain` with a slope is
+        given; positions and vectors are then in the ground frame G (``terrain.py``).
 
         Continuous state (13: 8 configuration and 5 speed entries), see
         ``dynamics.StateIndex``::
@@ -79,10 +83,13 @@ def SphericalRobotPlant_(T):
         the offending entries, so a simulation stops instead of producing NaN.
         """
 
-        def _construct(self, params: RobotParams | None = None, converter=None) -> None:
+        def _construct(self, params: RobotParams | None = None, terrain: Terrain | None = None,
+                       converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
-            self.model = shared_model(self.params)  # shares M, f with a matched PFL block
+            self.terrain = terrain if terrain is not None else Terrain()
+            # Shares M, f with a matched PFL block; a slope tilts gravity (terrain.py).
+            self.model = shared_model(self.params, self.terrain)
             # Default: at rest at the origin, shell upright, pendulum hanging down.
             default = np.zeros(STATE_SIZE)
             default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
@@ -100,7 +107,7 @@ def SphericalRobotPlant_(T):
                 "gamma_dot", GAMMA_DOT.size, self._calc_gamma_dot, prerequisites_of_calc=state_only)
 
         def _construct_copy(self, other, converter=None) -> None:
-            Impl._construct(self, other.params, converter=converter)
+            Impl._construct(self, other.params, other.terrain, converter=converter)
 
         # --- state -------------------------------------------------------------------
         def set_state(self, context, state_vector) -> None:

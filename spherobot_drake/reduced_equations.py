@@ -154,9 +154,17 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     h_P = _body_load(IP, pendulum_axes, omega_P, bias_P)
     # Pendulum centre of mass: a = J_v ν̇ + b_v, b_v = b_P × ρ + ω_P × (ω_P × ρ).
     bias_v = _add(_cross(bias_P, rho), _cross(omega_P, _cross(omega_P, rho)))
-    load = (mP * bias_v[0], mP * bias_v[1], mP * (bias_v[2] + model.gravity))
+    if model.is_tilted:
+        # Gravity tilted against the ground normal (terrain.py): g up_G instead of g e_z, and
+        # the shell and spar's weight, applied at O, gets a lever r e_z about the contact point.
+        gx, gy, gz = model.gravity_components
+        load = (mP * (bias_v[0] + gx), mP * (bias_v[1] + gy), mP * (bias_v[2] + gz))
+        u_load = _cross(u, load)
+        u_load = (u_load[0] - m0 * r * gy, u_load[1] + m0 * r * gx, u_load[2])
+    else:
+        load = (mP * bias_v[0], mP * bias_v[1], mP * (bias_v[2] + model.gravity))
+        u_load = _cross(u, load)
     h_DP = _add(h_D, h_P)
-    u_load = _cross(u, load)
     friction_D, friction_P = joint_friction_scalar(model, rate_D, rate_P, ops)
     f = [-(h_S[0] + h_DP[0]) - u_load[0], -(h_S[1] + h_DP[1]) - u_load[1],
          -(h_S[2] + h_DP[2]) - u_load[2],

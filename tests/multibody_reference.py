@@ -1,7 +1,9 @@
 """An independent Drake ``MultibodyPlant`` of the robot, for checking the numpy dynamics core.
 
-Nothing here uses ``spherobot_drake.dynamics``: the three bodies are built from
-:class:`RobotParams` with Drake's own multibody classes (MODEL.md, "Mechanism and frames"):
+Nothing here uses the dynamics of ``spherobot_drake.dynamics`` (only its state layout, through
+``multibody_state.RobotMultibody``): the three bodies are built from :class:`RobotParams` with
+Drake's own multibody classes (MODEL.md, "Mechanism and frames"), or loaded from the SDFormat
+model file (``model_file.py``) with Drake's ``Parser``:
 
 * shell S: a free body (Drake gives it a ``QuaternionFloatingJoint`` to the world), COM at its
   origin, the sphere centre;
@@ -22,13 +24,13 @@ The joints' ``damping`` carries the viscous friction; Coulomb friction is not mo
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import MultibodyForces, RevoluteJoint, RotationalInertia, SpatialInertia
 
+from spherobot_drake.model_file import add_robot_model
+from spherobot_drake.multibody_state import RobotMultibody, quaternion_product
 from spherobot_drake.params import RobotParams
+from spherobot_drake.terrain import Terrain
 
 __all__ = ["MultibodyReference", "random_state"]
 
@@ -42,69 +44,52 @@ class MultibodyReference:
     """The robot as a Drake ``MultibodyPlant`` (continuous, ``time_step=0``)."""
 
     def __init__(self, params: RobotParams, *, spar_axis=(1.0, 0.0, 0.0),
-                 pendulum_axis=(0.0, 1.0, 0.0)) -> None:
+                 pendulum_axis=(0.0, 1.0, 0.0), terrain: Terrain | None = None,
+                 from_model_file: bool = False) -> None:
         """Build and finalise the plant.
 
         ``spar_axis`` (in S) and ``pendulum_axis`` (in D) default to the robot's joint axes;
-        other values exist only so that tests can show a wrong axis is detected.
+        other values exist only so that tests can show a wrong axis is detected. ``terrain``
+        tilts the ground (gravity stays ``−g e_z`` in Drake's world; the project's state is in
+        the ground frame). ``from_model_file`` loads the SDFormat file of ``model_file.py``
+        with Drake's ``Parser`` instead of adding the bodies here.
         """
         self.params = params
         plant = MultibodyPlant(time_step=0.0)
-        zero = np.zeros(3)
-        self.shell = plant.AddRigidBody(
-            "shell", _spatial_inertia(params.shell_mass, zero, params.shell_inertia))
-        self.spar = plant.AddRigidBody(
-            "spar", _spatial_inertia(params.spar_mass, zero, params.spar_inertia))
-        self.pendulum = plant.AddRigidBody(
-            "pendulum", _spatial_inertia(params.pendulum_mass,
-                                         np.array([0.0, 0.0, -params.pendulum_offset]),
-                                         params.pendulum_inertia))
-        self.spar_joint = plant.AddJoint(RevoluteJoint(
-            "alpha_D", self.shell.body_frame(), self.spar.body_frame(), list(spar_axis),
-            params.spar_viscous))
-        self.pendulum_joint = plant.AddJoint(RevoluteJoint(
-            "alpha_P", self.spar.body_frame(), self.pendulum.body_frame(), list(pendulum_axis),
-            params.pendulum_viscous))
+        if from_model_file:
+            instance = add_robot_model(plant, params)
+        else:
+            zero = np.zeros(3)
+            shell = plant.AddRigidBody(
+                "shell", _spatial_inertia(params.shell_mass, zero, params.shell_inertia))
+            spar = plant.AddRigidBody(
+                "spar", _spatial_inertia(params.spar_mass, zero, params.spar_inertia))
+            pendulum = plant.AddRigidBody(
+                "pendulum", _spatial_inertia(params.pendulum_mass,
+                                             np.array([0.0, 0.0, -params.pendulum_offset]),
+                                             params.pendulum_inertia))
+            plant.AddJoint(RevoluteJoint(
+                "alpha_D", shell.body_frame(), spar.body_frame(), list(spar_axis),
+                params.spar_viscous))
+            plant.AddJoint(RevoluteJoint(
+                "alpha_P", spar.body_frame(), pendulum.body_frame(), list(pendulum_axis),
+                params.pendulum_viscous))
+            instance = shell.model_instance()
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -params.gravity])
         plant.Finalize()
         self.plant = plant
+        self.robot = RobotMultibody.from_instance(plant, instance, params.radius, terrain)
+        self.shell = self.robot.shell
         self.context = plant.CreateDefaultContext()
-        self.N = self._speed_map()
-
-    def _speed_map(self) -> np.ndarray:
-        """``N`` with ``v_MBP = N ν``, from the documented free-body layout ``(w_WS, v_WS)``."""
-        nv = self.plant.num_velocities()
-        r = self.params.radius
-        rolling = np.array([[0.0, r, 0.0], [-r, 0.0, 0.0], [0.0, 0.0, 0.0]])  # v = r ω × e_z
-        start = self.shell.floating_velocities_start_in_v()
-        N = np.zeros((nv, 5))
-        N[start:start + 3, 0:3] = np.eye(3)
-        N[start + 3:start + 6, 0:3] = rolling
-        N[self.spar_joint.velocity_start(), 3] = 1.0
-        N[self.pendulum_joint.velocity_start(), 4] = 1.0
-        return N
+        self.N = self.robot.speed_map()
 
     def set_state(self, state) -> None:
-        """Set the MBP context from the project's 13-element state (see ``dynamics.StateIndex``)."""
-        state = np.asarray(state, dtype=float)
-        x, y = state[0:2]
-        quaternion = state[2:6] / np.linalg.norm(state[2:6])
-        omega = state[8:11]
-        r = self.params.radius
-        pose = RigidTransform(Quaternion(quaternion), [x, y, r])
-        self.plant.SetFreeBodyPose(self.context, self.shell, pose)
-        # The pose stores a rotation matrix, which loses q's sign; keep q itself so that the
-        # quaternion rates are comparable with the project's.
-        positions = self.plant.GetPositions(self.context)
-        start = self.shell.floating_positions_start()
-        positions[start:start + 4] = quaternion
-        self.plant.SetPositions(self.context, positions)
-        self.plant.SetFreeBodySpatialVelocity(
-            self.context, self.shell, SpatialVelocity(omega, r * np.cross(omega, [0, 0, 1.0])))
-        self.spar_joint.set_angle(self.context, state[6])
-        self.pendulum_joint.set_angle(self.context, state[7])
-        self.spar_joint.set_angular_rate(self.context, state[11])
-        self.pendulum_joint.set_angular_rate(self.context, state[12])
+        """Set the MBP context from the project's 13-element state (see ``dynamics.StateIndex``).
+
+        The quaternion is stored as given (normalised), not via a rotation matrix, so that its
+        sign and hence the quaternion rates are comparable with the project's.
+        """
+        self.robot.set_state(self.context, state)
 
     def energy(self) -> tuple[float, float]:
         """``(K, U)`` [J]; Drake's U is relative to the world origin, i.e. the ground z = 0."""
@@ -132,8 +117,12 @@ class MultibodyReference:
         """``(ẋ, ẏ, q̇_w, q̇_x, q̇_y, q̇_z)`` of the shell from Drake's ``MapVelocityToQDot``."""
         qdot = self.plant.MapVelocityToQDot(self.context, self.plant.GetVelocities(self.context))
         start = self.shell.floating_positions_start()
-        # Free-body positions are (q_wxyz, p_xyz).
-        return np.concatenate([qdot[start + 4:start + 6], qdot[start:start + 4]])
+        # Free-body positions are (q_wxyz, p_xyz); (ẋ, ẏ) in the ground frame.
+        velocity = self.robot.R_WG.T @ qdot[start + 4:start + 7]
+        quaternion_rate = qdot[start:start + 4]
+        if not self.robot.terrain.is_flat:
+            quaternion_rate = quaternion_product(self.robot.q_GW, quaternion_rate)
+        return np.concatenate([velocity[:2], quaternion_rate])
 
 
 def random_state(rng: np.random.Generator) -> np.ndarray:

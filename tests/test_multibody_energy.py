@@ -24,6 +24,7 @@ from spherobot_drake.dynamics import (
     state_derivatives,
 )
 from spherobot_drake.params import RobotParams
+from spherobot_drake.terrain import Terrain
 
 NUM_STATES = 60
 RELATIVE_TOLERANCE = 1e-12
@@ -53,10 +54,26 @@ def _states(seed: int, count: int = NUM_STATES) -> list[np.ndarray]:
     return [random_state(rng) for _ in range(count)]
 
 
-@pytest.fixture(params=sorted(PARAMETER_SETS), scope="module")
+#: How the Drake plant is made: body by body here, from the SDFormat model file (model_file.py,
+#: via Drake's Parser), or body by body on a tilted ground (the core's gravity is then tilted
+#: against the ground normal, terrain.py; Drake's world keeps gravity vertical).
+VARIANTS = {
+    "bodies": {},
+    "model_file": {"from_model_file": True},
+    "bodies_on_slope": {"terrain": Terrain(slope=0.3, downhill_direction=2.1)},
+    "model_file_on_slope": {"from_model_file": True,
+                            "terrain": Terrain(slope=0.11, downhill_direction=-0.7)},
+}
+
+
+@pytest.fixture(params=[(p, v) for p in sorted(PARAMETER_SETS) for v in VARIANTS],
+                ids=lambda pv: f"{pv[0]}-{pv[1]}", scope="module")
 def case(request):
-    params = PARAMETER_SETS[request.param]
-    return params, RobotModel(params), MultibodyReference(params)
+    name, variant = request.param
+    params = PARAMETER_SETS[name]
+    options = VARIANTS[variant]
+    return (params, RobotModel(params, options.get("terrain")),
+            MultibodyReference(params, **options))
 
 
 def test_reference_plant_layout(case):
@@ -67,12 +84,14 @@ def test_reference_plant_layout(case):
     for state in _states(1, 5):
         reference.set_state(state)
         # The documented free-body layout (w_WS, v_WS in world) is what N assumes.
-        np.testing.assert_array_equal(plant.GetVelocities(reference.context),
-                                      reference.N @ state[StateIndex.VELOCITIES])
+        np.testing.assert_allclose(plant.GetVelocities(reference.context),
+                                   reference.N @ state[StateIndex.VELOCITIES], rtol=0,
+                                   atol=1e-14)
         pose = plant.EvalBodyPoseInWorld(reference.context, reference.shell)
-        np.testing.assert_allclose(pose.translation(),
+        centre_in_ground = reference.robot.R_WG.T @ pose.translation()
+        np.testing.assert_allclose(centre_in_ground,
                                    [state[StateIndex.X], state[StateIndex.Y], params.radius],
-                                   rtol=0, atol=1e-15)
+                                   rtol=0, atol=1e-14)
 
 
 def test_kinetic_and_potential_energy_match_multibody_plant(case):
@@ -94,7 +113,9 @@ def test_potential_energy_reference_is_the_ground(case):
     state = np.zeros(13)
     state[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
     reference.set_state(state)
-    upright = params.gravity * (params.total_mass * params.radius
+    # On a slope only the normal component g cos(s) lifts the upright robot at the origin.
+    normal_gravity = params.gravity * np.cos(model.terrain.slope)
+    upright = normal_gravity * (params.total_mass * params.radius
                                 - params.pendulum_mass * params.pendulum_offset)
     assert energy(model, state)[1] == pytest.approx(upright, rel=1e-14)
     assert reference.energy()[1] == pytest.approx(upright, rel=1e-14)

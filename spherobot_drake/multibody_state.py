@@ -1,0 +1,146 @@
+"""The project's 13-entry state on a Drake ``MultibodyPlant`` of the robot, both ways.
+
+A ``MultibodyPlant`` of the robot (the model file's, or one built body by body) has a free shell
+(``QuaternionFloatingJoint``: positions ``(q_WS as w, x, y, z; p_WS)``, velocities
+``(w_WS, v_WS)`` in the world W) and the two revolute joints ``alpha_D``, ``alpha_P``. The
+project's state (``dynamics.StateIndex``) is expressed in the ground frame G instead
+(``terrain.py``; G = W on flat ground): ``(x, y)`` of the sphere centre, ``q`` of ``R_GS``,
+``α``, ``ω_S`` in G and ``α̇``. :class:`RobotMultibody` maps between the two; with the no-slip
+constraint ``v_WS = ω_S × (r n)`` (``n`` the ground normal) the project's speeds
+``ν = [ω_S, α̇]`` give Drake's as ``v = N ν`` (:meth:`RobotMultibody.speed_map`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .dynamics import STATE_SIZE, StateIndex
+from .rotations import quaternion_from_rotation
+from .terrain import Terrain
+
+__all__ = ["RobotMultibody", "quaternion_product"]
+
+
+def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of ``(w, x, y, z)`` quaternions (``R(a ⊗ b) = R(a) R(b)``)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
+@dataclasses.dataclass
+class RobotMultibody:
+    """Handles of one robot in a finalised ``MultibodyPlant`` and the ground it stands on.
+
+    Attributes: ``plant``, ``shell`` (body), ``spar_joint``, ``pendulum_joint`` (revolute),
+    ``radius`` [m], ``terrain``. Index attributes are filled in by ``__post_init__``.
+    """
+
+    plant: object
+    shell: object
+    spar_joint: object
+    pendulum_joint: object
+    radius: float
+    terrain: Terrain = dataclasses.field(default_factory=Terrain)
+
+    def __post_init__(self) -> None:
+        self.R_WG = self.terrain.ground_rotation()
+        self.normal_W = self.R_WG[:, 2].copy()
+        # q_WG of R_WG; exactly (1, 0, 0, 0) on flat ground, so the quaternion is copied as is.
+        self.q_WG = (np.array([1.0, 0.0, 0.0, 0.0]) if self.terrain.is_flat
+                     else quaternion_from_rotation(self.R_WG))
+        self.q_GW = self.q_WG * np.array([1.0, -1.0, -1.0, -1.0])
+        self.q_start = self.shell.floating_positions_start()
+        self.v_start = self.shell.floating_velocities_start_in_v()
+        nq = self.plant.num_positions()
+        # Indices into Drake's [q; v] of the entries the 13-entry state reads.
+        self.joint_q = [self.spar_joint.position_start(), self.pendulum_joint.position_start()]
+        self.joint_v = [nq + self.spar_joint.velocity_start(),
+                        nq + self.pendulum_joint.velocity_start()]
+
+    @classmethod
+    def from_instance(cls, plant, instance, radius: float,
+                      terrain: Terrain | None = None) -> RobotMultibody:
+        """The handles of a model-file instance (bodies ``shell``, joints ``alpha_D``,
+        ``alpha_P``) in a finalised plant."""
+        return cls(plant, plant.GetBodyByName("shell", instance),
+                   plant.GetJointByName("alpha_D", instance),
+                   plant.GetJointByName("alpha_P", instance), radius,
+                   terrain if terrain is not None else Terrain())
+
+    # --- project state -> Drake -------------------------------------------------------------
+    def multibody_state(self, state, height: float | None = None) -> np.ndarray:
+        """Drake's full ``[q; v]`` of the whole plant's default positions with this robot set
+        from the project's 13-entry state, the centre at ``height`` above the ground (default
+        r) and the no-slip velocity ``v_WS = ω_S × (r n)``."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (STATE_SIZE,):
+            raise ValueError(f"state must have {STATE_SIZE} entries; got {state.shape}")
+        plant = self.plant
+        nq = plant.num_positions()
+        x = np.concatenate([plant.GetDefaultPositions(), np.zeros(plant.num_velocities())])
+        quaternion = state[StateIndex.QUATERNION] / np.linalg.norm(state[StateIndex.QUATERNION])
+        if not self.terrain.is_flat:
+            quaternion = quaternion_product(self.q_WG, quaternion)
+        z = self.radius if height is None else height
+        centre = self.R_WG @ np.array([state[StateIndex.X], state[StateIndex.Y], z])
+        omega = self.R_WG @ state[StateIndex.OMEGA]
+        q0, v0 = self.q_start, nq + self.v_start
+        x[q0:q0 + 4] = quaternion
+        x[q0 + 4:q0 + 7] = centre
+        x[v0:v0 + 3] = omega
+        x[v0 + 3:v0 + 6] = np.cross(omega, self.radius * self.normal_W)
+        x[self.joint_q] = state[StateIndex.ALPHA]
+        x[self.joint_v] = state[StateIndex.ALPHA_DOT]
+        return x
+
+    def set_state(self, context, state, height: float | None = None) -> None:
+        """Set the plant's context from the 13-entry state (see :meth:`multibody_state`)."""
+        self.plant.SetPositionsAndVelocities(context, self.multibody_state(state, height))
+
+    # --- Drake -> project state -------------------------------------------------------------
+    def state_from_multibody(self, x: np.ndarray) -> np.ndarray:
+        """The 13-entry state (ground frame) from Drake's ``[q; v]``."""
+        nq = self.plant.num_positions()
+        q0, v0 = self.q_start, nq + self.v_start
+        quaternion = x[q0:q0 + 4]
+        centre = x[q0 + 4:q0 + 7]
+        omega = x[v0:v0 + 3]
+        if not self.terrain.is_flat:
+            quaternion = quaternion_product(self.q_GW, quaternion)
+            centre = self.R_WG.T @ centre
+            omega = self.R_WG.T @ omega
+        return np.concatenate([centre[:2], quaternion, x[self.joint_q], omega, x[self.joint_v]])
+
+    def contact_point_velocity(self, x: np.ndarray) -> np.ndarray:
+        """Velocity of the shell's material point at the contact, ``v_O + ω × (−r n)``, in G
+        [m/s]; on a rigid ground its tangential part is the slip velocity."""
+        nq = self.plant.num_positions()
+        v0 = nq + self.v_start
+        omega, v_centre = x[v0:v0 + 3], x[v0 + 3:v0 + 6]
+        velocity = v_centre - np.cross(omega, self.radius * self.normal_W)
+        return self.R_WG.T @ velocity
+
+    def height(self, x: np.ndarray) -> float:
+        """Height of the sphere centre above the ground plane [m] (r minus the sinkage)."""
+        q0 = self.q_start
+        return float(self.normal_W @ x[q0 + 4:q0 + 7])
+
+    # --- no-slip speeds ---------------------------------------------------------------------
+    def speed_map(self) -> np.ndarray:
+        """``N`` (nv × 5) with ``v = N ν`` for the no-slip speeds ``ν = [ω_S (in G), α̇]``."""
+        nv = self.plant.num_velocities()
+        start = self.v_start
+        N = np.zeros((nv, 5))
+        rolling = -self.radius * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        # ω_W = R_WG ω_G;  v = ω_W × (r n) = −r [n]× ω_W;  [n]× R_WG = R_WG [e_z]×.
+        N[start:start + 3, 0:3] = self.R_WG
+        N[start + 3:start + 6, 0:3] = self.R_WG @ rolling
+        N[self.spar_joint.velocity_start(), 3] = 1.0
+        N[self.pendulum_joint.velocity_start(), 4] = 1.0
+        return N
