@@ -97,61 +97,30 @@ class RobotParams:
     @classmethod
     def from_yaml(cls, text: str | None = None, *, filename: str | None = None,
                   child_name: str | None = None) -> RobotParams:
-        """Load from YAML text or a file (Drake's ``yaml_load_typed``).
+        """Load from YAML text or a file (the project's loader,
+        :func:`~spherobot_drake.yaml_loader.load_typed`, on Drake's ``yaml_load_typed``).
 
-        Missing keys keep their defaults. An unknown key, a wrong type or an invalid value is a
-        ``ValueError`` naming it.
+        Missing keys keep their defaults; ``child_name`` loads one top-level key's sub-document.
+
+        Raises:
+            ConfigError: (a ``ValueError``) an empty document, an unknown key, a wrong type or
+                an invalid value, naming it; ``ConfigFileError`` (also an ``OSError``) for a
+                file that cannot be read.
         """
-        return load_params_yaml(text=text, filename=filename, child_name=child_name)
+        from .yaml_loader import ConfigError, load_typed
+        source = "robot parameters YAML" + ("" if filename is None else f" {filename}")
+        loaded = load_typed(_yaml_schema(), text=text, filename=filename,
+                            child_name=child_name, source=source)
+        try:
+            return cls(**dataclasses.asdict(loaded))
+        except ValueError as error:
+            raise ConfigError(f"{source}: {error}") from None
 
 
 def load_params_yaml(*, text: str | None = None, filename: str | None = None,
                      child_name: str | None = None) -> RobotParams:
-    """See :meth:`RobotParams.from_yaml`."""
-    from pydrake.common.yaml import yaml_load_typed
-    if (text is None) == (filename is None):
-        raise ValueError("give exactly one of text= or filename=")
-    if text is not None and not text.strip():  # Drake would say "expected str ..., not NoneType"
-        raise ValueError("robot parameters YAML: the text is empty; allowed: a mapping of "
-                         "parameter names to values ('{}' for all defaults)")
-    kwargs: dict[str, Any] = {"schema": _yaml_schema()}
-    if child_name is not None:
-        kwargs["child_name"] = child_name
-    try:
-        if filename is not None:
-            loaded = yaml_load_typed(filename=filename, **kwargs)
-        else:
-            loaded = yaml_load_typed(data=text, **kwargs)
-    except KeyError:
-        raise ValueError(
-            f"robot parameters YAML: no key {child_name!r} at the top level") from None
-    except (RuntimeError, TypeError, ValueError) as error:
-        # Drake's messages do not always name the key ("could not convert string to float").
-        raise ValueError(f"robot parameters YAML: {_offending_key(text, filename, child_name)}"
-                         f"{error}") from None
-    return RobotParams(**dataclasses.asdict(loaded))
-
-
-def _offending_key(text: str | None, filename: str | None, child_name: str | None) -> str:
-    """``"key = value: "`` for the first entry of the wrong shape or not a number, else ``""``."""
-    from pydrake.common.yaml import yaml_load
-    try:
-        document = yaml_load(data=text) if filename is None else yaml_load(filename=filename)
-        if child_name is not None:
-            document = document[child_name]
-        for key, value in document.items():
-            if (key in _INERTIA_FIELDS) != isinstance(value, list):
-                return f"{key} = {value!r}: "
-            for item in (value if isinstance(value, list) else [value]):
-                try:
-                    float(item)
-                except (TypeError, ValueError):
-                    return f"{key} = {value!r}: "
-                if isinstance(item, bool):
-                    return f"{key} = {value!r}: "
-    except Exception:  # only to improve a message; the original error is raised anyway
-        pass
-    return ""
+    """Old name of :meth:`RobotParams.from_yaml` (kept for callers of today)."""
+    return RobotParams.from_yaml(text, filename=filename, child_name=child_name)
 
 
 def params_yaml_schema() -> type:

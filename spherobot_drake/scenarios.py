@@ -1,6 +1,7 @@
 """Scenarios: what the robot is asked to do, as YAML-friendly dataclasses.
 
-The two named scenarios reproduce the paper's simulations (Sec. IV):
+The named scenarios ship as package data, ``spherobot_drake/data/scenarios.yaml`` (read by the
+project's one YAML loader). The two first reproduce the paper's simulations (Sec. IV):
 
 * ``"direction"``: from rest, a step command of 0.15 m/s in x and in y (Fig. 4);
 * ``"circle"``: a 2 m circle at 0.05 Hz, the robot starting at rest at the origin (Figs. 5–7).
@@ -16,7 +17,9 @@ monitor (``MonitorConfig.stop_at_gimbal_lock``) or the gimbal guard
 (``TaskSpaceConfig.gimbal_guard_gain``).
 """
 
+import copy
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -24,9 +27,10 @@ from .control.gains import gains_for_latency, require_positive_finite
 from .control.pfl import PflConfig
 from .control.servo import ServoConfig
 from .control.task_space import TaskSpaceConfig
+from .yaml_loader import load_typed, package_data
 
 __all__ = ["Scenario", "CircleSpec", "InitialState", "ControllerConfig", "SCENARIO_NAMES",
-           "named_scenario", "REFERENCE_KINDS", "STAGE2_KINDS"]
+           "named_scenario", "ScenarioFile", "REFERENCE_KINDS", "STAGE2_KINDS"]
 
 REFERENCE_KINDS = ("velocity", "circle", "waypoints", "trajectory")
 STAGE2_KINDS = ("pfl", "servo")
@@ -178,30 +182,32 @@ def _require_vector(name: str, value, size: int) -> None:
         raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
 
 
-def _direction() -> Scenario:
-    return Scenario(name="direction", reference="velocity", velocity=[0.15, 0.15],
-                    duration=20.0)
+@dataclasses.dataclass
+class ScenarioFile:
+    """Schema of ``data/scenarios.yaml``: scenario name -> :class:`Scenario`."""
+
+    scenarios: dict[str, Scenario] = dataclasses.field(default_factory=dict)
 
 
-def _circle() -> Scenario:
-    return Scenario(name="circle", reference="circle", circle=CircleSpec(), duration=60.0)
+@functools.cache
+def _named() -> dict[str, Scenario]:
+    """The packaged named scenarios, in file order (loaded once; copies are handed out)."""
+    loaded = load_typed(ScenarioFile, filename=package_data("scenarios.yaml")).scenarios
+    return {name: scenario.validate() for name, scenario in loaded.items()}
 
 
-def _gimbal_lock() -> Scenario:
-    return Scenario(name="gimbal_lock", reference="velocity", velocity=[0.15, 0.0],
-                    duration=10.0)
-
-
-_NAMED = {"direction": _direction, "circle": _circle, "gimbal_lock": _gimbal_lock}
-SCENARIO_NAMES = tuple(_NAMED)
+SCENARIO_NAMES = tuple(_named())
 
 
 def named_scenario(name: str) -> Scenario:
-    """Scenarios by name: ``"direction"`` (Fig. 4), ``"circle"`` (Figs. 5–7) or
-    ``"gimbal_lock"`` (the mechanism's worst case)."""
+    """A fresh copy of a packaged scenario (``data/scenarios.yaml``): ``"direction"``
+    (Fig. 4), ``"circle"`` (Figs. 5–7) or ``"gimbal_lock"`` (the mechanism's worst case).
+
+    Raises:
+        ValueError: an unknown name; the message lists the valid ones.
+    """
     try:
-        return _NAMED[name]()
-    except KeyError:
+        return copy.deepcopy(_named()[name])
+    except (KeyError, TypeError):
         raise ValueError(f"unknown scenario {name!r}; valid names: "
                          f"{', '.join(SCENARIO_NAMES)}") from None
-
