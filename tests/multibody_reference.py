@@ -18,7 +18,11 @@ docs). The project's speeds are ``ν = [ω_S (world), α̇_D, α̇_P]`` with the
 Because ``N`` is constant, the constraint-reduced equations are ``Nᵀ M N ν̇ = Nᵀ (τ_app − C v)``;
 the rolling constraint's force is annihilated by ``Nᵀ``.
 
-The joints' ``damping`` carries the viscous friction; Coulomb friction is not modelled here.
+The joints' ``damping`` (Drake's own force element) carries the viscous friction. Coulomb
+friction ``c tanh(α̇/ε)`` (``RobotParams.spar_coulomb``, ``pendulum_coulomb``,
+``coulomb_smoothing``) and the motor torques are applied as generalised forces on the joints'
+velocities (``MultibodyForces.mutable_generalized_forces``), written here from the parameters
+and not taken from ``spherobot_drake``.
 """
 
 from __future__ import annotations
@@ -104,14 +108,38 @@ class MultibodyReference:
         """``Nᵀ τ_g`` (5): gravity's generalised force in the project's speeds."""
         return self.N.T @ self.plant.CalcGravityGeneralizedForces(self.context)
 
-    def reduced_forces(self) -> np.ndarray:
-        """``Nᵀ (τ_app − C(q, v) v)`` (5): gravity, joint damping, Coriolis and centripetal."""
+    def joint_coulomb_torques(self) -> np.ndarray:
+        """``(c_D tanh(α̇_D/ε), c_P tanh(α̇_P/ε))`` [N·m] at the context's joint rates."""
+        p = self.params
+        rates = np.array([self.spar_joint.get_angular_rate(self.context),
+                          self.pendulum_joint.get_angular_rate(self.context)])
+        return np.array([p.spar_coulomb, p.pendulum_coulomb]) * np.tanh(
+            rates / p.coulomb_smoothing)
+
+    def applied_forces(self, torque=(0.0, 0.0)) -> MultibodyForces:
+        """Gravity and joint damping (Drake's force elements), plus the motor torques
+        ``(τ_D, τ_P)`` [N·m] and Coulomb friction as generalised forces on the two joints."""
         forces = MultibodyForces(self.plant)
         self.plant.CalcForceElementsContribution(self.context, forces)
+        generalized = forces.mutable_generalized_forces()  # a view: edited in place
+        coulomb = self.joint_coulomb_torques()
+        generalized[self.spar_joint.velocity_start()] += torque[0] - coulomb[0]
+        generalized[self.pendulum_joint.velocity_start()] += torque[1] - coulomb[1]
+        return forces
+
+    def reduced_forces(self, torque=(0.0, 0.0)) -> np.ndarray:
+        """``Nᵀ (τ_app − C(q, v) v)`` (5): gravity, joint damping and Coulomb friction,
+        Coriolis and centripetal, and the motor torques ``(τ_D, τ_P)`` [N·m] if given."""
+        forces = self.applied_forces(torque)
         nv = self.plant.num_velocities()
         # Inverse dynamics at zero acceleration: τ = C v − τ_app.
         tau = self.plant.CalcInverseDynamics(self.context, np.zeros(nv), forces)
         return -self.N.T @ tau
+
+    def accelerations(self, torque=(0.0, 0.0)) -> np.ndarray:
+        """``ν̇ = [ω̇_S, α̈_D, α̈_P]`` under the motor torques [N·m]: the constraint-reduced
+        ``Nᵀ M N ν̇ = Nᵀ (τ_app − C v)`` (``N`` constant, so ``v̇ = N ν̇``), solved here."""
+        return np.linalg.solve(self.reduced_mass_matrix(), self.reduced_forces(torque))
 
     def state_rates(self) -> np.ndarray:
         """``(ẋ, ẏ, q̇_w, q̇_x, q̇_y, q̇_z)`` of the shell from Drake's ``MapVelocityToQDot``."""

@@ -1,0 +1,278 @@
+"""Mutation check: do the tests catch deliberate one-line bugs? (issue 19; not part of CI)
+
+Each mutant replaces one exact snippet (found exactly once) in one module of the package.
+Mutants are applied one at a time to a temporary copy of the repository (the working tree
+itself is never modified), and the relevant test files run against that copy
+(``pytest -x``); a mutant is *caught* when they fail, and *survives* when they pass. The
+unmutated copy must pass the same tests first. Prints one row per mutant and the score.
+
+Run (a few minutes on 2 cores; one pytest process at a time)::
+
+    PYTHONPATH=$PWD python benchmarks/mutation_check.py            # all mutants
+    PYTHONPATH=$PWD python benchmarks/mutation_check.py --list     # names only
+    PYTHONPATH=$PWD python benchmarks/mutation_check.py --only coulomb_pendulum_uses_spar_rate
+
+Exit status: 0 when every mutant is caught, 1 when one survives (2: bad mutant definition).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PACKAGE = "spherobot_drake"
+#: Copied into the temporary tree (the tests read some of these files).
+COPIED = ("spherobot_drake", "tests", "benchmarks", "diagrams", "pyproject.toml", "README.md")
+TIMEOUT_S = 600
+
+
+@dataclasses.dataclass(frozen=True)
+class Mutant:
+    """One deliberate bug: ``old`` (exactly once in ``path``) becomes ``new``."""
+
+    name: str
+    path: str            # relative to spherobot_drake/
+    old: str
+    new: str
+    tests: tuple[str, ...]   # test files (relative to tests/) that should catch it
+    from_issue: bool = False  # one of issue 19's planted bugs
+    why: str = ""
+
+
+PHYSICS_TESTS = ("test_friction_and_pfl_reference.py",)
+MAPPER_TESTS = ("test_angle_mapper.py", "test_mapper_branches.py")
+TASK_TESTS = ("test_task_space.py", "test_branches.py")
+
+MUTANTS: tuple[Mutant, ...] = (
+    # --- issue 19's planted bugs ----------------------------------------------------------
+    Mutant("coulomb_pendulum_uses_spar_rate", "reduced_equations.py",
+           "coulomb_P * ops.tanh(rate_P / eps)", "coulomb_P * ops.tanh(rate_D / eps)",
+           PHYSICS_TESTS, True, "pendulum Coulomb term evaluated at the spar's rate"),
+    Mutant("reduction_S_DP_scaled", "reduced_equations.py",
+           "s_DP = M[3][4] - (m03 * k0P + m13 * k1P + m23 * k2P)",
+           "s_DP = M[3][4] - 0.99 * (m03 * k0P + m13 * k1P + m23 * k2P)",
+           ("test_actuator_controllers.py", *PHYSICS_TESTS), True,
+           "a 0.99 factor in a term of actuator_reduction (shared by plant and PFL)"),
+    Mutant("reduction_h_scaled", "reduced_equations.py",
+           "h = (m03 * g[0] + m13 * g[1] + m23 * g[2] - f[3],",
+           "h = (0.99 * (m03 * g[0] + m13 * g[1] + m23 * g[2]) - f[3],",
+           ("test_actuator_controllers.py", *PHYSICS_TESTS), True,
+           "a 0.99 factor in the bias h of actuator_reduction"),
+    Mutant("gimbal_guard_anti_windup_inverted", "control/task_space.py",
+           "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
+           "held_by_guard = guard is not None and value_of(guard @ error) > 0.0",
+           TASK_TESTS, True, "the gimbal guard's anti-windup holds the wrong way"),
+    Mutant("gimbal_guard_anti_windup_removed", "control/task_space.py",
+           "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
+           "held_by_guard = False",
+           TASK_TESTS, True, "the gimbal guard's anti-windup disabled"),
+    # --- physics core ---------------------------------------------------------------------
+    Mutant("viscous_pendulum_uses_spar_coefficient", "reduced_equations.py",
+           "viscous_D * rate_D, viscous_P * rate_P", "viscous_D * rate_D, viscous_D * rate_P",
+           PHYSICS_TESTS, why="pendulum viscous friction with the spar's b"),
+    Mutant("coulomb_smoothing_doubled", "reduced_equations.py",
+           "coulomb_D * ops.tanh(rate_D / eps)", "coulomb_D * ops.tanh(rate_D / (2.0 * eps))",
+           PHYSICS_TESTS, why="spar Coulomb with 2ε"),
+    Mutant("coulomb_spar_uses_pendulum_coefficient", "reduced_equations.py",
+           "friction_D = friction_D + coulomb_D", "friction_D = friction_D + coulomb_P",
+           PHYSICS_TESTS, why="spar Coulomb with the pendulum's c"),
+    Mutant("gravity_on_pendulum_halved", "reduced_equations.py",
+           "mP * (bias_v[2] + model.gravity)", "mP * (bias_v[2] + 0.5 * model.gravity)",
+           ("test_multibody_energy.py",), why="gravity load on the pendulum"),
+    Mutant("mass_matrix_DP_coupling_dropped", "reduced_equations.py",
+           "m_DP = mP * _dot(a1_rho, a2_rho)", "m_DP = 0.0 * _dot(a1_rho, a2_rho)",
+           ("test_multibody_energy.py",), why="spar-pendulum inertia coupling"),
+    Mutant("reduction_K_row_swapped", "reduced_equations.py",
+           "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))",
+           "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + E * m24))",
+           PHYSICS_TESTS, why="one cofactor wrong in K = M11⁻¹ M12"),
+    Mutant("forward_dynamics_S_inverse_transposed_term", "dynamics.py",
+           "acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P",
+           "acc_P = S_inverse[1][0] * e_D + S_inverse[0][0] * e_P",
+           PHYSICS_TESTS, why="α̈_P from the wrong entry of S⁻¹"),
+    Mutant("pfl_torque_wrong_entry", "dynamics.py",
+           "S[1][0] * u_D + S[1][1] * u_P + h[1]", "S[1][0] * u_D + S[0][0] * u_P + h[1]",
+           PHYSICS_TESTS, why="PFL τ_P from the wrong entry of S"),
+    Mutant("quaternion_rate_sign", "dynamics.py",
+           "0.5 * (w * wx + (wy * qz - wz * qy))", "0.5 * (w * wx + (wz * qy - wy * qz))",
+           ("test_multibody_energy.py",), why="q̇ cross-product sign"),
+    Mutant("potential_energy_pendulum_sign", "dynamics.py",
+           "+ model.pendulum_mass * kin.pendulum_com[2])",
+           "- model.pendulum_mass * kin.pendulum_com[2])",
+           ("test_multibody_energy.py",), why="pendulum height in U"),
+    # --- control blocks -------------------------------------------------------------------
+    Mutant("saturation_anti_windup_inverted", "control/task_space.py",
+           "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
+           "if (law.saturated and value_of(accel @ error) < 0.0) or held_by_guard:",
+           TASK_TESTS, why="tilt-limit anti-windup holds the wrong way"),
+    Mutant("saturation_anti_windup_always", "control/task_space.py",
+           "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
+           "if law.saturated or held_by_guard:",
+           TASK_TESTS, why="integrator held whenever saturated (no unwinding)"),
+    Mutant("torque_clip_pendulum_uses_spar_limit", "control/actuator_loop.py",
+           "min(max(tau_P, -limit_P), limit_P)", "min(max(tau_P, -limit_D), limit_D)",
+           ("test_actuator_controllers.py", "test_branches.py"),
+           why="τ_P clipped to the spar's limit"),
+    Mutant("torque_clip_one_sided", "control/actuator_loop.py",
+           "min(max(tau_D, -limit_D), limit_D)", "min(tau_D, limit_D)",
+           ("test_actuator_controllers.py", "test_branches.py"),
+           why="no lower clip on τ_D"),
+    Mutant("pd_command_rate_sign", "control/actuator_loop.py",
+           "kd * (rate_P - alpha_P_dot)", "kd * (rate_P + alpha_P_dot)",
+           ("test_actuator_controllers.py",), why="damping term sign"),
+    Mutant("nearest_branch_off_by_half_turn", "rotations.py",
+           "turns = math.floor((value_of(angle) - value_of(reference) + math.pi) / TWO_PI)",
+           "turns = math.floor((value_of(angle) - value_of(reference)) / TWO_PI)",
+           ("test_branches.py", "test_angle_mapper.py"), why="unwrapping without the +π"),
+    Mutant("nearest_branch_one_turn_off", "rotations.py",
+           "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * turns",
+           "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * (turns + 1)",
+           ("test_branches.py", "test_angle_mapper.py"), why="unwrapping one turn off"),
+    Mutant("mapper_rate_P_sign", "control/angle_mapper.py",
+           "rate_P = d0 * rho - n0 * rho_dot", "rate_P = d0 * rho + n0 * rho_dot",
+           MAPPER_TESTS, why="α̇P,d sign of the ρ̇ term"),
+    Mutant("mapper_near_lock_rate_discontinuous", "control/angle_mapper.py",
+           "rate_D = cross / (rho * guard)", "rate_D = cross / (guard * guard)",
+           MAPPER_TESTS, True, "near-lock α̇D,d no longer continuous at ρ = guard"),
+    Mutant("mapper_locked_drops_present_alpha_D", "control/angle_mapper.py",
+           "alpha_D = alpha_now[0] + 0.0 * n1", "alpha_D = 0.0 * n1",
+           MAPPER_TESTS, why="at the lock αD,d = 0 instead of the present αD"),
+    Mutant("gimbal_guard_wrong_side", "control/gimbal_guard.py",
+           "(1.0 if _v(s) >= 0.0 else -1.0)", "(-1.0 if _v(s) >= 0.0 else 1.0)",
+           ("test_branches.py",), why="guard pushes toward the lock"),
+    Mutant("gimbal_guard_band_shifted", "control/gimbal_guard.py",
+           "depth = eta - (eta_max - width)", "depth = eta - (eta_max - 0.5 * width)",
+           ("test_branches.py",), why="guard band starts late"),
+    Mutant("gimbal_guard_barrier_floor_ignored", "control/gimbal_guard.py",
+           "psi = depth / (gap if _v(gap) > _BARRIER_FLOOR else _BARRIER_FLOOR)",
+           "psi = depth / max(_v(gap), 1e-9)",
+           ("test_branches.py",), why="guard unbounded at the limit"),
+    Mutant("setpoint_speed_limit_inverted", "control/task_space.py",
+           "if speed > max_speed:", "if speed < max_speed:",
+           TASK_TESTS, why="setpoint cruise limit applied when near"),
+    Mutant("trajectory_feedforward_dropped", "control/task_space.py",
+           "np.array([ax + kd * (vx - u) + kp * (px - x),",
+           "np.array([kd * (vx - u) + kp * (px - x),",
+           TASK_TESTS, why="eq. 19 without a_ref,x"),
+    Mutant("tilt_saturation_ignores_max_tilt", "control/tilt.py",
+           "if value_of(beta1) > max_tilt:", "if value_of(beta1) > 2.0 * max_tilt:",
+           ("test_tilt.py", "test_task_space.py"), why="tilt limit doubled"),
+    Mutant("servo_kd_uses_kp", "control/servo.py",
+           "return inertia * kp, inertia * kd", "return inertia * kp, inertia * kp",
+           ("test_actuator_controllers.py",), why="servo damping gain"),
+)
+
+
+def _copy_tree(destination: pathlib.Path) -> None:
+    for name in COPIED:
+        source = ROOT / name
+        if source.is_dir():
+            shutil.copytree(source, destination / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        elif source.exists():
+            shutil.copy2(source, destination / name)
+
+
+def _run_tests(tree: pathlib.Path, tests: tuple[str, ...]) -> tuple[bool, float, str]:
+    """``(passed, seconds, last line)`` of pytest on ``tests`` in ``tree``."""
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
+    command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+               *[f"tests/{t}" for t in tests]]
+    start = time.perf_counter()
+    try:
+        done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True,
+                              timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        return False, time.perf_counter() - start, f"timeout after {TIMEOUT_S} s"
+    lines = [line for line in done.stdout.splitlines() if line.strip()]
+    return done.returncode == 0, time.perf_counter() - start, (lines[-1] if lines else "")
+
+
+def _check_definitions(mutants) -> list[str]:
+    problems = []
+    names = [m.name for m in mutants]
+    if len(set(names)) != len(names):
+        problems.append("duplicate mutant names")
+    for mutant in mutants:
+        path = ROOT / PACKAGE / mutant.path
+        text = path.read_text()
+        count = text.count(mutant.old)
+        if count != 1:
+            problems.append(f"{mutant.name}: snippet found {count} times in {mutant.path}")
+            continue
+        try:
+            compile(text.replace(mutant.old, mutant.new), str(path), "exec")
+        except SyntaxError as error:
+            problems.append(f"{mutant.name}: mutated file does not compile: {error}")
+        for test in mutant.tests:
+            if not (ROOT / "tests" / test).exists():
+                problems.append(f"{mutant.name}: no test file tests/{test}")
+    return problems
+
+
+def run(mutants) -> list[tuple[Mutant, bool, float, str]]:
+    """Apply each mutant to a fresh copy, run its tests; return (mutant, caught, s, line)."""
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mutation_") as tmp:
+        tree = pathlib.Path(tmp) / "repo"
+        tree.mkdir()
+        _copy_tree(tree)
+        baseline_tests = tuple(sorted({t for m in mutants for t in m.tests}))
+        passed, seconds, line = _run_tests(tree, baseline_tests)
+        print(f"baseline (no mutant): {'pass' if passed else 'FAIL'} in {seconds:.0f} s "
+              f"({line})", flush=True)
+        if not passed:
+            raise SystemExit("the unmutated tests fail: fix them before checking mutants")
+        for mutant in mutants:
+            target = tree / PACKAGE / mutant.path
+            original = target.read_text()
+            target.write_text(original.replace(mutant.old, mutant.new))
+            try:
+                passed, seconds, line = _run_tests(tree, mutant.tests)
+            finally:
+                target.write_text(original)
+            caught = not passed
+            rows.append((mutant, caught, seconds, line))
+            print(f"{'caught  ' if caught else 'SURVIVED'} {mutant.name:45s} {seconds:5.0f} s  "
+                  f"{'[issue] ' if mutant.from_issue else ''}{line}", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--list", action="store_true", help="print the mutants and exit")
+    parser.add_argument("--only", nargs="*", help="names of the mutants to run")
+    args = parser.parse_args(argv)
+    mutants = MUTANTS if not args.only else tuple(m for m in MUTANTS if m.name in args.only)
+    if args.only and len(mutants) != len(args.only):
+        print(f"unknown mutant in {args.only}", file=sys.stderr)
+        return 2
+    problems = _check_definitions(mutants)
+    if problems:
+        print("\n".join(problems), file=sys.stderr)
+        return 2
+    if args.list:
+        for m in mutants:
+            print(f"{m.name:45s} {m.path:26s} {'[issue] ' if m.from_issue else ''}{m.why}")
+        return 0
+    rows = run(mutants)
+    issue = [caught for m, caught, _, _ in rows if m.from_issue]
+    own = [caught for m, caught, _, _ in rows if not m.from_issue]
+    survivors = [m.name for m, caught, _, _ in rows if not caught]
+    print(f"\nissue 19's mutants caught: {sum(issue)}/{len(issue)}; the others: "
+          f"{sum(own)}/{len(own)} ({100.0 * sum(own) / max(len(own), 1):.0f} %); "
+          f"total {sum(issue) + sum(own)}/{len(rows)}")
+    print("survivors: " + (", ".join(survivors) if survivors else "none"))
+    return 0 if not survivors else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
