@@ -87,9 +87,10 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("gravity_on_pendulum_halved", "reduced_equations.py",
            "mP * (bias_v[2] + model.gravity)", "mP * (bias_v[2] + 0.5 * model.gravity)",
            ("test_multibody_energy.py",), why="gravity load on the pendulum"),
-    Mutant("mass_matrix_DP_coupling_dropped", "reduced_equations.py",
-           "m_DP = mP * _dot(a1_rho, a2_rho)", "m_DP = 0.0 * _dot(a1_rho, a2_rho)",
-           ("test_multibody_energy.py",), why="spar-pendulum inertia coupling"),
+    # (Dropping m_DP's m_P term is an equivalent mutant: (a1 × ρ)·(a2 × ρ) = 0 since a2 ⟂ ρ.)
+    Mutant("mass_matrix_PP_wrong_moment", "reduced_equations.py",
+           "m_PP = IP[1] + mP * _dot(a2_rho, a2_rho)", "m_PP = IP[0] + mP * _dot(a2_rho, a2_rho)",
+           ("test_multibody_energy.py",), why="pendulum's moment about its joint axis"),
     Mutant("reduction_K_row_swapped", "reduced_equations.py",
            "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))",
            "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + E * m24))",
