@@ -111,8 +111,8 @@ class MultibodyReference:
     def joint_coulomb_torques(self) -> np.ndarray:
         """``(c_D tanh(α̇_D/ε), c_P tanh(α̇_P/ε))`` [N·m] at the context's joint rates."""
         p = self.params
-        rates = np.array([self.spar_joint.get_angular_rate(self.context),
-                          self.pendulum_joint.get_angular_rate(self.context)])
+        rates = np.array([self.robot.spar_joint.get_angular_rate(self.context),
+                          self.robot.pendulum_joint.get_angular_rate(self.context)])
         return np.array([p.spar_coulomb, p.pendulum_coulomb]) * np.tanh(
             rates / p.coulomb_smoothing)
 
@@ -123,8 +123,8 @@ class MultibodyReference:
         self.plant.CalcForceElementsContribution(self.context, forces)
         generalized = forces.mutable_generalized_forces()  # a view: edited in place
         coulomb = self.joint_coulomb_torques()
-        generalized[self.spar_joint.velocity_start()] += torque[0] - coulomb[0]
-        generalized[self.pendulum_joint.velocity_start()] += torque[1] - coulomb[1]
+        generalized[self.robot.spar_joint.velocity_start()] += torque[0] - coulomb[0]
+        generalized[self.robot.pendulum_joint.velocity_start()] += torque[1] - coulomb[1]
         return forces
 
     def reduced_forces(self, torque=(0.0, 0.0)) -> np.ndarray:
