@@ -14,7 +14,7 @@ from .control.tilt import tilt_acceleration, tilt_direction, tilt_for_accelerati
 from .dynamics import RobotModel, StateIndex
 from .paper_model import gamma_from_state, paper_accelerations, state_from_gamma
 from .params import RobotParams
-from .plant import NonFiniteStateError, SphericalRobotPlant
+from .plant import SphericalRobotPlant
 from .references import (
                          CircleReference,
                          ConstantVelocityReference,
@@ -29,11 +29,13 @@ from .scenarios import (
                          Scenario,
                          named_scenario,
 )
+from .validation import NonFiniteSignalError, NonFiniteStateError
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "RobotParams", "RobotModel", "StateIndex", "SphericalRobotPlant", "NonFiniteStateError",
+    "RobotParams", "RobotModel", "StateIndex", "SphericalRobotPlant", "NonFiniteSignalError",
+    "NonFiniteStateError",
     "paper_accelerations", "gamma_from_state", "state_from_gamma",
     "TaskSpaceController", "TaskSpaceConfig", "PendulumAngleMapper", "actuator_angles_for_tilt",
     "PflController", "PflConfig", "ServoController", "ServoConfig", "TorqueLimits",

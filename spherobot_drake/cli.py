@@ -199,7 +199,7 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     """
     from .closed_loop import simulate
     from .config import robot_params
-    from .plant import NonFiniteStateError
+    from .validation import NonFiniteSignalError
     label = label or config.scenario.name
     bar = ProgressBar(label)
     try:
@@ -207,7 +207,7 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
                           controller=config.controller, simulator_config=config.simulator,
                           log_period=config.log_period, progress=bar,
                           monitor=config.monitor, sensor=config.sensor)
-    except NonFiniteStateError as error:
+    except NonFiniteSignalError as error:
         raise RunFailed(f"{label}: the simulation diverged: {error}") from None
     except RuntimeError as error:  # Drake: step size too small, a failed monitor, ...
         raise RunFailed(f"{label}: the simulation failed: {' '.join(str(error).split())}") \

@@ -30,7 +30,7 @@ from .dynamics import RobotModel
 from .monitor import MonitorConfig, RunMonitor
 from .paper_model import gamma_from_state
 from .params import RobotParams
-from .plant import NonFiniteStateError, SphericalRobotPlant
+from .plant import SphericalRobotPlant
 from .references import (
     CircleReference,
     ConstantVelocityReference,
@@ -39,6 +39,7 @@ from .references import (
 )
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
+from .validation import NonFiniteSignalError
 
 __all__ = ["build_closed_loop", "connect_loop", "simulate", "SimulationResult",
            "default_simulator_config",
@@ -318,15 +319,15 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                                    scenario.initial.gamma, gamma_dot)
     run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
     simulator.set_monitor(run_monitor)
-    simulator.Initialize()
-    run_monitor.restart_clock()
     completed, message = True, ""
     try:
+        simulator.Initialize()
+        run_monitor.restart_clock()
         status = simulator.AdvanceTo(scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             completed, message = False, run_monitor.reason or status.FormatMessage()
-    except (NonFiniteStateError, RuntimeError) as error:
-        if not isinstance(error, NonFiniteStateError) and "non-finite" not in str(error):
+    except RuntimeError as error:  # a NonFiniteSignalError, or Drake's wrapping of one
+        if not isinstance(error, NonFiniteSignalError) and "non-finite" not in str(error):
             raise
         completed, message = False, str(error)
     result = _collect(diagram, simulator, params, scenario.name, completed, message)

@@ -23,9 +23,9 @@ from collections.abc import Callable
 import numpy as np
 from pydrake.systems.framework import EventStatus, System
 
-from .control.gains import require_positive_finite
 from .dynamics import StateIndex
-from .plant import STATE_NAMES, all_finite
+from .signals import STATE
+from .validation import all_finite, non_finite_entries, require_positive_finite
 
 __all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance"]
 
@@ -104,8 +104,8 @@ class RunMonitor:
         state = self.plant.GetMyContextFromRoot(root_context).get_continuous_state_vector()
         x = state.CopyToVector()
         if not all_finite(x):
-            bad = ", ".join(STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(x)))
-            return self._stop(f"non-finite plant state at t = {t:.4f} s ({bad})")
+            return self._stop(f"non-finite plant state at t = {t:.6g} s: "
+                              f"{non_finite_entries(x, STATE.labels)}")
         qw, qx, qy, qz = x[StateIndex.QUATERNION].tolist()
         norm_error = abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0)
         if norm_error > self.config.quaternion_norm_tolerance:

@@ -14,6 +14,8 @@ import math
 from collections.abc import Mapping, Sequence, Set
 from typing import Any
 
+from .validation import require, require_finite, to_float
+
 __all__ = ["RobotParams"]
 
 _INERTIA_FIELDS = ("shell_inertia", "spar_inertia", "pendulum_inertia")
@@ -153,26 +155,11 @@ def _as_plain_dict(params: RobotParams) -> dict[str, Any]:
 
 
 def _require(name: str, ok: bool, value: Any, allowed: str) -> None:
-    if not ok:
-        raise ValueError(f"RobotParams.{name} = {value!r} is invalid; allowed: {allowed}")
-
-
-def _to_float(value: Any) -> float | None:
-    """``float(value)`` for a real number; ``None`` for bools, strings and non-numbers."""
-    # float("0.2") and float(True) would succeed; numpy bools have dtype kind "b".
-    if isinstance(value, (bool, str, bytes)) or getattr(getattr(value, "dtype", None), "kind",
-                                                        None) == "b":
-        return None
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return None
+    require(ok, f"RobotParams.{name}", value, allowed)
 
 
 def _as_finite_float(name: str, value: Any) -> float:
-    number = _to_float(value)
-    _require(name, number is not None and math.isfinite(number), value, "a finite number")
-    return number
+    return require_finite(f"RobotParams.{name}", value)
 
 
 def _as_inertia(name: str, value: Any) -> tuple[float, float, float]:
@@ -182,7 +169,7 @@ def _as_inertia(name: str, value: Any) -> tuple[float, float, float]:
             value, Sequence) and not hasattr(value, "__len__"):
         _require(name, False, value, allowed)
     try:
-        moments = [_to_float(m) for m in value]
+        moments = [to_float(m) for m in value]
     except TypeError:  # e.g. a 0-d numpy array
         moments = []
     _require(name, len(moments) == 3 and None not in moments, value, allowed)

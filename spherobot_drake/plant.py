@@ -6,48 +6,25 @@ shell, no-slip constraint eliminated) and reports the paper's γ coordinates as 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
+from .scalar_types import SCALAR_TYPES
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
 from .terrain import Terrain
+from .validation import NonFiniteSignalError, NonFiniteStateError, all_finite, check_finite
 
+# NonFiniteStateError, SCALAR_TYPES, check_finite and all_finite are re-exported from their
+# own modules (validation.py, scalar_types.py) for the old import paths.
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
-           "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
+           "NonFiniteSignalError", "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets): ``signals.STATE``.
 STATE_NAMES = STATE.labels
-
-
-#: Scalar types of every templated block: float and AutoDiffXd (for ``Linearize``). Symbolic
-#: ``Expression`` is left out because the blocks branch on values (saturation, unwrapping).
-SCALAR_TYPES = [float, AutoDiffXd]
-
-
-class NonFiniteStateError(RuntimeError):
-    """The plant met a non-finite state or actuation; the simulation cannot go on."""
-
-
-def all_finite(values: np.ndarray) -> bool:
-    """Whether a float array holds no NaN or ±inf (fast for the short vectors of the loop)."""
-    # A sum of finite floats is finite unless it overflows; only then look at each entry.
-    return math.isfinite(sum(values.tolist())) or bool(np.isfinite(values).all())
-
-
-def check_finite(name: str, values: np.ndarray, time: float, labels=None) -> None:
-    """Raise :class:`NonFiniteStateError` if a float vector holds NaN or ±inf."""
-    if values.dtype == object or all_finite(values):
-        return
-    bad = np.flatnonzero(~np.isfinite(values))
-    where = ", ".join((labels[i] if labels else f"[{i}]") + f" = {values[i]}" for i in bad)
-    raise NonFiniteStateError(f"non-finite {name} at t = {time:.6g} s: {where}")
 
 
 @TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES)
@@ -79,8 +56,9 @@ def SphericalRobotPlant_(T):
                 ``paper_model.gamma_from_state``).
             All outputs depend on the state only (no direct feedthrough).
 
-        A non-finite state or actuation raises :class:`NonFiniteStateError` with the time and
-        the offending entries, so a simulation stops instead of producing NaN.
+        A non-finite state or actuation raises ``validation.NonFiniteSignalError`` (alias
+        ``NonFiniteStateError``) with the time and the offending entries, so a simulation stops
+        instead of producing NaN.
         """
 
         def _construct(self, params: RobotParams | None = None, terrain: Terrain | None = None,

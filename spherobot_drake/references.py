@@ -8,44 +8,27 @@ discrete state.
 
 from __future__ import annotations
 
-import math
-from typing import Any
-
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
-from .control.gains import require_positive_finite
 from .dynamics import STATE_SIZE, StateIndex
-from .plant import SCALAR_TYPES, check_finite
 from .scalar import scalar_math, value_of, values_of
+from .scalar_types import SCALAR_TYPES
+from .signals import REFERENCE, STATE
+from .validation import (
+    check_finite,
+    require_finite,
+    require_finite_vector,
+    require_positive_finite,
+)
 
 __all__ = ["ConstantVelocityReference", "ConstantVelocityReference_", "CircleReference",
            "CircleReference_", "TrajectoryReference", "TrajectoryReference_",
            "WaypointReference", "WaypointReference_", "REFERENCE_SIZE"]
 
-REFERENCE_SIZE = 6
-
-
-def _finite_vector(name: str, value: Any, size: int) -> tuple[float, ...]:
-    try:
-        vector = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers") from None
-    if vector.shape != (size,) or not np.all(np.isfinite(vector)):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
-    return tuple(float(v) for v in vector)
-
-
-def _finite(name: str, value: Any) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: a finite number") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: a finite number")
-    return number
+REFERENCE_SIZE = REFERENCE.size
 
 
 @TemplateSystem.define("ConstantVelocityReference_", T_list=SCALAR_TYPES)
@@ -70,10 +53,11 @@ def ConstantVelocityReference_(T):
         def _construct(self, velocity=(0.15, 0.15), start_position=(0.0, 0.0),
                        start_time: float = 0.0, converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
-            self.velocity = _finite_vector("ConstantVelocityReference.velocity", velocity, 2)
-            self.start_position = _finite_vector("ConstantVelocityReference.start_position",
-                                                 start_position, 2)
-            self.start_time = _finite("ConstantVelocityReference.start_time", start_time)
+            self.velocity = require_finite_vector("ConstantVelocityReference.velocity", velocity,
+                                                  2, flatten=True)
+            self.start_position = require_finite_vector(
+                "ConstantVelocityReference.start_position", start_position, 2, flatten=True)
+            self.start_time = require_finite("ConstantVelocityReference.start_time", start_time)
             self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc,
                                          prerequisites_of_calc={self.time_ticket()})
 
@@ -118,8 +102,8 @@ def CircleReference_(T):
             LeafSystem_[T].__init__(self, converter=converter)
             self.radius = require_positive_finite("CircleReference.radius", radius)
             self.frequency = require_positive_finite("CircleReference.frequency", frequency)
-            self.centre = _finite_vector("CircleReference.centre", centre, 2)
-            self.phase = _finite("CircleReference.phase", phase)
+            self.centre = require_finite_vector("CircleReference.centre", centre, 2, flatten=True)
+            self.phase = require_finite("CircleReference.phase", phase)
             self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc,
                                          prerequisites_of_calc={self.time_ticket()})
 
@@ -257,7 +241,8 @@ def WaypointReference_(T):
             if index >= len(self.waypoints) - 1:
                 return
             state = self.state_port.Eval(context)
-            check_finite("state input", values_of(state), value_of(context.get_time()))
+            check_finite("state input", values_of(state), value_of(context.get_time()),
+                         STATE.labels)
             offset = values_of(state[StateIndex.X:StateIndex.Y + 1]) - self.waypoints[index]
             if float(np.hypot(offset[0], offset[1])) <= self.tolerance:
                 current = context.get_discrete_state_vector().GetAtIndex(0)

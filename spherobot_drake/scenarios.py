@@ -21,12 +21,11 @@ import copy
 import dataclasses
 import functools
 
-import numpy as np
-
-from .control.gains import gains_for_latency, require_positive_finite
+from .control.gains import gains_for_latency
 from .control.pfl import PflConfig
 from .control.servo import ServoConfig
 from .control.task_space import TaskSpaceConfig
+from .validation import require_finite_vector, require_positive_finite
 from .yaml_loader import load_typed, package_data
 
 __all__ = ["Scenario", "CircleSpec", "InitialState", "ControllerConfig", "SCENARIO_NAMES",
@@ -148,20 +147,19 @@ class Scenario:
             raise ValueError(f"Scenario.reference = {self.reference!r} is unknown; allowed: "
                              f"{', '.join(REFERENCE_KINDS)}")
         require_positive_finite("Scenario.duration", self.duration)
-        _require_vector("Scenario.velocity", self.velocity, 2)
-        if not np.isfinite(self.velocity_start_time) or self.velocity_start_time < 0:
-            raise ValueError(f"Scenario.velocity_start_time = {self.velocity_start_time!r} is "
-                             "invalid; allowed: a finite number >= 0")
+        require_finite_vector("Scenario.velocity", self.velocity, 2)
+        require_positive_finite("Scenario.velocity_start_time", self.velocity_start_time,
+                                allow_zero=True)
         require_positive_finite("Scenario.circle.radius", self.circle.radius)
         require_positive_finite("Scenario.circle.frequency", self.circle.frequency)
-        _require_vector("Scenario.circle.centre", self.circle.centre, 2)
-        _require_vector("Scenario.circle.phase", [self.circle.phase], 1)
+        require_finite_vector("Scenario.circle.centre", self.circle.centre, 2)
+        require_finite_vector("Scenario.circle.phase", [self.circle.phase], 1)
         if self.reference == "waypoints":
             if len(self.waypoints) == 0:
                 raise ValueError("Scenario.waypoints is empty; reference 'waypoints' needs at "
                                  "least one (x, y) point [m]")
             for i, point in enumerate(self.waypoints):
-                _require_vector(f"Scenario.waypoints[{i}]", point, 2)
+                require_finite_vector(f"Scenario.waypoints[{i}]", point, 2)
         require_positive_finite("Scenario.waypoint_tolerance", self.waypoint_tolerance)
         for name in ("gamma", "gamma_dot"):
             value = getattr(self.initial, name)
@@ -169,17 +167,8 @@ class Scenario:
                 raise ValueError(f"Scenario.initial.{name} has {len(value)} entries; allowed: "
                                  "0 (default) or 7 [x, y, phi, theta, psi, alpha_D, alpha_P]")
             if value:
-                _require_vector(f"Scenario.initial.{name}", value, 7)
+                require_finite_vector(f"Scenario.initial.{name}", value, 7)
         return self
-
-
-def _require_vector(name: str, value, size: int) -> None:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers") from None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: {size} finite numbers")
 
 
 @dataclasses.dataclass

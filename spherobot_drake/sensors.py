@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from .control.gains import require_positive_finite
 from .dynamics import STATE_SIZE, StateIndex
 from .rotations import cross3
+from .validation import require_positive_finite
 
 __all__ = ["SensorConfig", "NoisySensor"]
 

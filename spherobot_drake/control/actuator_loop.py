@@ -6,8 +6,8 @@ import numpy as np
 
 from ..caching import declare_python_cache_entry
 from ..dynamics import StateIndex
-from ..plant import all_finite
-from .gains import require_positive_finite
+from ..signals import ALPHA_DESIRED, ALPHA_RATE_DESIRED, STATE
+from ..validation import check_finite, require_positive_finite
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
            "pd_command", "saturate_torque"]
@@ -45,11 +45,10 @@ def saturate_torque(torque, limits: np.ndarray):
     return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
 
 
-def check_finite_inputs(name: str, values, time: float) -> None:
-    """Raise ``ValueError`` naming the input port if a float input holds NaN or ±inf."""
-    values = np.asarray(values)
-    if values.dtype != object and not all_finite(values):
-        raise ValueError(f"non-finite input '{name}' at t = {time:.6g} s: {values.tolist()}")
+def check_finite_inputs(name: str, values, time: float, labels=None) -> None:
+    """Raise ``validation.NonFiniteSignalError`` naming the input port ``name`` (and the
+    entries, ``labels``) if a float input holds NaN or ±inf."""
+    check_finite(f"{name} input", values, time, labels)
 
 
 def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
@@ -73,8 +72,10 @@ def pd_command(system, context):
     alpha_desired = system.alpha_desired_port.Eval(context)
     alpha_rate = system.alpha_rate_port.Eval(context)
     state = system.state_port.Eval(context)
-    check_finite_inputs("alpha_desired", alpha_desired, context.get_time())
-    check_finite_inputs("alpha_rate_desired", alpha_rate, context.get_time())
+    time = context.get_time()
+    check_finite_inputs("alpha_desired", alpha_desired, time, ALPHA_DESIRED.labels)
+    check_finite_inputs("alpha_rate_desired", alpha_rate, time, ALPHA_RATE_DESIRED.labels)
+    check_finite_inputs("state", state, time, STATE.labels)
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
     x = state.tolist()

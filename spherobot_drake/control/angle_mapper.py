@@ -23,10 +23,10 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from .. import signals
 from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, StateIndex
-from ..plant import SCALAR_TYPES, check_finite
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from ..scalar import scalar_math, value_of, values_of
-from .gains import require_positive_finite
+from ..scalar_types import SCALAR_TYPES
+from ..validation import check_finite, require_positive_finite
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",

@@ -6,22 +6,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from ..validation import require_positive_finite
+
+# require_positive_finite lives in validation.py; re-exported here for the old import path.
 __all__ = ["second_order_gains", "require_positive_finite", "LatencyGains", "loop_latency",
            "crossover_per_natural_frequency", "gains_for_latency",
            "NOMINAL_STAGE2_FREQUENCY", "NOMINAL_STAGE1_FREQUENCY", "DEFAULT_SEPARATION"]
-
-
-def require_positive_finite(name: str, value: float, *, allow_zero: bool = False) -> float:
-    """``float(value)``, or ``ValueError`` naming ``name`` if it is not finite and > 0 (>= 0)."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: a finite number") from None
-    ok = math.isfinite(number) and (number >= 0.0 if allow_zero else number > 0.0)
-    if not ok:
-        raise ValueError(f"{name} = {value!r} is invalid; allowed: a finite number "
-                         f"{'>= 0' if allow_zero else '> 0'}")
-    return number
 
 
 def second_order_gains(damping_ratio: float, natural_frequency: float) -> tuple[float, float]:

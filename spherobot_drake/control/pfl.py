@@ -14,7 +14,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import pfl_torque, shared_model
 from ..params import RobotParams
-from ..plant import SCALAR_TYPES
+from ..scalar_types import SCALAR_TYPES
 from .actuator_loop import (
     TorqueLimits,
     declare_actuation_outputs,

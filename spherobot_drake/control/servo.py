@@ -9,14 +9,15 @@ import dataclasses
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..plant import SCALAR_TYPES
+from ..scalar_types import SCALAR_TYPES
+from ..validation import require_positive_finite
 from .actuator_loop import (
     TorqueLimits,
     declare_actuation_outputs,
     declare_actuator_loop_ports,
     pd_command,
 )
-from .gains import require_positive_finite, second_order_gains
+from .gains import second_order_gains
 
 __all__ = ["ServoConfig", "ServoController", "ServoController_"]
 

@@ -17,9 +17,10 @@ from .. import signals
 from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
-from ..plant import SCALAR_TYPES, check_finite
 from ..scalar import value_of, values_of
-from .gains import require_positive_finite, second_order_gains
+from ..scalar_types import SCALAR_TYPES
+from ..validation import check_finite, require_positive_finite
+from .gains import second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
 from .tilt import planar_magnitude, tilt_from_vector, tilt_vector_for_acceleration
 

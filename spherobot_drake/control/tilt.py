@@ -14,7 +14,6 @@ Every function accepts floats and Drake ``AutoDiffXd`` scalars (elementary funct
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -22,6 +21,7 @@ import numpy as np
 from ..params import RobotParams
 from ..rotations import wrap_to_pi
 from ..scalar import scalar_math, value_of
+from ..validation import require_finite
 
 __all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_direction",
            "tilt_vector_for_acceleration", "tilt_vector", "tilt_from_vector",
@@ -103,8 +103,7 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
     r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
     inertia = params.shell_inertia[0] + params.total_mass * r * r
     a_value = value_of(accel)
-    if not math.isfinite(a_value):
-        raise ValueError(f"accel = {a_value!r} is invalid; allowed: a finite number")
+    require_finite("accel", a_value)
     if a_value <= 0.0:
         return TiltSolution(0.0 * accel, False)
     ops = scalar_math(accel)
