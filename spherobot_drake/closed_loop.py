@@ -141,7 +141,7 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     blocks = {
         "reference": reference,
         "task_space": task_space or TaskSpaceController(controller.task_space, params),
-        "angle_mapper": angle_mapper or PendulumAngleMapper(),
+        "angle_mapper": angle_mapper or PendulumAngleMapper(config=controller.angle_mapper),
         "actuator_controller": actuator_controller or make_actuator_controller(params,
                                                                                controller),
     }
@@ -173,15 +173,18 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
     """Wire the loop's ports (all systems already added to ``builder``): ``state`` (an output
     port, the plant's or a sensor's) to every block with a ``state`` input, reference →
     task space → mapper (``tilt_vector``) → stage 2 (``alpha_desired``,
-    ``alpha_rate_desired``) → plant (``actuation``)."""
+    ``alpha_rate_desired`` and, where both blocks have it, ``alpha_acceleration_desired``)
+    → plant (``actuation``)."""
     for system in (reference, task_space, angle_mapper, actuator_controller):
         if system.HasInputPort("state"):
             builder.Connect(state, system.GetInputPort("state"))
     builder.Connect(reference.GetOutputPort("reference"), task_space.GetInputPort("reference"))
     builder.Connect(task_space.GetOutputPort("tilt_vector"),
                     angle_mapper.GetInputPort("tilt_vector"))
-    for port in ("alpha_desired", "alpha_rate_desired"):
-        builder.Connect(angle_mapper.GetOutputPort(port), actuator_controller.GetInputPort(port))
+    for port in ("alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"):
+        if angle_mapper.HasOutputPort(port) and actuator_controller.HasInputPort(port):
+            builder.Connect(angle_mapper.GetOutputPort(port),
+                            actuator_controller.GetInputPort(port))
     builder.Connect(actuator_controller.GetOutputPort("actuation"),
                     plant.GetInputPort("actuation"))
 
@@ -196,6 +199,9 @@ class SimulationResult:
         [m/s²]; alpha_desired (N, 2) [rad]; torque (N, 2) [N·m]; p_ref, v_ref, a_ref (N, 2).
         torque_demanded (N, 2) [N·m]: stage 2's torque before saturation (None if the block
         has no ``actuation_demanded`` output).
+        pointing_error (N,) [rad]: the angle mapper's pointing error (angle between the
+        pendulum axis its α_d gives and the desired one; zero in the paper mode; None if the
+        mapper has no such output).
     ``completed`` is False when the run stopped early; ``message`` then says why.
     ``saturation``: seconds each limit was active (:func:`saturation_report`).
     ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
@@ -214,6 +220,7 @@ class SimulationResult:
     v_ref: np.ndarray
     a_ref: np.ndarray
     torque_demanded: np.ndarray | None = None
+    pointing_error: np.ndarray | None = None
     completed: bool = True
     message: str = ""
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -381,7 +388,9 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
         alpha_desired=_aligned(logs["alpha_desired"], t, 2),
         torque=_aligned(logs["torque"], t, 2),
         torque_demanded=(_aligned(logs["torque_demanded"], t, 2)
-                         if "torque_demanded" in logs else None), p_ref=reference[:, 0:2],
+                         if "torque_demanded" in logs else None),
+        pointing_error=(_aligned(logs["pointing_error"], t, 1)[:, 0]
+                        if "pointing_error" in logs else None), p_ref=reference[:, 0:2],
         v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
         message=message, statistics=statistics)
 

@@ -23,6 +23,7 @@ import functools
 
 from .control.gains import gains_for_latency
 from .control.pfl import PflConfig
+from .control.pointing import AngleMapperConfig
 from .control.servo import ServoConfig
 from .control.task_space import TaskSpaceConfig
 from .validation import require_finite_vector, require_positive_finite
@@ -66,6 +67,7 @@ class ControllerConfig:
 
     Fields:
         task_space: stage 1 (its ``mode`` is set from the scenario's reference when empty).
+        angle_mapper: the β → α stage (``"robust"`` by default, ``"paper"`` for eq. 27–28).
         stage2: ``"pfl"`` (exact partial feedback linearisation) or ``"servo"`` (PD).
         pfl, servo: the two stage-2 configurations.
         model_scale: the PFL block's model is the plant's parameters with every mass and
@@ -74,6 +76,7 @@ class ControllerConfig:
 
     task_space: TaskSpaceConfig = dataclasses.field(
         default_factory=lambda: TaskSpaceConfig(mode=""))
+    angle_mapper: AngleMapperConfig = dataclasses.field(default_factory=AngleMapperConfig)
     stage2: str = "pfl"
     pfl: PflConfig = dataclasses.field(default_factory=PflConfig)
     servo: ServoConfig = dataclasses.field(default_factory=ServoConfig)

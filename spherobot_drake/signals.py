@@ -24,7 +24,7 @@ import dataclasses
 
 __all__ = ["Entry", "Signal", "TIME", "STATE", "GAMMA", "GAMMA_DOT", "REFERENCE", "TILT",
            "TILT_VECTOR", "ACCELERATION_DESIRED", "ALPHA_DESIRED", "ALPHA_RATE_DESIRED",
-           "ACTUATION", "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "LOGGED", "SIGNALS",
+           "ALPHA_ACCELERATION_DESIRED", "POINTING_ERROR", "ANGLE_MAPPER_STATE", "ACTUATION", "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "LOGGED", "SIGNALS",
            "signal"]
 
 
@@ -158,6 +158,25 @@ ALPHA_RATE_DESIRED = Signal(
     _entries(("alpha_D_dot_desired", "rad/s"), ("alpha_P_dot_desired", "rad/s")),
     "desired actuator rates (α̇_D,d, α̇_P,d)")
 
+#: Desired actuator accelerations; robust angle mapper output, fed forward by stage 2 (PFL).
+ALPHA_ACCELERATION_DESIRED = Signal(
+    "alpha_acceleration_desired",
+    _entries(("alpha_D_ddot_desired", "rad/s^2"), ("alpha_P_ddot_desired", "rad/s^2")),
+    "desired actuator accelerations (α̈_D,d, α̈_P,d), the robust mapper's state derivative")
+
+#: The angle mapper's pointing error: the angle between the pendulum axis its α_d gives and
+#: the desired one (zero in the paper mode).
+POINTING_ERROR = Signal("pointing_error", _entries(("pointing_error", "rad"),),
+                        "angle between the pendulum axis of α_d and the desired axis",
+                        source=("angle_mapper", "pointing_error"))
+
+#: The robust angle mapper's continuous state (α_d, α̇_d).
+ANGLE_MAPPER_STATE = Signal(
+    "angle_mapper_state",
+    _entries(("alpha_D_d", "rad"), ("alpha_P_d", "rad"), ("alpha_D_d_dot", "rad/s"),
+             ("alpha_P_d_dot", "rad/s")),
+    "the robust angle mapper's state: desired actuator angles and rates")
+
 #: Motor torques after saturation; stage-2 output ``actuation``, plant input, logged as
 #: ``torque``.
 ACTUATION = Signal("torque", _entries(("tau_D", "N*m"), ("tau_P", "N*m")),
@@ -180,12 +199,13 @@ TASK_SPACE_STATE = Signal(
 #: Every signal, by name.
 SIGNALS: dict[str, Signal] = {s.name: s for s in (
     TIME, STATE, GAMMA, GAMMA_DOT, REFERENCE, TILT, TILT_VECTOR, ACCELERATION_DESIRED,
-    ALPHA_DESIRED, ALPHA_RATE_DESIRED, ACTUATION, ACTUATION_DEMANDED, TASK_SPACE_STATE)}
+    ALPHA_DESIRED, ALPHA_RATE_DESIRED, ALPHA_ACCELERATION_DESIRED, POINTING_ERROR,
+    ANGLE_MAPPER_STATE, ACTUATION, ACTUATION_DEMANDED, TASK_SPACE_STATE)}
 
 #: The logged signals, in logging order: name -> (subsystem, output port).
 LOGGED: dict[str, tuple[str, str]] = {
     s.name: s.source for s in (STATE, REFERENCE, TILT, ACCELERATION_DESIRED, ALPHA_DESIRED,
-                               ACTUATION, ACTUATION_DEMANDED)}
+                               POINTING_ERROR, ACTUATION, ACTUATION_DEMANDED)}
 
 
 def signal(name: str) -> Signal:

@@ -59,12 +59,15 @@ def test_zero_and_norm_modes_explained():
 # --- closed loop -----------------------------------------------------------------------
 def test_closed_loop_rest_is_equilibrium_and_outer_loop_present():
     model = analysis.linearize_closed_loop(controller=_controller())
-    assert model.is_equilibrium and model.A.shape == (15, 15) and model.B.shape == (15, 6)
+    # 13 plant states, the integrator ξ (2) and the robust mapper's (α_d, α̇_d) (4).
+    assert model.is_equilibrium and model.A.shape == (19, 19) and model.B.shape == (19, 6)
     ev = model.eigenvalues
     assert np.all(ev.real < 1e-9)
-    outer = [v for v in ev if 1.0 < -v.real < 3.0 and abs(v.imag) < 1e-9 and
+    outer = [v for v in ev if 1.0 < -v.real < 4.0 and abs(v.imag) < 1e-9 and
              abs(v + 2.0) > 1e-6]
-    assert len(outer) == 4   # two axes × I-P second order, near the designed −2
+    # Two axes × I-P second order, designed double pole at −2, split by the inner loops'
+    # finite bandwidth (measured −1.53, −1.58, −3.33, −3.63).
+    assert len(outer) == 4
     # Drake's AutoDiff Linearize (the Cartesian tilt vector is smooth through zero demand)
     # agrees with central differences of the same diagram.
     assert "Linearize" in model.method
@@ -86,7 +89,7 @@ def test_analysis_diagram_matches_build_closed_loop():
     context = diagram.CreateDefaultContext()
     context.SetTime(1.0)
     x0 = context.get_continuous_state_vector().CopyToVector()
-    x0[-1] = 0.01   # nonzero ξ_y: a_d != 0, so AutoDiff is valid
+    x0[14] = 0.01   # nonzero ξ_y (after the plant's 13 and ξ_x): a_d != 0, AutoDiff valid
     context.SetContinuousState(x0)
     reference = diagram.GetSubsystemByName("reference")
     u0 = reference.get_output_port().Eval(reference.GetMyContextFromRoot(context))

@@ -150,12 +150,12 @@ def fixed_context(system, tilt, state):
 
 
 def test_block_ports_and_values():
-    mapper = PendulumAngleMapper()
+    mapper = PendulumAngleMapper(mode="paper")
     assert [mapper.get_input_port(i).get_name() for i in range(2)] == ["tilt_vector", "state"]
     assert [mapper.get_input_port(i).size() for i in range(2)] == [2, 13]
-    assert [mapper.get_output_port(i).get_name() for i in range(2)] == [
-        "alpha_desired", "alpha_rate_desired"]
-    assert [mapper.get_output_port(i).size() for i in range(2)] == [2, 2]
+    assert [mapper.get_output_port(i).get_name() for i in range(4)] == [
+        "alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired", "pointing_error"]
+    assert [mapper.get_output_port(i).size() for i in range(4)] == [2, 2, 2, 1]
     assert mapper.num_continuous_states() == 0 and mapper.HasAnyDirectFeedthrough()
     R_IS = random_rotation(RNG)
     omega, alpha_now = np.array([0.5, -0.2, 0.1]), np.array([12.0, -0.3])
@@ -168,7 +168,7 @@ def test_block_ports_and_values():
 
 
 def test_block_zero_tilt_upright_is_zero():
-    mapper = PendulumAngleMapper()
+    mapper = PendulumAngleMapper(mode="paper")
     context = fixed_context(mapper, [0.0, -np.pi / 2], state_vector(np.eye(3), np.zeros(3),
                                                                     np.zeros(2)))
     np.testing.assert_allclose(mapper.GetOutputPort("alpha_desired").Eval(context), 0.0,
@@ -176,7 +176,7 @@ def test_block_zero_tilt_upright_is_zero():
 
 
 def test_block_autodiff_agrees_and_differentiates():
-    mapper = PendulumAngleMapper(gimbal_lock_guard=2e-3)
+    mapper = PendulumAngleMapper(gimbal_lock_guard=2e-3, mode="paper")
     mapper_ad = mapper.ToAutoDiffXd()
     assert mapper_ad.gimbal_lock_guard == 2e-3
     R_IS = random_rotation(RNG)
@@ -220,7 +220,7 @@ def test_tilt_vector_axis_equals_the_polar_one_and_is_smooth_at_zero():
 
 
 def test_block_rejects_nan_and_bad_guard():
-    mapper = PendulumAngleMapper()
+    mapper = PendulumAngleMapper(mode="paper")
     context = fixed_context(mapper, [np.nan, 0.0], state_vector(np.eye(3), np.zeros(3),
                                                                 np.zeros(2)))
     with pytest.raises(NonFiniteStateError, match="tilt"):
@@ -237,7 +237,7 @@ def test_block_rejects_nan_and_bad_guard():
 
 def test_block_in_a_diagram_converts():
     builder = DiagramBuilder()
-    mapper = builder.AddNamedSystem("mapper", PendulumAngleMapper())
+    mapper = builder.AddNamedSystem("mapper", PendulumAngleMapper(mode="paper"))
     tilt = builder.AddSystem(ConstantVectorSource(tilt_vector(0.2, 0.1)))
     state = builder.AddSystem(ConstantVectorSource(state_vector(np.eye(3), np.zeros(3),
                                                                 np.zeros(2))))

@@ -124,7 +124,7 @@ def test_closed_loop_converts_to_autodiff():
                                     task_space=TaskSpaceConfig(mode="velocity")),
                                 with_loggers=False)
     diagram_ad = diagram.ToAutoDiffXd()
-    assert diagram_ad.num_continuous_states() == 13 + 2
+    assert diagram_ad.num_continuous_states() == 13 + 2 + 4  # plant, ξ, mapper (α_d, α̇_d)
 
 
 def test_bad_scenarios_are_clear_errors():

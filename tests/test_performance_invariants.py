@@ -78,7 +78,7 @@ def test_autodiff_bypasses_the_cache_and_matches_float():
 
 
 def test_angle_mapper_outputs_follow_changed_inputs():
-    mapper = PendulumAngleMapper()
+    mapper = PendulumAngleMapper(mode="paper")
     context = mapper.CreateDefaultContext()
     states = _states(3, seed=3)
     results = []
@@ -88,7 +88,7 @@ def test_angle_mapper_outputs_follow_changed_inputs():
         results.append((mapper.GetOutputPort("alpha_desired").Eval(context),
                         mapper.GetOutputPort("alpha_rate_desired").Eval(context)))
     for state, (alpha, rate) in zip(states, results):
-        fresh = PendulumAngleMapper()
+        fresh = PendulumAngleMapper(mode="paper")
         c = fresh.CreateDefaultContext()
         fresh.GetInputPort("state").FixValue(c, state)
         fresh.GetInputPort("tilt_vector").FixValue(c, np.array([0.3, 0.5]))

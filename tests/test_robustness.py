@@ -85,8 +85,10 @@ def test_infeasible_commands_saturate_and_finish(scenario):
         assert np.all(np.isfinite(getattr(result, name))), name
     assert result.saturation["tilt"] > 0.2
     assert np.max(result.beta[:, 0]) == pytest.approx(0.5, abs=1e-12)
-    assert max(result.saturation["tau_D"], result.saturation["tau_P"]) > 0.0
-    assert np.max(np.abs(result.torque)) <= 5.0
+    # The robust mapper's rate and acceleration limits keep stage 2's demand inside the
+    # 5 N·m limits even here (the paper mode's exact inverse saturated them).
+    assert max(result.saturation["tau_D"], result.saturation["tau_P"]) == 0.0
+    assert np.max(result.peak_torque_demanded) < 5.0
 
 
 @pytest.mark.parametrize("scale", [0.8, 1.2])
@@ -151,7 +153,7 @@ def test_diagram_with_guard_still_converts_to_autodiff():
                                 controller=ControllerConfig(task_space=TaskSpaceConfig(
                                     mode="velocity", gimbal_guard_gain=0.5)),
                                 with_loggers=False)
-    assert diagram.ToAutoDiffXd().num_continuous_states() == 15
+    assert diagram.ToAutoDiffXd().num_continuous_states() == 19  # plant 13, ξ 2, mapper 4
 
 
 NOISY = SensorConfig(position_noise=0.002, orientation_noise=0.005, shell_rate_noise=0.01,

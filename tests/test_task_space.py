@@ -272,7 +272,7 @@ def test_stage_one_diagram_builds_and_converts():
     controller = builder.AddNamedSystem("task_space",
                                         TaskSpaceController(
                                             TaskSpaceConfig(natural_frequency=1.0), PARAMS))
-    mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper())
+    mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper(mode="paper"))
     builder.Connect(reference.GetOutputPort("reference"), controller.GetInputPort("reference"))
     builder.Connect(controller.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
     builder.ExportInput(controller.GetInputPort("state"), "state")

@@ -15,6 +15,7 @@ from pydrake.systems.primitives import (
     LogVectorOutput,
 )
 
+from .. import signals
 from ..closed_loop import make_actuator_controller
 from ..control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
 from ..control.task_space import TaskSpaceController
@@ -61,15 +62,17 @@ def make_analysis_closed_loop(params: RobotParams | None = None,
     plant = builder.AddNamedSystem("plant", SphericalRobotPlant(params))
     stage1 = builder.AddNamedSystem("task_space",
                                     TaskSpaceController(controller.task_space, params))
-    mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper())
+    mapper = builder.AddNamedSystem("angle_mapper",
+                                    PendulumAngleMapper(config=controller.angle_mapper))
     stage2 = builder.AddNamedSystem("actuator_controller",
                                     make_actuator_controller(params, controller))
     state = plant.GetOutputPort("state")
     for system in (stage1, mapper, stage2):
         builder.Connect(state, system.GetInputPort("state"))
     builder.Connect(stage1.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
-    for port in ("alpha_desired", "alpha_rate_desired"):
-        builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
+    for port in ("alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"):
+        if stage2.HasInputPort(port):
+            builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
     builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
     builder.ExportInput(stage1.GetInputPort("reference"), "reference")
     builder.ExportOutput(state, "state")
@@ -111,6 +114,9 @@ def _controller_state_names(controller: ControllerConfig) -> tuple[str, ...]:
     if config.mode != "velocity":
         return ()
     return TASK_SPACE_STATE_NAMES[:4 if config.velocity_derivative_gain > 0.0 else 2]
+
+
+_MAPPER_STATE_NAMES = signals.ANGLE_MAPPER_STATE.labels
 
 
 def _rest_state() -> np.ndarray:
@@ -275,6 +281,11 @@ def linearize_closed_loop(params: RobotParams | None = None,
         raise ValueError(f"operating_point = {operating_point!r} is invalid; allowed: "
                          "'rest', 'tilt'")
     x0 = np.concatenate([plant_state, np.zeros(len(extra))])
+    if controller.angle_mapper.mode == "robust":
+        # The mapper's state (α_d, α̇_d) sits on the plant's (α, α̇): zero pointing error.
+        extra = extra + _MAPPER_STATE_NAMES
+        x0 = np.concatenate([x0, plant_state[StateIndex.ALPHA],
+                             plant_state[StateIndex.ALPHA_DOT]])
     if jacobian == "auto":
         jacobian = "autodiff"
     model = _linearize(diagram, x0, reference, jacobian=jacobian,

@@ -67,8 +67,12 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
 
 
 def pd_command(system, context):
-    """``(Kp (α_d − α) + Kd (α̇_d − α̇), state)`` (eq. 33) from the ports of
-    :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``."""
+    """``(Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d], state)`` (eq. 33) from the ports of
+    :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``.
+
+    If ``system.alpha_acceleration_port`` exists and is connected (or fixed), its value
+    ``α̈_d`` [rad/s²] is added: ``u = α̈_d + Kd ė + Kp e``, so that ``α̈ = u`` gives the error
+    dynamics ``ë + Kd ė + Kp e = 0`` exactly (not merely for a constant ``α_d``)."""
     alpha_desired = system.alpha_desired_port.Eval(context)
     alpha_rate = system.alpha_rate_port.Eval(context)
     state = system.state_port.Eval(context)
@@ -82,5 +86,10 @@ def pd_command(system, context):
     alpha_D, alpha_P = x[StateIndex.ALPHA]
     alpha_D_dot, alpha_P_dot = x[StateIndex.ALPHA_DOT]
     kp, kd = system.kp, system.kd
-    return np.array([kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot),
-                     kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)]), state
+    command_D = kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot)
+    command_P = kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)
+    feedforward = getattr(system, "alpha_acceleration_port", None)
+    if feedforward is not None and feedforward.HasValue(context):
+        accel_D, accel_P = feedforward.Eval(context).tolist()
+        command_D, command_P = command_D + accel_D, command_P + accel_P
+    return np.array([command_D, command_P]), state

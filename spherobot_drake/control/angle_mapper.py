@@ -13,6 +13,7 @@ the third column ``n = R e_z = R_ISᵀ z_d`` (the pendulum axis seen from the sh
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -26,16 +27,17 @@ from ..dynamics import STATE_SIZE, StateIndex
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from ..scalar import scalar_math, value_of, values_of
 from ..scalar_types import SCALAR_TYPES
-from ..validation import check_finite, require_positive_finite
+from ..validation import check_finite
+from .pointing import AngleMapperConfig, pointing_law
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
-           "PendulumAngleMapper_", "GIMBAL_LOCK_GUARD"]
+           "PendulumAngleMapper_", "GIMBAL_LOCK_GUARD", "AngleMapperConfig"]
 
-#: Default floor on ``ρ = sqrt(n_y² + n_z²) = |cos αP|`` in the rate formulas [-]. Below it
+#: Default floor on ``ρ = sqrt(n_y² + n_z²) = |cos αP|`` in the paper mode's rates [-]. Below it
 #: (within 0.057° of the gimbal lock ``αP = ±π/2``) ``α̇D,d = (n_y ṅ_z − n_z ṅ_y)/(ρ·guard)``
 #: instead of ``/ρ²``, so ``|α̇D,d| <= |ṅ| / guard`` stays finite (continuous at ρ = guard).
-GIMBAL_LOCK_GUARD = 1e-3
+GIMBAL_LOCK_GUARD = AngleMapperConfig.gimbal_lock_guard
 
 #: ``ρ`` below which the mechanism counts as exactly at the gimbal lock [-] (round-off level):
 #: αD is then undefined and ``αD,d`` holds the present αD.
@@ -150,57 +152,107 @@ def PendulumAngleMapper_(T):
     """Templated angle mapper; use :data:`PendulumAngleMapper` for ``float``."""
 
     class Impl(LeafSystem_[T]):
-        """Desired tilt -> desired actuator angles and rates (paper eq. 20–28).
+        """Desired tilt -> desired actuator angles, rates and accelerations (eq. 20–28).
+
+        Two modes (``AngleMapperConfig.mode``):
+
+        - ``"robust"`` (default): the singularity-robust law of ``pointing.py`` (damped least
+          squares, closed-loop inverse kinematics). Continuous state ``(α_d, α̇_d)`` (4),
+          set from the plant's ``(α, α̇)`` by an initialisation event (``Simulator.Initialize``;
+          α̇_d clipped to the rate limit). Guarantees: ``|α̇_d,i| <= rate_limit``,
+          ``|α̈_d,i| <= acceleration_limit``; the pointing error (angle between the pendulum
+          axis that α_d gives and the desired one) is an output, not bounded a priori.
+          ``alpha_desired`` and ``alpha_rate_desired`` depend on the state only (no direct
+          feedthrough); ``alpha_acceleration_desired`` is the state's own derivative, so a
+          stage 2 that feeds it forward (PFL: ``u = α̈_d + Kd ė + Kp e``) makes the actuator
+          error obey exactly its designed poles.
+        - ``"paper"``: the paper's exact extraction, stateless (eq. 27–28,
+          :func:`actuator_angles_for_axis`); ``alpha_acceleration_desired`` and
+          ``pointing_error`` are zero. Its αD rate grows like ``1/|cos αP|`` near the keyhole.
 
         Ports:
             input ``tilt_vector`` (2): the tilt ``t = β1 (−sin β2, cos β2)`` [rad], frame I
-                (``tilt.tilt_vector``; ``R_IP,d = Rz(β2) Rx(β1)``, eq. 20, β2 in the convention
-                of ``tilt.tilt_direction``). Cartesian rather than polar so the map is smooth
-                through zero tilt (AutoDiff ``Linearize`` at rest).
-            input ``state`` (13): plant state (``dynamics.StateIndex``); uses ``R_IS`` (from
-                the quaternion), ``ω_S`` [rad/s] in I and the present ``(αD, αP)``.
-            output ``alpha_desired`` (2): ``(αD,d, αP,d)`` [rad], on the branch nearest the
-                present actuator angles (continuous-rotation joints, MODEL.md).
-            output ``alpha_rate_desired`` (2): ``(α̇D,d, α̇P,d)`` [rad/s] for a fixed tilt,
-                finite near the gimbal lock ``αP = ±π/2`` (``ρ`` floored at ``gimbal_lock_guard``).
-            Both outputs are direct feedthrough (no state).
+                (``tilt.tilt_vector``; ``R_IP,d = Rz(β2) Rx(β1)``, eq. 20).
+            input ``state`` (13): plant state (``dynamics.StateIndex``); uses ``R_IS``, ``ω_S``
+                [rad/s] in I and the present ``(αD, αP)`` (and ``α̇`` at initialisation).
+            output ``alpha_desired`` (2): ``(αD,d, αP,d)`` [rad] (continuous-rotation joints).
+            output ``alpha_rate_desired`` (2): ``(α̇D,d, α̇P,d)`` [rad/s].
+            output ``alpha_acceleration_desired`` (2): ``(α̈D,d, α̈P,d)`` [rad/s²].
+            output ``pointing_error`` (1): angle [rad] between ``n(α_d)`` and ``n_d``.
 
         Args:
-            gimbal_lock_guard: floor on ``ρ = |cos αP,d|`` in the rate formulas [-], in (0, 1).
+            config: an :class:`~spherobot_drake.control.pointing.AngleMapperConfig`.
+            gimbal_lock_guard: shortcut for ``config.gimbal_lock_guard`` (paper mode).
 
         A non-finite input raises ``plant.NonFiniteStateError``.
         """
 
-        def _construct(self, gimbal_lock_guard: float = GIMBAL_LOCK_GUARD,
+        def _construct(self, gimbal_lock_guard: float | None = None, *,
+                       config: AngleMapperConfig | None = None, mode: str | None = None,
                        converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
-            guard = require_positive_finite("PendulumAngleMapper.gimbal_lock_guard",
-                                            gimbal_lock_guard)
-            if guard >= 1.0:
-                raise ValueError(f"PendulumAngleMapper.gimbal_lock_guard = {guard!r} is "
-                                 "invalid; allowed: 0 < gimbal_lock_guard < 1")
-            self.gimbal_lock_guard = guard
+            config = dataclasses.replace(config) if config is not None else AngleMapperConfig()
+            if gimbal_lock_guard is not None:
+                config.gimbal_lock_guard = gimbal_lock_guard
+            if mode is not None:
+                config.mode = mode
+            self.config = _validated(config)
+            self.mode = self.config.mode
+            self.gimbal_lock_guard = self.config.gimbal_lock_guard
             self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-            # Both outputs come from one computation, which Drake caches per context.
+            # The outputs share one computation, which Drake caches per context.
             self.mapping_cache = declare_python_cache_entry(self, "actuator angles and rates",
                                                             self._calc_mapping)
-            self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
-            self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
+            if self.mode == "robust":
+                self.DeclareContinuousState(4)
+                state_only = {self.all_state_ticket()}
+                self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_state_alpha,
+                                             prerequisites_of_calc=state_only)
+                self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_state_rate,
+                                             prerequisites_of_calc=state_only)
+                self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
+            else:
+                self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
+                self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
+            self.DeclareVectorOutputPort("alpha_acceleration_desired", 2,
+                                         self._calc_alpha_acceleration)
+            self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
 
         def _construct_copy(self, other, converter=None) -> None:
-            Impl._construct(self, other.gimbal_lock_guard, converter=converter)
+            Impl._construct(self, config=other.config, converter=converter)
 
-        def _calc_mapping(self, context, value) -> None:
+        def _inputs(self, context):
             tilt = self.tilt_port.Eval(context)
             state = self.state_port.Eval(context)
             time = value_of(context.get_time())
             check_finite("tilt_vector input", values_of(tilt), time, signals.TILT_VECTOR.labels)
             check_finite("state input", values_of(state), time, signals.STATE.labels)
-            x = state.tolist()
-            value.set_value(_angles_for_axis(
-                rotation_rows(x[StateIndex.QUATERNION]), x[StateIndex.OMEGA],
-                _axis_from_tilt(*tilt.tolist()), x[StateIndex.ALPHA], self.gimbal_lock_guard))
+            return tilt.tolist(), state.tolist()
+
+        def _calc_mapping(self, context, value) -> None:
+            tilt, x = self._inputs(context)
+            R_IS = rotation_rows(x[StateIndex.QUATERNION])
+            z_d = _axis_from_tilt(*tilt)
+            if self.mode == "paper":
+                value.set_value(_angles_for_axis(R_IS, x[StateIndex.OMEGA], z_d,
+                                                 x[StateIndex.ALPHA], self.gimbal_lock_guard))
+                return
+            xc = context.get_continuous_state_vector().CopyToVector().tolist()
+            value.set_value(pointing_law(R_IS, x[StateIndex.OMEGA], z_d, xc[0:2], xc[2:4],
+                                         self.config))
+
+        def _initialise(self, context, state) -> None:
+            x = self.state_port.Eval(context).tolist()
+            limit = self.config.rate_limit
+            rates = [min(max(rate, -limit), limit) for rate in x[StateIndex.ALPHA_DOT]]
+            state.get_mutable_continuous_state().SetFromVector(x[StateIndex.ALPHA] + rates)
+
+        def _calc_state_alpha(self, context, output) -> None:
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[0:2])
+
+        def _calc_state_rate(self, context, output) -> None:
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[2:4])
 
         def _calc_alpha(self, context, output) -> None:
             output.SetFromVector(self.mapping_cache.Eval(context)[0])
@@ -208,8 +260,39 @@ def PendulumAngleMapper_(T):
         def _calc_alpha_rate(self, context, output) -> None:
             output.SetFromVector(self.mapping_cache.Eval(context)[1])
 
+        def _calc_alpha_acceleration(self, context, output) -> None:
+            if self.mode == "paper":
+                output.SetFromVector(np.zeros(2))
+                return
+            output.SetFromVector(np.array(self.mapping_cache.Eval(context).alpha_acceleration))
+
+        def _calc_pointing_error(self, context, output) -> None:
+            if self.mode == "paper":
+                output.SetFromVector(np.zeros(1))
+                return
+            output.SetFromVector(np.array([self.mapping_cache.Eval(context).pointing_error]))
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            if self.mode == "paper":
+                return
+            xc = context.get_continuous_state_vector().CopyToVector()
+            law = self.mapping_cache.Eval(context)
+            derivatives.get_mutable_vector().SetFromVector(
+                np.array([xc[2], xc[3], *law.alpha_acceleration]))
+
     return Impl
 
 
-PendulumAngleMapper = PendulumAngleMapper_[None]
+def _validated(config: AngleMapperConfig) -> AngleMapperConfig:
+    try:
+        return config.validate()
+    except ValueError as error:
+        # Keep the historical name of the paper mode's guard in the message.
+        if "gimbal_lock_guard" in str(error):
+            raise ValueError(str(error).replace("AngleMapperConfig.gimbal_lock_guard",
+                                                "PendulumAngleMapper.gimbal_lock_guard")
+                             ) from None
+        raise
 
+
+PendulumAngleMapper = PendulumAngleMapper_[None]

@@ -52,14 +52,17 @@ def PflController_(T):
     class Impl(LeafSystem_[T]):
         """Partial feedback linearisation of the actuator angles (eq. 29–33, exact form).
 
-        ``u = Kp2 (α_d − α) + Kd2 (α̇_d − α̇)`` (eq. 33), then the torques that give ``α̈ = u``
-        for the block's own model (``params``, which may differ from the plant's to study
-        mismatch): ``τ = M21 ω̇_S + M22 u − f2`` with ``ω̇_S = M11⁻¹ (f1 − M12 u)``, clipped to
-        the torque limits.
+        ``u = α̈_d + Kp2 (α_d − α) + Kd2 (α̇_d − α̇)`` (eq. 33 plus the feed-forward of the
+        desired acceleration, which the paper's constant-α_d law lacks), then the torques
+        that give ``α̈ = u`` for the block's own model (``params``, which may differ from the
+        plant's to study mismatch): ``τ = M21 ω̇_S + M22 u − f2`` with
+        ``ω̇_S = M11⁻¹ (f1 − M12 u)``, clipped to the torque limits.
 
         Ports:
             input ``alpha_desired`` (2): (α_D,d, α_P,d) [rad], on the actuators' branch.
             input ``alpha_rate_desired`` (2): their rates [rad/s].
+            input ``alpha_acceleration_desired`` (2): their accelerations [rad/s²], optional
+                (unconnected: zero, the paper's eq. 33).
             input ``state`` (13): the plant state.
             output ``actuation`` (2): (τ_D, τ_P) [N·m], saturated.
             output ``actuation_demanded`` (2): the same before saturation [N·m].
@@ -76,6 +79,8 @@ def PflController_(T):
             self.limits = self.config.torque_limits.as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
+            self.alpha_acceleration_port = self.DeclareVectorInputPort(
+                "alpha_acceleration_desired", 2)
             declare_actuation_outputs(self, self._demanded, self.limits)
             self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
 

@@ -1,0 +1,195 @@
+"""Singularity-robust pointing of the pendulum (the β → α stage through the keyhole).
+
+Pure Python/numpy (no Drake): the numerical core of the ``"robust"`` mode of
+``angle_mapper.PendulumAngleMapper``, on floats and AutoDiffXd alike.
+
+Kinematics (shell frame S). The pendulum axis for actuator angles ``α = (αD, αP)`` is
+
+    n(α) = Rx(αD) Ry(αP) e_z = (sin αP, −sin αD cos αP, cos αD cos αP)
+
+(the mass hangs along ``−n``; eq. 26 with the virtual angle dropped). Its Jacobian has two
+**orthogonal** columns,
+
+    ∂n/∂αD = (0, −cos αD cos αP, −sin αD cos αP)      (length |cos αP|)
+    ∂n/∂αP = (cos αP, sin αD sin αP, −cos αD sin αP)  (length 1),
+
+so ``JᵀJ = diag(cos² αP, 1)``: the joint axes are the singular directions and
+``σ = |cos αP|`` is the smallest singular value, zero at the keyhole ``αP = ±π/2``
+(MODEL.md, "Gimbal lock of the mechanism").
+
+Law (closed-loop inverse kinematics with damped least squares, second order). The mapper holds
+``α_d`` and ``α̇_d`` as its own continuous state. With the target ``n_d = R_ISᵀ z_d`` (eq. 24–25)
+and its rate for a fixed tilt ``ṅ_d = −R_ISᵀ (ω_S × z_d)``:
+
+    w      = ṅ_d + K_e (n_d − n(α_d))                          (CLIK: feed-forward + error)
+    α̇_ref  = ( c_D·w / (cos² αP + λ²),  c_P·w )               (DLS; c_D, c_P the columns)
+    λ²     = λ0² (1 − (cos αP / σ0)²)²  for |cos αP| < σ0, else 0   (damping only near it)
+    α̇_ref ← clip(α̇_ref, ±rate_limit)
+    α̈_d    = clip(K_v (α̇_ref − α̇_d), ±acceleration_limit)
+
+Away from the keyhole (``|cos αP| >= σ0``) this is the exact inverse, so ``n(α_d)`` follows
+``n_d`` as the paper's eq. 27–28 would (the error obeys ``ë + K_v ė + K_v K_e e = n̈_d`` to
+first order: critically damped or overdamped for ``K_v >= 4 K_e``). Near it the αD rate is
+damped: ``|c_D·w| / (σ² + λ²) <= |w| σ/(σ² + λ²)``, at most ``|w| / (2 λ0 sqrt(1 − ...))`` —
+and clipped — so instead of slewing αD by π at ``ω⊥/σ`` the mechanism passes with αD nearly
+still while αP passes ``π/2`` (the second joint solution ``(αD + π, π − αP)`` is reached
+continuously: the azimuth–elevation mount's zenith pass), at the price of a pointing error
+(angle between ``n(α_d)`` and ``n_d``) of about the miss distance of the pass, which the
+``K_e`` term removes once ``σ`` grows again. ``α_d`` is a continuous state: no branch
+selection and no 2π jumps are needed.
+
+Guarantees (for the state started inside the limits, e.g. from the plant's α̇):
+    ``|α̈_d,i| <= acceleration_limit`` always (a clip);
+    ``|α̇_d,i| <= rate_limit`` always: ``α̇_ref`` is clipped to ±rate_limit and ``α̈_d`` has the
+    sign of ``α̇_ref − α̇_d``, so the box ``|α̇_d,i| <= rate_limit`` is invariant;
+    the pointing error is *not* bounded a priori: it is an output to be logged (measured
+    through keyhole passes in ``benchmarks/random_drives.py``).
+"""
+
+import dataclasses
+import math
+from typing import Any
+
+from ..scalar import scalar_math, value_of
+from ..validation import require_positive_finite
+
+__all__ = ["AngleMapperConfig", "MAPPER_MODES", "pendulum_axis_in_shell", "pointing_law",
+           "PointingLaw"]
+
+
+#: Modes of the β → α stage: the singularity-robust law (default) and the paper's exact
+#: extraction (eq. 27–28), kept for reproduction.
+MAPPER_MODES = ("robust", "paper")
+
+#: Default floor on ``ρ = |cos αP,d|`` in the paper mode's rate formulas [-]
+#: (``angle_mapper.GIMBAL_LOCK_GUARD``).
+_PAPER_GUARD = 1e-3
+
+
+# No `from __future__ import annotations` in this module: yaml_load_typed needs real types.
+@dataclasses.dataclass
+class AngleMapperConfig:
+    """Settings of ``angle_mapper.PendulumAngleMapper`` (loadable with ``yaml_load_typed``).
+
+    Fields:
+        mode: ``"robust"`` (default: the law of this module, α_d held as a state) or
+            ``"paper"`` (the exact, stateless extraction of eq. 27–28 with its rate formulas).
+        error_gain: K_e [1/s], > 0: rate at which a pointing error is removed.
+        rate_gain: K_v [1/s], > 0: bandwidth of α̇_d following α̇_ref; ``K_v >= 4 K_e`` keeps
+            the pointing loop critically damped or overdamped.
+        damping_threshold: σ0 [-] in (0, 1): damping acts only where ``|cos αP,d| < σ0``.
+        damping: λ0 [-], > 0: the largest damping (at ``cos αP,d = 0``).
+        rate_limit: largest |α̇_d| per joint [rad/s], > 0.
+        acceleration_limit: largest |α̈_d| per joint [rad/s²], > 0.
+        gimbal_lock_guard: paper mode only: floor on ``|cos αP,d|`` in its rate formulas [-],
+            in (0, 1).
+
+    Defaults: K_e = 12 1/s and K_v = 80 1/s put the pointing loop's poles at about −14 and
+    −66 1/s (several times the stage-1 bandwidth of 2 rad/s, below stage 2's 50 rad/s);
+    σ0 = 0.25 (the last 14.5° before the keyhole), λ0 = 0.1; rate limit 12 rad/s (rolling at
+    1 m/s on a 0.1 m shell needs 10), acceleration limit 150 rad/s².
+    """
+
+    mode: str = "robust"
+    error_gain: float = 15.0
+    rate_gain: float = 200.0
+    damping_threshold: float = 0.25
+    damping: float = 0.1
+    rate_limit: float = 12.0
+    acceleration_limit: float = 150.0
+    gimbal_lock_guard: float = _PAPER_GUARD
+
+    def validate(self) -> "AngleMapperConfig":
+        """Raise ``ValueError`` naming the first invalid field; return ``self``."""
+        if self.mode not in MAPPER_MODES:
+            raise ValueError(f"AngleMapperConfig.mode = {self.mode!r} is invalid; allowed: "
+                             f"one of {MAPPER_MODES}")
+        for name in ("error_gain", "rate_gain", "damping", "rate_limit", "acceleration_limit"):
+            require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
+        for name in ("damping_threshold", "gimbal_lock_guard"):
+            value = require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
+            if value >= 1.0:
+                raise ValueError(f"AngleMapperConfig.{name} = {value!r} is invalid; "
+                                 f"allowed: 0 < {name} < 1")
+        return self
+
+
+@dataclasses.dataclass
+class PointingLaw:
+    """One evaluation of :func:`pointing_law` (Python scalars, float or AutoDiffXd).
+
+    Fields: alpha_acceleration (α̈_D,d, α̈_P,d) [rad/s²]; alpha_rate_reference α̇_ref [rad/s];
+    pointing_error: angle between ``n(α_d)`` and ``n_d`` [rad] (float); singular_value:
+    ``|cos αP,d|`` [-] (float).
+    """
+
+    alpha_acceleration: tuple
+    alpha_rate_reference: tuple
+    pointing_error: float
+    singular_value: float
+
+
+def pendulum_axis_in_shell(alpha_D: Any, alpha_P: Any) -> tuple:
+    """``n(α) = (sin αP, −sin αD cos αP, cos αD cos αP)``: the pendulum axis in S (eq. 26)."""
+    ops = scalar_math(alpha_D + alpha_P)
+    sD, cD, sP, cP = ops.sin(alpha_D), ops.cos(alpha_D), ops.sin(alpha_P), ops.cos(alpha_P)
+    return (sP, -sD * cP, cD * cP)
+
+
+def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
+                 config: AngleMapperConfig) -> PointingLaw:
+    """The law of the module docstring.
+
+    Args:
+        R_IS: shell orientation as 3 rows (shell → inertial).
+        omega_S: shell angular velocity [rad/s], frame I.
+        z_d: desired pendulum axis in I (unit; eq. 20).
+        alpha_desired, alpha_rate_desired: the mapper's state ``α_d`` [rad], ``α̇_d`` [rad/s].
+        config: a validated :class:`AngleMapperConfig`.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R_IS
+    z0, z1, z2 = z_d
+    w0, w1, w2 = omega_S
+    # n_d = R_ISᵀ z_d and ṅ_d = −R_ISᵀ (ω_S × z_d).
+    n0 = r00 * z0 + r10 * z1 + r20 * z2
+    n1 = r01 * z0 + r11 * z1 + r21 * z2
+    n2 = r02 * z0 + r12 * z1 + r22 * z2
+    c0, c1, c2 = w1 * z2 - w2 * z1, w2 * z0 - w0 * z2, w0 * z1 - w1 * z0
+    d0 = -(r00 * c0 + r10 * c1 + r20 * c2)
+    d1 = -(r01 * c0 + r11 * c1 + r21 * c2)
+    d2 = -(r02 * c0 + r12 * c1 + r22 * c2)
+    alpha_D, alpha_P = alpha_desired
+    ops = scalar_math(alpha_D + alpha_P)
+    sD, cD, sP, cP = ops.sin(alpha_D), ops.cos(alpha_D), ops.sin(alpha_P), ops.cos(alpha_P)
+    m0, m1, m2 = sP, -sD * cP, cD * cP          # n(α_d)
+    k = config.error_gain
+    v0, v1, v2 = d0 + k * (n0 - m0), d1 + k * (n1 - m1), d2 + k * (n2 - m2)
+    sigma = abs(value_of(cP))
+    sigma0 = config.damping_threshold
+    if sigma < sigma0:
+        ratio = cP / sigma0
+        taper = 1.0 - ratio * ratio
+        damping_squared = config.damping * config.damping * taper * taper
+    else:
+        damping_squared = 0.0
+    rate_D = (-cD * cP * v1 - sD * cP * v2) / (cP * cP + damping_squared)
+    rate_P = cP * v0 + sD * sP * v1 - cD * sP * v2
+    limit = config.rate_limit
+    rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)
+    kv, a_limit = config.rate_gain, config.acceleration_limit
+    rate_now_D, rate_now_P = alpha_rate_desired
+    accel = (_clip(kv * (rate_D - rate_now_D), a_limit), _clip(kv * (rate_P - rate_now_P),
+                                                               a_limit))
+    cross = math.sqrt(value_of((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
+                             + (m0 * n1 - m1 * n0) ** 2))
+    error = math.atan2(cross, value_of(m0 * n0 + m1 * n1 + m2 * n2))
+    return PointingLaw(accel, (rate_D, rate_P), error, sigma)
+
+
+def _clip(x: Any, limit: float) -> Any:
+    value = value_of(x)
+    if value > limit:
+        return 0.0 * x + limit
+    if value < -limit:
+        return 0.0 * x - limit
+    return x
