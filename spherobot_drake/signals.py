@@ -12,10 +12,10 @@ and the analysis all read their names from here (in the spirit of Drake's
 * which block and port each logged signal comes from (:data:`LOGGED`, the loggers of
   ``closed_loop.build_closed_loop`` and the arrays of ``SimulationResult``).
 
-One spelling of units throughout: ``m``, ``m/s``, ``m/s^2``, ``rad``, ``rad/s``, ``N*m``,
-``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV header). Frames: positions,
-velocities, accelerations and the tilt vector in the inertial frame I; ``omega_*`` is the
-shell's angular velocity expressed in I (README, "Conventions").
+One spelling of units throughout: ``m``, ``m/s``, ``m/s^2``, ``rad``, ``rad/s``,
+``rad/s^2``, ``N*m``, ``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV
+header). Frames: positions, velocities, accelerations and the tilt vector in the inertial
+frame I; ``omega_*`` is the shell's angular velocity expressed in I (README, "Conventions").
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import dataclasses
 
 __all__ = ["Entry", "Signal", "TIME", "STATE", "GAMMA", "GAMMA_DOT", "REFERENCE", "TILT",
            "TILT_VECTOR", "ACCELERATION_DESIRED", "ALPHA_DESIRED", "ALPHA_RATE_DESIRED",
-           "ALPHA_ACCELERATION_DESIRED", "POINTING_ERROR", "ANGLE_MAPPER_STATE", "ACTUATION", "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "LOGGED", "SIGNALS",
-           "signal"]
+           "ALPHA_ACCELERATION_DESIRED", "POINTING_ERROR", "ANGLE_MAPPER_STATE", "ACTUATION",
+           "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "LOGGED", "SIGNALS", "signal"]
 
 
 @dataclasses.dataclass(frozen=True)

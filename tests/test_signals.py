@@ -64,12 +64,13 @@ def test_analysis_names_and_logged_signals():
         "beta": ("task_space", "tilt"),
         "acceleration_desired": ("task_space", "acceleration_desired"),
         "alpha_desired": ("angle_mapper", "alpha_desired"),
+        "pointing_error": ("angle_mapper", "pointing_error"),
         "torque": ("actuator_controller", "actuation"),
         "torque_demanded": ("actuator_controller", "actuation_demanded")}
 
 
 def test_one_unit_spelling_and_clear_lookup_errors():
-    allowed = {"", "s", "m", "m/s", "m/s^2", "rad", "rad/s", "N*m"}
+    allowed = {"", "s", "m", "m/s", "m/s^2", "rad", "rad/s", "rad/s^2", "N*m"}
     units = {e.unit for s in signals.SIGNALS.values() for e in s.entries}
     assert units <= allowed, units - allowed
     assert signals.signal("torque").labels == ("tau_D [N*m]", "tau_P [N*m]")
