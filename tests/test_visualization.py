@@ -7,10 +7,8 @@ Kept short (a few seconds of the circle scenario); Chromium is used only where i
 from __future__ import annotations
 
 import base64
-import dataclasses
 import pathlib
 import re
-import types
 import urllib.request
 
 import matplotlib.image
@@ -21,6 +19,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
+from spherobot_drake.config import RobotParamsYaml, RunConfig
 from spherobot_drake.dynamics import STATE_SIZE, RobotModel, StateIndex
 from spherobot_drake.visualization import (
     ROOT_PATH,
@@ -243,19 +242,19 @@ def test_bad_arguments_and_disabled_meshcat(monkeypatch, tmp_path):
 
 
 def test_run_config_objects_give_simulate_options():
-    @dataclasses.dataclass
-    class RobotYaml:  # the shape of the CLI's RunConfig.robot: RobotParams' fields
-        radius: float = 0.25
-
     simulator = SimulatorConfig()
-    config = types.SimpleNamespace(robot=RobotYaml(), controller=None, simulator=simulator,
-                                   scenario="ignored", log_period=0.5)
+    config = RunConfig(robot=RobotParamsYaml(radius=0.25), simulator=simulator, log_period=0.5)
     options = _simulate_options(config)
-    assert set(options) == {"params", "simulator_config"}
-    assert options["params"].radius == 0.25 and options["simulator_config"] is simulator
+    assert set(options) == {"params", "controller", "simulator_config", "monitor"}
+    assert options["params"] == RobotParams(radius=0.25)
+    assert options["simulator_config"] is simulator
+    assert options["controller"] is config.controller and options["monitor"] is config.monitor
     assert _simulate_options({"params": RobotParams()})["params"] == RobotParams()
     with pytest.raises(ValueError, match="radius"):
-        _simulate_options({"robot": {"radius": -1.0}})
+        _simulate_options(RunConfig(robot=RobotParamsYaml(radius=-1.0)))
+    # One form each: simulate's own keywords, or a RunConfig (no third, "robot as a mapping").
+    with pytest.raises(ValueError, match=r"unknown keys \['robot'\]"):
+        _simulate_options({"robot": {"radius": 0.25}})
 
 
 CHROMIUM = find_chromium()
