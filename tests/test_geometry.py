@@ -8,6 +8,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from test_visualization import _expected_poses, _random_state
 
 from spherobot_drake import RobotParams
 from spherobot_drake.dynamics import STATE_SIZE, StateIndex
@@ -18,13 +19,8 @@ from spherobot_drake.meshcat_view import (
     add_meshcat_view,
     start_meshcat,
 )
-from tests.test_visualization import _expected_poses, _random_state
 
 PARAMS = RobotParams(radius=0.3, pendulum_offset=0.1)
-
-
-def _state(rng) -> np.ndarray:
-    return _random_state(rng)
 
 
 def _diagram(state: np.ndarray, *, meshcat=None, with_multibody: bool = False):
@@ -49,7 +45,7 @@ def _diagram(state: np.ndarray, *, meshcat=None, with_multibody: bool = False):
 def test_scene_graph_poses_follow_the_state(with_multibody):
     rng = np.random.default_rng(18)
     for _ in range(5):
-        state = _state(rng)
+        state = _random_state(rng)
         diagram, scene_graph, geometry = _diagram(state, with_multibody=with_multibody)
         context = diagram.CreateDefaultContext()
         query = scene_graph.get_query_output_port().Eval(
