@@ -234,7 +234,7 @@ def test_autodiff_plant_matches_float_plant():
         delta[i] = step
         numeric[:, i] = (state_derivatives(model, state + delta, tau)
                          - state_derivatives(model, state - delta, tau)) / (2 * step)
-    np.testing.assert_allclose(jacobian, numeric, atol=2e-6 * max(1, np.abs(numeric).max()))
+    np.testing.assert_allclose(jacobian, numeric, atol=1e-8 * max(1, np.abs(numeric).max()))
 
 
 def test_ports_have_no_direct_feedthrough_and_named_sizes():
