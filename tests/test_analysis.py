@@ -1,5 +1,6 @@
 """Tests of spherobot_drake.analysis: designed poles, step metrics, nonlinear vs linear steps."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -177,3 +178,21 @@ def test_nonlinear_alpha_step_matches_linear_model():
     formula = response.metrics_formula
     assert response.metrics_nonlinear.overshoot == pytest.approx(formula.overshoot, abs=1e-3)
     assert response.metrics_nonlinear.rise_time == pytest.approx(formula.rise_time, rel=1e-3)
+
+
+def test_report_states_the_attitude_loop_damping_it_measures():
+    """The report's sentence on the full loop's fast poles is computed from the model it
+    describes (issue 19: no fixed "ζ about 0.23–0.30")."""
+    from spherobot_drake.analysis.report import attitude_loop_note, attitude_loop_poles
+    controller = _controller()
+    model = analysis.linearize_closed_loop(RobotParams(), controller, operating_point="rest")
+    poles = attitude_loop_poles(model, controller.pfl)
+    assert poles.size >= 2 and np.all(np.abs(poles) >= 25.0)
+    zeta = -poles.real / np.abs(poles)
+    note = attitude_loop_note(model, controller.pfl)
+    assert f"zeta = {zeta.min():.2f}-{zeta.max():.2f}" in note
+    assert f"|s| = {np.abs(poles).min():.3g}-{np.abs(poles).max():.3g} rad/s" in note
+    # A model with exactly the designed double pole reads as "close to the design".
+    designed = dataclasses.replace(model, modes=[
+        dataclasses.replace(model.modes[0], eigenvalue=complex(-50.0, 0.0))] * 4)
+    assert "close to the design" in attitude_loop_note(designed, controller.pfl)

@@ -159,12 +159,7 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
               "sees the outer loop here (the polar pair (beta1, beta2) has no derivative at "
               "a_d = 0).", ""]
     lines += _mode_table(rest) + [""]
-    lines += ["Note: in the full loop the 'alpha loop' is not the designed one. The angle mapper "
-              "makes alpha_d follow the shell's orientation (it holds the pendulum's absolute "
-              "attitude), and the velocity feedback (Kp = 2 zeta wn on v, which the shell's "
-              "reaction to the pendulum's acceleration moves at the fast time scale) feeds "
-              "back into alpha_d: the pendulum-attitude loop ends near |s| = 51 rad/s with "
-              "zeta about 0.23-0.30 instead of the designed critically damped -50.", ""]
+    lines += [attitude_loop_note(rest, pfl), ""]
     lines += ["## Closed loop with a tilt commanded (not an equilibrium)", "",
               tilt.description + ". " + tilt.method + f"; |f0| = "
               f"{np.linalg.norm(tilt.f0):.4g} (the acceleration).", ""]
@@ -206,6 +201,34 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
     text = "\n".join(lines)
     (out_dir / "analysis_report.md").write_text(text)
     return text
+
+
+def attitude_loop_poles(model: LinearModel, pfl: PflConfig) -> np.ndarray:
+    """The closed loop's fast poles [1/s]: those with ``|s| >= ωn2 / 2``, the
+    pendulum-attitude (actuator) loop's, whose design is ``ζ2, ωn2`` (``pfl``)."""
+    eigenvalues = model.eigenvalues
+    return eigenvalues[np.abs(eigenvalues) >= 0.5 * pfl.natural_frequency]
+
+
+def attitude_loop_note(model: LinearModel, pfl: PflConfig) -> str:
+    """The report's sentence on the full loop's pendulum-attitude poles, computed from
+    ``model``: their ``|s|`` and damping ratios ``ζ = −Re s / |s|`` against the design."""
+    poles = attitude_loop_poles(model, pfl)
+    if poles.size == 0:
+        return (f"The full loop has no pole with |s| >= {0.5 * pfl.natural_frequency:g} "
+                "rad/s (the designed pendulum-attitude loop is not visible).")
+    magnitude, zeta = np.abs(poles), -poles.real / np.abs(poles)
+    found = (f"the pendulum-attitude poles (|s| >= wn2/2) are at |s| = "
+             f"{magnitude.min():.3g}-{magnitude.max():.3g} rad/s with zeta = "
+             f"{zeta.min():.2f}-{zeta.max():.2f}, against the designed zeta2 = "
+             f"{pfl.damping_ratio:g}, wn2 = {pfl.natural_frequency:g} rad/s")
+    if zeta.min() >= 0.7 * pfl.damping_ratio:
+        return f"In the full loop {found}: close to the design."
+    return ("Note: in the full loop the 'alpha loop' is not the designed one: " + found
+            + ". The angle mapper makes alpha_d follow the shell's orientation (it holds the "
+            "pendulum's absolute attitude), and the velocity feedback (which the shell's "
+            "reaction to the pendulum's acceleration moves at the fast time scale) feeds back "
+            "into alpha_d.")
 
 
 def _designed_pole_errors(model: LinearModel, designed: np.ndarray) -> list[float]:
