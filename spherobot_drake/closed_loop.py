@@ -25,6 +25,7 @@ from . import signals
 from .control.angle_mapper import PendulumAngleMapper
 from .control.pfl import PflController
 from .control.servo import ServoController
+from .control.state_predictor import StatePredictor
 from .control.task_space import TaskSpaceController
 from .dynamics import RobotModel
 from .monitor import MonitorConfig, RunMonitor
@@ -111,7 +112,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       controller: ControllerConfig | None = None, log_period: float = 0.02,
                       with_loggers: bool = True,
                       add_systems: Callable[[DiagramBuilder, System], None] | None = None,
-                      sensor: System | None = None) -> Diagram:
+                      sensor: System | None = None,
+                      state_predictor: System | None = None) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -129,6 +131,11 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         sensor: a measurement block (input ``state``, output ``measured_state``, e.g.
             :class:`~spherobot_drake.sensors.NoisySensor`) between the plant and every block
             that reads the state; loggers keep the true state. Subsystem name ``sensor``.
+        state_predictor: a block between the sensor and the controllers (inputs
+            ``measured_state``, ``actuation``; output ``predicted_state``, e.g.
+            :class:`~spherobot_drake.control.state_predictor.StatePredictor`), fed the
+            torques applied to the plant. Needs ``sensor``. Subsystem name
+            ``state_predictor``.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -152,6 +159,14 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         builder.AddNamedSystem("sensor", sensor)
         builder.Connect(state, sensor.GetInputPort("state"))
         state = sensor.GetOutputPort("measured_state")
+    if state_predictor is not None:
+        if sensor is None:
+            raise ValueError("build_closed_loop: state_predictor needs a sensor")
+        builder.AddNamedSystem("state_predictor", state_predictor)
+        builder.Connect(state, state_predictor.GetInputPort("measured_state"))
+        builder.Connect(blocks["actuator_controller"].GetOutputPort("actuation"),
+                        state_predictor.GetInputPort("actuation"))
+        state = state_predictor.GetOutputPort("predicted_state")
     connect_loop(builder, plant, state, **blocks)
     if with_loggers:
         systems = {"plant": plant, **blocks}
@@ -278,7 +293,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              monitor: MonitorConfig | None = None,
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
              realtime_rate: float = 0.0,
-             sensor: SensorConfig | None = None) -> SimulationResult:
+             sensor: SensorConfig | None = None,
+             predict_state: bool | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -299,7 +315,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         add_systems: extra blocks for the diagram (see :func:`build_closed_loop`).
         realtime_rate: pace the run against the wall clock (0: as fast as possible).
         sensor: sampling, noise and delay of the state the controllers see (None: they read
-            the true state); see :class:`~spherobot_drake.sensors.SensorConfig`.
+            the true state); see :class:`~spherobot_drake.sensors.SensorConfig`. With a
+            sensor and no ``controller``, the gains come from the latency rule
+            (:meth:`ControllerConfig.for_latency`, README "Latency").
+        predict_state: put a :class:`~spherobot_drake.control.state_predictor.StatePredictor`
+            (the controllers' model) between the sensor and the controllers. None: only when
+            the sensor has a delay.
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -310,11 +331,25 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if trajectory is not None and scenario.reference != "trajectory":
         raise ValueError(f"a trajectory was given but Scenario.reference = "
                          f"{scenario.reference!r}; set reference='trajectory'")
+    if predict_state is None:
+        predict_state = sensor is not None and sensor.validate().delay > 0.0
+    if predict_state and sensor is None:
+        raise ValueError("simulate: predict_state=True needs a sensor (SensorConfig)")
+    if controller is None and sensor is not None:
+        sensor.validate()
+        controller = ControllerConfig.for_latency(sensor.sample_period, sensor.delay,
+                                                  predicted=predict_state)
     controller = _controller_for(scenario, controller)
+    predictor = None
+    if predict_state:
+        model = params if controller.model_scale == 1.0 else params.scaled(
+            controller.model_scale)
+        predictor = StatePredictor(model, sensor.sample_period, sensor.delay)
     diagram = build_closed_loop(params, reference=make_reference(scenario, trajectory),
                                 controller=controller, log_period=log_period,
                                 add_systems=add_systems,
-                                sensor=NoisySensor(sensor) if sensor is not None else None)
+                                sensor=NoisySensor(sensor) if sensor is not None else None,
+                                state_predictor=predictor)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
     simulator.set_target_realtime_rate(realtime_rate)

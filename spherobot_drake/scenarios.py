@@ -92,7 +92,7 @@ class ControllerConfig:
         θ = delay + sample_period/2 [s]) sets the PFL's ωn₂ and the task-space ωn₁ (kept
         5× slower), never above ``base``'s own values; the servo's ωn is capped the same way.
         ``max_stage2_frequency`` [rad/s] adds another bound on ωn₂ (e.g. from the torque
-        limits). ``predicted``: a state predictor compensates the delay (θ = 0).
+        limits). ``predicted``: a state predictor compensates the delay (θ = sample_period/2).
         """
         config = dataclasses.replace(base) if base is not None else cls()
         stage2_max = config.pfl.natural_frequency

@@ -58,8 +58,10 @@ def test_rule_numbers_and_bounds():
     assert gains_for_latency(0.01, 0.01, max_stage2_frequency=12.0).stage2_natural_frequency \
         == 12.0
     predicted = gains_for_latency(0.02, 0.02, predicted=True)
-    assert (predicted.latency, predicted.crossover) == (0.0, math.inf)
-    assert (predicted.stage2_natural_frequency, predicted.stage1_natural_frequency) == (50, 2)
+    assert (predicted.latency, predicted.crossover) == (0.01, 50.0)
+    assert predicted.stage2_natural_frequency == pytest.approx(24.2934, abs=1e-4)
+    assert gains_for_latency(0.01, 0.03, predicted=True).stage2_natural_frequency == \
+        pytest.approx(48.5868, abs=1e-4)
     for kwargs, name in [({"sample_period": 0.0, "delay": 0.0}, "sample_period"),
                          ({"sample_period": 0.01, "delay": -1.0}, "delay"),
                          ({"sample_period": 0.01, "delay": 0.0, "separation": 0.5},

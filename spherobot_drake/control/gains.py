@@ -44,9 +44,9 @@ class LatencyGains:
     """What :func:`gains_for_latency` chose (SI units).
 
     Fields:
-        latency: θ [s], the loop latency the bandwidth is bounded by (0 when a predictor
-            compensates the delay).
-        crossover: ωc [rad/s], the stage-2 crossover the rule aims at, ``1/(2θ)`` (inf if θ = 0).
+        latency: θ [s], the loop latency the bandwidth is bounded by (with a state
+            predictor: what it leaves, half a sample period).
+        crossover: ωc [rad/s], the stage-2 crossover the rule aims at, ``1/(2θ)``.
         stage2_natural_frequency: ωn₂ [rad/s] of the actuator-angle loop (eq. 33).
         stage1_natural_frequency: ωn₁ [rad/s] of the task-space loop (eq. 19).
         damping_ratio: ζ₂ [-] the crossover was computed for.
@@ -102,8 +102,8 @@ def gains_for_latency(sample_period: float, delay: float, *, predicted: bool = F
         sample_period: period of the state the controllers see [s], > 0.
         delay: age of the measurement when it is handed on [s], >= 0.
         predicted: a state predictor (``control/state_predictor.py``) compensates the delay
-            and the hold with the model and the torques sent: θ = 0, the latency bounds
-            nothing and the maxima apply.
+            with the model and the torques sent. Its correction is still refreshed once a
+            sample and held, so the rule keeps the hold's latency: θ = sample_period/2.
         damping_ratio: ζ₂ [-] of stage 2, > 0.
         max_stage2_frequency: upper bound on ωn₂ [rad/s], > 0 (other bounds, e.g. the
             torque a robot's actuators have, enter here: pass their minimum).
@@ -124,8 +124,8 @@ def gains_for_latency(sample_period: float, delay: float, *, predicted: bool = F
         raise ValueError(f"separation = {separation!r} is invalid; allowed: a finite number "
                          ">= 1")
     if predicted:
-        theta = 0.0
-    crossover = math.inf if theta == 0.0 else 1.0 / (2.0 * theta)
+        theta = 0.5 * float(sample_period)
+    crossover = 1.0 / (2.0 * theta)
     stage2 = min(stage2_max, crossover / ratio)
     stage1 = min(stage1_max, stage2 / float(separation))
     return LatencyGains(latency=theta, crossover=crossover, stage2_natural_frequency=stage2,
