@@ -17,9 +17,11 @@ import math
 import numpy as np
 
 from .closed_loop import SimulationResult
+from .dynamics import StateIndex
+from .rotations import rotation_from_quaternion
 
 __all__ = ["DirectionMetrics", "CircleMetrics", "direction_metrics", "circle_metrics",
-           "summary_markdown", "ALPHA_P_LIMIT"]
+           "summary_markdown", "ALPHA_P_LIMIT", "tumbled"]
 
 #: Largest allowed |α_P| [rad] (π/2 − 0.1: margin to the gimbal lock at α_P = ±π/2).
 ALPHA_P_LIMIT = 0.5 * math.pi - 0.1
@@ -181,3 +183,20 @@ def summary_markdown(direction: DirectionMetrics | None, circle: CircleMetrics |
         row("circle", "max \\|α_P\\|", f"{c.max_abs_alpha_p:.3f} rad",
             f"< π/2 − 0.1 = {c.alpha_p_limit:.3f} rad", c.alpha_p_ok)
     return "\n".join(rows) + "\n"
+
+
+def tumbled(result: SimulationResult) -> bool:
+    """Whether the robot tumbled: the run stopped early, or at some logged sample the
+    pendulum's axis pointed above the horizontal (its centre of mass above the sphere centre
+    O, ``(R_IP e_z)_z < 0``; the pendulum hangs along ``−z_P``, eq. 2)."""
+    if not result.completed:
+        return True
+    for row in result.state:
+        R_IS = rotation_from_quaternion(row[StateIndex.QUATERNION])
+        alpha_D, alpha_P = row[StateIndex.ALPHA]
+        # (R_IS Rx(αD) Ry(αP) e_z)_z = R_IS[2] · (sin αP, −sin αD cos αP, cos αD cos αP)
+        axis = np.array([math.sin(alpha_P), -math.sin(alpha_D) * math.cos(alpha_P),
+                         math.cos(alpha_D) * math.cos(alpha_P)])
+        if float(R_IS[2] @ axis) < 0.0:
+            return True
+    return False

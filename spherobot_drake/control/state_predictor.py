@@ -44,9 +44,9 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..dynamics import STATE_SIZE, shared_model, state_derivatives
 from ..params import RobotParams
-from ..plant import SCALAR_TYPES
 from ..scalar import value_of
-from .gains import require_positive_finite
+from ..scalar_types import SCALAR_TYPES
+from ..validation import check_finite, require_positive_finite
 
 __all__ = ["StatePredictor", "StatePredictor_"]
 
@@ -145,6 +145,7 @@ def StatePredictor_(T):
         def _on_sample(self, context, discrete_state) -> None:
             values = self._discrete(context)
             measured = self.measured_port.Eval(context)
+            check_finite("state predictor input 'measured_state'", measured, context.get_time())
             estimate = self._prediction(context, values)
             slots, size = self._slots, STATE_SIZE
             if value_of(values[0]) == 0.0:
