@@ -238,3 +238,17 @@ def test_circle_with_a_delayed_sensor_meets_the_latency_target(period, delay, rm
     assert result.t[-1] == pytest.approx(60.0)
     assert not tumbled(result)
     assert circle_metrics(result).rms_error <= rms_target
+
+
+def test_latency_study_prints_a_row_with_the_rules_gains():
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "latency_study.py"
+    spec = importlib.util.spec_from_file_location("latency_study", path)
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    row = study.run_row("small", 0.02, 0.02, "predictor", duration=1.0).split("|")
+    assert [cell.strip() for cell in row[1:7]] == ["small", "20", "20", "predictor", "24.3",
+                                                   "2.00"]
+    assert row[10].strip() == "no"
+    assert set(study.ROBOTS) >= {"paper", "small", "heavy", "asymmetric"}
