@@ -54,11 +54,7 @@ NOISE = {"position_noise": 0.002, "orientation_noise": 0.005, "shell_rate_noise"
          "actuator_angle_noise": 0.002, "actuator_rate_noise": 0.01, "seed": 3}
 
 LATENCIES = [(0.005, 0.005), (0.01, 0.01), (0.02, 0.02), (0.01, 0.03)]  # (T, delay) [s]
-QUICK_#: Measurement noise of the noisy rows (standard deviations, ``SensorConfig`` fields, SI).
-NOISE = {"position_noise": 0.002, "orientation_noise": 0.005, "shell_rate_noise": 0.01,
-         "actuator_angle_noise": 0.002, "actuator_rate_noise": 0.01, "seed": 3}
-
-LATENCIES = [(0.01, 0.01), (0.02, 0.02)]
+QUICK_LATENCIES = [(0.01, 0.01), (0.02, 0.02)]
 
 
 def run_row(robot: str, period: float, delay: float, way: str, duration: float) -> str:
