@@ -1,0 +1,66 @@
+"""One run of a study, as a Dask worker executes it: YAML config in, a plain row out.
+
+The function takes and returns only plain data (text, numbers, strings), so it travels to any
+worker of any cluster, and it never raises: a config that does not load, a simulation that
+raises or stops, a run over its wall-clock limit each come back as a row with a status and a
+reason, so one bad run never stops a study.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+__all__ = ["execute_run", "STATUSES", "warm_up"]
+
+#: ok: ran to the end; stopped: the monitor stopped it (non-finite state, gimbal lock, ...);
+#: timeout: over the study's time limit; error: it raised; invalid: its config was rejected;
+#: lost: the workers running it died (after the retries). A run's own status (``result.status``
+#: when the library reports one) replaces "ok" and "stopped".
+STATUSES = ("ok", "stopped", "timeout", "error", "invalid", "lost")
+
+
+def warm_up() -> None:
+    """Import the simulation stack (so the first run's wall time is the run's alone)."""
+    from .. import closed_loop  # noqa: F401
+
+
+def execute_run(config_yaml: str, metrics: tuple[str, ...],
+                window: tuple[float, float]) -> dict[str, Any]:
+    """Simulate the config (YAML text of a RunConfig) and measure ``metrics`` over
+    ``window`` [s].
+
+    Returns:
+        ``{"status", "reason", "wall_time" [s], "metrics": {name: value}}``; the metrics are
+        NaN when the run produced no result.
+    """
+    from ..closed_loop import simulate
+    from ..config import load_run_config, robot_params
+    from .metric_registry import measure
+
+    start = time.perf_counter()
+    values: dict[str, Any] = {name: math.nan for name in metrics}
+
+    def row(status: str, reason: str) -> dict[str, Any]:
+        return {"status": status, "reason": " ".join(reason.split()),
+                "wall_time": time.perf_counter() - start, "metrics": values}
+
+    try:
+        config = load_run_config(text=config_yaml)
+        params = robot_params(config)
+    except ValueError as error:
+        return row("invalid", str(error))
+    try:
+        result = simulate(config.scenario, params=params, controller=config.controller,
+                          simulator_config=config.simulator, log_period=config.log_period,
+                          monitor=config.monitor, sensor=config.sensor)
+    except Exception as error:  # noqa: BLE001 - any failure of one run is recorded, not raised
+        return row("error", f"{type(error).__name__}: {error}")
+    values.update(measure(metrics, result, window, config.scenario.reference))
+    if not result.completed and "wall-clock limit" in result.message:
+        return row("timeout", result.message)
+    status = getattr(result, "status", None)
+    if status is not None:  # the library's own verdict on the run, when it gives one
+        return row(str(status), getattr(result, "reason", "") or result.message)
+    return row("ok" if result.completed else "stopped", result.message)

@@ -1,0 +1,450 @@
+"""A study file: a base run config, a grid or Monte Carlo draws over its keys, the metrics.
+
+YAML (SI units; keys are dotted paths into :class:`~spherobot_drake.config.RunConfig`)::
+
+    name: gains                       # label of outputs
+    seed: 0                           # study seed: run i gets seed_for_run(seed, i)
+    base:                             # a RunConfig, merged onto the defaults
+      scenario: {reference: circle, duration: 20}
+    grid:                             # every combination, the first key slowest
+      controller.task_space.natural_frequency: [1, 2, 4]
+      controller.pfl.natural_frequency: [20, 50]
+    repeats: 1                        # runs per grid point (different seeds)
+    # or, instead of grid:
+    monte_carlo:
+      count: 200
+      draws:
+        controller.model_scale: {uniform: [0.8, 1.2]}
+        robot.pendulum_mass: {uniform: [-0.2, 0.2], relative: true}   # base * (1 + u)
+        sensor.position_noise: {normal: [0.0, 0.001]}                  # mean, std
+        robot.pendulum_offset: {log_normal: [0.0, 0.1], relative: true} # base * exp(n)
+        sensor.delay: {choice: [0.0, 0.01, 0.02]}
+      family: random_robots           # optional: robots drawn by a named generator
+    metrics: [rms_error, max_error]   # names from METRICS
+    window: [5, 20]                   # evaluation window [s] (default: last 2/3 of the run)
+    time_limit: 120                   # wall-clock limit of one run [s]
+
+Everything is checked before anything runs: an unknown key, a value of the wrong type or out
+of its range, an unknown metric or distribution is a ``ValueError`` naming the key. A run's
+seed comes from the study seed and the run's index alone, so the same file gives the same
+runs whatever the order they are executed in. When the base config has a sensor, its noise
+seed is the run's seed (unless the study sets ``sensor.seed`` itself).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import pathlib
+import typing
+from typing import Any
+
+import numpy as np
+from pydrake.common.yaml import yaml_dump, yaml_load
+
+from ..config import RunConfig, dump_run_config, load_run_config, validate_run_config
+from .families import FAMILIES
+from .metric_registry import METRICS
+
+__all__ = ["Study", "RunSpec", "Draw", "load_study", "seed_for_run", "study_runs",
+           "DISTRIBUTIONS"]
+
+DISTRIBUTIONS = ("uniform", "normal", "log_normal", "choice")
+_STUDY_KEYS = ("name", "description", "seed", "base", "grid", "repeats", "monte_carlo",
+               "metrics", "window", "time_limit")
+_MONTE_CARLO_KEYS = ("count", "draws", "family")
+DEFAULT_METRICS = ("rms_error", "max_error", "max_abs_alpha_p", "time_at_tilt_limit",
+                   "time_at_tau_D_limit", "time_at_tau_P_limit", "peak_tau_D", "peak_tau_P")
+
+
+@dataclasses.dataclass(frozen=True)
+class Draw:
+    """One Monte Carlo distribution: ``kind`` in :data:`DISTRIBUTIONS`, its ``parameters``
+    (uniform: low, high; normal: mean, std; log_normal: mu, sigma of the log; choice: the
+    values) and ``relative``: the value is ``base * (1 + x)`` (uniform, normal) or
+    ``base * exp(x)`` (log-normal) instead of ``x``."""
+
+    kind: str
+    parameters: tuple[Any, ...]
+    relative: bool = False
+
+    def sample(self, rng: np.random.Generator, base: Any) -> Any:
+        """One value, drawn with ``rng``."""
+        if self.kind == "choice":
+            return self.parameters[int(rng.integers(len(self.parameters)))]
+        a, b = self.parameters
+        if self.kind == "uniform":
+            x = float(rng.uniform(a, b))
+        elif self.kind == "normal":
+            x = float(rng.normal(a, b))
+        else:
+            x = float(rng.normal(a, b))
+            return float(base) * math.exp(x) if self.relative else math.exp(x)
+        return float(base) * (1.0 + x) if self.relative else x
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of a study: its ``index``, ``seed``, the ``inputs`` it sets (dotted key ->
+    value) and the complete config as YAML text (what a worker loads)."""
+
+    index: int
+    seed: int
+    inputs: dict[str, Any]
+    config_yaml: str
+
+
+@dataclasses.dataclass
+class Study:
+    """A validated study (see the module docstring for the file format)."""
+
+    name: str
+    description: str
+    seed: int
+    base: RunConfig
+    grid: dict[str, list[Any]]
+    repeats: int
+    count: int
+    draws: dict[str, Draw]
+    family: str
+    metrics: tuple[str, ...]
+    window: tuple[float, float]
+    time_limit: float
+    fingerprint: str
+
+    @property
+    def kind(self) -> str:
+        """``"grid"`` or ``"monte_carlo"``."""
+        return "grid" if self.grid else "monte_carlo"
+
+    @property
+    def input_keys(self) -> tuple[str, ...]:
+        """The dotted keys each run sets (grid keys, or drawn keys then family keys)."""
+        if self.grid:
+            return tuple(self.grid)
+        family = FAMILIES[self.family].keys if self.family else ()
+        return (*self.draws, *family)
+
+
+def seed_for_run(study_seed: int, index: int) -> int:
+    """Run ``index``'s seed (a 31-bit integer) from the study seed: NumPy's ``SeedSequence``
+    of ``(study_seed, index)``, so it does not depend on any other run."""
+    return int(np.random.SeedSequence([study_seed, index]).generate_state(1)[0] >> 1)
+
+
+def load_study(source: str | pathlib.Path | None = None, *, text: str | None = None) -> Study:
+    """Load and validate a study from a YAML file or text (see the module docstring).
+
+    Raises:
+        ValueError: ``"<file>: <key>: <what is wrong, what is allowed>"``.
+    """
+    if (source is None) == (text is None):
+        raise ValueError("give exactly one of a file or text=")
+    label = "study" if source is None else str(source)
+    if source is not None:
+        try:
+            text = pathlib.Path(source).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"{label}: cannot read: {error}") from None
+    try:
+        document = yaml_load(data=text)
+    except Exception as error:  # PyYAML's parser and scanner errors
+        raise ValueError(f"{label}: malformed YAML: {' '.join(str(error).split())}") from None
+    try:
+        return _study_from_document(document, label)
+    except _KeyError as error:
+        raise ValueError(f"{label}: {error}") from None
+
+
+class _KeyError(ValueError):
+    pass
+
+
+def _study_from_document(document: Any, label: str) -> Study:
+    if not isinstance(document, dict):
+        raise _KeyError("the study must be a mapping of keys to values")
+    for key in document:
+        if key not in _STUDY_KEYS:
+            raise _KeyError(f"unknown key {key!r}; allowed: {', '.join(_STUDY_KEYS)}")
+    base_document = document.get("base") or {}
+    if not isinstance(base_document, dict):
+        raise _KeyError(f"base = {base_document!r}: expected a run config (a mapping)")
+    try:
+        base = load_run_config(text=yaml_dump(base_document) if base_document else "")
+    except ValueError as error:
+        raise _KeyError(f"base: {str(error).removeprefix('config: ')}") from None
+    name = _string(document, "name", "study")
+    seed = _integer(document, "seed", 0, minimum=0)
+    metrics = _metrics(document.get("metrics", list(DEFAULT_METRICS)))
+    time_limit = _number(document, "time_limit", 600.0, minimum=0.0, strict=True)
+    grid_document, carlo_document = document.get("grid"), document.get("monte_carlo")
+    if (grid_document is None) == (carlo_document is None):
+        raise _KeyError("give exactly one of grid or monte_carlo")
+    grid, draws, count, family, repeats = {}, {}, 0, "", 1
+    if grid_document is not None:
+        grid = _grid(grid_document, base)
+        repeats = _integer(document, "repeats", 1, minimum=1)
+    else:
+        if "repeats" in document:
+            raise _KeyError("repeats applies to a grid; a Monte Carlo study sets "
+                            "monte_carlo.count")
+        count, draws, family = _monte_carlo(carlo_document, base)
+    duration = base.scenario.duration
+    window = _window(document.get("window"), duration)
+    fingerprint = hashlib.sha256(json.dumps(document, sort_keys=True, default=str)
+                                 .encode()).hexdigest()[:16]
+    return Study(name=name, description=_string(document, "description", ""), seed=seed,
+                 base=base, grid=grid, repeats=repeats, count=count, draws=draws,
+                 family=family, metrics=metrics, window=window, time_limit=time_limit,
+                 fingerprint=fingerprint)
+
+
+def _string(document: dict, key: str, default: str) -> str:
+    value = document.get(key, default)
+    if not isinstance(value, str):
+        raise _KeyError(f"{key} = {value!r}: expected a string")
+    return value
+
+
+def _integer(document: dict, key: str, default: int, *, minimum: int) -> int:
+    value = document.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise _KeyError(f"{key} = {value!r} is invalid; allowed: an integer >= {minimum}")
+    return value
+
+
+def _number(document: dict, key: str, default: float, *, minimum: float,
+            strict: bool = False) -> float:
+    value = document.get(key, default)
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and (value > minimum if strict else value >= minimum))
+    if not ok:
+        raise _KeyError(f"{key} = {value!r} is invalid; allowed: a finite number "
+                        f"{'>' if strict else '>='} {minimum:g}")
+    return float(value)
+
+
+def _metrics(value: Any) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value:
+        raise _KeyError(f"metrics = {value!r}: expected a non-empty list of metric names")
+    for name in value:
+        if name in ("status", "wall_time"):
+            continue
+        if name not in METRICS:
+            raise _KeyError(f"metrics: unknown metric {name!r}; allowed: "
+                            f"{', '.join(METRICS)} (status and wall_time are always recorded)")
+    return tuple(dict.fromkeys(n for n in value if n not in ("status", "wall_time")))
+
+
+def _window(value: Any, duration: float) -> tuple[float, float]:
+    if value is None:
+        return (duration / 3.0, duration)
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)
+            or not 0 <= value[0] < value[1]):
+        raise _KeyError(f"window = {value!r} is invalid; allowed: [start, end] [s] with "
+                        "0 <= start < end")
+    return (float(value[0]), float(value[1]))
+
+
+def _grid(value: Any, base: RunConfig) -> dict[str, list[Any]]:
+    if not isinstance(value, dict) or not value:
+        raise _KeyError(f"grid = {value!r}: expected a mapping of dotted keys to lists of values")
+    grid = {}
+    for key, values in value.items():
+        where = f"grid.{key}"
+        if not isinstance(values, list) or not values:
+            raise _KeyError(f"{where} = {values!r}: expected a non-empty list of values")
+        grid[key] = [_checked_value(base, key, v, where) for v in values]
+    return grid
+
+
+def _monte_carlo(value: Any, base: RunConfig) -> tuple[int, dict[str, Draw], str]:
+    if not isinstance(value, dict):
+        raise _KeyError(f"monte_carlo = {value!r}: expected a mapping with count and draws")
+    for key in value:
+        if key not in _MONTE_CARLO_KEYS:
+            raise _KeyError(f"unknown key 'monte_carlo.{key}'; allowed: "
+                            f"{', '.join(_MONTE_CARLO_KEYS)}")
+    count = value.get("count")
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise _KeyError(f"monte_carlo.count = {count!r} is invalid; allowed: an integer >= 1")
+    family = value.get("family", "")
+    if family and family not in FAMILIES:
+        raise _KeyError(f"monte_carlo.family = {family!r} is unknown; allowed: "
+                        f"{', '.join(FAMILIES)}")
+    draws_document = value.get("draws") or {}
+    if not isinstance(draws_document, dict) or not (draws_document or family):
+        raise _KeyError("monte_carlo.draws: expected a mapping of dotted keys to "
+                        "distributions (or a family)")
+    draws = {key: _draw(key, spec, base) for key, spec in draws_document.items()}
+    if family:
+        for key in FAMILIES[family].keys:
+            if key in draws:
+                raise _KeyError(f"monte_carlo.draws.{key}: family {family!r} draws it already")
+    return count, draws, family
+
+
+def _draw(key: str, spec: Any, base: RunConfig) -> Draw:
+    where = f"monte_carlo.draws.{key}"
+    current = _get(base, key, where)
+    allowed = (f"allowed: one of {', '.join(DISTRIBUTIONS)} with its parameters, e.g. "
+               "{uniform: [low, high]}, and optionally relative: true")
+    if not isinstance(spec, dict):
+        raise _KeyError(f"{where} = {spec!r}: expected a distribution; {allowed}")
+    kinds = [k for k in spec if k != "relative"]
+    if len(kinds) != 1 or kinds[0] not in DISTRIBUTIONS:
+        raise _KeyError(f"{where} = {spec!r}: {allowed}")
+    kind, parameters, relative = kinds[0], spec[kinds[0]], spec.get("relative", False)
+    if not isinstance(relative, bool):
+        raise _KeyError(f"{where}.relative = {relative!r}: expected true or false")
+    if kind == "choice":
+        if relative:
+            raise _KeyError(f"{where}: relative does not apply to choice")
+        if not isinstance(parameters, list) or not parameters:
+            raise _KeyError(f"{where}.choice = {parameters!r}: expected a non-empty list")
+        return Draw(kind, tuple(_checked_value(base, key, v, f"{where}.choice")
+                                for v in parameters))
+    names = {"uniform": ("low", "high"), "normal": ("mean", "std"),
+             "log_normal": ("mu", "sigma")}[kind]
+    if (not isinstance(parameters, list) or len(parameters) != 2
+            or not all(isinstance(p, (int, float)) and not isinstance(p, bool)
+                       and math.isfinite(p) for p in parameters)):
+        raise _KeyError(f"{where}.{kind} = {parameters!r}: expected [{', '.join(names)}], "
+                        "two finite numbers")
+    a, b = map(float, parameters)
+    if kind == "uniform" and not a < b:
+        raise _KeyError(f"{where}.uniform = {parameters!r}: allowed: low < high")
+    if kind != "uniform" and not b > 0:
+        raise _KeyError(f"{where}.{kind} = {parameters!r}: allowed: {names[1]} > 0")
+    if _field_type_name(current) != "number":
+        raise _KeyError(f"{where}: {kind} draws numbers but {key} is {current!r}; use choice")
+    if relative and not current:
+        raise _KeyError(f"{where}: relative to a base value of {current!r} is always "
+                        f"{current!r}; give absolute values")
+    return Draw(kind, (a, b), relative)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dotted keys into a RunConfig
+
+
+def _get(config: Any, key: str, where: str) -> Any:
+    parent, leaf = _parent(config, key, where, create=False)
+    return getattr(parent, leaf) if parent is not None else None
+
+
+def _parent(config: Any, key: str, where: str, *, create: bool) -> tuple[Any, str]:
+    """The object holding the last part of ``key`` and that part's name. An optional section
+    left out of the base (``sensor``) is read as its defaults (and created if ``create``)."""
+    parts = key.split(".")
+    node, path = config, ""
+    for i, part in enumerate(parts):
+        names = _field_names(node)
+        if names is None:
+            raise _KeyError(f"{where}: {path!r} is a value, it has no key {part!r}")
+        if part not in names:
+            scope = f" of {path}" if path else ""
+            raise _KeyError(f"{where}: unknown key {part!r}{scope}; allowed: {', '.join(names)}")
+        if i == len(parts) - 1:
+            return node, part
+        child = getattr(node, part)
+        if child is None:
+            child = _optional_default(node, part)
+            if create:
+                setattr(node, part, child)
+        node, path = child, f"{path}.{part}" if path else part
+    raise _KeyError(f"{where}: empty key")  # pragma: no cover (split gives >= 1 part)
+
+
+def _field_names(node: Any) -> list[str] | None:
+    if dataclasses.is_dataclass(node):
+        return [f.name for f in dataclasses.fields(node)]
+    fields = getattr(type(node), "__fields__", None)  # Drake's bound structs
+    return [f.name for f in fields] if fields is not None else None
+
+
+def _optional_default(node: Any, name: str) -> Any:
+    hint = typing.get_type_hints(type(node))[name]
+    kind = next(a for a in typing.get_args(hint) if a is not type(None))
+    return kind()
+
+
+def _field_type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, (int, float)):
+        return "number"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)):
+        return "list"
+    return type(value).__name__
+
+
+def _checked_value(base: RunConfig, key: str, value: Any, where: str) -> Any:
+    """``value`` if it fits ``key`` of ``base`` (its type, then the config's own checks)."""
+    current = _get(base, key, where)
+    expected, given = _field_type_name(current), _field_type_name(value)
+    if expected != given and not (expected == "number" and given == "number"):
+        raise _KeyError(f"{where}: value {value!r} is a {given}; {key} takes a {expected} "
+                        f"(base value {current!r})")
+    if isinstance(current, float) and not math.isfinite(float(value)):
+        raise _KeyError(f"{where}: value {value!r} is invalid; allowed: a finite number")
+    config = copy.deepcopy(base)
+    set_key(config, key, value, where)
+    try:
+        validate_run_config(config, where)
+    except ValueError as error:
+        raise _KeyError(f"value {value!r}: {error}") from None
+    return value
+
+
+def set_key(config: RunConfig, key: str, value: Any, where: str = "") -> None:
+    """Set the dotted ``key`` of ``config`` to ``value`` (numbers become floats where the
+    field is a float)."""
+    parent, leaf = _parent(config, key, where or key, create=True)
+    if isinstance(getattr(parent, leaf), float) and not isinstance(value, bool):
+        value = float(value)
+    setattr(parent, leaf, value)
+
+
+# ---------------------------------------------------------------------------------------------
+# The runs
+
+
+def study_runs(study: Study) -> list[RunSpec]:
+    """Every run of ``study`` in index order (grid: the first key slowest, then repeats;
+    Monte Carlo: draw ``i`` from ``default_rng(seed_for_run(seed, i))``)."""
+    runs = []
+    if study.grid:
+        points = itertools.product(*study.grid.values())
+        cases = [(dict(zip(study.grid, point)), {}) for point in points
+                 for _ in range(study.repeats)]
+    else:
+        cases = []
+        for index in range(study.count):
+            rng = np.random.default_rng(seed_for_run(study.seed, index))
+            inputs = {key: draw.sample(rng, _get(study.base, key, key))
+                      for key, draw in study.draws.items()}
+            settings: dict[str, Any] = {}
+            if study.family:
+                recorded, settings = FAMILIES[study.family].draw(rng, study.base)
+                inputs.update(recorded)
+            cases.append((inputs, settings))
+    for index, (inputs, settings) in enumerate(cases):
+        seed = seed_for_run(study.seed, index)
+        config = copy.deepcopy(study.base)
+        for key, value in {**settings, **inputs}.items():
+            if not key.startswith("family."):
+                set_key(config, key, value)
+        if config.sensor is not None and "sensor.seed" not in inputs:
+            config.sensor.seed = seed
+        config.monitor.max_wall_time = study.time_limit
+        runs.append(RunSpec(index=index, seed=seed, inputs=inputs,
+                            config_yaml=dump_run_config(config)))
+    return runs
