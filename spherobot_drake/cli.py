@@ -1,6 +1,6 @@
 """The ``spherobot`` command line (also ``python -m spherobot_drake``).
 
-Sub-commands: ``simulate``, ``demo``, ``diagram``, ``analyze``, ``animate``. Run
+Sub-commands: ``simulate``, ``demo``, ``diagram``, ``analyze``, ``animate``, ``sweep``. Run
 ``spherobot <command> --help`` for the options. Exit codes: 0 success; 2 bad input (one
 message on stderr: unknown scenario, malformed or invalid config, bad option value or output
 path); 1 a run that failed (a simulation that stopped early or diverged, a failing renderer or
@@ -489,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=pathlib.Path, metavar="FILE.sdf", required=True,
                         help="output file")
     export.set_defaults(handler=_cmd_export_model)
+
+    from .studies.command import add_sweep_parser
+    add_sweep_parser(commands)
     return parser
 
 
