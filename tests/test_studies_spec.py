@@ -252,3 +252,36 @@ def test_progress_bar_draws_done_total_and_failures():
     bar.close()
     text = stream.getvalue()
     assert "5/20 runs, 1 failed, 10 s, ~30 s left" in text and text.endswith("\n")
+
+
+def _spherobot(*args, cwd, env=None):
+    import os
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "spherobot_drake", *map(str, args)], cwd=cwd,
+                          env={**os.environ, "MPLBACKEND": "Agg", **(env or {})},
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_sweep_without_dask_says_how_to_install_it_and_exits_2(tmp_path):
+    import os
+    fake = tmp_path / "no_dask" / "distributed"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise ImportError('no distributed here')\n")
+    path = os.pathsep.join([str(fake.parent), os.environ.get("PYTHONPATH", "")])
+    completed = _spherobot("sweep", "gains", cwd=tmp_path, env={"PYTHONPATH": path})
+    assert completed.returncode == 2, completed.stderr
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'spherobot_drake[studies]'" in lines[0], lines
+    assert not (tmp_path / "spherobot_output").exists()
+
+
+def test_sweep_rejects_a_bad_study_naming_the_key(tmp_path):
+    study = tmp_path / "bad.yaml"
+    study.write_text("grid: {controller.pfl.natural_frequncy: [20]}\n")
+    completed = _spherobot("sweep", study, cwd=tmp_path)
+    assert completed.returncode == 2, completed.stderr
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and "grid.controller.pfl.natural_frequncy" in lines[0], lines
+    completed = _spherobot("sweep", "robustnes", cwd=tmp_path)
+    assert completed.returncode == 2 and "robustness" in completed.stderr

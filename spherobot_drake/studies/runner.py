@@ -148,8 +148,9 @@ def run_study(study: Study, out: str | pathlib.Path, *, workers: int | None = No
             worker_count = len(client.scheduler_info()["workers"])
             startup = time.perf_counter() - started
             started = time.perf_counter()
-            with open(out / JOURNAL, "a", encoding="utf-8") as journal:
-                for row in _execute(client, study, todo):
+            with open(out / JOURNAL, "a", encoding="utf-8") as journal, \
+                    contextlib.closing(_execute(client, study, todo)) as finished:
+                for row in finished:
                     journal.write(json.dumps(row, sort_keys=True) + "\n")
                     journal.flush()
                     os.fsync(journal.fileno())
