@@ -285,3 +285,15 @@ def test_sweep_rejects_a_bad_study_naming_the_key(tmp_path):
     assert len(lines) == 1 and "grid.controller.pfl.natural_frequncy" in lines[0], lines
     completed = _spherobot("sweep", "robustnes", cwd=tmp_path)
     assert completed.returncode == 2 and "robustness" in completed.stderr
+
+
+def test_benchmark_script_runs_its_study_serially():
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "studies.py"
+    spec = importlib.util.spec_from_file_location("benchmark_studies", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert len(study_runs(module.study(3))) == 3
+    assert module.study(3).base.scenario.duration == 20.0
+    assert 0.0 < module.serial(1) < 60.0
