@@ -44,9 +44,10 @@ import typing
 from typing import Any
 
 import numpy as np
-from pydrake.common.yaml import yaml_dump, yaml_load
+from pydrake.common.yaml import yaml_load
 
-from ..config import RunConfig, dump_run_config, load_run_config, validate_run_config
+from ..config import RunConfig, dump_run_config, validate_run_config
+from ..yaml_loader import load_typed, schema_problem
 from .families import FAMILIES
 from .metric_registry import METRICS
 
@@ -155,7 +156,7 @@ def load_study(source: str | pathlib.Path | None = None, *, text: str | None = N
     except Exception as error:  # PyYAML's parser and scanner errors
         raise ValueError(f"{label}: malformed YAML: {' '.join(str(error).split())}") from None
     try:
-        return _study_from_document(document, label)
+        return _study_from_document(document, text, label)
     except _KeyError as error:
         raise ValueError(f"{label}: {error}") from None
 
@@ -164,19 +165,13 @@ class _KeyError(ValueError):
     pass
 
 
-def _study_from_document(document: Any, label: str) -> Study:
+def _study_from_document(document: Any, text: str, label: str) -> Study:
     if not isinstance(document, dict):
         raise _KeyError("the study must be a mapping of keys to values")
     for key in document:
         if key not in _STUDY_KEYS:
             raise _KeyError(f"unknown key {key!r}; allowed: {', '.join(_STUDY_KEYS)}")
-    base_document = document.get("base") or {}
-    if not isinstance(base_document, dict):
-        raise _KeyError(f"base = {base_document!r}: expected a run config (a mapping)")
-    try:
-        base = load_run_config(text=yaml_dump(base_document) if base_document else "")
-    except ValueError as error:
-        raise _KeyError(f"base: {str(error).removeprefix('config: ')}") from None
+    base = _base_config(document, text, label)
     name = _string(document, "name", "study")
     seed = _integer(document, "seed", 0, minimum=0)
     metrics = _metrics(document.get("metrics", list(DEFAULT_METRICS)))
@@ -201,6 +196,19 @@ def _study_from_document(document: Any, label: str) -> Study:
                  base=base, grid=grid, repeats=repeats, count=count, draws=draws,
                  family=family, metrics=metrics, window=window, time_limit=time_limit,
                  fingerprint=fingerprint)
+
+
+def _base_config(document: dict, text: str, label: str) -> RunConfig:
+    """The ``base`` run config, through the project's one YAML loader (errors name
+    ``base.<key>``), then the run config's own value checks."""
+    if document.get("base") is None:
+        return RunConfig()
+    try:
+        config = load_typed(RunConfig, text=text, child_name="base", source=label,
+                            allow_empty=True)
+        return validate_run_config(config, f"{label}: base")
+    except ValueError as error:
+        raise _KeyError(str(error).removeprefix(f"{label}: ")) from None
 
 
 def _string(document: dict, key: str, default: str) -> str:
@@ -321,7 +329,7 @@ def _draw(key: str, spec: Any, base: RunConfig) -> Draw:
         raise _KeyError(f"{where}.uniform = {parameters!r}: allowed: low < high")
     if kind != "uniform" and not b > 0:
         raise _KeyError(f"{where}.{kind} = {parameters!r}: allowed: {names[1]} > 0")
-    if _field_type_name(current) != "number":
+    if _field_type(base, key, where) is not float:
         raise _KeyError(f"{where}: {kind} draws numbers but {key} is {current!r}; use choice")
     if relative and not current:
         raise _KeyError(f"{where}: relative to a base value of {current!r} is always "
@@ -374,33 +382,26 @@ def _optional_default(node: Any, name: str) -> Any:
     return kind()
 
 
-def _field_type_name(value: Any) -> str:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, (int, float)):
-        return "number"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, (list, tuple)):
-        return "list"
-    return type(value).__name__
+def _field_type(config: Any, key: str, where: str) -> Any:
+    """The declared type of the dotted ``key`` (as the YAML loader checks it)."""
+    parent, leaf = _parent(config, key, where, create=False)
+    if dataclasses.is_dataclass(parent):
+        return typing.get_type_hints(type(parent))[leaf]
+    return next(f.type for f in type(parent).__fields__ if f.name == leaf)
 
 
 def _checked_value(base: RunConfig, key: str, value: Any, where: str) -> Any:
-    """``value`` if it fits ``key`` of ``base`` (its type, then the config's own checks)."""
-    current = _get(base, key, where)
-    expected, given = _field_type_name(current), _field_type_name(value)
-    if expected != given and not (expected == "number" and given == "number"):
-        raise _KeyError(f"{where}: value {value!r} is a {given}; {key} takes a {expected} "
-                        f"(base value {current!r})")
-    if isinstance(current, float) and not math.isfinite(float(value)):
-        raise _KeyError(f"{where}: value {value!r} is invalid; allowed: a finite number")
+    """``value`` if it fits ``key`` of ``base`` (the loader's type check, then the config's
+    own value checks)."""
+    problem = schema_problem(value, _field_type(base, key, where), key)
+    if problem:
+        raise _KeyError(f"{where}: {problem}")
     config = copy.deepcopy(base)
     set_key(config, key, value, where)
     try:
-        validate_run_config(config, where)
+        validate_run_config(config, f"{where} = {value!r}")
     except ValueError as error:
-        raise _KeyError(f"value {value!r}: {error}") from None
+        raise _KeyError(str(error)) from None
     return value
 
 
