@@ -117,13 +117,13 @@ class RobotMultibody:
             omega = self.R_WG.T @ omega
         return np.concatenate([centre[:2], quaternion, x[self.joint_q], omega, x[self.joint_v]])
 
-    def contact_point_velocity(self, x: np.ndarray) -> np.ndarray:
-        """Velocity of the shell's material point at the contact, ``v_O + ω × (−r n)``, in G
-        [m/s]; on a rigid ground its tangential part is the slip velocity."""
+    def material_point_velocity(self, x: np.ndarray, point_W: np.ndarray) -> np.ndarray:
+        """Velocity in G [m/s] of the shell's material point at ``point_W`` (world frame):
+        ``v_O + ω × (p − p_O)``. At the contact point its in-plane part is the slip velocity."""
         nq = self.plant.num_positions()
-        v0 = nq + self.v_start
+        q0, v0 = self.q_start, nq + self.v_start
         omega, v_centre = x[v0:v0 + 3], x[v0 + 3:v0 + 6]
-        velocity = v_centre - np.cross(omega, self.radius * self.normal_W)
+        velocity = v_centre + np.cross(omega, np.asarray(point_W) - x[q0 + 4:q0 + 7])
         return self.R_WG.T @ velocity
 
     def height(self, x: np.ndarray) -> float:

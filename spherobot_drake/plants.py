@@ -1,0 +1,75 @@
+"""Which plant a run uses: the no-slip plant or the contact plant, and the terrain for both.
+
+``PlantConfig`` is the ``plant:`` section of the YAML run config and what
+``simulate(..., plant=...)`` and ``spherobot simulate --plant`` choose::
+
+    plant:
+      kind: contact            # or no_slip (default)
+      terrain: {friction: 0.5, slope: 0.0873, downhill_direction: 0.0}
+      contact: {time_step: 0.001, contact_model: point}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pydrake.systems.framework import System
+
+from .contact_plant import ContactPlantConfig, ContactRobotPlant
+from .params import RobotParams
+from .plant import SphericalRobotPlant
+from .terrain import Terrain
+
+__all__ = ["PlantConfig", "PLANT_KINDS", "make_plant", "plant_config"]
+
+#: The plants: ``no_slip`` (exact rolling, numpy core) and ``contact`` (Drake's contact engine).
+PLANT_KINDS = ("no_slip", "contact")
+
+
+@dataclasses.dataclass
+class PlantConfig:
+    """The plant of a run.
+
+    Fields:
+        kind: ``"no_slip"`` (:class:`SphericalRobotPlant`) or ``"contact"``
+            (:class:`ContactRobotPlant`).
+        terrain: the ground: slope (both plants) and friction (the contact plant).
+        contact: the contact plant's time step and contact model.
+    """
+
+    kind: str = "no_slip"
+    terrain: Terrain = dataclasses.field(default_factory=Terrain)
+    contact: ContactPlantConfig = dataclasses.field(default_factory=ContactPlantConfig)
+
+    def validate(self) -> PlantConfig:
+        """Raise ``ValueError`` naming a bad field and the allowed values; return ``self``."""
+        if self.kind not in PLANT_KINDS:
+            raise ValueError(f"PlantConfig.kind = {self.kind!r} is unknown; allowed: "
+                             f"{', '.join(PLANT_KINDS)}")
+        self.terrain.validate()
+        self.contact.validate()
+        return self
+
+
+def plant_config(plant: str | PlantConfig | None) -> PlantConfig:
+    """A validated :class:`PlantConfig` from a kind name, a config or None (no-slip, flat)."""
+    if plant is None:
+        return PlantConfig()
+    if isinstance(plant, str):
+        return PlantConfig(kind=plant).validate()
+    if isinstance(plant, PlantConfig):
+        return plant.validate()
+    raise ValueError(f"plant must be one of {', '.join(PLANT_KINDS)} or a PlantConfig; got "
+                     f"{type(plant).__name__}")
+
+
+def make_plant(params: RobotParams, plant: str | PlantConfig | None = None,
+               torque_limits=None) -> System:
+    """The plant a :class:`PlantConfig` describes, for ``build_closed_loop(..., plant=...)``.
+
+    ``torque_limits``: the contact plant's actuator effort limits [N·m] (the model file's).
+    """
+    config = plant_config(plant)
+    if config.kind == "contact":
+        return ContactRobotPlant(params, config.contact, config.terrain, torque_limits)
+    return SphericalRobotPlant(params, config.terrain)
