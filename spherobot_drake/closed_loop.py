@@ -32,6 +32,7 @@ from .monitor import MonitorConfig, RunMonitor
 from .paper_model import gamma_from_state
 from .params import RobotParams
 from .plant import SphericalRobotPlant
+from .plants import PlantConfig, make_plant
 from .references import (
     CircleReference,
     ConstantVelocityReference,
@@ -113,7 +114,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       with_loggers: bool = True,
                       add_systems: Callable[[DiagramBuilder, System], None] | None = None,
                       sensor: System | None = None,
-                      state_predictor: System | None = None) -> Diagram:
+                      state_predictor: System | None = None,
+                      plant: System | None = None) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -136,6 +138,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             :class:`~spherobot_drake.control.state_predictor.StatePredictor`), fed the
             torques applied to the plant. Needs ``sensor``. Subsystem name
             ``state_predictor``.
+        plant: the plant (default: ``SphericalRobotPlant(params)``); any system with its
+            ports, e.g. ``plants.make_plant(params, "contact")``.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -144,7 +148,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     params = params if params is not None else RobotParams()
     controller = controller if controller is not None else ControllerConfig()
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", SphericalRobotPlant(params))
+    plant = builder.AddNamedSystem("plant", plant if plant is not None
+                                   else SphericalRobotPlant(params))
     blocks = {
         "reference": reference,
         "task_space": task_space or TaskSpaceController(controller.task_space, params),
@@ -220,6 +225,8 @@ class SimulationResult:
     ``completed`` is False when the run stopped early; ``message`` then says why.
     ``saturation``: seconds each limit was active (:func:`saturation_report`).
     ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
+    ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
+    normal force (None on the no-slip plant).
     """
 
     scenario: str
@@ -241,6 +248,8 @@ class SimulationResult:
     statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
     saturation: dict[str, float] = dataclasses.field(default_factory=dict)
     gimbal_lock_time: float | None = None
+    slip_velocity: np.ndarray | None = None
+    normal_force: np.ndarray | None = None
 
     @property
     def position(self) -> np.ndarray:
@@ -258,6 +267,13 @@ class SimulationResult:
         if self.torque_demanded is None or len(self.t) == 0:
             return None
         return np.max(np.abs(self.torque_demanded), axis=0)
+
+    @property
+    def slip_speed(self) -> np.ndarray | None:
+        """(N,) |slip velocity| [m/s] (None on the no-slip plant)."""
+        if self.slip_velocity is None:
+            return None
+        return np.linalg.norm(self.slip_velocity, axis=1)
 
     @property
     def alpha(self) -> np.ndarray:
@@ -294,7 +310,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
              realtime_rate: float = 0.0,
              sensor: SensorConfig | None = None,
-             predict_state: bool | None = None) -> SimulationResult:
+             predict_state: bool | None = None,
+             plant: str | PlantConfig | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -321,6 +338,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         predict_state: put a :class:`~spherobot_drake.control.state_predictor.StatePredictor`
             (the controllers' model) between the sensor and the controllers. None: only when
             the sensor has a delay.
+        plant: ``"no_slip"`` (default), ``"contact"`` or a
+            :class:`~spherobot_drake.plants.PlantConfig` (terrain, contact settings).
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -349,7 +368,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                                 controller=controller, log_period=log_period,
                                 add_systems=add_systems,
                                 sensor=NoisySensor(sensor) if sensor is not None else None,
-                                state_predictor=predictor)
+                                state_predictor=predictor,
+                                plant=make_plant(params, plant, _torque_limits(controller)))
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -376,6 +396,13 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
     result.saturation = saturation_report(result, controller)
     return result
+
+
+def _torque_limits(controller: ControllerConfig):
+    """The configured stage 2's torque limits (the contact plant's effort limits)."""
+    if controller.stage2 == "servo":
+        return controller.servo.torque_limits
+    return controller.pfl.torque_limits
 
 
 def saturation_report(result: SimulationResult, controller: ControllerConfig) -> dict[str, float]:
@@ -427,7 +454,11 @@ def _collect(diagram: Diagram, simulator: Simulator, params: RobotParams, name: 
         pointing_error=(_aligned(logs["pointing_error"], t, 1)[:, 0]
                         if "pointing_error" in logs else None), p_ref=reference[:, 0:2],
         v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
-        message=message, statistics=statistics)
+        message=message, statistics=statistics,
+        slip_velocity=(_aligned(logs["slip_velocity"], t, 2) if "slip_velocity" in logs
+                       else None),
+        normal_force=(_aligned(logs["normal_force"], t, 1)[:, 0] if "normal_force" in logs
+                      else None))
 
 
 def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:

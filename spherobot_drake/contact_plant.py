@@ -32,8 +32,8 @@ import dataclasses
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
-    AddRigidHydroelasticProperties,
     AddContactMaterial,
+    AddRigidHydroelasticProperties,
     Box,
     HalfSpace,
     ProximityProperties,

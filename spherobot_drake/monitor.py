@@ -85,6 +85,7 @@ class RunMonitor:
                  duration: float = math.inf,
                  progress: Callable[[float, float], None] | None = None) -> None:
         self.plant = plant
+        self.state_port = plant.GetOutputPort("state")
         self.config = (config or MonitorConfig()).validate()
         self.duration = duration
         self.progress = progress
@@ -101,8 +102,9 @@ class RunMonitor:
         t = root_context.get_time()
         if self.progress is not None:
             self.progress(t, self.duration)
-        state = self.plant.GetMyContextFromRoot(root_context).get_continuous_state_vector()
-        x = state.CopyToVector()
+        # The plant's state output: its continuous state (no-slip plant) or the 13 entries
+        # computed from the MultibodyPlant (contact plant).
+        x = self.state_port.Eval(self.plant.GetMyContextFromRoot(root_context))
         if not all_finite(x):
             return self._stop(f"non-finite plant state at t = {t:.6g} s: "
                               f"{non_finite_entries(x, STATE.labels)}")

@@ -13,6 +13,7 @@ constraint ``v_WS = ω_S × (r n)`` (``n`` the ground normal) the project's spee
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -105,17 +106,21 @@ class RobotMultibody:
 
     # --- Drake -> project state -------------------------------------------------------------
     def state_from_multibody(self, x: np.ndarray) -> np.ndarray:
-        """The 13-entry state (ground frame) from Drake's ``[q; v]``."""
-        nq = self.plant.num_positions()
-        q0, v0 = self.q_start, nq + self.v_start
-        quaternion = x[q0:q0 + 4]
-        centre = x[q0 + 4:q0 + 7]
-        omega = x[v0:v0 + 3]
+        """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``."""
+        q0, v0 = self.q_start, self.plant.num_positions() + self.v_start
+        values = x.tolist()  # Python floats: faster than numpy on 3- and 4-vectors
+        w, qx, qy, qz = values[q0:q0 + 4]
+        # Drake's discrete update lets |q| drift (it uses q/|q| for the pose): report q/|q|.
+        scale = 1.0 / math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
+        quaternion = [w * scale, qx * scale, qy * scale, qz * scale]
+        centre, omega = values[q0 + 4:q0 + 7], values[v0:v0 + 3]
         if not self.terrain.is_flat:
-            quaternion = quaternion_product(self.q_GW, quaternion)
-            centre = self.R_WG.T @ centre
-            omega = self.R_WG.T @ omega
-        return np.concatenate([centre[:2], quaternion, x[self.joint_q], omega, x[self.joint_v]])
+            quaternion = quaternion_product(self.q_GW, quaternion).tolist()
+            centre = (self.R_WG.T @ centre).tolist()
+            omega = (self.R_WG.T @ omega).tolist()
+        (iD, iP), (jD, jP) = self.joint_q, self.joint_v
+        return np.array([centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
+                         values[jD], values[jP]])
 
     def material_point_velocity(self, x: np.ndarray, point_W: np.ndarray) -> np.ndarray:
         """Velocity in G [m/s] of the shell's material point at ``point_W`` (world frame):
