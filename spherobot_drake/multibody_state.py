@@ -78,7 +78,8 @@ class RobotMultibody:
     def multibody_state(self, state, height: float | None = None) -> np.ndarray:
         """Drake's full ``[q; v]`` of the whole plant's default positions with this robot set
         from the project's 13-entry state, the centre at ``height`` above the ground (default
-        r) and the no-slip velocity ``v_WS = ω_S × (r n)``."""
+        r) and the no-slip velocity ``v_WS = ω_S × (height n)`` (the shell's point on the
+        ground at rest)."""
         state = np.asarray(state, dtype=float)
         if state.shape != (STATE_SIZE,):
             raise ValueError(f"state must have {STATE_SIZE} entries; got {state.shape}")
@@ -95,7 +96,7 @@ class RobotMultibody:
         x[q0:q0 + 4] = quaternion
         x[q0 + 4:q0 + 7] = centre
         x[v0:v0 + 3] = omega
-        x[v0 + 3:v0 + 6] = np.cross(omega, self.radius * self.normal_W)
+        x[v0 + 3:v0 + 6] = np.cross(omega, z * self.normal_W)  # the ground point at rest
         x[self.joint_q] = state[StateIndex.ALPHA]
         x[self.joint_v] = state[StateIndex.ALPHA_DOT]
         return x

@@ -1,0 +1,205 @@
+"""The contact plant (``contact_plant.py``): ports, state mapping, contact forces, and its
+agreement with the no-slip plant, open loop, on flat ground and on slopes.
+
+The two plants share nothing but the robot's parameters: the no-slip plant integrates the numpy
+core with the rolling constraint built in; the contact plant is Drake's MultibodyPlant of the
+model file with a compliant sphere on a half-space and SAP's friction. Where the robot does not
+slip they must move alike; the remaining difference is the contact's compliance (the sphere
+sinks ``M g / k`` = 0.4 mm, so it rolls on a slightly smaller radius).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from multibody_reference import random_state
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from spherobot_drake.closed_loop import build_closed_loop
+from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
+from spherobot_drake.dynamics import StateIndex
+from spherobot_drake.params import RobotParams
+from spherobot_drake.plant import SphericalRobotPlant
+from spherobot_drake.plants import PlantConfig, make_plant, plant_config
+from spherobot_drake.references import CircleReference
+from spherobot_drake.scenarios import ControllerConfig
+from spherobot_drake.terrain import Terrain
+
+ROBOTS = {
+    "defaults": RobotParams(),
+    "asymmetric": RobotParams(
+        radius=0.25, shell_mass=1.2, shell_inertia=(0.031, 0.047, 0.066), spar_mass=0.7,
+        spar_inertia=(0.0021, 0.0052, 0.0063), pendulum_mass=1.3, pendulum_offset=0.17,
+        pendulum_inertia=(0.0011, 0.0029, 0.0034), spar_viscous=0.03, pendulum_viscous=0.05),
+}
+
+
+def _open_loop(plant, torque, duration: float, initial=None) -> tuple[np.ndarray, object]:
+    """Run ``plant`` under constant ``torque`` [N·m]; return its final state and context."""
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("plant", plant)
+    source = builder.AddSystem(ConstantVectorSource(np.asarray(torque, float)))
+    builder.Connect(source.get_output_port(), plant.GetInputPort("actuation"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    if isinstance(plant, SphericalRobotPlant):
+        simulator.get_mutable_integrator().set_target_accuracy(1e-9)
+    context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    if initial is not None:
+        plant.set_state(context, initial)
+    simulator.AdvanceTo(duration)
+    return plant.get_state(context), context
+
+
+def test_ports_match_the_no_slip_plant():
+    no_slip, contact = SphericalRobotPlant(), ContactRobotPlant()
+    for name in ("actuation",):
+        assert contact.GetInputPort(name).size() == no_slip.GetInputPort(name).size() == 2
+    for name in ("state", "gamma", "gamma_dot"):
+        assert contact.GetOutputPort(name).size() == no_slip.GetOutputPort(name).size()
+    assert contact.GetOutputPort("slip_velocity").size() == 2
+    assert contact.GetOutputPort("normal_force").size() == 1
+    # No output reads the actuation directly: the loop has no algebraic loop.
+    assert not contact.HasAnyDirectFeedthrough()
+
+
+@pytest.mark.parametrize("terrain", [Terrain(), Terrain(slope=0.2, downhill_direction=2.5)],
+                         ids=["flat", "slope"])
+def test_state_round_trip(terrain):
+    plant = ContactRobotPlant(ROBOTS["asymmetric"], terrain=terrain)
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        state = random_state(rng)
+        plant.set_state(context, state)
+        np.testing.assert_allclose(plant.get_state(context), state, rtol=0, atol=1e-14)
+        x = plant.multibody_plant.GetPositionsAndVelocities(
+            plant.multibody_plant.GetMyContextFromRoot(context))
+        # Set resting on the ground (sunk by M g cos(s) / k) and rolling without slip.
+        assert plant.robot.height(x) == pytest.approx(
+            plant.params.radius - plant.static_sinkage(), abs=1e-14)
+        bottom = x[4:7] - (plant.params.radius - plant.static_sinkage()) * plant.robot.normal_W
+        np.testing.assert_allclose(plant.robot.material_point_velocity(x, bottom),
+                                   np.zeros(3), atol=1e-13)
+
+
+def test_default_context_is_at_rest_upright_on_the_ground():
+    plant = ContactRobotPlant()
+    expected = np.zeros(13)
+    expected[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(plant.get_state(plant.CreateDefaultContext()), expected,
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_resting_robot_weighs_its_weight_and_stays_put(robot):
+    params = ROBOTS[robot]
+    plant = ContactRobotPlant(params)
+    state, context = _open_loop(plant, [0.0, 0.0], 0.5)
+    weight = params.total_mass * params.gravity
+    assert plant.GetOutputPort("normal_force").Eval(context)[0] == pytest.approx(weight,
+                                                                                 rel=1e-5)
+    np.testing.assert_allclose(state[:2], [0.0, 0.0], atol=1e-9)
+    assert np.linalg.norm(plant.GetOutputPort("slip_velocity").Eval(context)) < 1e-9
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("terrain,torque", [
+    (Terrain(), [0.15, 0.3]),
+    (Terrain(slope=np.radians(5.0), downhill_direction=0.7), [0.0, 0.0]),
+    (Terrain(slope=np.radians(5.0), downhill_direction=-2.0), [0.2, -0.1]),
+], ids=["flat_driven", "slope_free", "slope_driven"])
+def test_open_loop_motion_matches_the_no_slip_plant(robot, terrain, torque):
+    """2 s under constant torque (or rolling freely downhill): the two plants' centres agree
+    to ≤ 3 mm after travelling up to ~0.6 m, and the contact plant does not slip."""
+    params = ROBOTS[robot]
+    duration = 2.0
+    no_slip, _ = _open_loop(SphericalRobotPlant(params, terrain), torque, duration)
+    contact_plant = ContactRobotPlant(params, terrain=terrain)
+    contact, context = _open_loop(contact_plant, torque, duration)
+    travelled = np.linalg.norm(no_slip[:2])
+    assert travelled > 0.1  # it did move
+    assert np.linalg.norm(contact[:2] - no_slip[:2]) < 3e-3 + 0.005 * travelled
+    np.testing.assert_allclose(contact[StateIndex.ALPHA], no_slip[StateIndex.ALPHA], atol=0.02)
+    # SAP's regularised friction lets the contact creep in proportion to the friction force:
+    # measured ≤ 0.2 % of the rolling speed here.
+    speed = params.radius * np.linalg.norm(contact[StateIndex.OMEGA][:2])
+    slip = np.linalg.norm(contact_plant.GetOutputPort("slip_velocity").Eval(context))
+    print(f"{robot}: speed {speed:.3f} m/s, slip {slip:.2e} m/s, centres "
+          f"{np.linalg.norm(contact[:2] - no_slip[:2]):.2e} m apart after {travelled:.2f} m")
+    assert slip < 5e-3 * speed
+
+
+def test_free_rolling_downhill_follows_the_slope():
+    """Zero torque on a 5° slope: both plants roll along the downhill direction."""
+    terrain = Terrain(slope=np.radians(5.0), downhill_direction=0.7)
+    for plant in (SphericalRobotPlant(RobotParams(), terrain),
+                  ContactRobotPlant(terrain=terrain)):
+        state, _ = _open_loop(plant, [0.0, 0.0], 1.0)
+        direction = state[:2] / np.linalg.norm(state[:2])
+        np.testing.assert_allclose(direction, terrain.downhill(), atol=0.02)
+
+
+def test_low_friction_slips_under_a_hard_drive():
+    """μ = 0.03 and a large spar torque: the shell spins in place more than it rolls."""
+    plant = ContactRobotPlant(terrain=Terrain(friction=0.03))
+    state, context = _open_loop(plant, [0.0, 3.0], 0.5)
+    slip = np.linalg.norm(plant.GetOutputPort("slip_velocity").Eval(context))
+    rolling_speed = plant.params.radius * np.linalg.norm(state[StateIndex.OMEGA][:2])
+    assert slip > 0.3 * rolling_speed > 0.0
+
+
+def test_hydroelastic_contact_carries_the_weight():
+    plant = ContactRobotPlant(config=ContactPlantConfig(contact_model="hydroelastic"))
+    _, context = _open_loop(plant, [0.0, 0.0], 0.3)
+    weight = plant.params.total_mass * plant.params.gravity
+    assert plant.GetOutputPort("normal_force").Eval(context)[0] == pytest.approx(weight,
+                                                                                 rel=1e-3)
+
+
+def test_every_controller_block_drives_the_contact_plant():
+    params = RobotParams()
+    controller = ControllerConfig()
+    controller.task_space.mode = "trajectory"
+    diagram = build_closed_loop(params, reference=CircleReference(2.0, 0.05, centre=[-2, 0]),
+                                controller=controller, plant=make_plant(params, "contact"))
+    plant = diagram.GetSubsystemByName("plant")
+    assert isinstance(plant, ContactRobotPlant)
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(1.0)
+    state = plant.get_state(plant.GetMyContextFromRoot(simulator.get_context()))
+    assert np.linalg.norm(state[:2]) > 0.05  # it set off along the circle
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("time_step", 0.0, "ContactPlantConfig.time_step"),
+    ("time_step", 0.1, "ContactPlantConfig.time_step = 0.1.*<= 0.01"),
+    ("contact_model", "soft", "contact_model = 'soft'.*point, hydroelastic"),
+    ("point_stiffness", -1.0, "ContactPlantConfig.point_stiffness"),
+])
+def test_bad_contact_config_names_the_field(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        ContactPlantConfig(**{field: value}).validate()
+
+
+@pytest.mark.parametrize("terrain,match", [
+    (Terrain(friction=0.0), "Terrain.friction = 0.0"),
+    (Terrain(slope=-0.1), "Terrain.slope = -0.1.*60 degrees"),
+    (Terrain(slope=1.2), "Terrain.slope"),
+    (Terrain(downhill_direction=float("inf")), "Terrain.downhill_direction"),
+])
+def test_bad_terrain_names_the_field(terrain, match):
+    with pytest.raises(ValueError, match=match):
+        terrain.validate()
+
+
+def test_plant_choice():
+    assert plant_config(None).kind == "no_slip"
+    assert plant_config("contact").kind == "contact"
+    with pytest.raises(ValueError, match="PlantConfig.kind = 'rigid'.*no_slip, contact"):
+        plant_config("rigid")
+    with pytest.raises(ValueError, match="Terrain.friction"):
+        plant_config(PlantConfig(terrain=Terrain(friction=-1.0)))
+    assert isinstance(make_plant(RobotParams(), None), SphericalRobotPlant)
