@@ -99,6 +99,9 @@ def signal_columns(result) -> list[tuple[str, np.ndarray]]:
         (signals.REFERENCE.column_labels, reference),
         (tuple(f"state.{label}" for label in signals.STATE.column_labels), result.state),
     ]
+    if result.slip_velocity is not None:  # the contact plant
+        groups += [(signals.SLIP_VELOCITY.column_labels, result.slip_velocity),
+                   (signals.NORMAL_FORCE.column_labels, result.normal_force[:, None])]
     return [(name, values[:, i]) for names, values in groups for i, name in enumerate(names)]
 
 
@@ -184,6 +187,8 @@ def _run_config(args: argparse.Namespace, *, need_scenario: bool = True):
         raise BadInput(f"give a SCENARIO ({', '.join(SCENARIO_NAMES)}) or --config FILE.yaml")
     if getattr(args, "duration", None) is not None:
         config.scenario.duration = args.duration
+    if getattr(args, "plant", None):
+        config.plant.kind = args.plant
     config.scenario.validate()
     return config
 
@@ -206,7 +211,7 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
         result = simulate(config.scenario, params=robot_params(config),
                           controller=config.controller, simulator_config=config.simulator,
                           log_period=config.log_period, progress=bar,
-                          monitor=config.monitor, sensor=config.sensor)
+                          monitor=config.monitor, sensor=config.sensor, plant=config.plant)
     except NonFiniteSignalError as error:
         raise RunFailed(f"{label}: the simulation diverged: {error}") from None
     except RuntimeError as error:  # Drake: step size too small, a failed monitor, ...
@@ -437,6 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--out", type=pathlib.Path, metavar="DIR",
                           help=f"output folder (default: {DEFAULT_OUT}/<scenario>)")
     simulate.add_argument("--no-plots", action="store_true", help="skip the figures")
+    simulate.add_argument("--plant", choices=("no_slip", "contact"),
+                          help="the no-slip plant or Drake's contact engine (overrides the "
+                          "config's plant.kind)")
     simulate.add_argument("--print-config", action="store_true",
                           help="print the complete config (defaults, merged with --config, "
                           "SCENARIO and --duration) as YAML and exit")

@@ -18,6 +18,7 @@ from .closed_loop import default_simulator_config
 from .control.gains import require_positive_finite, second_order_gains
 from .monitor import MonitorConfig
 from .params import RobotParams, params_yaml_schema
+from .plants import PlantConfig
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 from .sensors import SensorConfig
 from .yaml_loader import ConfigError, load_typed
@@ -44,6 +45,8 @@ class RunConfig:
             limit, gimbal lock).
         sensor: sampling, noise and delay of the state the controllers see (omitted: the
             true state).
+        plant: which plant (no-slip or contact), the terrain (slope, friction) and the
+            contact plant's settings (see :class:`~spherobot_drake.plants.PlantConfig`).
     """
 
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
@@ -53,6 +56,7 @@ class RunConfig:
     log_period: float = 0.02
     monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
     sensor: SensorConfig | None = None
+    plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:
@@ -100,6 +104,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
         ("scenario", config.scenario.validate),
         ("monitor", config.monitor.validate),
         ("sensor", lambda: config.sensor is None or config.sensor.validate()),
+        ("plant", config.plant.validate),
         ("controller.task_space", lambda: controller.task_space.mode
          and controller.task_space.validate()),
         ("", lambda: _check_choice("controller.stage2", controller.stage2,

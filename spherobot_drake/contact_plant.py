@@ -25,9 +25,9 @@ Ports (the no-slip plant's, plus two):
 All outputs depend on the discrete state only (Drake's sampled output ports).
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: yaml_load_typed needs real field types.
 import dataclasses
+import logging
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -59,6 +59,16 @@ from .terrain import Terrain
 
 __all__ = ["ContactPlantConfig", "ContactRobotPlant", "CONTACT_MODELS"]
 
+class _NoDeformableHalfSpaceWarning(logging.Filter):
+    """Drop Drake's warning that deformable bodies cannot touch a half-space (there are none
+    here; SceneGraph prints it whenever a context of the contact plant is made)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "half spaces are not currently supported for deformable" not in record.getMessage()
+
+
+logging.getLogger("drake").addFilter(_NoDeformableHalfSpaceWarning())
+
 #: Contact models: Drake's point contact, or hydroelastic (compliant sphere, rigid ground).
 CONTACT_MODELS = ("point", "hydroelastic")
 
@@ -82,7 +92,7 @@ class ContactPlantConfig:
     hydroelastic_modulus: float = 5.0e7
     relaxation_time: float = 0.01
 
-    def validate(self) -> ContactPlantConfig:
+    def validate(self) -> "ContactPlantConfig":
         """Raise ``ValueError`` naming a bad field and its allowed range; return ``self``."""
         step = require_positive_finite("ContactPlantConfig.time_step", self.time_step)
         if step > 0.01:

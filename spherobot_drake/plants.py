@@ -9,8 +9,7 @@
       contact: {time_step: 0.001, contact_model: point}
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: yaml_load_typed needs real field types.
 import dataclasses
 
 from pydrake.systems.framework import System
@@ -41,7 +40,7 @@ class PlantConfig:
     terrain: Terrain = dataclasses.field(default_factory=Terrain)
     contact: ContactPlantConfig = dataclasses.field(default_factory=ContactPlantConfig)
 
-    def validate(self) -> PlantConfig:
+    def validate(self) -> "PlantConfig":
         """Raise ``ValueError`` naming a bad field and the allowed values; return ``self``."""
         if self.kind not in PLANT_KINDS:
             raise ValueError(f"PlantConfig.kind = {self.kind!r} is unknown; allowed: "

@@ -13,8 +13,7 @@ gravity (``dynamics.RobotModel``); the contact plant tilts its ground half-space
 Both planes pass through the world origin.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: yaml_load_typed needs real field types.
 import dataclasses
 import math
 
@@ -42,7 +41,7 @@ class Terrain:
     slope: float = 0.0
     downhill_direction: float = 0.0
 
-    def validate(self) -> Terrain:
+    def validate(self) -> "Terrain":
         """Raise ``ValueError`` naming a bad field and its allowed range; return ``self``."""
         checks = (("friction", self.friction, lambda v: v > 0.0, "> 0"),
                   ("slope", self.slope, lambda v: 0.0 <= v <= MAX_SLOPE,

@@ -17,7 +17,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from spherobot_drake.closed_loop import build_closed_loop
+from spherobot_drake.cli import main
+from spherobot_drake.closed_loop import build_closed_loop, simulate
+from spherobot_drake.config import dump_run_config, load_run_config
 from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.params import RobotParams
@@ -203,3 +205,38 @@ def test_plant_choice():
     with pytest.raises(ValueError, match="Terrain.friction"):
         plant_config(PlantConfig(terrain=Terrain(friction=-1.0)))
     assert isinstance(make_plant(RobotParams(), None), SphericalRobotPlant)
+
+
+# --- the plant choice in simulate, the YAML run config and the command line --------------
+
+def test_simulate_on_the_contact_plant_logs_slip_and_normal_force():
+    result = simulate("circle", duration=0.5, plant="contact")
+    assert result.completed, result.message
+    assert result.slip_velocity.shape == (len(result.t), 2)
+    weight = RobotParams().total_mass * RobotParams().gravity
+    assert np.all(np.abs(result.normal_force[5:] - weight) < 0.5 * weight)
+    assert result.slip_speed.max() < 1e-3
+    assert simulate("circle", duration=0.1).slip_velocity is None  # the no-slip plant
+
+
+def test_run_config_plant_section():
+    config = load_run_config(text="plant: {kind: contact, terrain: {friction: 0.4, slope: 0.05},"
+                             " contact: {time_step: 0.002}}")
+    assert config.plant.kind == "contact"
+    assert (config.plant.terrain.friction, config.plant.terrain.slope) == (0.4, 0.05)
+    assert config.plant.contact.time_step == 0.002
+    assert load_run_config(text=dump_run_config(config)).plant.terrain.friction == 0.4
+    with pytest.raises(ValueError, match="plant: Terrain.friction = -1"):
+        load_run_config(text="plant: {terrain: {friction: -1}}")
+    with pytest.raises(ValueError, match="plant.contact.time_stp"):
+        load_run_config(text="plant: {contact: {time_stp: 0.001}}")
+
+
+def test_command_line_plant_option(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["simulate", "circle", "--plant", "contact", "--duration", "0.3",
+                 "--no-plots", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    header = (out / "circle.csv").read_text(encoding="utf-8").splitlines()[0].split(",")
+    assert header[-3:] == ["slip_x [m/s]", "slip_y [m/s]", "f_normal [N]"]
+    assert "kind: contact" in (out / "circle_config.yaml").read_text(encoding="utf-8")
