@@ -99,7 +99,7 @@ def signal_columns(result) -> list[tuple[str, np.ndarray]]:
         (signals.REFERENCE.column_labels, reference),
         (tuple(f"state.{label}" for label in signals.STATE.column_labels), result.state),
     ]
-    if result.slip_velocity is not None:  # the contact plant
+    if getattr(result, "slip_velocity", None) is not None:  # the contact plant
         groups += [(signals.SLIP_VELOCITY.column_labels, result.slip_velocity),
                    (signals.NORMAL_FORCE.column_labels, result.normal_force[:, None])]
     return [(name, values[:, i]) for names, values in groups for i, name in enumerate(names)]

@@ -13,7 +13,7 @@ and the analysis all read their names from here (in the spirit of Drake's
   ``closed_loop.build_closed_loop`` and the arrays of ``SimulationResult``).
 
 One spelling of units throughout: ``m``, ``m/s``, ``m/s^2``, ``rad``, ``rad/s``,
-``rad/s^2``, ``N*m``, ``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV
+``rad/s^2``, ``N*m``, ``N``, ``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV
 header). Frames: positions, velocities, accelerations and the tilt vector in the inertial
 frame I; ``omega_*`` is the shell's angular velocity expressed in I (README, "Conventions").
 """

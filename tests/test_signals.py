@@ -66,11 +66,13 @@ def test_analysis_names_and_logged_signals():
         "alpha_desired": ("angle_mapper", "alpha_desired"),
         "pointing_error": ("angle_mapper", "pointing_error"),
         "torque": ("actuator_controller", "actuation"),
-        "torque_demanded": ("actuator_controller", "actuation_demanded")}
+        "torque_demanded": ("actuator_controller", "actuation_demanded"),
+        "slip_velocity": ("plant", "slip_velocity"),
+        "normal_force": ("plant", "normal_force")}
 
 
 def test_one_unit_spelling_and_clear_lookup_errors():
-    allowed = {"", "s", "m", "m/s", "m/s^2", "rad", "rad/s", "rad/s^2", "N*m"}
+    allowed = {"", "s", "m", "m/s", "m/s^2", "rad", "rad/s", "rad/s^2", "N*m", "N"}
     units = {e.unit for s in signals.SIGNALS.values() for e in s.entries}
     assert units <= allowed, units - allowed
     assert signals.signal("torque").labels == ("tau_D [N*m]", "tau_P [N*m]")
@@ -88,4 +90,4 @@ def test_signals_module_is_pure_python():
             imported |= {alias.name.split(".")[0] for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
             imported.add((node.module or "").split(".")[0])
-    assert imported <= {"__future__", "dataclasses"}, imported
+    assert imported <= {"__future__", "dataclasses", "functools"}, imported
