@@ -22,7 +22,8 @@ import types
 import typing
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "ConfigFileError", "load_typed", "schema_problem", "package_data"]
+__all__ = ["ConfigError", "ConfigFileError", "load_typed", "load_document", "schema_problem",
+           "package_data"]
 
 T = TypeVar("T")
 
@@ -59,21 +60,11 @@ def load_typed(schema: type[T], *, text: str | None = None,
             column), a missing ``child_name``, an unknown key, a wrong type or a non-finite
             number; the message names the full key and what is allowed.
     """
-    from pydrake.common.yaml import yaml_load, yaml_load_typed
+    from pydrake.common.yaml import yaml_load_typed
 
-    if (text is None) == (filename is None):
-        raise ConfigError("give exactly one of text= or filename=")
     if source is None:
         source = "YAML text" if filename is None else str(filename)
-    if filename is not None:
-        try:
-            text = pathlib.Path(filename).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            raise ConfigFileError(f"{source}: cannot read: {error}") from None
-    try:
-        document = yaml_load(data=text) if text.strip() else None
-    except Exception as error:  # PyYAML's parser and scanner errors
-        raise ConfigError(f"{source}: malformed YAML: {_yaml_error(error)}") from None
+    text, document = load_document(text=text, filename=filename, source=source)
     path = ""
     if child_name is not None:
         if not isinstance(document, dict) or child_name not in document:
@@ -92,6 +83,35 @@ def load_typed(schema: type[T], *, text: str | None = None,
         return yaml_load_typed(schema=schema, data=text, **options)
     except (RuntimeError, TypeError, ValueError, AssertionError, KeyError) as error:
         raise ConfigError(f"{source}: {_one_line(error)}") from None
+
+
+def load_document(*, text: str | None = None, filename: str | pathlib.Path | None = None,
+                  source: str | None = None) -> tuple[str, Any]:
+    """Read YAML text or a file untyped: ``(text, document)`` (``None`` for an empty one).
+    For documents whose schema is data-dependent (a study's dotted keys); the checks of
+    :func:`schema_problem` then apply key by key.
+
+    Raises:
+        ConfigFileError: the file cannot be read.
+        ConfigError: not exactly one of ``text``/``filename``, or malformed YAML (with its line
+            and column).
+    """
+    from pydrake.common.yaml import yaml_load
+
+    if (text is None) == (filename is None):
+        raise ConfigError("give exactly one of text= or filename=")
+    if source is None:
+        source = "YAML text" if filename is None else str(filename)
+    if filename is not None:
+        try:
+            text = pathlib.Path(filename).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise ConfigFileError(f"{source}: cannot read: {error}") from None
+    try:
+        document = yaml_load(data=text) if text.strip() else None
+    except Exception as error:  # PyYAML's parser and scanner errors
+        raise ConfigError(f"{source}: malformed YAML: {_yaml_error(error)}") from None
+    return text, document
 
 
 def package_data(name: str) -> pathlib.Path:

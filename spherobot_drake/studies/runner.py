@@ -198,8 +198,7 @@ def _client(workers: int | None, scheduler: str | None, security: Any, retries: 
             yield client
         return
     count = workers if workers is not None else (os.cpu_count() or 1)
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries,
-                          "distributed.worker.daemon": False}):
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
         cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                host="127.0.0.1",
                                dashboard_address="127.0.0.1:0" if dashboard else None,

@@ -44,10 +44,9 @@ import typing
 from typing import Any
 
 import numpy as np
-from pydrake.common.yaml import yaml_load
 
 from ..config import RunConfig, dump_run_config, validate_run_config
-from ..yaml_loader import load_typed, schema_problem
+from ..yaml_loader import load_document, load_typed, schema_problem
 from .families import FAMILIES
 from .metric_registry import METRICS
 
@@ -146,15 +145,7 @@ def load_study(source: str | pathlib.Path | None = None, *, text: str | None = N
     if (source is None) == (text is None):
         raise ValueError("give exactly one of a file or text=")
     label = "study" if source is None else str(source)
-    if source is not None:
-        try:
-            text = pathlib.Path(source).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            raise ValueError(f"{label}: cannot read: {error}") from None
-    try:
-        document = yaml_load(data=text)
-    except Exception as error:  # PyYAML's parser and scanner errors
-        raise ValueError(f"{label}: malformed YAML: {' '.join(str(error).split())}") from None
+    text, document = load_document(text=text, filename=source, source=label)
     try:
         return _study_from_document(document, text, label)
     except _KeyError as error:
