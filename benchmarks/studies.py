@@ -57,10 +57,12 @@ def serial(count: int) -> float:
     benchmark = study(count)
     runs = study_runs(benchmark)
     warm_up()
-    execute_run(runs[0].config_yaml, benchmark.metrics, benchmark.window)  # first-run costs
+    # the first run pays one-off costs (imports, parsing the base config)
+    execute_run(benchmark.base_yaml, runs[0].settings, benchmark.metrics, benchmark.window)
     start = time.perf_counter()
     for run in runs:
-        row = execute_run(run.config_yaml, benchmark.metrics, benchmark.window)
+        row = execute_run(benchmark.base_yaml, run.settings, benchmark.metrics,
+                          benchmark.window)
         assert row["status"] == "ok", row
     return (time.perf_counter() - start) / count
 

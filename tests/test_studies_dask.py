@@ -13,10 +13,11 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from spherobot_drake.closed_loop import simulate  # noqa: E402
-from spherobot_drake.config import load_run_config, robot_params  # noqa: E402
+from spherobot_drake.config import robot_params  # noqa: E402
 from spherobot_drake.metrics import circle_metrics  # noqa: E402
 from spherobot_drake.studies import load_study, run_study, study_runs, sweep  # noqa: E402
 from spherobot_drake.studies.runner import JOURNAL, read_journal  # noqa: E402
+from spherobot_drake.studies.spec import run_config  # noqa: E402
 
 GRID = """
 name: small_grid
@@ -90,7 +91,7 @@ def test_small_grid_on_two_local_workers(grid_two_workers):
     assert all(r[-2] == "ok" for r in rows[1:])
     # A row is the run itself: the same config simulated here gives the same numbers.
     run = study_runs(result.study)[3]
-    config = load_run_config(text=run.config_yaml)
+    config = run_config(result.study.base, run.settings)
     direct = simulate(config.scenario, params=robot_params(config),
                       controller=config.controller, simulator_config=config.simulator)
     metrics = circle_metrics(direct, window=result.study.window)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from spherobot_drake.closed_loop import simulate
-from spherobot_drake.config import load_run_config, robot_params
+from spherobot_drake.config import robot_params
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.studies import METRICS, Metric, load_study, seed_for_run, study_runs
@@ -16,7 +16,7 @@ from spherobot_drake.studies.families import random_robot
 from spherobot_drake.studies.metric_registry import measure
 from spherobot_drake.studies.report import results_table, summary_markdown
 from spherobot_drake.studies.runner import StudyProgress
-from spherobot_drake.studies.spec import Draw
+from spherobot_drake.studies.spec import Draw, run_config
 from spherobot_drake.studies.sweep import STUDY_NAMES, named_study_path
 
 GRID = """
@@ -84,7 +84,7 @@ def test_grid_runs_every_combination_first_key_slowest_with_seeds_from_the_index
         (20, 1.0), (20, 2.0), (20, 3.0), (50, 1.0), (50, 2.0), (50, 3.0)]
     assert [r.seed for r in runs] == [seed_for_run(7, i) for i in range(6)]
     assert len({r.seed for r in runs}) == 6
-    config = load_run_config(text=runs[4].config_yaml)
+    config = run_config(study.base, runs[4].settings)
     assert config.controller.pfl.natural_frequency == 50.0
     assert config.controller.task_space.natural_frequency == 2.0
     assert config.scenario.duration == 3.0
@@ -111,10 +111,11 @@ monte_carlo:
     other = study_runs(load_study(text=text.format(seed=4, count=4)))
     assert [r.inputs for r in few] == [r.inputs for r in many[:4]]
     assert [r.inputs for r in few] != [r.inputs for r in other]
+    study = load_study(text=text.format(seed=3, count=9))
     for run in many:
         assert 1.6 <= run.inputs["robot.pendulum_mass"] <= 2.4
         assert run.inputs["sensor.delay"] in (0.0, 0.01, 0.02)
-        config = load_run_config(text=run.config_yaml)
+        config = run_config(study.base, run.settings)
         assert config.robot.pendulum_mass == run.inputs["robot.pendulum_mass"]
         assert config.controller.model_scale == run.inputs["controller.model_scale"]
         assert config.sensor.seed == run.seed  # the sensor noise follows the run's seed
@@ -154,7 +155,7 @@ def test_random_robot_family_is_inside_the_issue_13_ranges_and_realisable():
     study = load_study(text="monte_carlo: {count: 3, family: random_robots}")
     runs = study_runs(study)
     assert list(runs[0].inputs) == list(study.input_keys)
-    params = robot_params(load_run_config(text=runs[2].config_yaml))
+    params = robot_params(run_config(study.base, runs[2].settings))
     assert params.radius == runs[2].inputs["family.radius"]
 
 
@@ -207,17 +208,18 @@ metrics: [rms_error]
 time_limit: 30
 """)
     good, bad = study_runs(study)
-    row = execute_run(good.config_yaml, study.metrics, study.window)
+    base = study.base_yaml
+    row = execute_run(base, good.settings, study.metrics, study.window)
     assert row["status"] == "ok" and 0 < row["metrics"]["rms_error"] < 0.2
-    row = execute_run(bad.config_yaml, study.metrics, study.window)
+    row = execute_run(base, bad.settings, study.metrics, study.window)
     assert row["status"] == "error" and "ValueError" in row["reason"]
     assert "rolling" in row["reason"] or "constraint" in row["reason"]
     assert math.isnan(row["metrics"]["rms_error"])
-    slow = good.config_yaml.replace("max_wall_time: 30.0", "max_wall_time: 0.001")
-    assert slow != good.config_yaml
-    row = execute_run(slow, study.metrics, study.window)
+    assert good.settings["monitor.max_wall_time"] == 30.0
+    row = execute_run(base, {**good.settings, "monitor.max_wall_time": 0.001}, study.metrics,
+                      study.window)
     assert row["status"] == "timeout" and "wall-clock limit" in row["reason"]
-    row = execute_run("robot: {radius: -1.0}", study.metrics, study.window)
+    row = execute_run(base, {"robot.radius": -1.0}, study.metrics, study.window)
     assert row["status"] == "invalid" and "radius" in row["reason"]
 
 

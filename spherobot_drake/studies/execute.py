@@ -1,6 +1,6 @@
 """One run of a study, as a Dask worker executes it: YAML config in, a plain row out.
 
-The function takes and returns only plain data (text, numbers, strings), so it travels to any
+The function takes and returns only plain data (text, numbers, strings, lists), so it travels to any
 worker of any cluster, and it never raises: a config that does not load, a simulation that
 raises or stops, a run over its wall-clock limit each come back as a row with a status and a
 reason, so one bad run never stops a study.
@@ -8,6 +8,7 @@ reason, so one bad run never stops a study.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any
@@ -26,18 +27,25 @@ def warm_up() -> None:
     from .. import closed_loop  # noqa: F401
 
 
-def execute_run(config_yaml: str, metrics: tuple[str, ...],
+@functools.lru_cache(maxsize=4)
+def _base_config(base_yaml: str):
+    from ..config import load_run_config
+    return load_run_config(text=base_yaml)
+
+
+def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ...],
                 window: tuple[float, float]) -> dict[str, Any]:
-    """Simulate the config (YAML text of a RunConfig) and measure ``metrics`` over
-    ``window`` [s].
+    """Simulate the study's base config (YAML text of a RunConfig, parsed once per worker)
+    with the dotted keys of ``settings`` set, and measure ``metrics`` over ``window`` [s].
 
     Returns:
         ``{"status", "reason", "wall_time" [s], "metrics": {name: value}}``; the metrics are
         NaN when the run produced no result.
     """
     from ..closed_loop import simulate
-    from ..config import load_run_config, robot_params
+    from ..config import robot_params, validate_run_config
     from .metric_registry import measure
+    from .spec import run_config
 
     start = time.perf_counter()
     values: dict[str, Any] = {name: math.nan for name in metrics}
@@ -47,7 +55,7 @@ def execute_run(config_yaml: str, metrics: tuple[str, ...],
                 "wall_time": time.perf_counter() - start, "metrics": values}
 
     try:
-        config = load_run_config(text=config_yaml)
+        config = validate_run_config(run_config(_base_config(base_yaml), settings), "run")
         params = robot_params(config)
     except ValueError as error:
         return row("invalid", str(error))

@@ -214,8 +214,9 @@ def _execute(client: Any, study: Study, todo: list[RunSpec]) -> Iterator[dict[st
     """Submit the runs; yield each finished one's row (completion order)."""
     from distributed import as_completed
     by_key = {}
+    base = study.base_yaml  # a few kB per task; each worker parses it once
     for run in todo:
-        future = client.submit(execute_run, run.config_yaml, study.metrics, study.window,
+        future = client.submit(execute_run, base, run.settings, study.metrics, study.window,
                                key=f"{study.name}-{study.fingerprint}-run-{run.index}",
                                pure=False)
         by_key[future.key] = (future, run)

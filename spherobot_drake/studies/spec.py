@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -50,7 +51,7 @@ from ..yaml_loader import load_document, load_typed, schema_problem
 from .families import FAMILIES
 from .metric_registry import METRICS
 
-__all__ = ["Study", "RunSpec", "Draw", "load_study", "seed_for_run", "study_runs",
+__all__ = ["Study", "RunSpec", "Draw", "load_study", "seed_for_run", "study_runs", "run_config",
            "DISTRIBUTIONS"]
 
 DISTRIBUTIONS = ("uniform", "normal", "log_normal", "choice")
@@ -89,13 +90,14 @@ class Draw:
 
 @dataclasses.dataclass(frozen=True)
 class RunSpec:
-    """One run of a study: its ``index``, ``seed``, the ``inputs`` it sets (dotted key ->
-    value) and the complete config as YAML text (what a worker loads)."""
+    """One run of a study: its ``index``, ``seed``, the ``inputs`` recorded for it (dotted
+    key -> value) and the ``settings``: every config key it sets on top of the study's base
+    (the inputs, a family's robot, the sensor seed, the time limit)."""
 
     index: int
     seed: int
     inputs: dict[str, Any]
-    config_yaml: str
+    settings: dict[str, Any]
 
 
 @dataclasses.dataclass
@@ -115,6 +117,11 @@ class Study:
     window: tuple[float, float]
     time_limit: float
     fingerprint: str
+
+    @functools.cached_property
+    def base_yaml(self) -> str:
+        """The base config as YAML text (what a worker loads, once)."""
+        return dump_run_config(self.base)
 
     @property
     def kind(self) -> str:
@@ -430,13 +437,20 @@ def study_runs(study: Study) -> list[RunSpec]:
             cases.append((inputs, settings))
     for index, (inputs, settings) in enumerate(cases):
         seed = seed_for_run(study.seed, index)
-        config = copy.deepcopy(study.base)
-        for key, value in {**settings, **inputs}.items():
-            if not key.startswith("family."):
-                set_key(config, key, value)
-        if config.sensor is not None and "sensor.seed" not in inputs:
-            config.sensor.seed = seed
-        config.monitor.max_wall_time = study.time_limit
-        runs.append(RunSpec(index=index, seed=seed, inputs=inputs,
-                            config_yaml=dump_run_config(config)))
+        changes = {key: value for key, value in {**settings, **inputs}.items()
+                   if not key.startswith("family.")}
+        if (study.base.sensor is not None or any(k.startswith("sensor.") for k in changes)) \
+                and "sensor.seed" not in changes:
+            changes["sensor.seed"] = seed
+        changes["monitor.max_wall_time"] = study.time_limit
+        runs.append(RunSpec(index=index, seed=seed, inputs=inputs, settings=changes))
     return runs
+
+
+def run_config(base: RunConfig, settings: dict[str, Any]) -> RunConfig:
+    """A copy of ``base`` with the dotted keys of ``settings`` set (not validated: see
+    :func:`~spherobot_drake.config.validate_run_config`)."""
+    config = copy.deepcopy(base)
+    for key, value in settings.items():
+        set_key(config, key, value)
+    return config
