@@ -1,5 +1,11 @@
 """The README's numbers come from code (issue 19, part 4).
 
+* The physics table is the output of ``benchmarks/physics_checks.py`` (rules below).
+* Numbers in the prose marked ``<!-- value:NAME -->…<!-- /value -->`` are
+  ``benchmarks/readme_values.py``'s (exactly).
+* The results table is ``spherobot demo``'s committed ``diagrams/figures/summary.md``, which
+  ``test_closed_loop.py`` re-derives from the runs.
+
 ``benchmarks/physics_checks.py`` prints the README's physics table by re-running the tests'
 checks; here the README's table must be that output. Numbers at round-off level (below
 1e-11, e.g. "4.0e-15") must agree within a factor of 3 (they move with any reordering of the
@@ -22,9 +28,8 @@ ROUND_OFF = 1e-11
 _NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.])")
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("physics_checks",
-                                                  ROOT / "benchmarks" / "physics_checks.py")
+def _script(name: str = "physics_checks"):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
@@ -88,3 +93,39 @@ def test_the_whole_table_agrees_with_the_script():
         assert problem is None, (f"{problem}:\n  README: {written}\n  script: {measured}\n"
                                  "run PYTHONPATH=$PWD python benchmarks/physics_checks.py "
                                  "--write-readme")
+
+
+# --- prose values and the results table ---------------------------------------------------
+
+def test_every_marked_readme_value_is_known_to_the_script():
+    values = _script("readme_values")
+    marked = values.readme_values((ROOT / "README.md").read_text())
+    assert set(marked) == set(values.VALUES), (set(marked), set(values.VALUES))
+
+
+@pytest.mark.slow
+def test_marked_readme_values_are_the_scripts():
+    values = _script("readme_values")
+    marked = values.readme_values((ROOT / "README.md").read_text())
+    for name, computed in values.computed_values().items():
+        assert marked[name] == computed, (f"README {name}: {marked[name]!r}, script: "
+                                          f"{computed!r}; run PYTHONPATH=$PWD python "
+                                          "benchmarks/readme_values.py --write-readme")
+
+
+def _results_table(text: str) -> list[str]:
+    lines = text.splitlines()
+    start = lines.index("| scenario | metric | measured | target | met |")
+    table = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        table.append(line)
+    return table
+
+
+def test_readme_results_table_is_the_committed_demo_summary():
+    summary = (ROOT / "diagrams" / "figures" / "summary.md").read_text()
+    assert _results_table((ROOT / "README.md").read_text()) == _results_table(summary), (
+        "README's results table differs from diagrams/figures/summary.md (regenerate with "
+        "`spherobot demo --out diagrams/figures` and copy its table)")
