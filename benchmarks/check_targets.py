@@ -2,7 +2,7 @@
 
 Run: python benchmarks/check_targets.py [--scheme runge_kutta3 --accuracy 1e-3 --max-step 0.02]
 
-Without options it uses ``closed_loop.default_simulator_config()``. Prints the measured values
+Without options it uses ``simulation.default_simulator_config()``. Prints the measured values
 next to the limits and exits non-zero if a target is missed.
 """
 
@@ -15,8 +15,8 @@ import time
 from pydrake.systems.analysis import SimulatorConfig
 
 import spherobot_drake
-from spherobot_drake.closed_loop import default_simulator_config
 from spherobot_drake.metrics import circle_metrics, direction_metrics
+from spherobot_drake.simulation import default_simulator_config
 
 
 def check(config: SimulatorConfig) -> bool:

@@ -26,9 +26,9 @@ import time
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from spherobot_drake.closed_loop import default_simulator_config, simulate
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.scenarios import CircleSpec, Scenario
+from spherobot_drake.simulation import default_simulator_config, simulate
 
 SMOOTH_REFERENCE = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.005,
                                    accuracy=1e-8, use_error_control=True)

@@ -13,7 +13,7 @@ Prints:
   each controller block's output (cycling through distinct states, so no cache can help);
 * start-up time: ``import spherobot_drake`` in a fresh interpreter, and building the closed
   loop (diagram, simulator, initialisation);
-* the integrator and accuracy used (``closed_loop.default_simulator_config()``) and Drake's
+* the integrator and accuracy used (``simulation.default_simulator_config()``) and Drake's
   simulator statistics (steps, derivative evaluations, step sizes);
 * the framework floor: the same diagram with blocks that compute nothing.
 
@@ -39,7 +39,6 @@ from spherobot_drake.caching import declare_python_cache_entry
 from spherobot_drake.closed_loop import (
     build_closed_loop,
     connect_loop,
-    default_simulator_config,
     make_reference,
     task_space_mode_for,
 )
@@ -51,6 +50,7 @@ from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
+from spherobot_drake.simulation import default_simulator_config
 
 CIRCLE_DURATION = 60.0
 PLANT_DURATION = 10.0

@@ -4,7 +4,7 @@ The public API (see README.md): parameters, the plant, the controller blocks, re
 the closed-loop builder and ``simulate``.
 """
 
-from .closed_loop import SimulationResult, build_closed_loop, default_simulator_config, simulate
+from .closed_loop import build_closed_loop
 from .control.actuator_loop import TorqueLimits
 from .control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
 from .control.pfl import PflConfig, PflController
@@ -29,6 +29,7 @@ from .scenarios import (
                          Scenario,
                          named_scenario,
 )
+from .simulation import SimulationResult, default_simulator_config, simulate
 from .validation import NonFiniteSignalError, NonFiniteStateError
 
 __version__ = "0.1.0"

@@ -202,8 +202,8 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     Raises:
         RunFailed: the run stopped early (unless ``partial_ok``) or diverged.
     """
-    from .closed_loop import simulate
     from .config import robot_params
+    from .simulation import simulate
     from .validation import NonFiniteSignalError
     label = label or config.scenario.name
     bar = ProgressBar(label)

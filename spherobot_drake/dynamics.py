@@ -54,7 +54,7 @@ __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
     "BodyKinematics", "body_kinematics", "assemble_equations", "mass_matrix_and_forces",
     "velocity_derivatives", "state_derivatives", "energy", "pfl_torque", "planar_velocity",
-    "solve_linear", "joint_friction", "QUATERNION_STABILISATION", "shared_model",
+    "solve_linear", "joint_friction", "QUATERNION_STABILISATION", "shared_model", "split_state",
 ]
 
 STATE_SIZE = STATE.size
@@ -254,7 +254,7 @@ def _column_selector(n: int, iD: int, iP: int) -> np.ndarray:
     return selector
 
 
-def _split(state):
+def split_state(state):
     state = np.asarray(state)
     return (rotation_from_quaternion(state[StateIndex.QUATERNION]), state[StateIndex.ALPHA_D],
             state[StateIndex.ALPHA_P], state[StateIndex.OMEGA], state[StateIndex.ALPHA_DOT])
@@ -376,7 +376,7 @@ def energy(model: RobotModel, state) -> tuple:
     """
     M = np.array(_equations_at(model, state).mass)
     nu = np.asarray(state)[StateIndex.VELOCITIES]
-    R_IS, alpha_D, alpha_P, _, _ = _split(state)
+    R_IS, alpha_D, alpha_P, _, _ = split_state(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
     total_mass = model.centre_mass + model.pendulum_mass
     if model.is_tilted:
@@ -403,3 +403,6 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     u = alpha_ddot_desired
     u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
     return np.array([S[0][0] * u_D + S[0][1] * u_P + h[0], S[1][0] * u_D + S[1][1] * u_P + h[1]])
+
+
+_split = split_state  # old private name (branches made before today)

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
-from .closed_loop import SimulationResult
 from .dynamics import StateIndex
 from .rotations import rotation_from_quaternion
+from .simulation import SimulationResult
 
 __all__ = ["DirectionMetrics", "CircleMetrics", "direction_metrics", "circle_metrics",
            "summary_markdown", "ALPHA_P_LIMIT", "tumbled"]

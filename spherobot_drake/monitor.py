@@ -1,6 +1,6 @@
 """A simulation monitor: stop a run with a clear reason, and record what happened on the way.
 
-Used by ``closed_loop.simulate`` as Drake's ``Simulator.set_monitor`` callback, which runs
+Used by ``simulation.simulate`` as Drake's ``Simulator.set_monitor`` callback, which runs
 after every integrator step. It stops the run (``EventStatus.ReachedTermination``, so the
 logs up to that point are kept) on
 

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .closed_loop import SimulationResult
+from .simulation import SimulationResult
 
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
            "torque_figure", "tilt_figure", "FIGURES", "save_figures"]

@@ -25,7 +25,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder, System
 
-from .closed_loop import SimulationResult, _resolve, make_reference, simulate
+from .closed_loop import make_reference
 from .config import RunConfig, robot_params
 from .dynamics import StateIndex
 from .geometry import BodyPoses, RobotGeometry, body_poses
@@ -41,6 +41,7 @@ from .meshcat_view import (
 )
 from .scenarios import Scenario
 from .screenshot import find_chromium, main, screenshot_html
+from .simulation import SimulationResult, resolve_scenario, simulate
 
 __all__ = ["BodyPoses", "body_poses", "RobotGeometry", "RobotVisualizer",
            "MeshcatRobotVisualizer", "MeshcatUnavailableError", "start_meshcat",
@@ -86,7 +87,7 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
                    log_period: float) -> SimulationResult:
     """:func:`simulate` with the robot's geometry and Drake's ``MeshcatVisualizer`` in the
     loop, fed by the plant state and paced at ``realtime_rate``."""
-    resolved = _resolve(scenario, duration)
+    resolved = resolve_scenario(scenario, duration)
     path = _sample_reference(make_reference(resolved, options.get("trajectory")),
                              resolved.duration)
     if path is not None:

@@ -24,7 +24,7 @@ def test_alpha_loop_poles_equal_designed_underdamped():
     model = analysis.linearize_actuator_loop(controller=_controller(0.7))
     designed = analysis.designed_poles(0.7, 50.0)
     assert designed[1] == pytest.approx(complex(-35.0, 50.0 * math.sqrt(1 - 0.49)))
-    errors = analysis.report._designed_pole_errors(model, designed)
+    errors = analysis.report.designed_pole_errors(model, designed)
     assert len(errors) == 4 and max(errors) < 1e-6
 
 
@@ -124,7 +124,7 @@ def test_plant_controllability_at_rest():
     assert tangent.rank == 8
     # Gap: kept singular values >= 1e-6, dropped ones <= 1e-18.
     assert tangent.singular_values[7] > 1e-6 and tangent.singular_values[8] < 1e-18
-    basis = analysis.controllability_rank._sparse_basis(tangent.uncontrollable)
+    basis = analysis.controllability_rank.sparse_basis(tangent.uncontrollable)
     r = RobotParams().radius
     expected = np.zeros((12, 4))
     expected[[0, 3], 0] = [1.0, -r]      # x − r θ_y

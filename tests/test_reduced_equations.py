@@ -14,11 +14,11 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 
 from spherobot_drake.dynamics import (
     RobotModel,
-    _split,
     assemble_equations,
     body_kinematics,
     mass_matrix_and_forces,
     pfl_torque,
+    split_state,
     velocity_derivatives,
 )
 from spherobot_drake.params import RobotParams
@@ -32,7 +32,7 @@ ASYMMETRIC = RobotParams(shell_inertia=(0.03, 0.04, 0.05), spar_inertia=(0.002, 
 
 
 def _general_route(model: RobotModel, state: np.ndarray):
-    R_IS, alpha_D, alpha_P, omega, alpha_dot = _split(state)
+    R_IS, alpha_D, alpha_P, omega, alpha_dot = split_state(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
     return assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian,
                               model.zero_vector, model.centre_jacobian, model.zero_vector,

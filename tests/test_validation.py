@@ -130,15 +130,15 @@ CASES = {
 
 @pytest.mark.parametrize("where", list(CASES))
 def test_a_nan_at_any_block_input_stops_simulate_with_the_same_report(where, monkeypatch):
-    import spherobot_drake.closed_loop as simulation
+    import spherobot_drake.closed_loop as closed_loop
     block, make, expected = CASES[where]
-    original = simulation.build_closed_loop
+    original = closed_loop.build_closed_loop
 
     def with_stand_in(*args, **kwargs):
         kwargs[block] = make()
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(simulation, "build_closed_loop", with_stand_in)
+    monkeypatch.setattr(closed_loop, "build_closed_loop", with_stand_in)
     result = simulate("direction", duration=1.0, log_period=0.1)
     assert isinstance(result, SimulationResult)
     assert not result.completed

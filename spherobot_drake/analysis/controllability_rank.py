@@ -91,8 +91,9 @@ def pbh_test(A: np.ndarray, B: np.ndarray) -> list[tuple[complex, float]]:
     return out
 
 
-def _sparse_basis(null: np.ndarray) -> np.ndarray:
-    """A basis of span(null) in reduced row-echelon form (readable uncontrollable directions)."""
+def sparse_basis(null: np.ndarray) -> np.ndarray:
+    """A basis of the span of ``null``'s columns in reduced row-echelon form, so that each
+    uncontrollable direction reads as a few states (``describe_uncontrollable``)."""
     if null.shape[1] == 0:
         return null
     M = null.T.copy()
@@ -117,7 +118,7 @@ def _sparse_basis(null: np.ndarray) -> np.ndarray:
 def describe_uncontrollable(result: ControllabilityResult, state_names: Sequence[str]
                             ) -> list[str]:
     """Readable uncontrollable directions: a row-echelon basis of the complement."""
-    basis = _sparse_basis(result.uncontrollable)
+    basis = sparse_basis(result.uncontrollable)
     lines = []
     for k in range(basis.shape[1]):
         v = basis[:, k]
@@ -125,3 +126,6 @@ def describe_uncontrollable(result: ControllabilityResult, state_names: Sequence
                  if abs(v[i]) > 1e-9]
         lines.append(" ".join(terms))
     return lines
+
+
+_sparse_basis = sparse_basis  # old private name (branches made before today)

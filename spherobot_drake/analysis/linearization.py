@@ -3,7 +3,6 @@ mode labels and explanations (issue 4)."""
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -16,7 +15,7 @@ from pydrake.systems.primitives import (
 )
 
 from .. import signals
-from ..closed_loop import make_actuator_controller
+from ..closed_loop import connect_loop, controller_with_mode, make_actuator_controller
 from ..control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
 from ..control.task_space import TaskSpaceController
 from ..control.tilt import tilt_direction, tilt_for_acceleration
@@ -38,13 +37,6 @@ from .models import (
 # --------------------------------------------------------------------------------------
 # Diagrams
 # --------------------------------------------------------------------------------------
-def _velocity_controller(controller: ControllerConfig | None) -> ControllerConfig:
-    controller = dataclasses.replace(controller) if controller else ControllerConfig()
-    mode = controller.task_space.mode or "velocity"
-    controller.task_space = dataclasses.replace(controller.task_space, mode=mode)
-    return controller
-
-
 def make_analysis_closed_loop(params: RobotParams | None = None,
                               controller: ControllerConfig | None = None) -> Diagram:
     """The closed loop of ``closed_loop.build_closed_loop`` with the reference as an input.
@@ -57,7 +49,7 @@ def make_analysis_closed_loop(params: RobotParams | None = None,
     velocity. (``build_closed_loop`` has no hook to export the reference port.)
     """
     params = params if params is not None else RobotParams()
-    controller = _velocity_controller(controller)
+    controller = controller_with_mode(controller, "velocity")
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", SphericalRobotPlant(params))
     stage1 = builder.AddNamedSystem("task_space",
@@ -67,13 +59,8 @@ def make_analysis_closed_loop(params: RobotParams | None = None,
     stage2 = builder.AddNamedSystem("actuator_controller",
                                     make_actuator_controller(params, controller))
     state = plant.GetOutputPort("state")
-    for system in (stage1, mapper, stage2):
-        builder.Connect(state, system.GetInputPort("state"))
-    builder.Connect(stage1.GetOutputPort("tilt_vector"), mapper.GetInputPort("tilt_vector"))
-    for port in ("alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"):
-        if stage2.HasInputPort(port):
-            builder.Connect(mapper.GetOutputPort(port), stage2.GetInputPort(port))
-    builder.Connect(stage2.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+    connect_loop(builder, plant, state, reference=None, task_space=stage1, angle_mapper=mapper,
+                 actuator_controller=stage2)
     builder.ExportInput(stage1.GetInputPort("reference"), "reference")
     builder.ExportOutput(state, "state")
     diagram = builder.Build()
@@ -259,7 +246,7 @@ def linearize_closed_loop(params: RobotParams | None = None,
             ``"central_difference"`` (a cross-check).
     """
     params = params if params is not None else RobotParams()
-    controller = _velocity_controller(controller)
+    controller = controller_with_mode(controller, "velocity")
     diagram = make_analysis_closed_loop(params, controller)
     extra = _controller_state_names(controller)
     reference = np.zeros(6)

@@ -7,6 +7,7 @@ import pathlib
 
 import numpy as np
 
+from ..closed_loop import controller_with_mode
 from ..control.pfl import PflConfig
 from ..dynamics import StateIndex
 from ..params import RobotParams
@@ -17,7 +18,6 @@ from .controllability_rank import (
     tangent_space_projection,
 )
 from .linearization import (
-    _velocity_controller,
     designed_poles,
     linearize_actuator_loop,
     linearize_closed_loop,
@@ -117,7 +117,7 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
     """
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    params, controller = RobotParams(), _velocity_controller(None)
+    params, controller = RobotParams(), controller_with_mode(None, "velocity")
     rest = linearize_closed_loop(params, controller, operating_point="rest")
     tilt = linearize_closed_loop(params, controller, operating_point="tilt")
     inner = linearize_actuator_loop(params, controller)
@@ -147,7 +147,7 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
              f"b = {ts.velocity_setpoint_weight:g}), PFL zeta2 = {pfl.damping_ratio:g}, "
              f"wn2 = {pfl.natural_frequency:g} rad/s, matched model.", "",
              "## Inner loop (plant + PFL, alpha_d as input)", ""]
-    errors = _designed_pole_errors(inner07, designed07)
+    errors = designed_pole_errors(inner07, designed07)
     lines += [f"zeta2 = 0.7: designed {designed07[1]:.6g}; found (both joints) max error "
               f"{max(errors):.2e} 1/s.",
               f"zeta2 = 1 (default, double pole at {designed_inner[0].real:g}): "
@@ -231,9 +231,10 @@ def attitude_loop_note(model: LinearModel, pfl: PflConfig) -> str:
             "into alpha_d.")
 
 
-def _designed_pole_errors(model: LinearModel, designed: np.ndarray) -> list[float]:
-    """Distance of each designed pole (each twice: two joints) to the nearest unused
-    eigenvalue [1/s]."""
+def designed_pole_errors(model: LinearModel, designed: np.ndarray) -> list[float]:
+    """Distance [1/s] of each designed pole (each twice: the two joints) to the nearest
+    eigenvalue of ``model`` not yet matched (e.g. the inner loop's α poles, eq. 33, against
+    :func:`~spherobot_drake.analysis.linearization.designed_poles`)."""
     remaining = list(model.eigenvalues)
     errors = []
     for pole in list(designed) * 2:
@@ -250,3 +251,6 @@ def _double_pole_summary(model: LinearModel, pfl: PflConfig) -> str:
     return (f"the four eigenvalues nearest split by {spread:.1e} 1/s (a defective double "
             f"root: eigenvalue error ~ sqrt(eps)·wn2); their mean {mean.real:.12g} and the "
             f"alpha rows of A equal [0 I; -{kp:g} I -{kd:g} I] (see tests).")
+
+
+_designed_pole_errors = designed_pole_errors  # old private name (branches made before today)

@@ -10,12 +10,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LinearSystem
 
-from ..closed_loop import simulate
+from ..closed_loop import controller_with_mode
 from ..dynamics import StateIndex
 from ..params import RobotParams
 from ..scenarios import ControllerConfig, Scenario
+from ..simulation import simulate
 from .linearization import (
-    _velocity_controller,
     linearize_actuator_loop,
     linearize_closed_loop,
     make_actuator_loop,
@@ -210,7 +210,7 @@ def velocity_step(params: RobotParams | None = None,
                   command: Sequence[float] = (0.0, 0.1), duration: float = 6.0,
                   log_period: float = 0.01) -> StepResponse:
     """Outer-loop step: scenario ``reference = "velocity"``, a step to ``command`` [m/s]
-    (frame I) at t = 0 from rest, simulated with ``closed_loop.simulate`` (Drake Simulator,
+    (frame I) at t = 0 from rest, simulated with ``simulation.simulate`` (Drake Simulator,
     default integrator, loggers). The component along the command is compared with the
     linear closed loop at rest (:func:`linearize_closed_loop`, reference input ``v_ref``)
     and with the designed second order: I-P (setpoint weight b = 0) gives
@@ -218,7 +218,7 @@ def velocity_step(params: RobotParams | None = None,
     zero at ``−Ki/(b Kp)`` adds overshoot).
     """
     params = params if params is not None else RobotParams()
-    controller = _velocity_controller(controller)
+    controller = controller_with_mode(controller, "velocity")
     command = np.asarray(command, float)
     speed = float(np.linalg.norm(command))
     direction = command / speed

@@ -1,0 +1,314 @@
+"""Running the closed loop: ``simulate`` a scenario and return its logs as a
+``SimulationResult`` (the diagram itself is built by ``closed_loop.py``).
+
+``simulate`` builds the loop for a scenario, runs it with Drake's ``Simulator`` (integrator
+from ``default_simulator_config`` or the caller's ``SimulatorConfig``) under the run monitor,
+and collects the loggers. A run that stops early (the monitor, or a non-finite signal anywhere
+in the loop: ``validation.NonFiniteSignalError``) keeps its logs up to the stop, with
+``completed = False`` and the reason in ``message``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.trajectories import Trajectory
+
+from . import closed_loop, signals
+from .closed_loop import LOGGED_SIGNALS, controller_with_mode, make_reference, task_space_mode_for
+from .control.state_predictor import StatePredictor
+from .dynamics import RobotModel
+from .monitor import MonitorConfig, RunMonitor
+from .paper_model import gamma_from_state
+from .params import RobotParams
+from .plants import PlantConfig, make_plant
+from .scenarios import ControllerConfig, Scenario, named_scenario
+from .sensors import NoisySensor, SensorConfig
+from .validation import NonFiniteSignalError
+
+__all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturation_report",
+           "resolve_scenario", "collect_logs"]
+
+
+def default_simulator_config() -> SimulatorConfig:
+    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-2, max step
+    0.02 s.
+
+    Chosen by ``benchmarks/integrator_accuracy.py`` (README, "Performance"): against an RK5
+    run at accuracy 1e-8 the 60 s circle's path stays within 1e-5 m (its tracking error is
+    1.8 mm RMS) and the direction run's velocity within 2e-4 m/s, at about half the
+    derivative evaluations of accuracy 1e-3; every tracking target is met. Runs that sit on
+    the torque and tilt limits are less accurate (millimetres); pass a tighter
+    ``SimulatorConfig`` to ``simulate`` for studies that need it.
+    """
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
+                           accuracy=1e-2, use_error_control=True)
+
+
+@dataclasses.dataclass
+class SimulationResult:
+    """Logged signals of a closed-loop run; rows are samples at times ``t``.
+
+    Arrays (SI units, inertial frame unless said otherwise):
+        t (N,) [s]; state (N, 13) the plant state; gamma (N, 7), gamma_dot (N, 7) the paper's
+        coordinates (eq. 1); beta (N, 2) tilt (β1, β2) [rad]; acceleration_desired (N, 2)
+        [m/s²]; alpha_desired (N, 2) [rad]; torque (N, 2) [N·m]; p_ref, v_ref, a_ref (N, 2).
+        torque_demanded (N, 2) [N·m]: stage 2's torque before saturation (None if the block
+        has no ``actuation_demanded`` output).
+        pointing_error (N,) [rad]: the angle mapper's pointing error (angle between the
+        pendulum axis its α_d gives and the desired one; zero in the paper mode; None if the
+        mapper has no such output).
+    ``completed`` is False when the run stopped early; ``message`` then says why.
+    ``saturation``: seconds each limit was active (:func:`saturation_report`).
+    ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
+    ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
+    normal force (None on the no-slip plant).
+    """
+
+    scenario: str
+    t: np.ndarray
+    state: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    beta: np.ndarray
+    acceleration_desired: np.ndarray
+    alpha_desired: np.ndarray
+    torque: np.ndarray
+    p_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    torque_demanded: np.ndarray | None = None
+    pointing_error: np.ndarray | None = None
+    completed: bool = True
+    message: str = ""
+    statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
+    saturation: dict[str, float] = dataclasses.field(default_factory=dict)
+    gimbal_lock_time: float | None = None
+    slip_velocity: np.ndarray | None = None
+    normal_force: np.ndarray | None = None
+
+    @property
+    def position(self) -> np.ndarray:
+        """(N, 2) sphere-centre position [m]."""
+        return self.gamma[:, 0:2]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(N, 2) sphere-centre velocity [m/s]."""
+        return self.gamma_dot[:, 0:2]
+
+    @property
+    def peak_torque_demanded(self) -> np.ndarray | None:
+        """(2,) largest |τ_D|, |τ_P| [N·m] that stage 2 asked for (before saturation)."""
+        if self.torque_demanded is None or len(self.t) == 0:
+            return None
+        return np.max(np.abs(self.torque_demanded), axis=0)
+
+    @property
+    def slip_speed(self) -> np.ndarray | None:
+        """(N,) |slip velocity| [m/s] (None on the no-slip plant)."""
+        if self.slip_velocity is None:
+            return None
+        return np.linalg.norm(self.slip_velocity, axis=1)
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """(N, 2) actuator angles (α_D, α_P) [rad]."""
+        return self.gamma[:, 5:7]
+
+
+def resolve_scenario(scenario: str | Scenario, duration: float | None = None) -> Scenario:
+    """A validated copy of ``scenario`` (a name, see ``scenarios.SCENARIO_NAMES``, or a
+    :class:`Scenario`) with ``duration`` [s] instead of its own when given.
+
+    Raises:
+        ValueError: an unknown name, another type, or an invalid scenario (naming the field).
+    """
+    if isinstance(scenario, str):
+        scenario = named_scenario(scenario)
+    elif not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a name or a Scenario; got {type(scenario).__name__}")
+    else:
+        scenario = dataclasses.replace(scenario)
+    if duration is not None:
+        scenario.duration = duration
+    return scenario.validate()
+
+
+def _controller_for(scenario: Scenario, controller: ControllerConfig | None) -> ControllerConfig:
+    """``controller`` with the task-space mode that matches the scenario's reference (when
+    it sets none)."""
+    return controller_with_mode(controller, task_space_mode_for(scenario.reference))
+
+
+def simulate(scenario: str | Scenario = "circle", *, duration: float | None = None,
+             params: RobotParams | None = None, controller: ControllerConfig | None = None,
+             trajectory: Trajectory | None = None,
+             simulator_config: SimulatorConfig | None = None,
+             log_period: float = 0.02,
+             progress: Callable[[float, float], None] | None = None,
+             monitor: MonitorConfig | None = None,
+             add_systems: Callable[[DiagramBuilder, System], None] | None = None,
+             realtime_rate: float = 0.0,
+             sensor: SensorConfig | None = None,
+             predict_state: bool | None = None,
+             plant: str | PlantConfig | None = None) -> SimulationResult:
+    """Run a scenario in closed loop and return the logged signals.
+
+    Args:
+        scenario: ``"direction"``, ``"circle"`` or a :class:`Scenario`.
+        duration: overrides the scenario's duration [s].
+        params: plant parameters (defaults if None).
+        controller: gains and stage-2 choice (defaults if None).
+        trajectory: a Drake ``Trajectory`` of the 2-D position, for reference = trajectory.
+        simulator_config: Drake integrator settings (:func:`default_simulator_config`).
+        log_period: logging period [s].
+        progress: if given, called after every integrator step as ``progress(t, duration)``
+            (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
+            monitor; the library itself never prints).
+        monitor: when to stop early (non-finite state, normalisation drift, wall-clock
+            limit, gimbal lock); see :class:`~spherobot_drake.monitor.MonitorConfig`. A run
+            stopped early keeps its logs up to that point, with ``completed = False`` and the
+            reason in ``message``.
+        add_systems: extra blocks for the diagram (see :func:`build_closed_loop`).
+        realtime_rate: pace the run against the wall clock (0: as fast as possible).
+        sensor: sampling, noise and delay of the state the controllers see (None: they read
+            the true state); see :class:`~spherobot_drake.sensors.SensorConfig`. With a
+            sensor and no ``controller``, the gains come from the latency rule
+            (:meth:`ControllerConfig.for_latency`, README "Latency").
+        predict_state: put a :class:`~spherobot_drake.control.state_predictor.StatePredictor`
+            (the controllers' model) between the sensor and the controllers. None: only when
+            the sensor has a delay.
+        plant: ``"no_slip"`` (default), ``"contact"`` or a
+            :class:`~spherobot_drake.plants.PlantConfig` (terrain, contact settings).
+
+    Raises:
+        ValueError: an unknown scenario name or inconsistent options (the message lists
+            what is valid).
+    """
+    scenario = resolve_scenario(scenario, duration)
+    params = params if params is not None else RobotParams()
+    if trajectory is not None and scenario.reference != "trajectory":
+        raise ValueError(f"a trajectory was given but Scenario.reference = "
+                         f"{scenario.reference!r}; set reference='trajectory'")
+    if predict_state is None:
+        predict_state = sensor is not None and sensor.validate().delay > 0.0
+    if predict_state and sensor is None:
+        raise ValueError("simulate: predict_state=True needs a sensor (SensorConfig)")
+    if controller is None and sensor is not None:
+        sensor.validate()
+        controller = ControllerConfig.for_latency(sensor.sample_period, sensor.delay,
+                                                  predicted=predict_state)
+    controller = _controller_for(scenario, controller)
+    predictor = None
+    if predict_state:
+        model = params if controller.model_scale == 1.0 else params.scaled(
+            controller.model_scale)
+        predictor = StatePredictor(model, sensor.sample_period, sensor.delay)
+    # Looked up on closed_loop at call time: a study or test may substitute it there.
+    diagram = closed_loop.build_closed_loop(
+        params, reference=make_reference(scenario, trajectory), controller=controller,
+        log_period=log_period, add_systems=add_systems,
+        sensor=NoisySensor(sensor) if sensor is not None else None,
+        state_predictor=predictor,
+        plant=make_plant(params, plant, _torque_limits(controller)))
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
+    simulator.set_target_realtime_rate(realtime_rate)
+    context = simulator.get_mutable_context()
+    plant = diagram.GetSubsystemByName("plant")
+    if scenario.initial.gamma:
+        gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
+        plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
+                                   scenario.initial.gamma, gamma_dot)
+    run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
+    simulator.set_monitor(run_monitor)
+    completed, message = True, ""
+    try:
+        simulator.Initialize()
+        run_monitor.restart_clock()
+        status = simulator.AdvanceTo(scenario.duration)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            completed, message = False, run_monitor.reason or status.FormatMessage()
+    except RuntimeError as error:  # a NonFiniteSignalError, or Drake's wrapping of one
+        if not isinstance(error, NonFiniteSignalError) and "non-finite" not in str(error):
+            raise
+        completed, message = False, str(error)
+    result = collect_logs(diagram, simulator, params, scenario.name, completed, message)
+    result.gimbal_lock_time = run_monitor.gimbal_lock_time
+    result.saturation = saturation_report(result, controller)
+    return result
+
+
+def _torque_limits(controller: ControllerConfig):
+    """The configured stage 2's torque limits (the contact plant's effort limits)."""
+    if controller.stage2 == "servo":
+        return controller.servo.torque_limits
+    return controller.pfl.torque_limits
+
+
+def saturation_report(result: SimulationResult, controller: ControllerConfig) -> dict[str, float]:
+    """Time [s] each limit was active: ``"tilt"`` (β1 at ``max_tilt``), ``"tau_D"``,
+    ``"tau_P"`` (torque at its limit). Sample-based: each logged sample counts for the time
+    to the next one."""
+    limits = _torque_limits(controller).as_array()
+    weights = np.diff(result.t, append=result.t[-1]) if len(result.t) else np.zeros(0)
+    hit = {"tilt": result.beta[:, 0] >= controller.task_space.max_tilt * (1 - 1e-9),
+           "tau_D": np.abs(result.torque[:, 0]) >= limits[0] * (1 - 1e-9),
+           "tau_P": np.abs(result.torque[:, 1]) >= limits[1] * (1 - 1e-9)}
+    return {name: float(weights[mask].sum()) for name, mask in hit.items()}
+
+
+def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, name: str,
+                 completed: bool = True, message: str = "") -> SimulationResult:
+    """The :class:`SimulationResult` of a run of a :func:`~closed_loop.build_closed_loop`
+    diagram: its ``"<signal>_log"`` loggers (:data:`~closed_loop.LOGGED_SIGNALS`) read from
+    ``simulator``'s context, γ and γ̇ computed from the logged state with ``params``, the
+    integrator's statistics; ``completed`` and ``message`` as the run ended. Logs a run that
+    stopped early may leave one sample short are cut to their common samples.
+    """
+    context = simulator.get_context()
+    logs = {}
+    for signal in LOGGED_SIGNALS:
+        if not diagram.HasSubsystemNamed(f"{signal}_log"):
+            continue
+        log = diagram.GetSubsystemByName(f"{signal}_log").FindLog(context)
+        logs[signal] = (log.sample_times(), log.data().T)
+    # Loggers publish in one event, so they hold the same sample times; a run stopped by an
+    # error inside that event can leave some a sample short: keep the common samples.
+    common = min(len(times) for times, _ in logs.values())
+    t, state = logs["state"][0][:common], logs["state"][1][:common]
+    model = RobotModel(params)
+    gamma = np.empty((len(t), signals.GAMMA.size))
+    gamma_dot = np.empty((len(t), signals.GAMMA_DOT.size))
+    for i, row in enumerate(state):
+        gamma[i], gamma_dot[i] = gamma_from_state(model, row)
+    aligned = {name: _aligned(log, t, signals.signal(name).size) for name, log in logs.items()}
+    reference = aligned["reference"]
+    integrator = simulator.get_integrator()
+    statistics = {"steps": integrator.get_num_steps_taken(),
+                  "derivative_evaluations": integrator.get_num_derivative_evaluations(),
+                  "final_time": context.get_time()}
+    return SimulationResult(
+        scenario=name, t=t, state=state, gamma=gamma, gamma_dot=gamma_dot,
+        beta=aligned["beta"], acceleration_desired=aligned["acceleration_desired"],
+        alpha_desired=aligned["alpha_desired"], torque=aligned["torque"],
+        torque_demanded=aligned.get("torque_demanded"),
+        pointing_error=(aligned["pointing_error"][:, 0] if "pointing_error" in aligned
+                        else None), p_ref=reference[:, 0:2],
+        v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
+        message=message, statistics=statistics,
+        slip_velocity=aligned.get("slip_velocity"),
+        normal_force=(aligned["normal_force"][:, 0] if "normal_force" in aligned else None))
+
+
+def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:
+    """A logger's samples at the times ``t`` (all loggers publish together; a run stopped by
+    an error inside a publish event may leave one a sample behind: see :func:`collect_logs`)."""
+    times, data = log
+    return data[:len(t)].reshape(len(t), width)
