@@ -136,7 +136,7 @@ def gamma_form_row() -> Row:
 def closed_form_row() -> Row:
     """test_closed_form_equals_general_body_jacobian_assembly."""
     from multibody_reference import random_state
-    from test_reduced_equations import ASYMMETRIC, _general_route
+    from test_reduced_equations import ASYMMETRIC, general_route
 
     from spherobot_drake.dynamics import RobotModel, mass_matrix_and_forces
     from spherobot_drake.params import RobotParams
@@ -146,7 +146,7 @@ def closed_form_row() -> Row:
         rng = np.random.default_rng(7)
         for _ in range(200):
             state = random_state(rng)
-            M_ref, f_ref = _general_route(model, state)
+            M_ref, f_ref = general_route(model, state)
             M, f = mass_matrix_and_forces(model, state)
             worst = max(worst, _relative(M, M_ref), _relative(f, f_ref))
     return Row("closed-form `M, f` (`reduced_equations.py`) vs the general body-Jacobian "
@@ -161,9 +161,9 @@ def multibody_rows() -> list[Row]:
         FRICTION_SETS,
         NUM_STATES,
         UNLIMITED,
-        _energy_balance_run,
+        energy_balance_run,
     )
-    from test_multibody_energy import PARAMETER_SETS, _states
+    from test_multibody_energy import PARAMETER_SETS, sample_states
 
     from spherobot_drake.control.pfl import PflController
     from spherobot_drake.dynamics import (
@@ -180,7 +180,7 @@ def multibody_rows() -> list[Row]:
         model, reference = RobotModel(params), MultibodyReference(params)
         for seed, check in ((2, "energy"), (3, "mass"), (4, "gravity"), (5, "forces"),
                             (6, "rates")):
-            for state in _states(seed):
+            for state in sample_states(seed):
                 if check == "gravity":
                     state[StateIndex.VELOCITIES] = 0.0
                 reference.set_state(state)
@@ -229,7 +229,7 @@ def multibody_rows() -> list[Row]:
     params = FRICTION_SETS["default_with_coulomb"].replace(
         spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
     model = RobotModel(params)
-    states, work = _energy_balance_run(params, 4.0)
+    states, work = energy_balance_run(params, 4.0)
     energies = np.array([sum(energy(model, s)) for s in states])
     motor, viscous, coulomb = work.T
     balance = np.max(np.abs(energies - energies[0] - (motor - viscous - coulomb)))

@@ -45,10 +45,10 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource
 
-from .closed_loop import SimulationResult
 from .dynamics import STATE_SIZE, RobotModel, StateIndex
 from .geometry import BodyPoses, RobotGeometry
 from .params import RobotParams
+from .simulation import SimulationResult
 
 __all__ = ["ROOT_PATH", "MeshcatUnavailableError", "start_meshcat", "add_meshcat_view",
            "RobotVisualizer", "MeshcatRobotVisualizer", "require_fps", "write_html"]

@@ -178,7 +178,9 @@ class WorkMeter(LeafSystem):
             self.coulomb @ (rates * np.tanh(rates / self.smoothing))])
 
 
-def _energy_balance_run(params: RobotParams, duration: float):
+def energy_balance_run(params: RobotParams, duration: float):
+    """A plant run under joint-reversing torques: its logged states and the work done (also
+    used by ``benchmarks/physics_checks.py``)."""
     builder = DiagramBuilder()
     plant = builder.AddSystem(SphericalRobotPlant(params))
     # Torques that reverse the joints' rates several times (Coulomb friction changes sign).
@@ -210,7 +212,7 @@ def test_energy_balance_with_viscous_and_coulomb_friction_along_a_run():
     params = FRICTION_SETS["default_with_coulomb"].replace(
         spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
     model = RobotModel(params)
-    states, work = _energy_balance_run(params, 4.0)
+    states, work = energy_balance_run(params, 4.0)
     energies = np.array([sum(energy(model, s)) for s in states])
     motor, viscous, coulomb = work.T
     balance = energies - energies[0] - (motor - viscous - coulomb)

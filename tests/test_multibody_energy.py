@@ -49,7 +49,9 @@ def _relative_error(actual, expected) -> float:
     return float(np.max(np.abs(actual - expected)) / max(np.max(np.abs(expected)), 1e-300))
 
 
-def _states(seed: int, count: int = NUM_STATES) -> list[np.ndarray]:
+def sample_states(seed: int, count: int = NUM_STATES) -> list[np.ndarray]:
+    """``count`` random plant states from ``seed`` (also used by
+    ``benchmarks/physics_checks.py``)."""
     rng = np.random.default_rng(seed)
     return [random_state(rng) for _ in range(count)]
 
@@ -81,7 +83,7 @@ def test_reference_plant_layout(case):
     plant = reference.plant
     assert plant.num_positions() == 9     # quaternion, position, two joint angles
     assert plant.num_velocities() == 8    # w_WS, v_WS, two joint rates
-    for state in _states(1, 5):
+    for state in sample_states(1, 5):
         reference.set_state(state)
         # The documented free-body layout (w_WS, v_WS in world) is what N assumes.
         np.testing.assert_allclose(plant.GetVelocities(reference.context),
@@ -97,7 +99,7 @@ def test_reference_plant_layout(case):
 def test_kinetic_and_potential_energy_match_multibody_plant(case):
     params, model, reference = case
     worst_kinetic = worst_potential = 0.0
-    for state in _states(2):
+    for state in sample_states(2):
         reference.set_state(state)
         kinetic_mbp, potential_mbp = reference.energy()
         kinetic, potential = energy(model, state)
@@ -124,7 +126,7 @@ def test_potential_energy_reference_is_the_ground(case):
 def test_mass_matrix_matches_multibody_plant(case):
     _, model, reference = case
     worst = 0.0
-    for state in _states(3):
+    for state in sample_states(3):
         reference.set_state(state)
         mass_matrix, _ = mass_matrix_and_forces(model, state)
         worst = max(worst, _relative_error(mass_matrix, reference.reduced_mass_matrix()))
@@ -134,7 +136,7 @@ def test_mass_matrix_matches_multibody_plant(case):
 def test_gravity_forces_match_multibody_plant(case):
     _, model, reference = case
     worst = 0.0
-    for state in _states(4):
+    for state in sample_states(4):
         state[StateIndex.VELOCITIES] = 0.0  # f is then gravity alone (friction vanishes at rest)
         reference.set_state(state)
         _, forces = mass_matrix_and_forces(model, state)
@@ -147,7 +149,7 @@ def test_velocity_dependent_forces_match_multibody_plant(case):
     params, model, reference = case
     assert params.spar_coulomb == params.pendulum_coulomb == 0.0  # not modelled in the MBP
     worst = 0.0
-    for state in _states(5):
+    for state in sample_states(5):
         reference.set_state(state)
         _, forces = mass_matrix_and_forces(model, state)
         worst = max(worst, _relative_error(forces, reference.reduced_forces()))
@@ -158,7 +160,7 @@ def test_position_rates_match_multibody_plant(case):
     """``(ẋ, ẏ)`` from rolling and ``q̇`` from ω in the world frame agree with Drake's."""
     _, model, reference = case
     worst = 0.0
-    for state in _states(6):
+    for state in sample_states(6):
         reference.set_state(state)
         rates = state_derivatives(model, state, [0.0, 0.0])[:6]
         worst = max(worst, _relative_error(rates, reference.state_rates()))
@@ -170,7 +172,7 @@ def test_position_rates_match_multibody_plant(case):
 def _worst_mismatch(params: RobotParams, reference: MultibodyReference) -> float:
     model = RobotModel(params)
     worst = 0.0
-    for state in _states(7, 20):
+    for state in sample_states(7, 20):
         reference.set_state(state)
         mass_matrix, _ = mass_matrix_and_forces(model, state)
         worst = max(worst, _relative_error(energy(model, state)[0], reference.energy()[0]),

@@ -31,7 +31,9 @@ ASYMMETRIC = RobotParams(shell_inertia=(0.03, 0.04, 0.05), spar_inertia=(0.002, 
                          pendulum_viscous=0.004, spar_coulomb=0.01, pendulum_coulomb=0.02)
 
 
-def _general_route(model: RobotModel, state: np.ndarray):
+def general_route(model: RobotModel, state: np.ndarray):
+    """``(M, f)`` by the general body-Jacobian assembly (``dynamics.assemble_equations``), the
+    reference for the closed form (also used by ``benchmarks/physics_checks.py``)."""
     R_IS, alpha_D, alpha_P, omega, alpha_dot = split_state(state)
     kin = body_kinematics(model, R_IS, alpha_D, alpha_P)
     return assemble_equations(model, kin, omega, alpha_dot, model.shell_angular_jacobian,
@@ -46,7 +48,7 @@ def test_closed_form_equals_general_body_jacobian_assembly(params):
     worst_M = worst_f = 0.0
     for _ in range(200):
         state = random_state(rng)
-        M_ref, f_ref = _general_route(model, state)
+        M_ref, f_ref = general_route(model, state)
         M, f = mass_matrix_and_forces(model, state)
         worst_M = max(worst_M, np.max(np.abs(M - M_ref)) / np.max(np.abs(M_ref)))
         worst_f = max(worst_f, np.max(np.abs(f - f_ref)) / np.max(np.abs(f_ref)))
@@ -59,7 +61,7 @@ def test_the_comparison_detects_a_missing_term():
     from the general route far beyond the tolerance above."""
     model = RobotModel(ASYMMETRIC)
     state = random_state(np.random.default_rng(1))
-    M_ref, f_ref = _general_route(model, state)
+    M_ref, f_ref = general_route(model, state)
     model.spar_inertia_moments = (0.0, 0.0, 0.0)
     M, f = reduced_equations(model, state.tolist())
     assert np.max(np.abs(np.array(M) - M_ref)) / np.max(np.abs(M_ref)) > 1e-3
@@ -72,7 +74,7 @@ def test_accelerations_and_pfl_from_the_reduction_match_a_dense_solve():
     for _ in range(50):
         state = random_state(rng)
         torque = rng.uniform(-1.0, 1.0, 2)
-        M_ref, f_ref = _general_route(model, state)
+        M_ref, f_ref = general_route(model, state)
         expected = np.linalg.solve(M_ref, f_ref + np.r_[0.0, 0.0, 0.0, torque])
         np.testing.assert_allclose(velocity_derivatives(model, state, torque), expected,
                                    rtol=1e-12, atol=1e-12 * np.max(np.abs(expected)))
