@@ -212,7 +212,8 @@ def multibody_rows() -> list[Row]:
             reference.set_state(state)
             friction = max(friction, _relative(velocity_derivatives(model, state, torque),
                                                reference.accelerations(torque)))
-        block = PflController(params, UNLIMITED)
+        block = PflController(params.replace(spar_torque_limit=1e9, pendulum_torque_limit=1e9),
+                              UNLIMITED)
         context = block.CreateDefaultContext()
         rng = np.random.default_rng(33)
         for _ in range(NUM_STATES):
@@ -355,7 +356,8 @@ def pfl_row() -> Row:
     worst = 0.0
     for params in (RobotParams(), ODD):
         model = RobotModel(params)
-        block = PflController(params, UNLIMITED)
+        block = PflController(params.replace(spar_torque_limit=1e9, pendulum_torque_limit=1e9),
+                              UNLIMITED)
         rng = np.random.default_rng(21)
         for _ in range(100):
             state = state_from_gamma(model, *random_gamma(rng, model))

@@ -1,10 +1,11 @@
 """The ``spherobot`` command line (also ``python -m spherobot_drake``).
 
-Sub-commands: ``simulate``, ``demo``, ``diagram``, ``analyze``, ``animate``, ``sweep``. Run
-``spherobot <command> --help`` for the options. Exit codes: 0 success; 2 bad input (one
-message on stderr: unknown scenario, malformed or invalid config, bad option value or output
-path); 1 a run that failed (a simulation that stopped early or diverged, a failing renderer or
-a sub-command this build does not have). Every output file is first written into a staging
+Sub-commands: ``simulate``, ``check``, ``robots``, ``demo``, ``diagram``, ``analyze``,
+``animate``, ``sweep``. Run ``spherobot <command> --help`` for the options. Exit codes: 0
+success; 2 bad input (one message on stderr: unknown scenario or robot, malformed or invalid
+config, bad option value or output path); 1 a run that failed (a simulation that lost
+tracking, stopped early or diverged, a failing renderer or a sub-command this build does not
+have) or, for ``check``, an infeasible scenario. Every output file is first written into a staging
 folder inside the output folder and moved into place only when all of it is done.
 """
 
@@ -190,7 +191,21 @@ def _run_config(args: argparse.Namespace, *, need_scenario: bool = True):
     if getattr(args, "plant", None):
         config.plant.kind = args.plant
     config.scenario.validate()
+    if getattr(args, "robot", None):
+        _apply_robot(config, args.robot)
     return config
+
+
+def _apply_robot(config, argument: str) -> None:
+    """``--robot NAME|FILE.yaml``: the robot replaces the config's ``robot`` section."""
+    import dataclasses
+
+    from .config import RobotParamsYaml
+    from .presets import robot_from_argument
+    params = robot_from_argument(argument)
+    config.robot = RobotParamsYaml(**{
+        name: list(value) if isinstance(value, tuple) else value
+        for name, value in dataclasses.asdict(params).items()})
 
 
 def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
@@ -224,7 +239,19 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     return result
 
 
+def _verdict_warning(config) -> str | None:
+    """A warning line when the feasibility check finds the scenario infeasible or marginal."""
+    from .config import robot_params
+    from .feasibility import check_scenario
+    verdict = check_scenario(robot_params(config), config.scenario, config.controller)
+    if verdict.verdict == "feasible":
+        return None
+    return f"warning: {config.scenario.name} is {verdict.verdict} for this robot: {verdict.reason}"
+
+
 def _stopped_message(label: str, config, result) -> str:
+    if result.status == "tracking lost":
+        return f"{label}: {result.outcome.line}"
     stopped = result.statistics.get("final_time", math.nan)
     return (f"{label}: the simulation stopped at t = {stopped:.4g} s of "
             f"{config.scenario.duration:g} s: {result.message}")
@@ -240,6 +267,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     stem = _file_stem(config.scenario.name)
     out = args.out if args.out is not None else DEFAULT_OUT / stem
     _check_output_dir(out)
+    warning = _verdict_warning(config)
+    if warning:
+        print(f"spherobot simulate: {warning} (running it anyway)", file=sys.stderr)
     started = time.monotonic()
     result = run_scenario(config, partial_ok=True)
     wall = time.monotonic() - started
@@ -247,6 +277,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         write_csv(result, stage / f"{stem}.csv")
         write_npz(result, stage / f"{stem}.npz")
         (stage / f"{stem}_config.yaml").write_text(dump_run_config(config), encoding="utf-8")
+        (stage / f"{stem}_summary.md").write_text(_run_summary(config, result, wall),
+                                                  encoding="utf-8")
         if not args.no_plots:
             save_figures(result, stage, prefix=f"{stem}_")
         written = sorted(p.name for p in stage.iterdir())
@@ -254,10 +286,69 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"({result.statistics.get('steps', '?')} steps); wrote {len(written)} files to {out}:")
     for name in written:
         print(f"  {name}")
+    print(result.outcome.line if result.outcome is not None else "status: ok")
     if not result.completed:
         # The logs up to the stop are in the files; the run itself failed.
+        logged = ("the files hold the whole run" if result.status == "tracking lost"
+                  else "the files hold the signals logged up to the stop")
         raise RunFailed(_stopped_message(config.scenario.name, config, result)
-                        + " (the files hold the signals logged up to the stop)")
+                        + f" ({logged})")
+    return 0
+
+
+def _run_summary(config, result, wall: float) -> str:
+    """``<name>_summary.md``: the feasibility verdict before the run and the status after."""
+    verdict = result.verdict
+    lines = [f"# spherobot simulate: {config.scenario.name}", "",
+             f"- simulated: {result.t[-1]:g} s of {config.scenario.duration:g} s in "
+             f"{wall:.1f} s wall",
+             f"- {result.outcome.line if result.outcome is not None else 'status: ok'}"]
+    if verdict is not None:
+        lines.append(f"- feasibility check before the run: {verdict.verdict}: {verdict.reason}")
+    lines.append("- time at a limit [s]: " + ", ".join(
+        f"{name} {seconds:.3g}" for name, seconds in result.saturation.items()))
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .config import robot_params
+    from .feasibility import check_scenario, envelope_lines, robot_envelope
+    config = _run_config(args, need_scenario=False)
+    params = robot_params(config)
+    envelope = robot_envelope(params, config.controller.task_space.max_tilt)
+    robot = args.robot or (str(args.config) if args.config else "default robot")
+    print(f"robot: {robot}")
+    for line in envelope_lines(envelope):
+        print(f"  {line}")
+    if not (args.scenario or args.config):
+        return 0
+    verdict = check_scenario(params, config.scenario, config.controller)
+    demand = verdict.demand
+    print(f"scenario: {config.scenario.name}")
+    print(f"  demand: peak {demand.peak_acceleration:.3g} m/s^2, with the tracking margin "
+          f"{demand.acceleration:.3g} m/s^2 ({demand.source}); peak speed "
+          f"{demand.peak_speed:.3g} m/s")
+    print(f"  tilt needed: {verdict.tilt_needed:.3g} rad, holding torque "
+          f"{verdict.torque_needed:.3g} N*m")
+    print(f"verdict: {verdict.verdict}" + (f" (limited by the {verdict.limiting_factor})"
+                                          if verdict.limiting_factor else "")
+          + f": {verdict.reason}")
+    return 1 if verdict.verdict == "infeasible" else 0
+
+
+def _cmd_robots(args: argparse.Namespace) -> int:
+    from .feasibility import robot_envelope
+    from .presets import presets
+    print(f"{'name':<10} {'radius':>8} {'mass':>8} {'pendulum':>9} {'offset':>7} "
+          f"{'torque':>8} {'a_max':>7}  title")
+    for preset in presets():
+        p = preset.params
+        a = robot_envelope(p, 0.5).weakest_acceleration
+        print(f"{preset.name:<10} {p.radius:>6.3g} m {p.total_mass:>6.3g} kg "
+              f"{p.pendulum_mass:>6.3g} kg {p.pendulum_offset:>5.3g} m "
+              f"{min(p.torque_limits):>5.3g} Nm {a:>5.3g}    {preset.title}")
+    print("a_max: largest steady acceleration at 0.5 rad tilt along the weaker shell axis "
+          "[m/s^2]; details: spherobot check --robot NAME")
     return 0
 
 
@@ -300,6 +391,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     results, configs = {}, {}
     for name in DEMO_SCENARIOS:
         config = default_run_config(name)
+        if args.robot:
+            _apply_robot(config, args.robot)
         config.scenario.duration *= args.duration_scale
         configs[name], results[name] = config, run_scenario(config)
     direction = direction_metrics(results["direction"])
@@ -372,9 +465,12 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise BadInput("give --html FILE, --live or both")
     animate = _optional("visualization", "animate", "animate")
     config = None
-    if args.config:
-        from .config import load_run_config
-        config = load_run_config(filename=args.config)
+    if args.config or args.robot:
+        from .config import default_run_config, load_run_config
+        config = load_run_config(filename=args.config) if args.config else (
+            default_run_config())
+        if args.robot:
+            _apply_robot(config, args.robot)
     def show_url(url: str) -> None:
         print(f"Meshcat (live view, loopback only): {url}", flush=True)
 
@@ -428,6 +524,9 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     duration = dict(type=_positive_float, metavar="S",
                     help="simulated time [s] (overrides the scenario's)")
+    from .presets import PRESET_NAMES
+    robot = dict(metavar="NAME|FILE.yaml", help=f"the robot: a preset ({', '.join(PRESET_NAMES)};"
+                 " see 'spherobot robots') or a YAML file; replaces the config's robot")
 
     simulate = commands.add_parser(
         "simulate", help="run one scenario; write CSV, .npz and figures",
@@ -441,6 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "override it")
     simulate.add_argument("--out", type=pathlib.Path, metavar="DIR",
                           help=f"output folder (default: {DEFAULT_OUT}/<scenario>)")
+    simulate.add_argument("--robot", **robot)
     simulate.add_argument("--no-plots", action="store_true", help="skip the figures")
     simulate.add_argument("--plant", choices=("no_slip", "contact"),
                           help="the no-slip plant or Drake's contact engine (overrides the "
@@ -450,12 +550,28 @@ def build_parser() -> argparse.ArgumentParser:
                           "SCENARIO and --duration) as YAML and exit")
     simulate.set_defaults(handler=_cmd_simulate)
 
+    check = commands.add_parser(
+        "check", help="what can this robot do? envelope and a scenario's verdict",
+        description="Without simulating: holding torque, usable tilt, largest accelerations, "
+        "fastest circle speeds, steepest slope, distance to the keyhole; with a SCENARIO (or "
+        "--config) its demand and a verdict (feasible, marginal, infeasible; exit 1 when "
+        "infeasible).")
+    check.add_argument("scenario", nargs="?", metavar="SCENARIO", help=names)
+    check.add_argument("--robot", **robot)
+    check.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml", help="run config")
+    check.set_defaults(handler=_cmd_check)
+
+    robots = commands.add_parser("robots", help="list the robot presets",
+                                 description="The packaged robots (presets) and key figures.")
+    robots.set_defaults(handler=_cmd_robots)
+
     demo = commands.add_parser(
         "demo", help="both paper scenarios: figures, diagram, metrics table",
         description="Run the direction (20 s) and circle (60 s) scenarios and write all "
         "figures, the closed-loop diagram and summary.md, the measured target metrics.")
     demo.add_argument("--out", type=pathlib.Path, metavar="DIR",
                       help=f"output folder (default: {DEFAULT_OUT}/demo)")
+    demo.add_argument("--robot", **robot)
     demo.add_argument("--duration-scale", type=float, default=1.0, metavar="F",
                       help="multiply both durations by F in (0, 1], for a quick smoke test "
                       "(the metrics need the full durations)")
@@ -481,6 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("scenario", metavar="SCENARIO", help=names)
     animate.add_argument("--duration", **duration)
     animate.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml", help="run config")
+    animate.add_argument("--robot", **robot)
     animate.add_argument("--html", type=pathlib.Path, metavar="FILE",
                          help="write a self-contained HTML animation")
     animate.add_argument("--live", action="store_true", help="serve a live Meshcat viewer")

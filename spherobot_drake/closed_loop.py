@@ -22,6 +22,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import Trajectory
 
 from . import signals
+from .control.actuator_loop import TorqueLimits, effective_torque_limits
 from .control.angle_mapper import PendulumAngleMapper
 from .control.pfl import PflController
 from .control.servo import ServoController
@@ -39,7 +40,8 @@ from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario
 # simulate, SimulationResult, default_simulator_config, saturation_report, resolve_scenario
 # and collect_logs are still importable from here (see the end of the module).
 __all__ = ["build_closed_loop", "connect_loop", "make_reference", "make_actuator_controller",
-           "task_space_mode_for", "controller_with_mode", "LOGGED_SIGNALS"]
+           "task_space_mode_for", "controller_with_mode", "LOGGED_SIGNALS",
+           "stage2_torque_limits"]
 
 #: Logged signals: name -> (subsystem, output port) (``signals.LOGGED``; names and units of
 #: their entries in ``signals``).
@@ -82,6 +84,14 @@ def make_reference(scenario: Scenario, trajectory: Trajectory | None = None) -> 
     return TrajectoryReference(trajectory)
 
 
+def stage2_torque_limits(params: RobotParams, controller: ControllerConfig) -> np.ndarray:
+    """(2,) the torque limits [N·m] stage 2 clips to: the robot's motors', or lower if the
+    controller config says so (``PflConfig/ServoConfig.torque_limits``)."""
+    told = controller.servo.torque_limits if controller.stage2 == "servo" else (
+        controller.pfl.torque_limits)
+    return effective_torque_limits(params.torque_limits, told)
+
+
 def make_actuator_controller(params: RobotParams, controller: ControllerConfig) -> System:
     """Stage 2: the PFL block (own model = params scaled by ``model_scale``) or the servo."""
     if controller.stage2 == "pfl":
@@ -89,7 +99,9 @@ def make_actuator_controller(params: RobotParams, controller: ControllerConfig) 
             controller.model_scale)
         return PflController(model_params, controller.pfl)
     if controller.stage2 == "servo":
-        return ServoController(controller.servo)
+        limits = stage2_torque_limits(params, controller)
+        return ServoController(dataclasses.replace(
+            controller.servo, torque_limits=TorqueLimits(float(limits[0]), float(limits[1]))))
     raise ValueError(f"ControllerConfig.stage2 = {controller.stage2!r} is unknown; allowed: "
                      f"{', '.join(STAGE2_KINDS)}")
 

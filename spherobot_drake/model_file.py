@@ -97,14 +97,15 @@ def robot_sdf(params: RobotParams, torque_limits: TorqueLimits | None = None,
 
     Args:
         params: the robot (any valid :class:`RobotParams`).
-        torque_limits: actuator effort limits [N·m] (default :class:`TorqueLimits`, 5 N·m).
+        torque_limits: actuator effort limits [N·m] (default: the robot's motors,
+            ``RobotParams.torque_limits``).
         contact: the collision sphere's contact properties (default :class:`ContactProperties`).
         allow_coulomb: accept non-zero Coulomb joint friction and leave it out of the file.
 
     Raises:
         ValueError: Coulomb friction that the file cannot carry, or an invalid limit.
     """
-    limits = torque_limits if torque_limits is not None else TorqueLimits()
+    limits = torque_limits if torque_limits is not None else TorqueLimits(*params.torque_limits)
     contact = (contact if contact is not None else ContactProperties()).validate()
     if not allow_coulomb:
         for name in ("spar_coulomb", "pendulum_coulomb"):

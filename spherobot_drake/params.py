@@ -21,6 +21,8 @@ __all__ = ["RobotParams"]
 _INERTIA_FIELDS = ("shell_inertia", "spar_inertia", "pendulum_inertia")
 _MASS_FIELDS = ("shell_mass", "spar_mass", "pendulum_mass")
 _FRICTION_FIELDS = ("spar_viscous", "pendulum_viscous", "spar_coulomb", "pendulum_coulomb")
+_TORQUE_LIMIT_FIELDS = ("spar_torque_limit", "pendulum_torque_limit")
+_MAX_SPEED_FIELDS = ("spar_max_speed", "pendulum_max_speed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +42,12 @@ class RobotParams:
         spar_coulomb, pendulum_coulomb: Coulomb joint friction c [N·m], >= 0.
         coulomb_smoothing: ε [rad/s], > 0. The Coulomb torque is ``c·tanh(α̇/ε)``, a smooth
             stand-in for ``c·sign(α̇)`` that keeps the ODE non-stiff (MODEL.md, Dynamics).
+        spar_torque_limit, pendulum_torque_limit: the motors' peak torques [N·m], > 0. The
+            plant applies at most these (a real motor cannot give more), and stage 2 clips
+            its command to them unless told a lower limit.
+        spar_max_speed, pendulum_max_speed: the motors' rated no-load speeds [rad/s], >= 0
+            (0: not rated). Used by ``spherobot check`` (rolling about the spar axis turns
+            the spar motor at v / r); not enforced by the plant.
 
     Raises:
         ValueError: naming the field, its value and the allowed range.
@@ -59,6 +67,10 @@ class RobotParams:
     spar_coulomb: float = 0.0
     pendulum_coulomb: float = 0.0
     coulomb_smoothing: float = 0.01
+    spar_torque_limit: float = 5.0
+    pendulum_torque_limit: float = 5.0
+    spar_max_speed: float = 0.0
+    pendulum_max_speed: float = 0.0
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -67,9 +79,10 @@ class RobotParams:
                 object.__setattr__(self, field.name, _as_inertia(field.name, value))
             else:
                 object.__setattr__(self, field.name, _as_finite_float(field.name, value))
-        for name in ("radius", "gravity", "coulomb_smoothing", *_MASS_FIELDS):
+        for name in ("radius", "gravity", "coulomb_smoothing", *_MASS_FIELDS,
+                     *_TORQUE_LIMIT_FIELDS):
             _require(name, getattr(self, name) > 0.0, getattr(self, name), "> 0")
-        for name in _FRICTION_FIELDS:
+        for name in (*_FRICTION_FIELDS, *_MAX_SPEED_FIELDS):
             _require(name, getattr(self, name) >= 0.0, getattr(self, name), ">= 0")
         d = self.pendulum_offset
         _require("pendulum_offset", 0.0 < d < self.radius, d,
@@ -79,6 +92,22 @@ class RobotParams:
     def total_mass(self) -> float:
         """M = m_S + m_D + m_P [kg]."""
         return self.shell_mass + self.spar_mass + self.pendulum_mass
+
+    @property
+    def torque_limits(self) -> tuple[float, float]:
+        """``(spar_torque_limit, pendulum_torque_limit)`` [N·m]."""
+        return (self.spar_torque_limit, self.pendulum_torque_limit)
+
+    @property
+    def max_speeds(self) -> tuple[float, float]:
+        """``(spar_max_speed, pendulum_max_speed)`` [rad/s]; 0 means not rated."""
+        return (self.spar_max_speed, self.pendulum_max_speed)
+
+    @classmethod
+    def preset(cls, name: str) -> RobotParams:
+        """A packaged robot by name (``spherobot robots`` lists them; see ``presets.py``)."""
+        from .presets import load_preset
+        return load_preset(name).params
 
     def replace(self, **changes: Any) -> RobotParams:
         """A copy with some fields changed (validated again)."""

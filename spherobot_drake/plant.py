@@ -27,6 +27,16 @@ __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
 STATE_NAMES = STATE.labels
 
 
+def _motor_torque(torque: np.ndarray, limits: tuple[float, float]) -> np.ndarray:
+    """What the motors give: ``τ`` clipped to ``±RobotParams.torque_limits`` [N·m]."""
+    if torque.dtype == object:
+        return np.clip(torque, -np.asarray(limits), np.asarray(limits))
+    (tau_D, tau_P), (limit_D, limit_P) = torque.tolist(), limits
+    if -limit_D <= tau_D <= limit_D and -limit_P <= tau_P <= limit_P:
+        return torque
+    return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
+
+
 @TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES)
 def SphericalRobotPlant_(T):
     """Templated plant; use :data:`SphericalRobotPlant` for ``float``."""
@@ -48,7 +58,8 @@ def SphericalRobotPlant_(T):
 
         Ports:
             input ``actuation`` (2): ``(τ_D, τ_P)`` [N·m], the spar motor about the shell's x
-                axis and the pendulum motor about the spar's y axis (eq. 7, ``f``).
+                axis and the pendulum motor about the spar's y axis (eq. 7, ``f``). The motors
+                give at most ``RobotParams.torque_limits``: a larger command is clipped.
             output ``state`` (13): the continuous state.
             output ``gamma`` (7): the paper's ``[x, y, φ, θ, ψ, α_D, α_P]`` (eq. 1), Euler
                 angles computed from the orientation.
@@ -125,6 +136,7 @@ def SphericalRobotPlant_(T):
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context.get_time(), STATE_NAMES)
             check_finite("actuation", torque, context.get_time(), ACTUATION.labels)
+            torque = _motor_torque(torque, self.params.torque_limits)
             derivatives.get_mutable_vector().SetFromVector(
                 state_derivatives(self.model, state, torque))
 

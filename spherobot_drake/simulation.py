@@ -20,10 +20,19 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.trajectories import Trajectory
 
 from . import closed_loop, signals
-from .closed_loop import LOGGED_SIGNALS, controller_with_mode, make_reference, task_space_mode_for
+from .closed_loop import (
+    LOGGED_SIGNALS,
+    controller_with_mode,
+    make_reference,
+    stage2_torque_limits,
+    task_space_mode_for,
+)
+from .control.actuator_loop import TorqueLimits
 from .control.state_predictor import StatePredictor
 from .dynamics import RobotModel
+from .feasibility import Verdict, check_scenario
 from .monitor import MonitorConfig, RunMonitor
+from .outcome import Outcome, OutcomeConfig, classify_outcome
 from .paper_model import gamma_from_state
 from .params import RobotParams
 from .plants import PlantConfig, make_plant
@@ -63,7 +72,9 @@ class SimulationResult:
         pointing_error (N,) [rad]: the angle mapper's pointing error (angle between the
         pendulum axis its α_d gives and the desired one; zero in the paper mode; None if the
         mapper has no such output).
-    ``completed`` is False when the run stopped early; ``message`` then says why.
+    ``completed`` is False when the run stopped early or lost tracking; ``message`` then says
+    why. ``outcome``: status and reason (``outcome.py``); ``verdict``: the feasibility check
+    made before the run (``feasibility.py``).
     ``saturation``: seconds each limit was active (:func:`saturation_report`).
     ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
     ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
@@ -91,6 +102,13 @@ class SimulationResult:
     gimbal_lock_time: float | None = None
     slip_velocity: np.ndarray | None = None
     normal_force: np.ndarray | None = None
+    outcome: Outcome | None = None
+    verdict: Verdict | None = None
+
+    @property
+    def status(self) -> str:
+        """``"ok"``, ``"tracking lost"``, ``"diverged"`` or ``"stopped"`` (``outcome.py``)."""
+        return self.outcome.status if self.outcome is not None else "ok"
 
     @property
     def position(self) -> np.ndarray:
@@ -157,7 +175,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              realtime_rate: float = 0.0,
              sensor: SensorConfig | None = None,
              predict_state: bool | None = None,
-             plant: str | PlantConfig | None = None) -> SimulationResult:
+             plant: str | PlantConfig | None = None,
+             outcome: OutcomeConfig | None = None) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -186,6 +205,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             the sensor has a delay.
         plant: ``"no_slip"`` (default), ``"contact"`` or a
             :class:`~spherobot_drake.plants.PlantConfig` (terrain, contact settings).
+        outcome: when tracking counts as lost (:class:`~spherobot_drake.outcome.OutcomeConfig`).
+
+    The result carries ``verdict`` (``feasibility.check_scenario`` before the run) and
+    ``outcome`` (``outcome.classify_outcome`` after it: ok, tracking lost, diverged, stopped,
+    with the reason). A run that lost tracking has ``completed = False``.
 
     Raises:
         ValueError: an unknown scenario name or inconsistent options (the message lists
@@ -216,7 +240,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         log_period=log_period, add_systems=add_systems,
         sensor=NoisySensor(sensor) if sensor is not None else None,
         state_predictor=predictor,
-        plant=make_plant(params, plant, _torque_limits(controller)))
+        plant=make_plant(params, plant, TorqueLimits(*params.torque_limits)))
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -241,22 +265,26 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         completed, message = False, str(error)
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message)
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
-    result.saturation = saturation_report(result, controller)
+    result.saturation = saturation_report(result, controller, params)
+    result.verdict = check_scenario(params, scenario, controller, trajectory=trajectory)
+    result.outcome = classify_outcome(
+        result, completed=completed, message=message,
+        torque_limits=stage2_torque_limits(params, controller),
+        max_tilt=controller.task_space.max_tilt, mode=controller.task_space.mode,
+        config=outcome)
+    # A run that lost tracking reached the end but did not do its job: not "completed".
+    if result.outcome.status == "tracking lost":
+        result.completed, result.message = False, f"tracking lost {result.outcome.reason}"
     return result
 
 
-def _torque_limits(controller: ControllerConfig):
-    """The configured stage 2's torque limits (the contact plant's effort limits)."""
-    if controller.stage2 == "servo":
-        return controller.servo.torque_limits
-    return controller.pfl.torque_limits
-
-
-def saturation_report(result: SimulationResult, controller: ControllerConfig) -> dict[str, float]:
+def saturation_report(result: SimulationResult, controller: ControllerConfig,
+                      params: RobotParams | None = None) -> dict[str, float]:
     """Time [s] each limit was active: ``"tilt"`` (β1 at ``max_tilt``), ``"tau_D"``,
-    ``"tau_P"`` (torque at its limit). Sample-based: each logged sample counts for the time
+    ``"tau_P"`` (torque at stage 2's limit, ``closed_loop.stage2_torque_limits`` of
+    ``params``, the defaults if None). Sample-based: each logged sample counts for the time
     to the next one."""
-    limits = _torque_limits(controller).as_array()
+    limits = stage2_torque_limits(params if params is not None else RobotParams(), controller)
     weights = np.diff(result.t, append=result.t[-1]) if len(result.t) else np.zeros(0)
     hit = {"tilt": result.beta[:, 0] >= controller.task_space.max_tilt * (1 - 1e-9),
            "tau_D": np.abs(result.torque[:, 0]) >= limits[0] * (1 - 1e-9),

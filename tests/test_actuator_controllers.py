@@ -15,7 +15,12 @@ from spherobot_drake.dynamics import RobotModel, velocity_derivatives
 from spherobot_drake.paper_model import state_from_gamma
 from spherobot_drake.params import RobotParams
 
-UNLIMITED = PflConfig(torque_limits=TorqueLimits(1e9, 1e9))
+UNLIMITED = PflConfig()  # limits: the robot's, made huge by unlimited() below
+
+
+def unlimited(params: RobotParams) -> RobotParams:
+    """``params`` with motors strong enough that no test torque is clipped."""
+    return params.replace(spar_torque_limit=1e9, pendulum_torque_limit=1e9)
 
 
 def evaluate(block, state, alpha_desired, alpha_rate_desired, port="actuation"):
@@ -29,7 +34,7 @@ def evaluate(block, state, alpha_desired, alpha_rate_desired, port="actuation"):
 @pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
 def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
     model = RobotModel(params)
-    block = PflController(params, UNLIMITED)
+    block = PflController(unlimited(params), UNLIMITED)
     kp, kd = second_order_gains(UNLIMITED.damping_ratio, UNLIMITED.natural_frequency)
     rng = np.random.default_rng(21)
     worst = 0.0
@@ -49,7 +54,7 @@ def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
 
 def test_pfl_with_a_mismatched_model_is_not_exact():
     plant_model = RobotModel(RobotParams())
-    block = PflController(RobotParams().scaled(1.2), UNLIMITED)
+    block = PflController(unlimited(RobotParams().scaled(1.2)), UNLIMITED)
     state = state_from_gamma(plant_model, *random_gamma(np.random.default_rng(1), plant_model))
     u = evaluate(block, state, state[6:8] + 0.2, np.zeros(2), "alpha_acceleration_command")
     tau = evaluate(block, state, state[6:8] + 0.2, np.zeros(2))
@@ -72,7 +77,7 @@ def test_printed_eq32_without_the_constraint_force_is_not_exact():
     state = state_from_gamma(model, gamma, gamma_dot)
     alpha_ddot = velocity_derivatives(model, state, tau_printed)[3:]
     assert np.max(np.abs(alpha_ddot - u)) > 1e-2
-    exact = evaluate(PflController(params, UNLIMITED), state, state[6:8], state[11:13])
+    exact = evaluate(PflController(unlimited(params), UNLIMITED), state, state[6:8], state[11:13])
     assert np.max(np.abs(velocity_derivatives(model, state, exact)[3:])) < 1e-12
 
 

@@ -58,7 +58,10 @@ def test_simulate_writes_csv_npz_config_and_figures(direction_run):
     assert "direction: 2 s simulated" in completed.stdout
     names = {p.name for p in out.iterdir()}
     figures = {f"direction_{stem}.png" for stem in FIGURES}
-    assert names == {"direction.csv", "direction.npz", "direction_config.yaml"} | figures
+    assert names == {"direction.csv", "direction.npz", "direction_config.yaml",
+                     "direction_summary.md"} | figures
+    assert "status: ok" in completed.stdout
+    assert "status: ok" in (out / "direction_summary.md").read_text()
     for name in figures:
         assert_png(out / name)
 
@@ -94,7 +97,7 @@ def test_simulate_from_a_config_file_with_overrides(tmp_path):
     assert completed.returncode == 0, completed.stderr
     out = tmp_path / "spherobot_output" / "sideways"  # the default output folder
     assert sorted(p.name for p in out.iterdir()) == ["sideways.csv", "sideways.npz",
-                                                     "sideways_config.yaml"]
+                                                     "sideways_config.yaml", "sideways_summary.md"]
     with np.load(out / "sideways.npz") as data:
         assert data["t"][-1] == pytest.approx(1.0)  # --duration beats the file's 9 s
         np.testing.assert_allclose(data["v_ref"][-1], [0.1, 0.0])

@@ -51,6 +51,7 @@ NUM_STATES = 40
 #: Achieved ≈ 1e-14 (see the asserts); a wrong friction rate moves the result by > 1e-3.
 RELATIVE_TOLERANCE = 1e-11
 UNLIMITED = PflConfig(torque_limits=TorqueLimits(1e9, 1e9))
+BIG_MOTORS = {"spar_torque_limit": 1e9, "pendulum_torque_limit": 1e9}  # stage 2: robot's limits
 
 
 def _relative_error(actual, expected) -> float:
@@ -117,7 +118,7 @@ def test_pfl_torque_gives_alpha_ddot_equal_u_in_the_multibody_plant(case):
     """Exact PFL (eq. 29–33) without the shared ``actuator_reduction``: the block's torque,
     applied to the independent MultibodyPlant, gives ``α̈ = u``."""
     params, _, reference = case
-    block = PflController(params, UNLIMITED)
+    block = PflController(params.replace(**BIG_MOTORS), UNLIMITED)
     context = block.CreateDefaultContext()
     rng = np.random.default_rng(33)
     worst = 0.0
@@ -139,7 +140,7 @@ def test_pfl_reference_check_detects_a_mismatched_model():
     """The same check fails for a PFL block whose model is 1 % off (the check can fail)."""
     params = FRICTION_SETS["asymmetric"]
     reference = MultibodyReference(params)
-    block = PflController(params.scaled(1.01), UNLIMITED)
+    block = PflController(params.scaled(1.01).replace(**BIG_MOTORS), UNLIMITED)
     context = block.CreateDefaultContext()
     state = random_state(np.random.default_rng(34))
     block.GetInputPort("alpha_desired").FixValue(context, state[StateIndex.ALPHA] + 0.2)

@@ -18,14 +18,18 @@ INERTIA_FIELDS = ("shell_inertia", "spar_inertia", "pendulum_inertia")
 FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(RobotParams)
                      if f.name not in INERTIA_FIELDS)
 POSITIVE_FIELDS = ("radius", "shell_mass", "spar_mass", "pendulum_mass", "gravity",
-                   "coulomb_smoothing")
-FRICTION_FIELDS = ("spar_viscous", "pendulum_viscous", "spar_coulomb", "pendulum_coulomb")
+                   "coulomb_smoothing", "spar_torque_limit", "pendulum_torque_limit")
+# Fields that must be >= 0: joint friction and the motors' rated speeds (0 = not rated).
+FRICTION_FIELDS = ("spar_viscous", "pendulum_viscous", "spar_coulomb", "pendulum_coulomb",
+                   "spar_max_speed", "pendulum_max_speed")
 
 NON_DEFAULT = RobotParams(
     radius=0.31, shell_mass=2.25, shell_inertia=(0.051, 0.067, 0.089), spar_mass=0.375,
     spar_inertia=(0.0013, 0.0041, 0.0047), pendulum_mass=3.1, pendulum_offset=0.2345,
     pendulum_inertia=(0.0009, 0.0017, 0.0021), gravity=1.62, spar_viscous=0.0,
-    pendulum_viscous=0.125, spar_coulomb=0.03, pendulum_coulomb=0.07, coulomb_smoothing=0.002)
+    pendulum_viscous=0.125, spar_coulomb=0.03, pendulum_coulomb=0.07, coulomb_smoothing=0.002,
+    spar_torque_limit=7.5, pendulum_torque_limit=3.25, spar_max_speed=12.0,
+    pendulum_max_speed=0.0)
 
 
 def _raises_naming(field: str, *fragments: str, **changes):
@@ -41,7 +45,7 @@ def _raises_naming(field: str, *fragments: str, **changes):
 
 def test_field_lists_cover_the_dataclass():
     assert set(FLOAT_FIELDS) == set(POSITIVE_FIELDS) | set(FRICTION_FIELDS) | {"pendulum_offset"}
-    assert len(FLOAT_FIELDS) + len(INERTIA_FIELDS) == len(dataclasses.fields(RobotParams)) == 14
+    assert len(FLOAT_FIELDS) + len(INERTIA_FIELDS) == len(dataclasses.fields(RobotParams)) == 18
 
 
 def test_defaults_are_valid_and_as_documented():

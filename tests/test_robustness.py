@@ -43,7 +43,9 @@ def test_gimbal_lock_is_detected_when_driving_along_the_spar_axis():
 
 def test_gimbal_guard_keeps_alpha_P_away_from_the_lock_at_a_path_cost():
     result = simulate("gimbal_lock", controller=GUARDED)
-    assert result.completed, result.message
+    # It runs to the end, but it does not follow the command: honestly "tracking lost".
+    assert result.statistics["final_time"] == pytest.approx(10.0)
+    assert result.status == "tracking lost" and "velocity error" in result.outcome.reason
     margin = GUARDED.task_space.gimbal_guard_margin
     assert np.max(np.abs(result.alpha[:, 1])) <= np.pi / 2 - margin
     assert result.gimbal_lock_time is None
@@ -80,7 +82,11 @@ def test_gimbal_guard_term_points_the_spar_axis_back_down():
 ], ids=["fast", "tight"])
 def test_infeasible_commands_saturate_and_finish(scenario):
     result = simulate(scenario, monitor=MonitorConfig(max_wall_time=60.0))
-    assert result.completed, result.message
+    # It runs to the end without NaN, but it is flagged before and reported after: honest.
+    assert result.statistics["final_time"] == pytest.approx(scenario.duration)
+    assert result.verdict.verdict == "infeasible", result.verdict.reason
+    assert result.status == "tracking lost" and not result.completed
+    assert "tilt saturation" in result.outcome.reason
     for name in ("state", "beta", "torque", "alpha_desired"):
         assert np.all(np.isfinite(getattr(result, name))), name
     assert result.saturation["tilt"] > 0.2

@@ -117,4 +117,4 @@ def test_named_scenarios_come_from_the_packaged_file():
 def test_pyproject_ships_the_data_folder():
     pyproject = pathlib.Path(__file__).parents[1] / "pyproject.toml"
     text = pyproject.read_text()
-    assert '[tool.setuptools.package-data]\nspherobot_drake = ["data/*.yaml"]' in text
+    assert '[tool.setuptools.package-data]\nspherobot_drake = ["data/*.yaml"' in text

@@ -10,7 +10,7 @@ from ..signals import ALPHA_DESIRED, ALPHA_RATE_DESIRED, STATE
 from ..validation import check_finite, require_positive_finite
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
-           "pd_command", "saturate_torque"]
+           "pd_command", "saturate_torque", "effective_torque_limits"]
 
 
 @dataclasses.dataclass
@@ -26,6 +26,13 @@ class TorqueLimits:
 
     def as_array(self) -> np.ndarray:
         return np.array([self.spar, self.pendulum])
+
+
+def effective_torque_limits(robot_limits, told: TorqueLimits | None = None) -> np.ndarray:
+    """Stage 2's limits [N·m]: the robot's motors' (``RobotParams.torque_limits``), or the
+    lower of those and ``told`` per joint (a controller may be told less, never more)."""
+    limits = np.asarray(robot_limits, dtype=float)
+    return limits if told is None else np.minimum(limits, told.as_array())
 
 
 def declare_actuator_loop_ports(system, state_size: int = 13):

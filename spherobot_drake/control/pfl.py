@@ -19,6 +19,7 @@ from .actuator_loop import (
     TorqueLimits,
     declare_actuation_outputs,
     declare_actuator_loop_ports,
+    effective_torque_limits,
     pd_command,
 )
 from .gains import second_order_gains
@@ -33,12 +34,13 @@ class PflConfig:
     Fields:
         damping_ratio: ζ₂ [-] of the actuator-angle loop, > 0.
         natural_frequency: ωn₂ [rad/s], > 0. ``Kp2 = ωn₂²``, ``Kd2 = 2 ζ₂ ωn₂`` (eq. 33).
-        torque_limits: actuator torque limits [N·m].
+        torque_limits: actuator torque limits [N·m]; None (default): the robot's
+            (``RobotParams.torque_limits``); given: the lower of these and the robot's.
     """
 
     damping_ratio: float = 1.0
     natural_frequency: float = 50.0
-    torque_limits: TorqueLimits = dataclasses.field(default_factory=TorqueLimits)
+    torque_limits: TorqueLimits | None = None  # noqa: UP007 (Drake's YAML)
 
     def gains(self) -> tuple[float, float]:
         """``(Kp2 [1/s²], Kd2 [1/s])``."""
@@ -76,7 +78,8 @@ def PflController_(T):
             self.config = config if config is not None else PflConfig()
             self.model = shared_model(self.params)  # shares M, f with a matched plant
             self.kp, self.kd = self.config.gains()
-            self.limits = self.config.torque_limits.as_array()
+            self.limits = effective_torque_limits(self.params.torque_limits,
+                                                  self.config.torque_limits)
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
             self.alpha_acceleration_port = self.DeclareVectorInputPort(

@@ -31,13 +31,15 @@ class ServoConfig:
         nominal_inertia: J [kg·m²] the gains are scaled by (the pendulum's inertia about its
             joint, m_P d² + I_P ≈ 0.03 for the defaults): ``Kp = J ωn²`` [N·m/rad],
             ``Kd = 2 ζ ωn J`` [N·m·s/rad]. No other model knowledge is used.
-        torque_limits: actuator torque limits [N·m].
+        torque_limits: actuator torque limits [N·m]; None (default): the robot's. The block
+            itself knows no robot: ``closed_loop.make_actuator_controller`` fills in the
+            lower of these and the robot's (a bare block with None uses the default robot's).
     """
 
     damping_ratio: float = 1.0
     natural_frequency: float = 15.0
     nominal_inertia: float = 0.03
-    torque_limits: TorqueLimits = dataclasses.field(default_factory=TorqueLimits)
+    torque_limits: TorqueLimits | None = None  # noqa: UP007 (Drake's YAML)
 
     def gains(self) -> tuple[float, float]:
         """``(Kp [N·m/rad], Kd [N·m·s/rad])``."""
@@ -62,7 +64,7 @@ def ServoController_(T):
             LeafSystem_[T].__init__(self, converter=converter)
             self.config = config if config is not None else ServoConfig()
             self.kp, self.kd = self.config.gains()
-            self.limits = self.config.torque_limits.as_array()
+            self.limits = (self.config.torque_limits or TorqueLimits()).as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
             declare_actuation_outputs(self, lambda context: pd_command(self, context)[0],

@@ -1,0 +1,363 @@
+"""What can this robot do? Its envelope and a scenario's demand, without simulating (pure numpy).
+
+Everything follows from the parameters, the motors' torque limits and the 1-D relation between
+tilt and acceleration (eq. 13–16, MODEL.md)::
+
+    a(β) = r m_P g d sin β / (J + M r² − m_P r d cos β),
+
+``J`` the inertia of what rolls with the shell about the rolling axis (``tilt.rolling_inertia``:
+the shell alone along the shell's y, shell plus spar along its x). ``a(β)`` rises up to
+``β*_axis = acos(m_P r d / (J + M r²))`` and falls beyond it.
+
+* **Holding torque** at tilt β: ``m_P g d sin β`` [N·m], the static moment of the pendulum's
+  weight about the sphere centre. In steady acceleration the motor needs
+  ``m_P d (g sin β − a cos β)``, which is less; the static figure is what the motor needs to
+  tilt the pendulum from rest, and it is compared with the weaker motor (the tilt can point
+  anywhere, so either motor may carry it all).
+* **Usable tilt**: the largest β whose holding torque is at most ``holding_fraction`` of the
+  weaker motor's limit (the rest moves the pendulum: stage 2 needs ``S ωn₂² Δα`` for a step
+  Δα, MODEL.md "Gains"), no larger than ``β*`` of the weaker axis or the controller's
+  ``max_tilt``.
+* **Largest steady acceleration** along each shell axis: ``a(β_usable)`` with that axis's J.
+* **Fastest speed on a circle** of radius R: ``sqrt(R a_min)`` (the centripetal acceleration
+  may point along either shell axis, so the weaker one counts), and no more than
+  ``r · ω_max`` when a motor speed is rated (rolling about the spar axis the spar motor turns
+  at ``v / r``).
+* **Steepest slope** held at rest: the moments of the weights about the contact point balance
+  when ``m_P d sin β = M r sin s``, so ``s_max = asin(m_P d sin β_usable / (M r))``.
+* **Distance to the keyhole** driving along the shell's x axis: ``r π / 2`` (MODEL.md,
+  "Gimbal lock of the mechanism").
+
+A scenario's **demand** is the peak acceleration its reference asks of stage 1 (the reference's
+own acceleration, or for a velocity step the designed loop's response) plus a tracking margin
+(``tracking_margin`` times it, for the feedback that corrects errors). Verdict:
+
+* ``feasible``: the demand with its margin fits the envelope (acceleration, tilt, torque,
+  speed);
+* ``marginal``: the bare peak fits, the margin does not;
+* ``infeasible``: even the bare peak does not fit; the limiting factor is named.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .control.tilt import rolling_inertia
+from .params import RobotParams
+
+__all__ = ["Envelope", "Demand", "Verdict", "FeasibilityConfig", "robot_envelope",
+           "holding_torque", "axis_acceleration", "axis_peak_tilt", "tilt_for_axis_acceleration",
+           "scenario_demand", "check_demand", "check_scenario", "VERDICTS", "SHELL_AXES",
+           "step_response_peak_rate", "envelope_lines"]
+
+VERDICTS = ("feasible", "marginal", "infeasible")
+SHELL_AXES = ("x", "y")
+
+
+@dataclasses.dataclass(frozen=True)
+class FeasibilityConfig:
+    """Settings of the check.
+
+    Fields:
+        holding_fraction: share of the weaker motor's torque limit that holding the pendulum
+            may take, in (0, 1]; the rest is left for moving it (default 0.5).
+        tracking_margin: extra acceleration, as a fraction of the peak reference acceleration,
+            kept for the feedback that corrects tracking errors, >= 0 (default 0.5).
+    """
+
+    holding_fraction: float = 0.5
+    tracking_margin: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.holding_fraction) and 0.0 < self.holding_fraction <= 1.0):
+            raise ValueError(f"FeasibilityConfig.holding_fraction = {self.holding_fraction!r} "
+                             "is invalid; allowed: 0 < holding_fraction <= 1")
+        if not (math.isfinite(self.tracking_margin) and self.tracking_margin >= 0.0):
+            raise ValueError(f"FeasibilityConfig.tracking_margin = {self.tracking_margin!r} "
+                             "is invalid; allowed: a finite number >= 0")
+
+
+def holding_torque(params: RobotParams, beta1: float) -> float:
+    """``m_P g d sin β1`` [N·m]: the static torque that holds the pendulum at tilt β1 [rad]."""
+    return params.pendulum_mass * params.gravity * params.pendulum_offset * math.sin(beta1)
+
+
+def axis_peak_tilt(params: RobotParams, axis: str) -> float:
+    """``β*_axis = acos(m_P r d / (J_axis + M r²))`` [rad]: the tilt of the largest
+    acceleration along the shell's ``axis`` (``"x"`` or ``"y"``)."""
+    r, m, d = params.radius, params.pendulum_mass, params.pendulum_offset
+    inertia = rolling_inertia(params, axis) + params.total_mass * r * r
+    return math.acos(m * r * d / inertia)
+
+
+def axis_acceleration(params: RobotParams, beta1: float, axis: str) -> float:
+    """``a(β1)`` [m/s²] of the exact 1-D relation (eq. 13–16) rolling along the shell's
+    ``axis``."""
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    inertia = rolling_inertia(params, axis) + params.total_mass * r * r
+    return r * m * g * d * math.sin(beta1) / (inertia - m * r * d * math.cos(beta1))
+
+
+def tilt_for_axis_acceleration(params: RobotParams, accel: float, axis: str) -> float:
+    """The smallest tilt β1 [rad] with ``a(β1) = accel`` along ``axis``; ``nan`` if no tilt
+    gives it (``accel > a(β*_axis)``). Closed form, see ``tilt.tilt_for_acceleration``."""
+    if accel <= 0.0:
+        return 0.0
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    inertia = rolling_inertia(params, axis) + params.total_mass * r * r
+    argument = accel * inertia / (r * m * d * math.hypot(g, accel))
+    if argument > 1.0:
+        return math.nan
+    return math.asin(argument) - math.atan2(accel, g)
+
+
+@dataclasses.dataclass(frozen=True)
+class Envelope:
+    """What the robot can do (SI units), from :func:`robot_envelope`.
+
+    Fields:
+        torque_limit: the weaker motor's torque limit [N·m].
+        max_tilt: the tilt the envelope is evaluated at: ``min(controller max tilt,
+            torque-limited tilt, β*)`` [rad]; ``tilt_limited_by`` says which.
+        holding_torque_at_max_tilt: ``m_P g d sin`` of the controller's max tilt [N·m].
+        torque_limited_tilt: largest tilt whose holding torque is ``holding_fraction`` of
+            ``torque_limit`` [rad] (π/2 when the motors can hold it horizontal).
+        peak_tilt: ``β*`` of the weaker axis [rad].
+        max_acceleration: largest steady acceleration along the shell's x and y axes at
+            ``max_tilt`` [m/s²].
+        max_slope: steepest slope held at rest [rad].
+        keyhole_distance: distance to the keyhole driving along the shell's x axis [m].
+        max_rolling_speed: ``r ω_max`` of the spar motor [m/s] (inf if not rated).
+    """
+
+    torque_limit: float
+    controller_max_tilt: float
+    max_tilt: float
+    tilt_limited_by: str
+    holding_torque_at_max_tilt: float
+    torque_limited_tilt: float
+    peak_tilt: float
+    max_acceleration: dict[str, float]
+    max_slope: float
+    keyhole_distance: float
+    max_rolling_speed: float
+
+    @property
+    def weakest_acceleration(self) -> float:
+        """``min`` of :attr:`max_acceleration` over the two axes [m/s²]."""
+        return min(self.max_acceleration.values())
+
+    def circle_speed(self, radius: float) -> float:
+        """Fastest speed [m/s] on a circle of ``radius`` [m]: ``min(sqrt(R a_min), r ω_max)``."""
+        return min(math.sqrt(radius * self.weakest_acceleration), self.max_rolling_speed)
+
+
+def robot_envelope(params: RobotParams, max_tilt: float = 0.5 * math.pi,
+                   config: FeasibilityConfig | None = None) -> Envelope:
+    """The robot's :class:`Envelope` for a controller whose tilt limit is ``max_tilt`` [rad]."""
+    config = config or FeasibilityConfig()
+    limit = min(params.torque_limits)
+    weight_moment = params.pendulum_mass * params.gravity * params.pendulum_offset
+    ratio = config.holding_fraction * limit / weight_moment
+    torque_tilt = math.asin(ratio) if ratio < 1.0 else 0.5 * math.pi
+    peak = min(axis_peak_tilt(params, axis) for axis in SHELL_AXES)
+    candidates = {"controller max tilt": max_tilt, "torque limit": torque_tilt,
+                  "peak of the 1-D relation": peak}
+    limited_by = min(candidates, key=candidates.get)
+    tilt = candidates[limited_by]
+    acceleration = {axis: axis_acceleration(params, tilt, axis) for axis in SHELL_AXES}
+    slope_sine = weight_moment * math.sin(tilt) / (params.gravity * params.total_mass
+                                                   * params.radius)
+    speed_limit = params.max_speeds[0]
+    return Envelope(
+        torque_limit=limit, controller_max_tilt=max_tilt, max_tilt=tilt,
+        tilt_limited_by=limited_by,
+        holding_torque_at_max_tilt=holding_torque(params, min(max_tilt, 0.5 * math.pi)),
+        torque_limited_tilt=torque_tilt, peak_tilt=peak, max_acceleration=acceleration,
+        max_slope=math.asin(min(slope_sine, 1.0)),
+        keyhole_distance=params.radius * 0.5 * math.pi,
+        max_rolling_speed=params.radius * speed_limit if speed_limit > 0 else math.inf)
+
+
+@dataclasses.dataclass(frozen=True)
+class Demand:
+    """What a scenario asks (SI units).
+
+    Fields:
+        peak_acceleration: peak acceleration the reference asks of stage 1 [m/s²].
+        acceleration: the same plus the tracking margin [m/s²].
+        peak_speed: peak reference speed [m/s].
+        source: how the peak was found (for the report).
+    """
+
+    peak_acceleration: float
+    acceleration: float
+    peak_speed: float
+    source: str
+
+
+def step_response_peak_rate(damping_ratio: float) -> float:
+    """``max_t ẏ(t) / ωn`` [-] of the unit step response of ``ωn² / (s² + 2ζωn s + ωn²)``
+    (1/e for ζ = 1): a velocity step Δv then asks at most ``Δv ωn`` times this."""
+    zeta = damping_ratio
+    if abs(zeta - 1.0) < 1e-9:
+        return math.exp(-1.0)
+    t = np.linspace(0.0, 20.0 / max(zeta, 0.05), 20001)  # time in units of 1/ωn
+    if zeta < 1.0:
+        wd = math.sqrt(1.0 - zeta * zeta)
+        rate = np.exp(-zeta * t) * np.sin(wd * t) / wd
+    else:
+        s = math.sqrt(zeta * zeta - 1.0)
+        rate = (np.exp((-zeta + s) * t) - np.exp((-zeta - s) * t)) / (2.0 * s)
+    return float(rate.max())
+
+
+def scenario_demand(scenario, controller=None, *, trajectory=None,
+                    config: FeasibilityConfig | None = None) -> Demand:
+    """The :class:`Demand` of a :class:`~spherobot_drake.scenarios.Scenario`.
+
+    * velocity: a step Δv through stage 1's designed loop (I-P, ``s² + 2ζωn s + ωn²``) asks
+      ``|Δv| ωn max ẏ`` (:func:`step_response_peak_rate`; ``|Δv| ωn / e`` for ζ = 1);
+    * circle: ``R (2π f)²``;
+    * waypoints: the set-point law starts each leg at ``a = Kd v_max = 2ζωn v_max``; the tilt
+      limit only slows that start, so the peak counted is the cruise's, ``0``, and the start
+      is the margin: demand ``tracking_margin · Kd v_max``;
+    * trajectory: ``max |p̈_ref|`` sampled every 10 ms over the trajectory.
+
+    ``controller`` is a :class:`~spherobot_drake.scenarios.ControllerConfig` (defaults if
+    None).
+    """
+    from .scenarios import ControllerConfig
+    config = config or FeasibilityConfig()
+    controller = controller or ControllerConfig()
+    task = controller.task_space
+    kind = scenario.reference
+    if kind == "velocity":
+        speed = float(np.hypot(*scenario.velocity))
+        peak = speed * task.natural_frequency * step_response_peak_rate(task.damping_ratio)
+        return Demand(peak, peak * (1 + config.tracking_margin), speed,
+                      f"velocity step {speed:.3g} m/s through stage 1 "
+                      f"(wn {task.natural_frequency:g} rad/s)")
+    if kind == "circle":
+        omega = 2.0 * math.pi * scenario.circle.frequency
+        speed = scenario.circle.radius * omega
+        peak = scenario.circle.radius * omega * omega
+        return Demand(peak, peak * (1 + config.tracking_margin), speed,
+                      f"circle R {scenario.circle.radius:g} m at "
+                      f"{scenario.circle.frequency:g} Hz: R w^2")
+    if kind == "waypoints":
+        start = 2.0 * task.damping_ratio * task.natural_frequency * task.max_speed
+        return Demand(0.0, config.tracking_margin * start, task.max_speed,
+                      f"set-point legs at {task.max_speed:g} m/s; start Kd v_max = "
+                      f"{start:.3g} m/s^2 counted as margin")
+    if kind == "trajectory":
+        if trajectory is None:
+            raise ValueError("scenario_demand: Scenario.reference = 'trajectory' needs the "
+                             "Drake Trajectory (trajectory=...)")
+        times = np.arange(trajectory.start_time(), trajectory.end_time(), 0.01)
+        accel = np.array([np.linalg.norm(trajectory.EvalDerivative(t, 2)) for t in times])
+        speed = np.array([np.linalg.norm(trajectory.EvalDerivative(t, 1)) for t in times])
+        peak = float(accel.max()) if len(accel) else 0.0
+        return Demand(peak, peak * (1 + config.tracking_margin),
+                      float(speed.max()) if len(speed) else 0.0,
+                      "trajectory: max |a_ref| sampled every 10 ms")
+    raise ValueError(f"Scenario.reference = {kind!r} is unknown")
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """The outcome of :func:`check_demand`.
+
+    Fields:
+        verdict: ``"feasible"``, ``"marginal"`` or ``"infeasible"``.
+        limiting_factor: what limits (``""`` when feasible with room).
+        envelope, demand: the figures compared.
+        tilt_needed: tilt the demand (with margin) needs along the weaker axis [rad]
+            (nan: no tilt gives it).
+        torque_needed: holding torque at that tilt [N·m] (nan likewise).
+        reason: one sentence for the CLI.
+    """
+
+    verdict: str
+    limiting_factor: str
+    envelope: Envelope
+    demand: Demand
+    tilt_needed: float
+    torque_needed: float
+    reason: str
+
+    @property
+    def feasible(self) -> bool:
+        return self.verdict == "feasible"
+
+
+def check_demand(params: RobotParams, demand: Demand, envelope: Envelope) -> Verdict:
+    """Compare a :class:`Demand` with an :class:`Envelope` (see the module docstring)."""
+    weak_axis = min(envelope.max_acceleration, key=envelope.max_acceleration.get)
+    a_max = envelope.max_acceleration[weak_axis]
+    tilt = tilt_for_axis_acceleration(params, demand.acceleration, weak_axis)
+    torque = holding_torque(params, tilt) if math.isfinite(tilt) else math.nan
+    speed_ok = demand.peak_speed <= envelope.max_rolling_speed
+    if demand.peak_acceleration > a_max or not speed_ok:
+        verdict = "infeasible"
+    elif demand.acceleration > a_max:
+        verdict = "marginal"
+    else:
+        verdict = "feasible"
+    if not speed_ok:
+        factor = "motor speed"
+        reason = (f"peak speed {demand.peak_speed:.3g} m/s > r w_max = "
+                  f"{envelope.max_rolling_speed:.3g} m/s")
+    elif verdict == "feasible":
+        factor = ""
+        reason = (f"needs {demand.acceleration:.3g} m/s^2 (tilt {tilt:.3g} rad, holding "
+                  f"{torque:.3g} N*m) of {a_max:.3g} m/s^2 available along shell {weak_axis}")
+    else:
+        factor = envelope.tilt_limited_by
+        what = "with the tracking margin " if verdict == "marginal" else ""
+        amount = demand.acceleration if verdict == "marginal" else demand.peak_acceleration
+        reason = (f"needs {what}{amount:.3g} m/s^2 but only {a_max:.3g} m/s^2 is available "
+                  f"along shell {weak_axis} at tilt {envelope.max_tilt:.3g} rad (limited by "
+                  f"the {factor}: holding torque {envelope.holding_torque_at_max_tilt:.3g} "
+                  f"N*m at the controller's max tilt, motor limit "
+                  f"{envelope.torque_limit:.3g} N*m)")
+    return Verdict(verdict, factor, envelope, demand, tilt, torque, reason)
+
+
+def check_scenario(params: RobotParams, scenario, controller=None, *, trajectory=None,
+                   config: FeasibilityConfig | None = None) -> Verdict:
+    """Envelope of ``params`` under ``controller``'s max tilt, demand of ``scenario``, verdict."""
+    from .scenarios import ControllerConfig
+    controller = controller or ControllerConfig()
+    envelope = robot_envelope(params, controller.task_space.max_tilt, config)
+    demand = scenario_demand(scenario, controller, trajectory=trajectory, config=config)
+    return check_demand(params, demand, envelope)
+
+
+def envelope_lines(envelope: Envelope, circle_radii: Sequence[float] = (0.5, 2.0)) -> list[str]:
+    """Human-readable lines of an envelope (for ``spherobot check``)."""
+    a = envelope.max_acceleration
+    lines = [
+        f"motor torque limit (weaker joint): {envelope.torque_limit:.3g} N*m",
+        f"holding torque at the controller's max tilt {envelope.controller_max_tilt:.3g} rad: "
+        f"{envelope.holding_torque_at_max_tilt:.3g} N*m",
+        f"usable tilt: {envelope.max_tilt:.3g} rad (limited by the {envelope.tilt_limited_by};"
+        f" torque allows {envelope.torque_limited_tilt:.3g} rad, 1-D peak at "
+        f"{envelope.peak_tilt:.3g} rad)",
+        f"largest steady acceleration: {a['x']:.3g} m/s^2 along shell x, {a['y']:.3g} m/s^2 "
+        "along shell y",
+    ]
+    for radius in circle_radii:
+        lines.append(f"fastest speed on a circle of radius {radius:g} m: "
+                     f"{envelope.circle_speed(radius):.3g} m/s")
+    lines += [f"steepest slope held at rest: {math.degrees(envelope.max_slope):.3g} deg",
+              f"distance to the keyhole driving along shell x: "
+              f"{envelope.keyhole_distance:.3g} m"]
+    if math.isfinite(envelope.max_rolling_speed):
+        lines.append(f"rolling speed limit of the spar motor: "
+                     f"{envelope.max_rolling_speed:.3g} m/s")
+    return lines
