@@ -14,8 +14,8 @@ Pure numpy on the logged signals of a run (``closed_loop.SimulationResult``):
 
 The reason names the time and the causes seen in the seconds before: the keyhole (``α_P``
 within ``keyhole_margin`` of ±π/2), torque saturation (a motor at its limit), tilt saturation
-(β1 at the controller's max tilt), slip (only when the run logs a slip signal; the rolling
-plant cannot slip). A tumble is never "completed".
+(β1 at the controller's max tilt), slip (contact-point slip faster than a bound; only the
+contact plant, ``simulate(plant="contact")``, can slip). A tumble is never "completed".
 """
 
 from __future__ import annotations
@@ -53,6 +53,8 @@ class OutcomeConfig:
         error_hold_share: that share, in (0, 1].
         cause_window: how far back [s] before the loss the causes are looked for, > 0.
         keyhole_margin: ``α_P`` within this of ±π/2 counts as the keyhole [rad], > 0.
+        slip_speed_bound: contact-point slip faster than this counts as slip [m/s], > 0
+            (only the contact plant can slip).
     """
 
     position_error_bound: float = 0.25
@@ -62,6 +64,7 @@ class OutcomeConfig:
     error_hold_share: float = 0.75
     cause_window: float = 3.0
     keyhole_margin: float = 0.05
+    slip_speed_bound: float = 0.02
 
     def validate(self) -> OutcomeConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
@@ -139,9 +142,10 @@ def _causes(result, since: float, until: float, torque_limits: np.ndarray, max_t
               f"torque saturation ({name} at {torque_limits[column]:g} N*m) from t = {{t:.2f}} s")
     first(result.beta[:, 0] >= max_tilt * (1 - 1e-9),
           f"tilt saturation (beta1 at {max_tilt:g} rad) from t = {{t:.2f}} s")
-    slip = getattr(result, "slip", None)
+    slip = getattr(result, "slip_speed", None)  # the contact plant logs it; None: no slip
     if slip is not None:
-        first(np.asarray(slip) > 0, "slip from t = {t:.2f} s")
+        first(np.asarray(slip) > config.slip_speed_bound,
+              f"slip (faster than {config.slip_speed_bound:g} m/s) from t = {{t:.2f}} s")
     return sorted(found)
 
 

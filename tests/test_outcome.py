@@ -87,6 +87,14 @@ def test_pendulum_above_the_horizontal_is_a_tumble():
     assert pendulum_elevation(state)[0] == pytest.approx(-math.cos(1.7), abs=1e-15)
 
 
+def test_slip_is_a_cause_when_the_plant_logs_it():
+    error = np.where(T >= 8.0, 0.4, 0.0)
+    result = run(T, error=error)
+    result.slip_speed = np.where(T >= 7.2, 0.05, 0.001)
+    outcome = classify(result)
+    assert outcome.causes == ("slip (faster than 0.02 m/s) from t = 7.20 s",)
+
+
 def test_set_point_runs_ignore_the_distance_to_the_target():
     assert classify(run(T, error=np.full(len(T), 3.0)), mode="setpoint").status == "ok"
 
