@@ -25,7 +25,7 @@ import math
 import pathlib
 from typing import Any
 
-from .params import _INERTIA_FIELDS, RobotParams
+from .params import RobotParams
 from .yaml_loader import package_data
 
 __all__ = ["Preset", "PRESET_NAMES", "load_preset", "presets", "robot_from_argument",
@@ -60,6 +60,9 @@ def _entry_schema(vector: bool) -> type:
 
 
 _SCHEMA: list[type] = []
+#: The vector-valued (inertia) fields: those whose default is a tuple.
+_INERTIA_FIELDS = tuple(f.name for f in dataclasses.fields(RobotParams)
+                        if isinstance(f.default, tuple))
 
 
 def preset_schema() -> type:
