@@ -48,14 +48,14 @@ from pydrake.multibody.plant import (
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 
 from .control.actuator_loop import TorqueLimits
-from .control.gains import require_positive_finite
 from .dynamics import STATE_SIZE, RobotModel
 from .model_file import ContactProperties, add_robot_model
 from .multibody_state import RobotMultibody
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
-from .plant import STATE_NAMES, check_finite
+from .signals import STATE
 from .terrain import Terrain
+from .validation import check_finite, require_plant_state, require_positive_finite
 
 __all__ = ["ContactPlantConfig", "ContactRobotPlant", "CONTACT_MODELS"]
 
@@ -140,7 +140,7 @@ class _StateOutputs(LeafSystem):
 
     def project(self, context) -> np.ndarray:
         state = self.robot.state_from_multibody(self.state_in.Eval(context))
-        check_finite("contact plant state", state, context.get_time(), STATE_NAMES)
+        check_finite("contact plant state", state, context.get_time(), STATE.labels)
         return state
 
     def _calc_state(self, context, output) -> None:
@@ -265,13 +265,7 @@ class ContactRobotPlant(Diagram):
     def set_state(self, context, state_vector) -> None:
         """Set the robot from the 13-entry state (ground frame), the shell resting on the
         ground (sunk by :meth:`static_sinkage`) and rolling without slip."""
-        vector = np.asarray(state_vector, dtype=float).reshape(-1)
-        if vector.shape != (STATE_SIZE,):
-            raise ValueError(f"state must have {STATE_SIZE} entries; got {vector.shape}")
-        check_finite("state", vector, context.get_time(), STATE_NAMES)
-        norm = np.linalg.norm(vector[2:6])
-        if abs(norm - 1.0) > 1e-6:
-            raise ValueError(f"state quaternion must have unit norm; got |q| = {norm}")
+        vector = require_plant_state(state_vector, context.get_time())
         plant_context = self.multibody_plant.GetMyMutableContextFromRoot(context)
         self.robot.set_state(plant_context, vector,
                              height=self.params.radius - self.static_sinkage())

@@ -16,7 +16,13 @@ from .params import RobotParams
 from .scalar_types import SCALAR_TYPES
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
 from .terrain import Terrain
-from .validation import NonFiniteSignalError, NonFiniteStateError, all_finite, check_finite
+from .validation import (
+    NonFiniteSignalError,
+    NonFiniteStateError,
+    all_finite,
+    check_finite,
+    require_plant_state,
+)
 
 # NonFiniteStateError, SCALAR_TYPES, check_finite and all_finite are re-exported from their
 # own modules (validation.py, scalar_types.py) for the old import paths.
@@ -101,14 +107,7 @@ def SphericalRobotPlant_(T):
         # --- state -------------------------------------------------------------------
         def set_state(self, context, state_vector) -> None:
             """Set the 13-element continuous state (validated for size and finiteness)."""
-            vector = np.asarray(state_vector, dtype=float).reshape(-1)
-            if vector.shape != (STATE_SIZE,):
-                raise ValueError(f"state must have {STATE_SIZE} entries; got {vector.shape}")
-            check_finite("state", vector, context.get_time(), STATE_NAMES)
-            norm = np.linalg.norm(vector[StateIndex.QUATERNION])
-            if abs(norm - 1.0) > 1e-6:
-                raise ValueError(f"state quaternion must have unit norm; got |q| = {norm}")
-            context.SetContinuousState(vector)
+            context.SetContinuousState(require_plant_state(state_vector, context.get_time()))
 
         def set_state_from_gamma(self, context, gamma, gamma_dot) -> None:
             """Set the state from the paper's ``(γ, γ̇)`` (eq. 1).

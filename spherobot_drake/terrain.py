@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from .validation import require, to_float
+
 __all__ = ["Terrain", "MAX_SLOPE", "FLAT"]
 
 #: Largest accepted slope [rad] (60°): steeper than any pendulum robot can hold.
@@ -49,12 +51,9 @@ class Terrain:
                   ("downhill_direction", self.downhill_direction, lambda v: True,
                    "a finite angle [rad]"))
         for name, value, ok, allowed in checks:
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                number = math.nan
-            if isinstance(value, bool) or not math.isfinite(number) or not ok(number):
-                raise ValueError(f"Terrain.{name} = {value!r} is invalid; allowed: {allowed}")
+            number = to_float(value)
+            require(number is not None and math.isfinite(number) and ok(number),
+                    f"Terrain.{name}", value, allowed)
         return self
 
     @property

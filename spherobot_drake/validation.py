@@ -22,9 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from .signals import STATE
+
 __all__ = ["NonFiniteSignalError", "NonFiniteStateError", "all_finite", "check_finite",
            "non_finite_entries", "require", "to_float", "require_finite",
-           "require_positive_finite", "require_finite_vector"]
+           "require_positive_finite", "require_finite_vector", "require_plant_state"]
 
 
 class NonFiniteSignalError(RuntimeError, ValueError):
@@ -124,3 +126,17 @@ def require_finite_vector(name: str, value: Any, size: int, *,
     require(array is not None and array.shape == (size,) and bool(np.all(np.isfinite(array))),
             name, value, allowed)
     return tuple(float(v) for v in array)
+
+
+def require_plant_state(state: Any, time: float) -> np.ndarray:
+    """A plant state given by a caller (``set_state`` of either plant) as a float vector:
+    ``ValueError`` unless it has the 13 entries of ``signals.STATE`` and a unit quaternion
+    (to 1e-6); :class:`NonFiniteSignalError` naming the entries if one is not finite."""
+    vector = np.asarray(state, dtype=float).reshape(-1)
+    if vector.shape != (STATE.size,):
+        raise ValueError(f"state must have {STATE.size} entries; got {vector.shape}")
+    check_finite("state", vector, time, STATE.labels)
+    norm = np.linalg.norm(vector[STATE.span("qw", "qz")])
+    if abs(norm - 1.0) > 1e-6:
+        raise ValueError(f"state quaternion must have unit norm; got |q| = {norm}")
+    return vector

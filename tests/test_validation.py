@@ -50,11 +50,13 @@ def test_signal_check_names_signal_time_and_entries():
 
 
 def test_validation_module_does_not_import_drake():
+    # Only numpy and the pure-Python signal descriptions.
     tree = ast.parse(pathlib.Path(validation.__file__).read_text())
     modules = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
                for alias in node.names}
     modules |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert modules <= {"__future__", "math", "collections.abc", "typing", "numpy"}, modules
+    allowed = {"__future__", "math", "collections.abc", "typing", "numpy", "signals"}
+    assert modules <= allowed, modules
 
 
 # --- a NaN at any block's input, reported the same way by simulate ---------------------------

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..validation import require_positive_finite
+from ..validation import require, require_positive_finite, to_float
 
 # require_positive_finite lives in validation.py; re-exported here for the old import path.
 __all__ = ["second_order_gains", "require_positive_finite", "LatencyGains", "loop_latency",
@@ -120,9 +120,9 @@ def gains_for_latency(sample_period: float, delay: float, *, predicted: bool = F
     ratio = crossover_per_natural_frequency(damping_ratio)
     stage2_max = require_positive_finite("max_stage2_frequency", max_stage2_frequency)
     stage1_max = require_positive_finite("max_stage1_frequency", max_stage1_frequency)
-    if not (math.isfinite(float(separation)) and float(separation) >= 1.0):
-        raise ValueError(f"separation = {separation!r} is invalid; allowed: a finite number "
-                         ">= 1")
+    number = to_float(separation)
+    require(number is not None and math.isfinite(number) and number >= 1.0, "separation",
+            separation, "a finite number >= 1")
     if predicted:
         theta = 0.5 * float(sample_period)
     crossover = 1.0 / (2.0 * theta)
