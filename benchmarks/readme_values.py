@@ -3,8 +3,9 @@
 The README marks each such number as ``<!-- value:NAME -->text<!-- /value -->``; this script
 computes ``text`` for every ``NAME`` it knows and prints them, and ``--write-readme`` puts them
 into the README. ``tests/test_readme_numbers.py`` checks that the README holds what the script
-computes. (The physics table has its own script, ``physics_checks.py``; the results table is
-``spherobot demo``'s ``diagrams/figures/summary.md``.)
+computes. ``--write-readme`` also copies the results table from ``spherobot demo``'s
+committed ``diagrams/figures/summary.md`` (regenerate that with ``spherobot demo --out
+diagrams/figures``). The physics table has its own script, ``physics_checks.py``.
 
 Run (about 10 s)::
 
@@ -76,11 +77,27 @@ def computed_values() -> dict[str, str]:
     return {name: function() for name, function in VALUES.items()}
 
 
+RESULTS_HEADER = "| scenario | metric | measured | target | met |"
+
+
+def results_table(text: str) -> list[str]:
+    """The lines of the results table (from its header to the last ``|`` line)."""
+    lines = text.splitlines()
+    start = lines.index(RESULTS_HEADER)
+    end = start
+    while end < len(lines) and lines[end].startswith("|"):
+        end += 1
+    return lines[start:end]
+
+
 def write_readme(values: dict[str, str], path: pathlib.Path = ROOT / "README.md") -> None:
     text = path.read_text()
-    path.write_text(SPAN.sub(lambda m: (f"<!-- value:{m.group('name')} -->"
-                                        f"{values.get(m.group('name'), m.group('text'))}"
-                                        "<!-- /value -->"), text))
+    text = SPAN.sub(lambda m: (f"<!-- value:{m.group('name')} -->"
+                               f"{values.get(m.group('name'), m.group('text'))}"
+                               "<!-- /value -->"), text)
+    old = "\n".join(results_table(text))
+    summary = (ROOT / "diagrams" / "figures" / "summary.md").read_text()
+    path.write_text(text.replace(old, "\n".join(results_table(summary)), 1))
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from achieved_levels import assert_at_achieved_level, cached_run
 from pydrake.trajectories import PiecewisePolynomial
 
 from spherobot_drake import (
@@ -24,12 +25,12 @@ SPEED = 0.15
 
 @pytest.fixture(scope="module")
 def direction():
-    return simulate("direction", duration=20.0)
+    return cached_run("direction")      # simulate("direction", duration=20.0)
 
 
 @pytest.fixture(scope="module")
 def circle():
-    return simulate("circle", duration=60.0)
+    return cached_run("circle")         # simulate("circle", duration=60.0)
 
 
 @pytest.mark.slow
@@ -60,6 +61,33 @@ def test_circle_tracking_meets_the_targets(circle):
     np.testing.assert_allclose(np.linalg.norm(result.p_ref - centre, axis=1), 2.0, rtol=1e-12)
     speed = np.linalg.norm(result.v_ref, axis=1)
     np.testing.assert_allclose(speed, 2.0 * 2 * np.pi * 0.05, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_direction_control_at_its_achieved_level(direction):
+    """Within 1.5× of what the code achieved (``achieved_levels.json``), not just the targets."""
+    assert direction.completed, direction.message
+    assert_at_achieved_level("direction", direction)
+
+
+@pytest.mark.slow
+def test_circle_tracking_at_its_achieved_level(circle):
+    assert circle.completed, circle.message
+    assert_at_achieved_level("circle", circle)
+
+
+@pytest.mark.slow
+def test_demo_summary_is_what_the_runs_give(direction, circle):
+    """The committed ``diagrams/figures/summary.md`` (whose table the README shows) is what
+    ``spherobot demo`` computes from these runs today."""
+    import pathlib
+
+    from spherobot_drake.metrics import circle_metrics, direction_metrics, summary_markdown
+    table = summary_markdown(direction_metrics(direction), circle_metrics(circle)).strip()
+    summary = (pathlib.Path(__file__).resolve().parents[1] / "diagrams" / "figures"
+               / "summary.md").read_text()
+    assert table in summary, ("diagrams/figures/summary.md is stale: regenerate with "
+                              "`spherobot demo --out diagrams/figures`\n" + table)
 
 
 def test_result_arrays_have_consistent_shapes_and_units():
@@ -94,9 +122,9 @@ def test_velocity_commands_in_eight_directions_move_the_robot_that_way(heading_d
 
 
 def test_waypoints_are_reached_and_the_robot_stops():
-    scenario = Scenario(reference="waypoints", waypoints=[[0.3, 0.0], [0.3, 0.3]],
-                        waypoint_tolerance=0.03, duration=8.0)
-    result = simulate(scenario, log_period=0.05)
+    # Scenario(reference="waypoints", waypoints=[[0.3, 0.0], [0.3, 0.3]],
+    #          waypoint_tolerance=0.03, duration=8.0), log_period=0.05
+    result = cached_run("waypoints")
     assert result.completed, result.message
     np.testing.assert_allclose(result.p_ref[-1], [0.3, 0.3], atol=0)
     assert np.linalg.norm(result.position[-1] - [0.3, 0.3]) < 0.01
@@ -151,14 +179,17 @@ def test_bad_scenarios_are_clear_errors():
 
 
 def test_tracks_a_drake_trajectory_with_its_derivatives_as_feed_forward():
-    times = [0.0, 4.0, 8.0]
-    knots = np.array([[0.0, 0.4, 1.0], [0.0, 0.3, 0.2]])
-    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        times, knots, np.zeros((2, 1)), np.zeros((2, 1)))
-    result = simulate(Scenario(reference="trajectory", duration=10.0), trajectory=spline,
-                      log_period=0.05)
+    # A cubic spline through (0, 0), (0.4, 0.3), (1.0, 0.2) at t = 0, 4, 8 s, 10 s run.
+    result = cached_run("spline_trajectory")
     assert result.completed, result.message
     error = np.linalg.norm(result.position - result.p_ref, axis=1)
     assert np.max(error) < 0.02
     np.testing.assert_allclose(result.p_ref[-1], [1.0, 0.2], atol=1e-12)
     assert np.linalg.norm(result.position[-1] - [1.0, 0.2]) < 0.005
+
+
+def test_waypoints_and_spline_at_their_achieved_level():
+    for run in ("waypoints", "spline_trajectory"):
+        result = cached_run(run)
+        assert result.completed, result.message
+        assert_at_achieved_level(run, result)

@@ -113,19 +113,11 @@ def test_marked_readme_values_are_the_scripts():
                                           "benchmarks/readme_values.py --write-readme")
 
 
-def _results_table(text: str) -> list[str]:
-    lines = text.splitlines()
-    start = lines.index("| scenario | metric | measured | target | met |")
-    table = []
-    for line in lines[start:]:
-        if not line.startswith("|"):
-            break
-        table.append(line)
-    return table
-
-
 def test_readme_results_table_is_the_committed_demo_summary():
+    values = _script("readme_values")
     summary = (ROOT / "diagrams" / "figures" / "summary.md").read_text()
-    assert _results_table((ROOT / "README.md").read_text()) == _results_table(summary), (
+    assert values.results_table((ROOT / "README.md").read_text()) == values.results_table(
+        summary), (
         "README's results table differs from diagrams/figures/summary.md (regenerate with "
-        "`spherobot demo --out diagrams/figures` and copy its table)")
+        "`spherobot demo --out diagrams/figures`, then benchmarks/readme_values.py "
+        "--write-readme)")
