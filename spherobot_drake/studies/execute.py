@@ -17,8 +17,8 @@ __all__ = ["execute_run", "STATUSES", "warm_up"]
 
 #: ok: ran to the end; stopped: the monitor stopped it (non-finite state, gimbal lock, ...);
 #: timeout: over the study's time limit; error: it raised; invalid: its config was rejected;
-#: lost: the workers running it died (after the retries). A run's own status (``result.status``
-#: when the library reports one) replaces "ok" and "stopped".
+#: lost: the workers running it died (after the retries). A run's own outcome
+#: (``result.outcome``: ok, tracking lost, diverged, stopped) replaces "ok" and "stopped".
 STATUSES = ("ok", "stopped", "timeout", "error", "invalid", "lost")
 
 
@@ -68,7 +68,7 @@ def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ..
     values.update(measure(metrics, result, window, config.scenario.reference))
     if not result.completed and "wall-clock limit" in result.message:
         return row("timeout", result.message)
-    status = getattr(result, "status", None)
-    if status is not None:  # the library's own verdict on the run, when it gives one
-        return row(str(status), getattr(result, "reason", "") or result.message)
+    outcome = getattr(result, "outcome", None)
+    if outcome is not None:  # the library's own verdict on the run, when it gives one
+        return row(str(outcome.status), outcome.reason or result.message)
     return row("ok" if result.completed else "stopped", result.message)
