@@ -44,8 +44,8 @@ def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ..
     """
     from ..closed_loop import simulate
     from ..config import robot_params, validate_run_config
+    from .config_keys import run_config
     from .metric_registry import measure
-    from .spec import run_config
 
     start = time.perf_counter()
     values: dict[str, Any] = {name: math.nan for name in metrics}

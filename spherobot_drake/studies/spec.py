@@ -41,13 +41,13 @@ import itertools
 import json
 import math
 import pathlib
-import typing
 from typing import Any
 
 import numpy as np
 
 from ..config import RunConfig, dump_run_config, validate_run_config
 from ..yaml_loader import load_document, load_typed, schema_problem
+from .config_keys import KeyProblem, get_key, key_type, run_config, set_key
 from .families import FAMILIES
 from .metric_registry import METRICS
 
@@ -159,8 +159,7 @@ def load_study(source: str | pathlib.Path | None = None, *, text: str | None = N
         raise ValueError(f"{label}: {error}") from None
 
 
-class _KeyError(ValueError):
-    pass
+_KeyError = KeyProblem
 
 
 def _study_from_document(document: Any, text: str, label: str) -> Study:
@@ -297,7 +296,7 @@ def _monte_carlo(value: Any, base: RunConfig) -> tuple[int, dict[str, Draw], str
 
 def _draw(key: str, spec: Any, base: RunConfig) -> Draw:
     where = f"monte_carlo.draws.{key}"
-    current = _get(base, key, where)
+    current = get_key(base, key, where)
     allowed = (f"allowed: one of {', '.join(DISTRIBUTIONS)} with its parameters, e.g. "
                "{uniform: [low, high]}, and optionally relative: true")
     if not isinstance(spec, dict):
@@ -327,7 +326,7 @@ def _draw(key: str, spec: Any, base: RunConfig) -> Draw:
         raise _KeyError(f"{where}.uniform = {parameters!r}: allowed: low < high")
     if kind != "uniform" and not b > 0:
         raise _KeyError(f"{where}.{kind} = {parameters!r}: allowed: {names[1]} > 0")
-    if _field_type(base, key, where) is not float:
+    if key_type(base, key, where) is not float:
         raise _KeyError(f"{where}: {kind} draws numbers but {key} is {current!r}; use choice")
     if relative and not current:
         raise _KeyError(f"{where}: relative to a base value of {current!r} is always "
@@ -335,63 +334,10 @@ def _draw(key: str, spec: Any, base: RunConfig) -> Draw:
     return Draw(kind, (a, b), relative)
 
 
-# ---------------------------------------------------------------------------------------------
-# Dotted keys into a RunConfig
-
-
-def _get(config: Any, key: str, where: str) -> Any:
-    parent, leaf = _parent(config, key, where, create=False)
-    return getattr(parent, leaf) if parent is not None else None
-
-
-def _parent(config: Any, key: str, where: str, *, create: bool) -> tuple[Any, str]:
-    """The object holding the last part of ``key`` and that part's name. An optional section
-    left out of the base (``sensor``) is read as its defaults (and created if ``create``)."""
-    parts = key.split(".")
-    node, path = config, ""
-    for i, part in enumerate(parts):
-        names = _field_names(node)
-        if names is None:
-            raise _KeyError(f"{where}: {path!r} is a value, it has no key {part!r}")
-        if part not in names:
-            scope = f" of {path}" if path else ""
-            raise _KeyError(f"{where}: unknown key {part!r}{scope}; allowed: {', '.join(names)}")
-        if i == len(parts) - 1:
-            return node, part
-        child = getattr(node, part)
-        if child is None:
-            child = _optional_default(node, part)
-            if create:
-                setattr(node, part, child)
-        node, path = child, f"{path}.{part}" if path else part
-    raise _KeyError(f"{where}: empty key")  # pragma: no cover (split gives >= 1 part)
-
-
-def _field_names(node: Any) -> list[str] | None:
-    if dataclasses.is_dataclass(node):
-        return [f.name for f in dataclasses.fields(node)]
-    fields = getattr(type(node), "__fields__", None)  # Drake's bound structs
-    return [f.name for f in fields] if fields is not None else None
-
-
-def _optional_default(node: Any, name: str) -> Any:
-    hint = typing.get_type_hints(type(node))[name]
-    kind = next(a for a in typing.get_args(hint) if a is not type(None))
-    return kind()
-
-
-def _field_type(config: Any, key: str, where: str) -> Any:
-    """The declared type of the dotted ``key`` (as the YAML loader checks it)."""
-    parent, leaf = _parent(config, key, where, create=False)
-    if dataclasses.is_dataclass(parent):
-        return typing.get_type_hints(type(parent))[leaf]
-    return next(f.type for f in type(parent).__fields__ if f.name == leaf)
-
-
 def _checked_value(base: RunConfig, key: str, value: Any, where: str) -> Any:
     """``value`` if it fits ``key`` of ``base`` (the loader's type check, then the config's
     own value checks)."""
-    problem = schema_problem(value, _field_type(base, key, where), key)
+    problem = schema_problem(value, key_type(base, key, where), key)
     if problem:
         raise _KeyError(f"{where}: {problem}")
     config = copy.deepcopy(base)
@@ -401,15 +347,6 @@ def _checked_value(base: RunConfig, key: str, value: Any, where: str) -> Any:
     except ValueError as error:
         raise _KeyError(str(error)) from None
     return value
-
-
-def set_key(config: RunConfig, key: str, value: Any, where: str = "") -> None:
-    """Set the dotted ``key`` of ``config`` to ``value`` (numbers become floats where the
-    field is a float)."""
-    parent, leaf = _parent(config, key, where or key, create=True)
-    if isinstance(getattr(parent, leaf), float) and not isinstance(value, bool):
-        value = float(value)
-    setattr(parent, leaf, value)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -428,7 +365,7 @@ def study_runs(study: Study) -> list[RunSpec]:
         cases = []
         for index in range(study.count):
             rng = np.random.default_rng(seed_for_run(study.seed, index))
-            inputs = {key: draw.sample(rng, _get(study.base, key, key))
+            inputs = {key: draw.sample(rng, get_key(study.base, key, key))
                       for key, draw in study.draws.items()}
             settings: dict[str, Any] = {}
             if study.family:
@@ -445,12 +382,3 @@ def study_runs(study: Study) -> list[RunSpec]:
         changes["monitor.max_wall_time"] = study.time_limit
         runs.append(RunSpec(index=index, seed=seed, inputs=inputs, settings=changes))
     return runs
-
-
-def run_config(base: RunConfig, settings: dict[str, Any]) -> RunConfig:
-    """A copy of ``base`` with the dotted keys of ``settings`` set (not validated: see
-    :func:`~spherobot_drake.config.validate_run_config`)."""
-    config = copy.deepcopy(base)
-    for key, value in settings.items():
-        set_key(config, key, value)
-    return config
