@@ -12,9 +12,9 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from spherobot_drake.closed_loop import simulate  # noqa: E402
 from spherobot_drake.config import robot_params  # noqa: E402
 from spherobot_drake.metrics import circle_metrics  # noqa: E402
+from spherobot_drake.simulation import simulate  # noqa: E402
 from spherobot_drake.studies import load_study, run_study, study_runs, sweep  # noqa: E402
 from spherobot_drake.studies.runner import JOURNAL, read_journal  # noqa: E402
 from spherobot_drake.studies.spec import run_config  # noqa: E402

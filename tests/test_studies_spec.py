@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.config import robot_params
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
+from spherobot_drake.simulation import simulate
 from spherobot_drake.studies import METRICS, Metric, load_study, seed_for_run, study_runs
 from spherobot_drake.studies.execute import execute_run
 from spherobot_drake.studies.families import random_robot

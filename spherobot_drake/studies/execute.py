@@ -24,7 +24,7 @@ STATUSES = ("ok", "stopped", "timeout", "error", "invalid", "lost")
 
 def warm_up() -> None:
     """Import the simulation stack (so the first run's wall time is the run's alone)."""
-    from .. import closed_loop  # noqa: F401
+    from .. import simulation  # noqa: F401
 
 
 @functools.lru_cache(maxsize=4)
@@ -42,8 +42,8 @@ def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ..
         ``{"status", "reason", "wall_time" [s], "metrics": {name: value}}``; the metrics are
         NaN when the run produced no result.
     """
-    from ..closed_loop import simulate
     from ..config import robot_params, validate_run_config
+    from ..simulation import simulate
     from .config_keys import run_config
     from .metric_registry import measure
 

@@ -1,6 +1,6 @@
 """The metrics a study can record, by name: one line each in :data:`METRICS`.
 
-Each metric reads a finished :class:`~spherobot_drake.closed_loop.SimulationResult` through
+Each metric reads a finished :class:`~spherobot_drake.simulation.SimulationResult` through
 the library's own measures (:mod:`spherobot_drake.metrics`, ``result.saturation``) so that a
 study reports exactly what ``spherobot demo`` and the benchmarks report. Tracking metrics are
 taken over the study's evaluation window ``[start, end]`` [s] (default: the last two thirds
@@ -18,8 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..closed_loop import SimulationResult
 from ..metrics import circle_metrics, direction_metrics
+from ..simulation import SimulationResult
 
 __all__ = ["Metric", "MetricInput", "METRICS", "metric_names", "measure"]
 
