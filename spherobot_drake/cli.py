@@ -217,16 +217,13 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     Raises:
         RunFailed: the run stopped early (unless ``partial_ok``) or diverged.
     """
-    from .config import robot_params
+    from .config import simulate_options
     from .simulation import simulate
     from .validation import NonFiniteSignalError
     label = label or config.scenario.name
     bar = ProgressBar(label)
     try:
-        result = simulate(config.scenario, params=robot_params(config),
-                          controller=config.controller, simulator_config=config.simulator,
-                          log_period=config.log_period, progress=bar,
-                          monitor=config.monitor, sensor=config.sensor, plant=config.plant)
+        result = simulate(config.scenario, progress=bar, **simulate_options(config))
     except NonFiniteSignalError as error:
         raise RunFailed(f"{label}: the simulation diverged: {error}") from None
     except RuntimeError as error:  # Drake: step size too small, a failed monitor, ...

@@ -10,6 +10,7 @@ load_typed`, on Drake's ``yaml_load_typed``); partial files are merged onto the 
 # No `from __future__ import annotations`: yaml_load_typed needs real (not string) field types.
 import dataclasses
 import pathlib
+import typing
 
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
@@ -24,7 +25,7 @@ from .sensors import SensorConfig
 from .yaml_loader import ConfigError, load_typed
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
-           "default_run_config", "robot_params"]
+           "default_run_config", "robot_params", "simulate_options"]
 
 #: The YAML mirror of :class:`RobotParams` (inertias as lists).
 RobotParamsYaml = params_yaml_schema()
@@ -70,6 +71,14 @@ def default_run_config(scenario: str | None = None) -> RunConfig:
 def robot_params(config: RunConfig) -> RobotParams:
     """The validated :class:`RobotParams` of ``config.robot`` (``ValueError`` names the field)."""
     return RobotParams(**dataclasses.asdict(config.robot))
+
+
+def simulate_options(config: RunConfig) -> dict[str, typing.Any]:
+    """``simulate``'s keyword arguments for ``config`` (all but the scenario and progress):
+    one mapping from a RunConfig to a run, for the CLI and the studies."""
+    return {"params": robot_params(config), "controller": config.controller,
+            "simulator_config": config.simulator, "log_period": config.log_period,
+            "monitor": config.monitor, "sensor": config.sensor, "plant": config.plant}
 
 
 def dump_run_config(config: RunConfig) -> str:

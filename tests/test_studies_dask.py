@@ -75,7 +75,10 @@ def grid_two_workers(tmp_path_factory):
         if done >= 1 and not seen:
             seen.append(listening_addresses())
 
-    result = sweep(load_study(text=GRID), out=out, workers=2, dashboard=True, progress=progress)
+    links = []
+    result = sweep(load_study(text=GRID), out=out, workers=2, progress=progress,
+                   on_dashboard=links.append)
+    assert len(links) == 1 and links[0].startswith("http://127.0.0.1:")
     return result, out, seen[0]
 
 
@@ -120,7 +123,7 @@ def test_one_worker_gives_the_same_table(grid_two_workers, tmp_path):
 def scheduler():
     """An existing two-worker cluster, reached by address (the --scheduler path)."""
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None, memory_limit=0) as cluster:
+                                  dashboard_address="127.0.0.1:0", memory_limit=0) as cluster:
         yield cluster.scheduler_address
 
 

@@ -149,7 +149,7 @@ def test_random_robot_family_is_inside_the_issue_13_ranges_and_realisable():
         assert 0.3 <= offset / radius <= 0.8
         assert total == pytest.approx(recorded["family.total_mass"], rel=1e-12)
         holding = settings["robot.pendulum_mass"] * 9.81 * offset * math.sin(0.5)
-        assert settings["controller.pfl.torque_limits.spar"] == pytest.approx(2 * holding)
+        assert settings["robot.spar_torque_limit"] == pytest.approx(2 * holding)
         RobotParams(**{k.removeprefix("robot."): tuple(v) if isinstance(v, list) else v
                        for k, v in settings.items() if k.startswith("robot.")})
     study = load_study(text="monte_carlo: {count: 3, family: random_robots}")
@@ -185,6 +185,8 @@ def test_metrics_are_the_library_metrics(short_circle):
     assert values["time_at_tilt_limit"] == short_circle.saturation["tilt"]
     assert math.isnan(values["ripple"])  # not a velocity command
     assert values["simulated_time"] == pytest.approx(4.0)
+    assert values["verdict"] == short_circle.verdict.verdict == "feasible"
+    assert values["limiting_factor"] == short_circle.verdict.limiting_factor
     direction = simulate("direction", duration=3.0)
     ripple = measure(("ripple",), direction, (1.0, 3.0), "velocity")["ripple"]
     assert ripple == direction_metrics(direction, steady_from=1.0).steady_max_error
@@ -243,6 +245,11 @@ def test_results_table_is_in_index_order_and_summary_gives_quantiles_and_failure
     # quantiles 0, 5, 50, 95, 100 % of (0.1, 0.2, 0.3)
     assert "| rms_error [m] | 0.1 | 0.11 | 0.2 | 0.29 | 0.3 |" in summary
     assert "- run 3 (scenario.duration = 1): boom at t=1" in summary
+    study.metrics = ("rms_error", "verdict")
+    for row, verdict in zip(rows, ("feasible", "infeasible", "feasible", "")):
+        row["metrics"]["verdict"] = verdict
+    assert "verdict (all runs): (none) 1, feasible 2, infeasible 1." in summary_markdown(
+        study, rows)
 
 
 def test_progress_bar_draws_done_total_and_failures():

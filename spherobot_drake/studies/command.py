@@ -31,11 +31,16 @@ def add_sweep_parser(commands) -> None:
     sweep.add_argument("--resume", action="store_true",
                        help="continue the study in --out, skipping its finished runs")
     sweep.add_argument("--dashboard", action="store_true",
-                       help="serve Dask's dashboard on 127.0.0.1 (local cluster)")
+                       help="print the address of Dask's dashboard (on 127.0.0.1 for a "
+                       "local cluster) when the cluster is up")
     sweep.add_argument("--no-plots", action="store_true", help="skip the figures")
     sweep.add_argument("--list", action="store_true",
                        help="list the shipped studies and the metrics, and exit")
     sweep.set_defaults(handler=run_sweep_command)
+
+
+def _show_dashboard(link: str) -> None:
+    print(f"Dask dashboard: {link}", flush=True)
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
@@ -64,7 +69,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     bar = StudyProgress(f"study {study.name}")
     try:
         result = sweep(study, out=args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, dashboard=args.dashboard,
+                       resume=args.resume,
+                       on_dashboard=_show_dashboard if args.dashboard else None,
                        plots=not args.no_plots, progress=bar)
     finally:
         bar.close()

@@ -42,7 +42,7 @@ def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ..
         ``{"status", "reason", "wall_time" [s], "metrics": {name: value}}``; the metrics are
         NaN when the run produced no result.
     """
-    from ..config import robot_params, validate_run_config
+    from ..config import simulate_options, validate_run_config
     from ..simulation import simulate
     from .config_keys import run_config
     from .metric_registry import measure
@@ -56,13 +56,11 @@ def execute_run(base_yaml: str, settings: dict[str, Any], metrics: tuple[str, ..
 
     try:
         config = validate_run_config(run_config(_base_config(base_yaml), settings), "run")
-        params = robot_params(config)
+        options = simulate_options(config)
     except ValueError as error:
         return row("invalid", str(error))
     try:
-        result = simulate(config.scenario, params=params, controller=config.controller,
-                          simulator_config=config.simulator, log_period=config.log_period,
-                          monitor=config.monitor, sensor=config.sensor)
+        result = simulate(config.scenario, **options)
     except Exception as error:  # noqa: BLE001 - any failure of one run is recorded, not raised
         return row("error", f"{type(error).__name__}: {error}")
     values.update(measure(metrics, result, window, config.scenario.reference))

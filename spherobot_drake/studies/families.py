@@ -62,8 +62,8 @@ def random_robot(rng: np.random.Generator, base: Any = None,
         "robot.shell_inertia": [2.0 / 3.0 * shell_mass * r2] * 3,
         "robot.spar_inertia": [spar_mass * r2 * k for k in (0.1, 0.2, 0.2)],
         "robot.pendulum_inertia": [0.0125 * pendulum_mass * r2] * 3,
-        "controller.pfl.torque_limits.spar": 2.0 * holding,
-        "controller.pfl.torque_limits.pendulum": 2.0 * holding,
+        "robot.spar_torque_limit": 2.0 * holding,
+        "robot.pendulum_torque_limit": 2.0 * holding,
     }
     return recorded, settings
 

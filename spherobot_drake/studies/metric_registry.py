@@ -62,6 +62,11 @@ def _peak(values: np.ndarray | None, column: int) -> float:
     return float(np.max(np.abs(values[:, column])))
 
 
+def _verdict(given: MetricInput, field: str) -> str:
+    verdict = getattr(given.result, "verdict", None)
+    return "" if verdict is None else str(getattr(verdict, field))
+
+
 def _optional_number(value: float | None) -> float:
     return math.nan if value is None else float(value)
 
@@ -92,6 +97,10 @@ METRICS: dict[str, Metric] = {
                              lambda m: float(m.result.t[-1]) if len(m.result.t) else math.nan),
     "integrator_steps": Metric("", "integrator steps taken",
                                lambda m: float(m.result.statistics.get("steps", math.nan))),
+    "verdict": Metric("", "feasibility check before the run: feasible, marginal, infeasible",
+                      lambda m: _verdict(m, "verdict")),
+    "limiting_factor": Metric("", "what limits the robot on the scenario (feasibility check)",
+                              lambda m: _verdict(m, "limiting_factor")),
 }
 
 #: Columns every row has whatever the study asks for (not metrics: the runner records them).

@@ -80,6 +80,12 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
                  if values.size else " | ".join("—" for _ in QUANTILES))
         lines.append(f"| {_metric_header(name)} | {cells} |")
     lines.append("")
+    for name in study.metrics:  # text-valued metrics (a verdict): counts over all runs
+        texts = Counter(row["metrics"].get(name) for row in rows
+                        if isinstance(row["metrics"].get(name), str))
+        if texts:
+            counts = ", ".join(f"{k or '(none)'} {v}" for k, v in sorted(texts.items()))
+            lines += [f"{name} (all runs): {counts}.", ""]
     failed = [row for row in rows if row["status"] != "ok"]
     lines += [f"## Failures ({len(failed)})", ""]
     if not failed:

@@ -1,7 +1,8 @@
 """Run a study on Dask's distributed scheduler, writing every finished run at once.
 
 * Cluster: by default a ``LocalCluster`` of worker processes with one thread each, every
-  socket bound to 127.0.0.1 and the dashboard off (or on localhost); or an existing scheduler
+  socket bound to 127.0.0.1 (Dask always serves its dashboard: here on a free localhost
+  port); or an existing scheduler
   by address (``tcp://host:8786``, ``tls://...`` with a ``distributed.Security``).
 * Journal: ``runs.jsonl`` in the output folder gets one line per finished run, flushed and
   synced as it arrives, so a crash or Ctrl-C loses nothing; ``study.json`` records the study's
@@ -109,7 +110,7 @@ def read_journal(out: pathlib.Path) -> dict[int, dict[str, Any]]:
 
 def run_study(study: Study, out: str | pathlib.Path, *, workers: int | None = None,
               scheduler: str | None = None, security: Any = None, resume: bool = False,
-              retries: int = 2, dashboard: bool = False,
+              retries: int = 2, on_dashboard: Callable[[str], None] | None = None,
               progress: Callable[[int, int, int], None] | None = None) -> StudyOutcome:
     """Run every run of ``study`` not yet in ``out``'s journal; return all rows by index.
 
@@ -122,7 +123,7 @@ def run_study(study: Study, out: str | pathlib.Path, *, workers: int | None = No
         resume: continue a study whose journal is in ``out`` (else that is an error).
         retries: how often a run is rescheduled after its worker died (local cluster; an
             external scheduler uses its own ``distributed.scheduler.allowed-failures``).
-        dashboard: serve Dask's dashboard on 127.0.0.1 (a free port) for a local cluster.
+        on_dashboard: called with the address of Dask's dashboard once the cluster is up.
         progress: ``progress(done, total, failed)`` after each finished run.
 
     Raises:
@@ -143,7 +144,9 @@ def run_study(study: Study, out: str | pathlib.Path, *, workers: int | None = No
     executed, elapsed, startup, worker_count = 0, 0.0, 0.0, 0
     if todo:
         started = time.perf_counter()
-        with _client(workers, scheduler, security, retries, dashboard) as client:
+        with _client(workers, scheduler, security, retries) as client:
+            if on_dashboard is not None:
+                on_dashboard(client.dashboard_link)
             client.run(warm_up)
             worker_count = len(client.scheduler_info()["workers"])
             startup = time.perf_counter() - started
@@ -189,8 +192,8 @@ def _prepare_output(out: pathlib.Path, study: Study, resume: bool) -> dict[int, 
 
 
 @contextlib.contextmanager
-def _client(workers: int | None, scheduler: str | None, security: Any, retries: int,
-            dashboard: bool) -> Iterator[Any]:
+def _client(workers: int | None, scheduler: str | None, security: Any,
+            retries: int) -> Iterator[Any]:
     import dask
     from distributed import Client, LocalCluster
     if scheduler is not None:
@@ -201,7 +204,7 @@ def _client(workers: int | None, scheduler: str | None, security: Any, retries: 
     with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
         cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
                                host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0" if dashboard else None,
+                               dashboard_address="127.0.0.1:0",
                                silence_logs=logging.ERROR, memory_limit=0)
     try:
         with Client(cluster, set_as_default=False) as client:

@@ -56,7 +56,8 @@ class SweepResult:
 
 def sweep(study: str | pathlib.Path | Study, *, out: str | pathlib.Path | None = None,
           workers: int | None = None, scheduler: str | None = None, security: Any = None,
-          resume: bool = False, retries: int = 2, dashboard: bool = False,
+          resume: bool = False, retries: int = 2,
+          on_dashboard: Callable[[str], None] | None = None,
           plots: bool = True,
           progress: Callable[[int, int, int], None] | None = None) -> SweepResult:
     """Run a study and write ``results.csv``, ``summary.md`` and its plots.
@@ -66,7 +67,7 @@ def sweep(study: str | pathlib.Path | Study, *, out: str | pathlib.Path | None =
             study file.
         out: output folder (default ``spherobot_output/studies/<name>``); the journal
             ``runs.jsonl`` there makes ``resume`` possible.
-        workers, scheduler, security, resume, retries, dashboard, progress: see
+        workers, scheduler, security, resume, retries, on_dashboard, progress: see
             :func:`~spherobot_drake.studies.runner.run_study`.
         plots: write the figures too.
 
@@ -78,7 +79,7 @@ def sweep(study: str | pathlib.Path | Study, *, out: str | pathlib.Path | None =
     study = resolve_study(study)
     out = pathlib.Path(out) if out is not None else DEFAULT_STUDY_OUT / study.name
     outcome = run_study(study, out, workers=workers, scheduler=scheduler, security=security,
-                        resume=resume, retries=retries, dashboard=dashboard,
+                        resume=resume, retries=retries, on_dashboard=on_dashboard,
                         progress=progress)
     files = write_reports(study, outcome.rows, out, plots=plots)
     return SweepResult(study=study, outcome=outcome, files=files, out=out)
