@@ -193,7 +193,24 @@ def _run_config(args: argparse.Namespace, *, need_scenario: bool = True):
     config.scenario.validate()
     if getattr(args, "robot", None):
         _apply_robot(config, args.robot)
+        if not (config_file and _has_key(config_file, "controller")):
+            # A robot without gains: the gains from the robot (README "Gains from the robot").
+            from .config import robot_params
+            from .scenarios import ControllerConfig
+            sensor = config.sensor
+            latency = {} if sensor is None else dict(sample_period=sensor.sample_period,
+                                                     delay=sensor.delay,
+                                                     predicted=sensor.delay > 0.0)
+            config.controller = ControllerConfig.for_robot(robot_params(config),
+                                                           base=config.controller, **latency)
     return config
+
+
+def _has_key(config_file, key: str) -> bool:
+    """Whether a (valid, already loaded) YAML config file has a top-level ``key``."""
+    from pydrake.common.yaml import yaml_load
+    document = yaml_load(filename=str(config_file))
+    return isinstance(document, dict) and key in document
 
 
 def _apply_robot(config, argument: str) -> None:

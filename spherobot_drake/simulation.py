@@ -183,7 +183,9 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         scenario: ``"direction"``, ``"circle"`` or a :class:`Scenario`.
         duration: overrides the scenario's duration [s].
         params: plant parameters (defaults if None).
-        controller: gains and stage-2 choice (defaults if None).
+        controller: gains and stage-2 choice. None: with ``params`` given, the gains from the
+            robot (:meth:`ControllerConfig.for_robot`, with the sensor's latency if any);
+            without, the defaults (or the latency rule when a sensor is given).
         trajectory: a Drake ``Trajectory`` of the 2-D position, for reference = trajectory.
         simulator_config: Drake integrator settings (:func:`default_simulator_config`).
         log_period: logging period [s].
@@ -216,6 +218,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             what is valid).
     """
     scenario = resolve_scenario(scenario, duration)
+    robot_given = params is not None
     params = params if params is not None else RobotParams()
     if trajectory is not None and scenario.reference != "trajectory":
         raise ValueError(f"a trajectory was given but Scenario.reference = "
@@ -224,7 +227,13 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         predict_state = sensor is not None and sensor.validate().delay > 0.0
     if predict_state and sensor is None:
         raise ValueError("simulate: predict_state=True needs a sensor (SensorConfig)")
-    if controller is None and sensor is not None:
+    if controller is None and robot_given:
+        # A robot without gains: gains from the robot (and the sensor's latency, if any).
+        latency = {} if sensor is None else dict(
+            sample_period=sensor.validate().sample_period, delay=sensor.delay,
+            predicted=predict_state)
+        controller = ControllerConfig.for_robot(params, **latency)
+    elif controller is None and sensor is not None:
         sensor.validate()
         controller = ControllerConfig.for_latency(sensor.sample_period, sensor.delay,
                                                   predicted=predict_state)

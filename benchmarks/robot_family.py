@@ -1,0 +1,244 @@
+"""Issue 13's targets: every preset on five paths, and a seeded random family of robots.
+
+Run: ``PYTHONPATH=$PWD python benchmarks/robot_family.py [--family N] [--quick]``. Prints a row
+per case. Every path is sized inside the robot's envelope by the feasibility check
+(``feasibility.robot_envelope``), the gains are the robot's (``ControllerConfig.for_robot``,
+what ``simulate`` uses when a robot is given without gains).
+
+Targets (issue 13): no tumble (status not "tracking lost", the pendulum never above the
+horizontal); position RMS <= 2 cm, or 1 % of the path's size (its bounding-box diagonal) where
+that is larger, after the first 10 s; time at a torque limit <= 1 % after the first 5 s. The
+direction step has no position reference: its row gives the RMS velocity error after 10 s
+against 1 % of the command (the project's choice). Waypoint runs give the distance to the
+last waypoint at the end against the same position bound.
+
+The family: radius 0.05–0.5 m, pendulum 20–70 % of the total mass, offset 0.3–0.8 of the
+radius, thin-shell / rod / cube inertias (realisable), motors at twice the holding torque at
+0.5 rad; per robot a circle sized feasible (demand with margin = half the envelope) and one
+sized infeasible (bare peak = twice the envelope). Agreement: verdict feasible or marginal
+and status ok, or verdict infeasible and status tracking lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+from spherobot_drake.feasibility import check_scenario, robot_envelope
+from spherobot_drake.outcome import pendulum_elevation
+from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES, load_preset
+from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario
+from spherobot_drake.simulation import simulate
+
+#: Share of the envelope a preset's path is sized to use (with the tracking margin).
+ENVELOPE_SHARE = 0.5
+#: Speed caps of the sizing (not part of the check): rolling rate v / r [rad/s] (the mechanism
+#: turns at v / r and passes the keyhole every quarter turn), and the lag [m] a start from rest
+#: behind a moving reference builds up, v² / (2 a_max).
+MAX_ROLLING_RATE = 2.0
+MAX_START_LAG = 0.1
+
+
+def speed_cap(params: RobotParams, a_min: float) -> float:
+    """Largest reference speed [m/s] the sizing allows (the two caps above)."""
+    return min(MAX_ROLLING_RATE * params.radius, math.sqrt(2.0 * a_min * MAX_START_LAG))
+
+
+def _size(params: RobotParams) -> float:
+    """Path size scale [m]: ten radii."""
+    return 10.0 * params.radius
+
+
+def figure_eight(size: float, omega: float, duration: float) -> PiecewisePolynomial:
+    """``p = (A sin ωt, (A/2) sin 2ωt)`` from the origin, a cubic spline sampled every 0.05 s."""
+    times = np.arange(0.0, duration + 0.05, 0.05)
+    points = np.vstack([size * np.sin(omega * times), 0.5 * size * np.sin(2 * omega * times)])
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, points, False)
+
+
+def scenarios_for(params: RobotParams, controller: ControllerConfig, quick: bool):
+    """(name, Scenario, trajectory or None) sized inside ``params``' envelope."""
+    envelope = robot_envelope(params, controller.task_space.max_tilt)
+    budget = ENVELOPE_SHARE * envelope.weakest_acceleration / 1.5  # bare peak allowed
+    wn, zeta = controller.task_space.natural_frequency, controller.task_space.damping_ratio
+    size = _size(params)
+    cap = speed_cap(params, envelope.weakest_acceleration)
+    cases = []
+    speed = min(0.3, budget * math.e / wn, cap)
+    cases.append(("direction", Scenario(name="direction", reference="velocity",
+                                        velocity=[speed / math.sqrt(2)] * 2, duration=20.0),
+                  None))
+    radius = size / 2
+    omega = min(math.sqrt(budget / radius), cap / radius)
+    cases.append(("circle", Scenario(name="circle", reference="circle", circle=CircleSpec(
+        radius=radius, frequency=omega / (2 * math.pi), centre=[-radius, 0.0]),
+        duration=30.0 if quick else 60.0), None))
+    # Figure-eight: peak |p̈| = A ω² sqrt(1 + 4) at most; size A = size / 2.
+    amplitude = size / 2
+    omega8 = min(math.sqrt(budget / (amplitude * math.sqrt(5.0))),
+                 cap / (amplitude * math.sqrt(2.0)))
+    duration8 = 30.0 if quick else 60.0
+    cases.append(("figure-eight", Scenario(name="figure-eight", reference="trajectory",
+                                           duration=duration8),
+                  figure_eight(amplitude, omega8, duration8)))
+    v_max = min(0.3, budget / (2 * zeta * wn) * 2.0, cap)  # start Kd v_max counted as margin
+    square = [[size / 2, 0.0], [size / 2, size / 2], [0.0, size / 2], [0.0, 0.0]]
+    legs = 4 * (size / 2) / v_max
+    cases.append(("waypoints", Scenario(name="waypoints", reference="waypoints",
+                                        waypoints=square, duration=10.0 + 1.6 * legs), v_max))
+    try:
+        from spherobot_drake.drives import random_drive_trajectory
+    except ImportError:
+        random_drive_trajectory = None
+    if random_drive_trajectory is not None and not quick:
+        drive_speed = min(0.3, math.sqrt(budget * size / 2), cap)
+        trajectory = random_drive_trajectory(7, 300.0, interval=10.0, max_speed=drive_speed)
+        cases.append(("random 5 min", Scenario(name="random", reference="trajectory",
+                                               duration=300.0), trajectory))
+    return cases
+
+
+def measure(result, params: RobotParams, controller: ControllerConfig, kind: str,
+            extra=None) -> dict:
+    """The target metrics of one run."""
+    from spherobot_drake.closed_loop import stage2_torque_limits
+    t = result.t
+    limits = stage2_torque_limits(params, controller)
+    after5 = t >= 5.0
+    at_limit = np.any(np.abs(result.torque[after5]) >= limits * (1 - 1e-6), axis=1)
+    torque_share = float(at_limit.mean()) if at_limit.size else math.nan
+    tumbled = bool(np.any(pendulum_elevation(result.state) > 0.0))
+    extent = np.ptp(result.p_ref, axis=0)
+    bound = max(0.02, 0.01 * float(np.hypot(*extent)))
+    after10 = t >= 10.0
+    if kind == "direction":
+        command = result.v_ref[-1]
+        error = np.linalg.norm(result.velocity[after10] - command, axis=1)
+        tracking, target = float(np.sqrt(np.mean(error ** 2))), 0.01 * float(np.hypot(*command))
+        label = "v RMS [m/s]"
+    elif kind == "waypoints":
+        error = float(np.linalg.norm(result.position[-1] - result.p_ref[-1]))
+        tracking, target, label = error, bound, "final dist [m]"
+    else:
+        error = np.linalg.norm(result.position[after10] - result.p_ref[after10], axis=1)
+        tracking = float(np.sqrt(np.mean(error ** 2))) if error.size else math.nan
+        target, label = bound, "RMS [m]"
+    met = (not tumbled and result.status == "ok" and tracking <= target
+           and torque_share <= 0.01)
+    return {"tracking": tracking, "target": target, "label": label,
+            "torque_share": torque_share, "tumbled": tumbled, "met": met}
+
+
+def preset_rows(quick: bool) -> list[dict]:
+    rows = []
+    print("| robot | path | verdict | status | metric | measured | target | at torque limit "
+          "(t>5 s) | met | wall [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in PRESET_NAMES:
+        params = load_preset(name).params
+        controller = ControllerConfig.for_robot(params)
+        for case in scenarios_for(params, controller, quick):
+            kind, scenario, extra = case
+            config = controller
+            trajectory = extra if scenario.reference == "trajectory" else None
+            if scenario.reference == "waypoints":
+                import dataclasses
+                config = dataclasses.replace(controller, task_space=dataclasses.replace(
+                    controller.task_space, max_speed=extra))
+            started = time.perf_counter()
+            result = simulate(scenario, params=params, controller=config,
+                              trajectory=trajectory)
+            wall = time.perf_counter() - started
+            m = measure(result, params, config, kind)
+            row = {"robot": name, "path": kind, "verdict": result.verdict.verdict,
+                   "status": result.status, **m, "wall": wall}
+            rows.append(row)
+            print(f"| {name} | {kind} | {row['verdict']} | {row['status']} | {m['label']} | "
+                  f"{m['tracking']:.3g} | {m['target']:.3g} | {100 * m['torque_share']:.2f} % "
+                  f"| {'yes' if m['met'] else 'NO'} | {wall:.1f} |", flush=True)
+            if result.status != "ok":
+                print(f"|   | reason: {result.outcome.reason} | | | | | | | | |")
+    return rows
+
+
+def random_robot(rng: np.random.Generator) -> RobotParams:
+    """One robot of the family (module docstring)."""
+    r = rng.uniform(0.05, 0.5)
+    total = 400.0 * r ** 3 * rng.uniform(0.5, 2.0)
+    share = rng.uniform(0.2, 0.7)
+    m_p = share * total
+    m_s, m_d = 0.75 * (total - m_p), 0.25 * (total - m_p)
+    d = rng.uniform(0.3, 0.8) * r
+    side = 0.8 * min(r - d, d)
+    shell = 2.0 / 3.0 * m_s * r * r
+    rod = m_d * (2 * r) ** 2 / 12.0
+    cube = m_p * side ** 2 / 6.0
+    limit = 2.0 * m_p * 9.81 * d * math.sin(0.5)
+    return RobotParams(radius=r, shell_mass=m_s, shell_inertia=(shell, shell, shell),
+                       spar_mass=m_d, spar_inertia=(0.5 * m_d * (0.05 * r) ** 2, rod, rod),
+                       pendulum_mass=m_p, pendulum_offset=d, pendulum_inertia=(cube,) * 3,
+                       spar_viscous=0.002 * limit, pendulum_viscous=0.002 * limit,
+                       spar_torque_limit=limit, pendulum_torque_limit=limit)
+
+
+def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    rows = []
+    print("\n| # | radius [m] | pendulum share | offset/r | limit [N*m] | circle | verdict | "
+          "status | RMS after 10 s [m] | target | at limit | agree | targets |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for index in range(count):
+        params = random_robot(rng)
+        controller = ControllerConfig.for_robot(params)
+        envelope = robot_envelope(params, controller.task_space.max_tilt)
+        a_min = envelope.weakest_acceleration
+        radius = _size(params) / 2
+        cap = speed_cap(params, a_min)
+        for label, peak in (("inside", ENVELOPE_SHARE * a_min / 1.5), ("outside", 2.0 * a_min)):
+            omega = math.sqrt(peak / radius)
+            if label == "inside":
+                omega = min(omega, cap / radius)
+            scenario = Scenario(name=label, reference="circle", circle=CircleSpec(
+                radius=radius, frequency=omega / (2 * math.pi), centre=[-radius, 0.0]),
+                duration=duration)
+            verdict = check_scenario(params, scenario, controller).verdict
+            result = simulate(scenario, params=params, controller=controller)
+            m = measure(result, params, controller, "circle")
+            predicted_ok = verdict in ("feasible", "marginal")
+            agree = predicted_ok == (result.status == "ok")
+            rows.append({"verdict": verdict, "status": result.status, "agree": agree,
+                         "met": m["met"], "feasible": verdict == "feasible"})
+            share = params.pendulum_mass / params.total_mass
+            print(f"| {index} | {params.radius:.3f} | {share:.2f}"
+                  f" | {params.pendulum_offset / params.radius:.2f} | "
+                  f"{params.spar_torque_limit:.3g} | {label} | {verdict} | {result.status} | "
+                  f"{m['tracking']:.3g} | {m['target']:.3g} | {100 * m['torque_share']:.2f} % | "
+                  f"{'yes' if agree else 'NO'} | {'yes' if m['met'] else 'no'} |", flush=True)
+    pairs = len(rows)
+    agreement = sum(r["agree"] for r in rows) / pairs if pairs else math.nan
+    feasible = [r for r in rows if r["feasible"]]
+    print(f"\nfamily: {count} robots, {pairs} pairs; verdict agrees with the outcome in "
+          f"{100 * agreement:.1f} % (target >= 95 %); feasible pairs meeting every target: "
+          f"{sum(r['met'] for r in feasible)} of {len(feasible)}")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--family", type=int, default=50, help="robots in the family")
+    parser.add_argument("--quick", action="store_true", help="shorter runs, no random drive")
+    parser.add_argument("--no-presets", action="store_true")
+    args = parser.parse_args()
+    if not args.no_presets:
+        preset_rows(args.quick)
+    if args.family > 0:
+        family_rows(args.family)
+
+
+if __name__ == "__main__":
+    main()
