@@ -165,9 +165,13 @@ def robot_envelope(params: RobotParams, max_tilt: float = 0.5 * math.pi,
     ratio = config.holding_fraction * limit / weight_moment
     torque_tilt = math.asin(ratio) if ratio < 1.0 else 0.5 * math.pi
     peak = min(axis_peak_tilt(params, axis) for axis in SHELL_AXES)
-    candidates = {"controller max tilt": max_tilt, "torque limit": torque_tilt,
-                  "peak of the 1-D relation": peak}
-    limited_by = min(candidates, key=candidates.get)
+    # On a tie the physical cause is named (a controller tilt set from the torque, as
+    # ControllerConfig.for_robot does, is limited by the torque).
+    candidates = {"torque limit": torque_tilt, "peak of the 1-D relation": peak,
+                  "controller max tilt": max_tilt}
+    priority = {name: i for i, name in enumerate(candidates)}
+    limited_by = min(candidates, key=lambda name: (round(candidates[name], 12),
+                                                   priority[name]))
     tilt = candidates[limited_by]
     acceleration = {axis: axis_acceleration(params, tilt, axis) for axis in SHELL_AXES}
     slope_sine = weight_moment * math.sin(tilt) / (params.gravity * params.total_mass
