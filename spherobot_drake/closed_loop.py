@@ -41,7 +41,7 @@ from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario
 # and collect_logs are still importable from here (see the end of the module).
 __all__ = ["build_closed_loop", "connect_loop", "make_reference", "make_actuator_controller",
            "task_space_mode_for", "controller_with_mode", "LOGGED_SIGNALS",
-           "stage2_torque_limits"]
+           "stage2_torque_limits", "make_angle_mapper"]
 
 #: Logged signals: name -> (subsystem, output port) (``signals.LOGGED``; names and units of
 #: their entries in ``signals``).
@@ -106,6 +106,14 @@ def make_actuator_controller(params: RobotParams, controller: ControllerConfig) 
                      f"{', '.join(STAGE2_KINDS)}")
 
 
+def make_angle_mapper(params: RobotParams, controller: ControllerConfig) -> System:
+    """The β → α stage of ``controller.angle_mapper`` for this robot (an automatic
+    acceleration limit comes from ``params``, stage 2's torque limits and the largest tilt)."""
+    return PendulumAngleMapper(config=controller.angle_mapper, params=params,
+                               torque_limits=stage2_torque_limits(params, controller).tolist(),
+                               max_tilt=controller.task_space.max_tilt)
+
+
 def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       task_space: System | None = None, angle_mapper: System | None = None,
                       actuator_controller: System | None = None,
@@ -152,7 +160,7 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     blocks = {
         "reference": reference,
         "task_space": task_space or TaskSpaceController(controller.task_space, params),
-        "angle_mapper": angle_mapper or PendulumAngleMapper(config=controller.angle_mapper),
+        "angle_mapper": angle_mapper or make_angle_mapper(params, controller),
         "actuator_controller": actuator_controller or make_actuator_controller(params,
                                                                                controller),
     }

@@ -6,6 +6,13 @@
   3rd periods (t in [20, 60] s for the 0.05 Hz circle), and max |α_P| < π/2 − 0.1 rad over
   the whole run (away from the mechanism's gimbal lock).
 
+* Through the keyhole (issue 12): :func:`keyhole_passes` counts the passes of α_P through
+  ±π/2 (one definition with the run monitor's live count); :func:`keyhole_metrics` measures
+  the ``gimbal_lock`` scenario's targets (no tumble, speed within 1 cm/s of the command away
+  from the passes, cross-track error <= 2 cm, peak torque demanded <= 2× the limit, time at a
+  torque limit <= 1 %); :func:`tracking_metrics` the random drives' (position RMS <= 1 cm,
+  max <= 5 cm, time at a torque limit <= 0.5 %).
+
 A window that the run does not reach gives NaN values and a failed check.
 """
 
@@ -17,11 +24,18 @@ import math
 import numpy as np
 
 from .dynamics import StateIndex
+from .monitor import KeyholePassCounter
 from .rotations import rotation_from_quaternion
 from .simulation import SimulationResult
 
 __all__ = ["DirectionMetrics", "CircleMetrics", "direction_metrics", "circle_metrics",
-           "summary_markdown", "ALPHA_P_LIMIT", "tumbled"]
+           "summary_markdown", "ALPHA_P_LIMIT", "tumbled", "KeyholePasses", "keyhole_passes",
+           "KeyholeMetrics", "keyhole_metrics", "TrackingMetrics", "tracking_metrics",
+           "KEYHOLE_MARGIN"]
+
+#: ``α_P`` within this of ``±π/2 (mod π)`` counts as a keyhole pass [rad] (the run monitor's
+#: default ``gimbal_lock_margin``).
+KEYHOLE_MARGIN = 0.05
 
 #: Largest allowed |α_P| [rad] (π/2 − 0.1: margin to the gimbal lock at α_P = ±π/2).
 ALPHA_P_LIMIT = 0.5 * math.pi - 0.1
@@ -200,3 +214,165 @@ def tumbled(result: SimulationResult) -> bool:
         if float(R_IS[2] @ axis) < 0.0:
             return True
     return False
+
+
+# --------------------------------------------------------------------------------------
+# Through the keyhole (issue 12)
+# --------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class KeyholePasses:
+    """Keyhole passes of a run: time [s] and distance [rad] of closest approach of each."""
+
+    times: tuple[float, ...]
+    closest: tuple[float, ...]
+    margin: float
+
+    @property
+    def count(self) -> int:
+        """Number of passes."""
+        return len(self.times)
+
+
+def keyhole_passes(result: SimulationResult, *, margin: float = KEYHOLE_MARGIN
+                   ) -> KeyholePasses:
+    """The passes of the logged ``α_P`` through the keyhole ``±π/2 (mod π)``.
+
+    A pass starts when α_P comes within ``margin`` [rad] of it and ends once it is more than
+    ``2 · margin`` away (``monitor.KeyholePassCounter``, the same rule the run monitor applies
+    at every integrator step; the logged samples can miss a graze the monitor saw).
+    """
+    counter = KeyholePassCounter(margin)
+    for t, alpha_P in zip(result.t.tolist(), result.alpha[:, 1].tolist()):
+        counter.update(t, alpha_P)
+    return KeyholePasses(tuple(counter.times), tuple(counter.closest), margin)
+
+
+def _torque_use(result: SimulationResult, torque_limits) -> tuple[float, float]:
+    """``(peak |τ demanded| / limit, fraction of time any torque is at its limit)``."""
+    limits = np.asarray(torque_limits, dtype=float)
+    demanded = result.torque_demanded if result.torque_demanded is not None else result.torque
+    if len(result.t) < 2:
+        return math.nan, math.nan
+    peak = float(np.max(np.abs(demanded) / limits))
+    at_limit = np.any(np.abs(result.torque) >= limits * (1.0 - 1e-9), axis=1)
+    weights = np.diff(result.t, append=result.t[-1])
+    return peak, float(weights[at_limit].sum() / (result.t[-1] - result.t[0]))
+
+
+@dataclasses.dataclass(frozen=True)
+class KeyholeMetrics:
+    """Targets of the ``gimbal_lock`` scenario (a constant velocity command through many
+    keyhole passes), SI units.
+
+    Fields:
+        completed: the run finished; passes: its keyhole passes.
+        speed_max_error: max |v − v_cmd| [m/s] from ``settle_time`` on, outside
+            ``± exclusion`` s around each pass; speed_tolerance: its target (0.01).
+        cross_track_max_error: max distance [m] from the commanded line through the start,
+            over the whole run; cross_track_tolerance: its target (0.02).
+        peak_torque_ratio: largest |τ demanded| / limit [-] (target <= 2).
+        time_at_torque_limit: fraction of the run [-] with a torque at its limit (<= 0.01).
+    """
+
+    completed: bool
+    passes: KeyholePasses
+    speed_max_error: float
+    speed_tolerance: float
+    cross_track_max_error: float
+    cross_track_tolerance: float
+    peak_torque_ratio: float
+    peak_torque_ratio_limit: float
+    time_at_torque_limit: float
+    time_at_torque_limit_tolerance: float
+
+    @property
+    def passed(self) -> bool:
+        """Every target met (no tumble: the speed and cross-track bounds hold)."""
+        return (self.completed and self.speed_max_error <= self.speed_tolerance
+                and self.cross_track_max_error <= self.cross_track_tolerance
+                and self.peak_torque_ratio <= self.peak_torque_ratio_limit
+                and self.time_at_torque_limit <= self.time_at_torque_limit_tolerance)
+
+
+def keyhole_metrics(result: SimulationResult, commanded: tuple[float, float] = (0.15, 0.0),
+                    *, torque_limits=(5.0, 5.0), settle_time: float = 5.0,
+                    exclusion: float = 1.0, margin: float = KEYHOLE_MARGIN) -> KeyholeMetrics:
+    """Measure the ``gimbal_lock`` targets on ``result``.
+
+    Args:
+        commanded: the velocity command (vx, vy) [m/s], not zero.
+        torque_limits: (τ_D, τ_P) limits [N·m].
+        settle_time: start of the speed check [s] (the run starts from rest; 5 s is the
+            direction target's settling time).
+        exclusion: half-width [s] of the window around each pass left out of the speed check.
+        margin: the keyhole band [rad] (:func:`keyhole_passes`).
+    """
+    command = np.asarray(commanded, dtype=float)
+    passes = keyhole_passes(result, margin=margin)
+    t = result.t
+    mask = t >= settle_time
+    for time in passes.times:
+        mask &= np.abs(t - time) > exclusion
+    speed_error = np.linalg.norm(result.velocity - command, axis=1)
+    speed = float(np.max(speed_error[mask])) if np.any(mask) else math.nan
+    direction = command / np.linalg.norm(command)
+    offset = result.position - result.position[0]
+    cross = np.abs(offset[:, 0] * direction[1] - offset[:, 1] * direction[0])
+    peak, at_limit = _torque_use(result, torque_limits)
+    return KeyholeMetrics(completed=result.completed, passes=passes, speed_max_error=speed,
+                          speed_tolerance=0.01,
+                          cross_track_max_error=float(np.max(cross)) if cross.size else math.nan,
+                          cross_track_tolerance=0.02, peak_torque_ratio=peak,
+                          peak_torque_ratio_limit=2.0, time_at_torque_limit=at_limit,
+                          time_at_torque_limit_tolerance=0.01)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackingMetrics:
+    """Position tracking of a long drive (SI units).
+
+    Fields:
+        completed: the run finished; passes: its keyhole passes.
+        rms_error, max_error: RMS and max of |p − p_ref| [m] over the run; their targets
+            rms_tolerance (0.01) and max_tolerance (0.05).
+        peak_torque_ratio: largest |τ demanded| / limit [-].
+        time_at_torque_limit: fraction [-] of the run with a torque at its limit; target
+            time_at_torque_limit_tolerance (0.005).
+        max_pointing_error: the angle mapper's largest pointing error [rad] (NaN if not
+            logged).
+    """
+
+    completed: bool
+    passes: KeyholePasses
+    rms_error: float
+    max_error: float
+    rms_tolerance: float
+    max_tolerance: float
+    peak_torque_ratio: float
+    time_at_torque_limit: float
+    time_at_torque_limit_tolerance: float
+    max_pointing_error: float
+
+    @property
+    def passed(self) -> bool:
+        """Finished, RMS, max and time at the torque limits within their targets."""
+        return (self.completed and self.rms_error <= self.rms_tolerance
+                and self.max_error <= self.max_tolerance
+                and self.time_at_torque_limit <= self.time_at_torque_limit_tolerance)
+
+
+def tracking_metrics(result: SimulationResult, *, torque_limits=(5.0, 5.0),
+                     margin: float = KEYHOLE_MARGIN) -> TrackingMetrics:
+    """Measure the random-drive targets on ``result`` (the whole run: a drive starts at rest
+    on its reference)."""
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)
+    peak, at_limit = _torque_use(result, torque_limits)
+    pointing = result.pointing_error
+    return TrackingMetrics(
+        completed=result.completed, passes=keyhole_passes(result, margin=margin),
+        rms_error=float(np.sqrt(np.mean(error ** 2))) if error.size else math.nan,
+        max_error=float(np.max(error)) if error.size else math.nan, rms_tolerance=0.01,
+        max_tolerance=0.05, peak_torque_ratio=peak, time_at_torque_limit=at_limit,
+        time_at_torque_limit_tolerance=0.005,
+        max_pointing_error=(float(np.max(pointing)) if pointing is not None and pointing.size
+                            else math.nan))

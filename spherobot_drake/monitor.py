@@ -12,7 +12,7 @@ logs up to that point are kept) on
 * optionally, the mechanism reaching gimbal lock (``α_P → ±π/2``, MODEL.md).
 
 It also records the first approach to gimbal lock (time and ``α_P``), which is reported even
-when the run goes on.
+when the run goes on, and counts the keyhole passes (:class:`KeyholePassCounter`).
 """
 
 import dataclasses
@@ -27,7 +27,7 @@ from .dynamics import StateIndex
 from .signals import STATE
 from .validation import all_finite, non_finite_entries, require_positive_finite
 
-__all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance"]
+__all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance", "KeyholePassCounter"]
 
 
 @dataclasses.dataclass
@@ -74,11 +74,53 @@ def gimbal_distance(alpha_P: float | np.ndarray) -> float | np.ndarray:
     return np.minimum(folded, np.pi - folded)
 
 
+class KeyholePassCounter:
+    """Counts keyhole passes from a stream of ``(t, α_P)`` samples.
+
+    A pass begins when ``gimbal_distance(α_P) < margin`` and ends once the distance exceeds
+    ``release = 2 · margin`` (hysteresis: a wobble near the band counts once). Each pass is
+    recorded by its time [s] and distance [rad] of closest approach. Used live by
+    :class:`RunMonitor` and on logs by ``metrics.keyhole_passes`` (one definition).
+    """
+
+    def __init__(self, margin: float) -> None:
+        self.margin = margin
+        self.release = 2.0 * margin
+        self.times: list[float] = []
+        self.closest: list[float] = []
+        self._inside = False
+
+    def update(self, t: float, alpha_P: float) -> bool:
+        """Take one sample; True if it starts a new pass."""
+        distance = gimbal_distance(float(alpha_P))
+        if self._inside:
+            if distance > self.release:
+                self._inside = False
+            elif distance < self.closest[-1]:
+                self.times[-1], self.closest[-1] = t, distance
+            return False
+        if distance < self.margin:
+            self._inside = True
+            self.times.append(t)
+            self.closest.append(distance)
+            return True
+        return False
+
+    @property
+    def count(self) -> int:
+        """Number of passes so far."""
+        return len(self.times)
+
+
 class RunMonitor:
     """The callable given to ``Simulator.set_monitor`` (see the module docstring).
 
     Attributes after a run: ``reason`` (why it stopped, or ""), ``gimbal_lock_time`` [s] and
-    ``gimbal_lock_alpha_P`` [rad] of the first approach (None if none).
+    ``gimbal_lock_alpha_P`` [rad] of the first approach (None if none), and ``keyhole``, a
+    :class:`KeyholePassCounter` of every pass through the keyhole (within
+    ``gimbal_lock_margin``), sampled at each integrator step. Going through the keyhole is
+    normal with the robust angle mapper; ``stop_at_gimbal_lock`` is for studies of the paper's
+    mapper.
     """
 
     def __init__(self, plant: System, config: MonitorConfig | None = None, *,
@@ -92,6 +134,7 @@ class RunMonitor:
         self.reason = ""
         self.gimbal_lock_time: float | None = None
         self.gimbal_lock_alpha_P: float | None = None
+        self.keyhole = KeyholePassCounter(self.config.gimbal_lock_margin)
         self._start = time.perf_counter()
 
     def restart_clock(self) -> None:
@@ -115,6 +158,7 @@ class RunMonitor:
                               f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
                               f" at t = {t:.4f} s")
         alpha_P = float(x[StateIndex.ALPHA_P])
+        self.keyhole.update(t, alpha_P)
         if self.gimbal_lock_time is None and (
                 gimbal_distance(alpha_P) < self.config.gimbal_lock_margin):
             self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P

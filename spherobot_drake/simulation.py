@@ -79,6 +79,9 @@ class SimulationResult:
     ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
     ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
     normal force (None on the no-slip plant).
+    ``keyhole_pass_times``: time [s] of closest approach of every keyhole pass, counted by the
+    run monitor at every integrator step (``monitor.KeyholePassCounter``; the logged samples
+    give the same passes through ``metrics.keyhole_passes``).
     """
 
     scenario: str
@@ -102,6 +105,7 @@ class SimulationResult:
     gimbal_lock_time: float | None = None
     slip_velocity: np.ndarray | None = None
     normal_force: np.ndarray | None = None
+    keyhole_pass_times: list[float] = dataclasses.field(default_factory=list)
     outcome: Outcome | None = None
     verdict: Verdict | None = None
 
@@ -274,6 +278,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         completed, message = False, str(error)
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message)
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
+    result.keyhole_pass_times = list(run_monitor.keyhole.times)
     result.saturation = saturation_report(result, controller, params)
     result.verdict = check_scenario(params, scenario, controller, trajectory=trajectory)
     result.outcome = classify_outcome(

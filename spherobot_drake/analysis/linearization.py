@@ -15,8 +15,14 @@ from pydrake.systems.primitives import (
 )
 
 from .. import signals
-from ..closed_loop import connect_loop, controller_with_mode, make_actuator_controller
-from ..control.angle_mapper import PendulumAngleMapper, actuator_angles_for_tilt
+from ..closed_loop import (
+    connect_loop,
+    controller_with_mode,
+    make_actuator_controller,
+    make_angle_mapper,
+)
+from ..control.angle_mapper import actuator_angles_for_tilt
+from ..control.gains import second_order_gains
 from ..control.task_space import TaskSpaceController
 from ..control.tilt import tilt_direction, tilt_for_acceleration
 from ..dynamics import QUATERNION_STABILISATION, STATE_SIZE, StateIndex
@@ -54,8 +60,7 @@ def make_analysis_closed_loop(params: RobotParams | None = None,
     plant = builder.AddNamedSystem("plant", SphericalRobotPlant(params))
     stage1 = builder.AddNamedSystem("task_space",
                                     TaskSpaceController(controller.task_space, params))
-    mapper = builder.AddNamedSystem("angle_mapper",
-                                    PendulumAngleMapper(config=controller.angle_mapper))
+    mapper = builder.AddNamedSystem("angle_mapper", make_angle_mapper(params, controller))
     stage2 = builder.AddNamedSystem("actuator_controller",
                                     make_actuator_controller(params, controller))
     state = plant.GetOutputPort("state")
@@ -225,6 +230,7 @@ def linearize_closed_loop(params: RobotParams | None = None,
                           controller: ControllerConfig | None = None, *,
                           operating_point: str = "rest",
                           acceleration_demand: Sequence[float] = (0.0, 0.5),
+                          rolling_velocity: Sequence[float] = (0.0, 0.3),
                           jacobian: str = "auto") -> LinearModel:
     """Linearise the whole closed loop (plant + eq. 17–19 + eq. 20–28 + eq. 29–33).
 
@@ -240,6 +246,13 @@ def linearize_closed_loop(params: RobotParams | None = None,
             demand ``a_ref = acceleration_demand`` [m/s², frame I] (``v_ref = 0``, ``ξ = 0``):
             the robot accelerates, so this is **not** an equilibrium and Drake's
             ``FirstOrderTaylorApproximation`` is used (``f0`` = the acceleration).
+        ``"rolling"``: steady rolling at ``rolling_velocity`` [m/s, frame I] with the pendulum
+            hanging (:func:`steady_rolling_state`), the joint friction of ``params`` set to
+            zero so that zero torque keeps it rolling, ``v_ref`` = that velocity and ``ξ``
+            set so that ``a_d = 0``: a steady motion (a relative equilibrium), not an
+            equilibrium point, so ``FirstOrderTaylorApproximation``. Along +y the shell rolls
+            about its spar axis; along +x about its y axis, the motion that leads to the
+            keyhole.
 
     Args:
         jacobian: ``"auto"`` / ``"autodiff"`` (Drake's AutoDiff result) or
@@ -264,10 +277,29 @@ def linearize_closed_loop(params: RobotParams | None = None,
         description = (f"closed loop at rest with a constant acceleration demand a_ref = "
                        f"{demand.tolist()} m/s^2 (tilt beta1 = {beta[0]:.4f} rad, beta2 = "
                        f"{beta[1]:.4f} rad), pendulum at that tilt")
+    elif operating_point == "rolling":
+        velocity = np.asarray(rolling_velocity, float)
+        if velocity.shape != (2,) or not np.all(np.isfinite(velocity)):
+            raise ValueError(f"rolling_velocity = {rolling_velocity!r} is invalid; allowed: "
+                             "2 finite numbers [m/s]")
+        params = params.replace(spar_viscous=0.0, pendulum_viscous=0.0, spar_coulomb=0.0,
+                                pendulum_coulomb=0.0)
+        diagram = make_analysis_closed_loop(params, controller)
+        plant_state = steady_rolling_state(params, velocity)
+        reference[2:4] = velocity
+        description = (f"closed loop rolling steadily at {velocity.tolist()} m/s, pendulum "
+                       "hanging, zero joint friction")
     else:
         raise ValueError(f"operating_point = {operating_point!r} is invalid; allowed: "
-                         "'rest', 'tilt'")
+                         "'rest', 'tilt', 'rolling'")
     x0 = np.concatenate([plant_state, np.zeros(len(extra))])
+    if operating_point == "rolling" and controller.task_space.mode == "velocity":
+        # I-P: a_d = Kp (b v_ref − v) + Ki ξ = 0 at v = v_ref; a derivative filter's z = v.
+        ts = controller.task_space
+        ki, kp = second_order_gains(ts.damping_ratio, ts.natural_frequency)
+        x0[STATE_SIZE:STATE_SIZE + 2] = kp * (1.0 - ts.velocity_setpoint_weight) * velocity / ki
+        if len(extra) == 4:
+            x0[STATE_SIZE + 2:STATE_SIZE + 4] = velocity
     if controller.angle_mapper.mode == "robust":
         # The mapper's state (α_d, α̇_d) sits on the plant's (α, α̇): zero pointing error.
         extra = extra + _MAPPER_STATE_NAMES
@@ -306,16 +338,24 @@ def linearize_actuator_loop(params: RobotParams | None = None,
     return model
 
 
-def steady_rolling_state(params: RobotParams, speed: float = 0.1) -> np.ndarray:
-    """Steady straight rolling along +y [m/s] about the spar axis, pendulum hanging down.
+def steady_rolling_state(params: RobotParams, speed: float | Sequence[float] = 0.1
+                         ) -> np.ndarray:
+    """Steady straight rolling with the pendulum hanging down, upright at the origin.
 
-    ``ω_S = (−v/r, 0, 0)`` in I, ``α̇_D = −ω_x`` (spar and pendulum do not turn, only the
-    shell). With zero joint friction and zero torque this motion is steady (a relative
-    equilibrium); the state itself moves (y, q, α_D), so it is not an equilibrium point.
+    ``speed``: a number [m/s] means rolling along +y about the spar axis; a pair ``(v_x,
+    v_y)`` [m/s, frame I] any direction. ``ω_S = (−v_y/r, v_x/r, 0)`` in I (no slip, eq. 9)
+    and ``α̇ = −(ω_x, ω_y)``: the pendulum does not turn, only the shell (and, for motion along
+    x, the spar with it). Along the shell's x or y axis, with zero joint friction and zero
+    torque, this motion is steady (a relative equilibrium: the spar spins about a principal
+    axis); the state itself moves (position, q, α), so it is not an equilibrium point. A
+    diagonal direction is not steady.
     """
+    velocity = (np.array([0.0, float(speed)]) if np.ndim(speed) == 0
+                else np.asarray(speed, float))
+    r = params.radius
     state = _rest_state()
-    state[StateIndex.OMEGA] = [-speed / params.radius, 0.0, 0.0]
-    state[StateIndex.ALPHA_D_DOT] = speed / params.radius
+    state[StateIndex.OMEGA] = [-velocity[1] / r, velocity[0] / r, 0.0]
+    state[StateIndex.ALPHA_DOT] = [velocity[1] / r, -velocity[0] / r]
     return state
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -24,11 +25,12 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from .. import signals
 from ..caching import declare_python_cache_entry
 from ..dynamics import STATE_SIZE, StateIndex
+from ..params import RobotParams
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from ..scalar import scalar_math, value_of, values_of
 from ..scalar_types import SCALAR_TYPES
 from ..validation import check_finite
-from .pointing import AngleMapperConfig, pointing_law
+from .pointing import AngleMapperConfig, pointing_law, resolved_config
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
@@ -181,14 +183,20 @@ def PendulumAngleMapper_(T):
             output ``pointing_error`` (1): angle [rad] between ``n(α_d)`` and ``n_d``.
 
         Args:
-            config: an :class:`~spherobot_drake.control.pointing.AngleMapperConfig`.
+            config: an :class:`~spherobot_drake.control.pointing.AngleMapperConfig`. An
+                automatic (zero) acceleration limit is taken from ``params``,
+                ``torque_limits`` and ``max_tilt`` (``pointing.acceleration_limit_for``).
             gimbal_lock_guard: shortcut for ``config.gimbal_lock_guard`` (paper mode).
+            params: the robot (default ``RobotParams()``); torque_limits: (τ_D, τ_P) limits
+                [N·m] (default 5, 5); max_tilt: stage 1's largest tilt [rad] (default 0.5).
 
         A non-finite input raises ``plant.NonFiniteStateError``.
         """
 
         def _construct(self, gimbal_lock_guard: float | None = None, *,
                        config: AngleMapperConfig | None = None, mode: str | None = None,
+                       params: RobotParams | None = None,
+                       torque_limits: Sequence[float] = (5.0, 5.0), max_tilt: float = 0.5,
                        converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             config = dataclasses.replace(config) if config is not None else AngleMapperConfig()
@@ -196,7 +204,8 @@ def PendulumAngleMapper_(T):
                 config.gimbal_lock_guard = gimbal_lock_guard
             if mode is not None:
                 config.mode = mode
-            self.config = _validated(config)
+            self.config = resolved_config(_validated(config), params or RobotParams(),
+                                          torque_limits, max_tilt)
             self.mode = self.config.mode
             self.gimbal_lock_guard = self.config.gimbal_lock_guard
             self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)

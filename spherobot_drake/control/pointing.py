@@ -48,18 +48,27 @@ Guarantees (for the state started inside the limits, e.g. from the plant's α̇)
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
+from ..dynamics import STATE_SIZE, RobotModel, StateIndex, pfl_torque
+from ..params import RobotParams
 from ..scalar import scalar_math, value_of
 from ..validation import require_positive_finite
 
 __all__ = ["AngleMapperConfig", "MAPPER_MODES", "pendulum_axis_in_shell", "pointing_law",
-           "PointingLaw"]
+           "PointingLaw", "acceleration_limit_for", "resolved_config", "ACCELERATION_BUDGET"]
 
 
 #: Modes of the β → α stage: the singularity-robust law (default) and the paper's exact
 #: extraction (eq. 27–28), kept for reproduction.
 MAPPER_MODES = ("robust", "paper")
+
+#: Share of the spare torque that the automatic acceleration limit may use [-] (the rest is
+#: left to stage 2's feedback).
+ACCELERATION_BUDGET = 0.8
 
 #: Default floor on ``ρ = |cos αP,d|`` in the paper mode's rate formulas [-]
 #: (``angle_mapper.GIMBAL_LOCK_GUARD``).
@@ -80,14 +89,17 @@ class AngleMapperConfig:
         damping_threshold: σ0 [-] in (0, 1): damping acts only where ``|cos αP,d| < σ0``.
         damping: λ0 [-], > 0: the largest damping (at ``cos αP,d = 0``).
         rate_limit: largest |α̇_d| per joint [rad/s], > 0.
-        acceleration_limit: largest |α̈_d| per joint [rad/s²], > 0.
+        acceleration_limit: largest |α̈_d| per joint [rad/s²], >= 0; 0 (default) means "from
+            the robot": :func:`acceleration_limit_for` (the torque left after holding the
+            largest tilt, divided by the effective inertia).
         gimbal_lock_guard: paper mode only: floor on ``|cos αP,d|`` in its rate formulas [-],
             in (0, 1).
 
     Defaults: K_e = 12 1/s and K_v = 80 1/s put the pointing loop's poles at about −14 and
     −66 1/s (several times the stage-1 bandwidth of 2 rad/s, below stage 2's 50 rad/s);
     σ0 = 0.25 (the last 14.5° before the keyhole), λ0 = 0.1; rate limit 12 rad/s (rolling at
-    1 m/s on a 0.1 m shell needs 10), acceleration limit 150 rad/s².
+    1 m/s on a 0.1 m shell needs 10); acceleration limit from the robot (about 100 rad/s² for
+    the paper's robot and its 5 N·m limits).
     """
 
     mode: str = "robust"
@@ -96,7 +108,7 @@ class AngleMapperConfig:
     damping_threshold: float = 0.25
     damping: float = 0.1
     rate_limit: float = 12.0
-    acceleration_limit: float = 150.0
+    acceleration_limit: float = 0.0
     gimbal_lock_guard: float = _PAPER_GUARD
 
     def validate(self) -> "AngleMapperConfig":
@@ -104,14 +116,56 @@ class AngleMapperConfig:
         if self.mode not in MAPPER_MODES:
             raise ValueError(f"AngleMapperConfig.mode = {self.mode!r} is invalid; allowed: "
                              f"one of {MAPPER_MODES}")
-        for name in ("error_gain", "rate_gain", "damping", "rate_limit", "acceleration_limit"):
+        for name in ("error_gain", "rate_gain", "damping", "rate_limit"):
             require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
+        require_positive_finite("AngleMapperConfig.acceleration_limit",
+                                self.acceleration_limit, allow_zero=True)
         for name in ("damping_threshold", "gimbal_lock_guard"):
             value = require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
             if value >= 1.0:
                 raise ValueError(f"AngleMapperConfig.{name} = {value!r} is invalid; "
                                  f"allowed: 0 < {name} < 1")
         return self
+
+
+def acceleration_limit_for(params: RobotParams, torque_limits: Sequence[float],
+                           max_tilt: float, *, fraction: float = ACCELERATION_BUDGET) -> float:
+    """The automatic ``acceleration_limit`` [rad/s²] for a robot and its torque limits.
+
+    ``fraction · min_i (τ_max,i − m_P g d sin(max_tilt)) / S_ii``: the torque left after
+    holding the pendulum at the largest tilt (MODEL.md, "Gains, actuator limits and
+    latency"), over the effective inertia ``S`` of ``τ = S u + h`` at rest (the exact PFL's,
+    ``dynamics.pfl_torque``). Paper robot, 5 N·m, max tilt 0.5 rad: S = diag(0.0299,
+    0.0274) kg·m², about 103 rad/s².
+
+    Raises ``ValueError`` if a torque limit cannot even hold the largest tilt.
+    """
+    model = RobotModel(params)
+    rest = np.zeros(STATE_SIZE)
+    rest[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
+    bias = pfl_torque(model, rest, np.zeros(2))
+    holding = params.pendulum_mass * params.gravity * params.pendulum_offset * math.sin(
+        max_tilt)
+    limits = []
+    for i, tau_max in enumerate(torque_limits):
+        inertia = float(pfl_torque(model, rest, np.eye(2)[i])[i] - bias[i])
+        spare = float(tau_max) - holding
+        if spare <= 0.0:
+            raise ValueError(f"torque limit {float(tau_max):g} N*m of actuator {'DP'[i]} cannot "
+                             f"hold the largest tilt {max_tilt:g} rad (needs {holding:.3g} "
+                             "N*m); allowed: a larger torque limit or a smaller max_tilt")
+        limits.append(fraction * spare / inertia)
+    return min(limits)
+
+
+def resolved_config(config: AngleMapperConfig, params: RobotParams,
+                    torque_limits: Sequence[float], max_tilt: float) -> AngleMapperConfig:
+    """``config`` with an automatic (zero) ``acceleration_limit`` replaced by
+    :func:`acceleration_limit_for`; a copy, validated."""
+    config = dataclasses.replace(config).validate()
+    if config.acceleration_limit == 0.0:
+        config.acceleration_limit = acceleration_limit_for(params, torque_limits, max_tilt)
+    return config
 
 
 @dataclasses.dataclass
