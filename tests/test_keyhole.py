@@ -5,13 +5,40 @@ import dataclasses
 import numpy as np
 import pytest
 
-from spherobot_drake.analysis.linearization import linearize_closed_loop
+from spherobot_drake.analysis.linearization import linearize_closed_loop, steady_rolling_state
+from spherobot_drake.analysis.report import fast_mode_damping
 from spherobot_drake.closed_loop import simulate
+from spherobot_drake.control.actuator_loop import TorqueLimits
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
-from spherobot_drake.control.pointing import AngleMapperConfig, pointing_law
+from spherobot_drake.control.pointing import AngleMapperConfig, pointing_law, resolved_config
 from spherobot_drake.control.tilt import tilt_vector
+from spherobot_drake.drives import max_speed_of, random_drive_trajectory
+from spherobot_drake.dynamics import StateIndex
+from spherobot_drake.metrics import keyhole_metrics, keyhole_passes, tracking_metrics
+from spherobot_drake.monitor import KeyholePassCounter
+from spherobot_drake.params import RobotParams
+from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.rotations import quaternion_from_rotation, rot_y
-from spherobot_drake.scenarios import ControllerConfig
+from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario, named_scenario
+
+SMALL = RobotParams(radius=0.1, shell_mass=0.4, shell_inertia=(0.0027,) * 3, spar_mass=0.15,
+                    spar_inertia=(0.0002, 0.0004, 0.0004), pendulum_mass=0.5,
+                    pendulum_offset=0.06, pendulum_inertia=(0.0001,) * 3)
+HEAVY = RobotParams(radius=0.3, shell_mass=3.0, shell_inertia=(0.18,) * 3, spar_mass=1.0,
+                    spar_inertia=(0.01, 0.02, 0.02), pendulum_mass=4.0, pendulum_offset=0.18,
+                    pendulum_inertia=(0.005,) * 3)
+
+
+def _controller_for(params: RobotParams, mode: str = "robust") -> ControllerConfig:
+    """Default gains; torque limits scaled like the paper robot's (5 N·m = 2.12 m_P g d)."""
+    paper = RobotParams()
+    ratio = 5.0 / (paper.pendulum_mass * paper.gravity * paper.pendulum_offset)
+    limit = ratio * params.pendulum_mass * params.gravity * params.pendulum_offset
+    controller = ControllerConfig()
+    controller.pfl = dataclasses.replace(controller.pfl,
+                                         torque_limits=TorqueLimits(limit, limit))
+    controller.angle_mapper = dataclasses.replace(controller.angle_mapper, mode=mode)
+    return controller
 
 
 def _state(R_IS, omega, alpha, alpha_dot=(0.0, 0.0)):
@@ -44,7 +71,14 @@ def test_robust_mapper_ports_state_and_feedthrough():
 
 
 def test_pointing_law_is_exact_inverse_away_from_keyhole_and_bounded_at_it():
-    config = AngleMapperConfig().validate()
+    config = resolved_config(AngleMapperConfig(), RobotParams(), (5.0, 5.0), 0.5)
+    # Automatic limits of the paper robot: 0.8 (5 − 2.3544 sin 0.5) / 0.0299 rad/s², and the
+    # spar-axis inertia ratio S_DD(0) / S_DD(π/2) = 0.02987 / 0.00279.
+    assert config.acceleration_limit == pytest.approx(103.69, abs=0.01)
+    assert config.keyhole_acceleration_gain == pytest.approx(10.70, abs=0.01)
+    with pytest.raises(ValueError, match="resolved"):
+        pointing_law(np.eye(3).tolist(), [0.0] * 3, [0.0, 0.0, 1.0], [0.0, 0.0], [0.0, 0.0],
+                     AngleMapperConfig())
     # Away from the keyhole, with α_d on the target and α̇_d = α̇_ref: α̇_ref = J⁻¹ ṅ_d.
     R_IS, omega, z_d = np.eye(3), [0.0, 0.6, 0.0], [0.0, 0.0, 1.0]
     law = pointing_law(R_IS.tolist(), omega, z_d, [0.0, 0.0], [0.0, 0.0], config)
@@ -60,7 +94,12 @@ def test_pointing_law_is_exact_inverse_away_from_keyhole_and_bounded_at_it():
     big = pointing_law(R_IS.tolist(), [5.0, 0.0, 0.0], [0.0, 0.0, 1.0],
                        [0.0, np.pi / 2 - 1e-4], [0.0, 0.0], config)
     assert np.all(np.abs(big.alpha_rate_reference) <= config.rate_limit)
-    assert np.all(np.abs(big.alpha_acceleration) <= config.acceleration_limit)
+    # |w| = |ṅ_d| = 5 rad/s: the damped αD rate is at most |w| / (2 λ0) (and clipped).
+    assert abs(big.alpha_rate_reference[0]) <= 5.0 / (2 * config.damping) + 1e-9
+    # At the keyhole the αD acceleration limit is b·A (the spar-axis inertia is b times less).
+    assert abs(big.alpha_acceleration[0]) <= config.keyhole_acceleration_gain * (
+        config.acceleration_limit) + 1e-9
+    assert abs(big.alpha_acceleration[1]) <= config.acceleration_limit
 
 
 @pytest.mark.parametrize("operating_point", ["rest", "tilt"])
@@ -79,13 +118,121 @@ def test_every_fast_closed_loop_mode_is_well_damped(operating_point):
 @pytest.mark.slow
 def test_gimbal_lock_scenario_goes_through_the_keyhole():
     result = simulate("gimbal_lock", duration=60.0)
-    assert result.completed, result.message
-    alpha_P = result.alpha[:, 1]
-    # About 9 m at 0.15 m/s: αP turns with the shell (r = 0.2 m), many keyhole passes.
+    m = keyhole_metrics(result, (0.15, 0.0))
+    # About 9 m at 0.15 m/s: αP turns with the shell (r = 0.2 m) at 0.75 rad/s, a pass every
+    # π / 0.75 = 4.2 s.
     assert result.position[-1, 0] == pytest.approx(0.15 * 60.0, abs=0.25)
-    assert np.max(np.abs(alpha_P)) > 10 * np.pi
-    steady = result.t >= 3.0
-    assert np.max(np.abs(result.velocity[steady, 0] - 0.15)) <= 0.01
-    assert np.max(np.abs(result.position[:, 1])) <= 0.02
-    assert np.max(result.peak_torque_demanded) <= 10.0
-    assert max(result.saturation["tau_D"], result.saturation["tau_P"]) <= 0.01 * 60.0
+    assert m.passes.count == 14
+    assert m.speed_max_error <= 0.01 and m.cross_track_max_error <= 0.02
+    assert m.peak_torque_ratio <= 2.0 and m.time_at_torque_limit <= 0.01
+    assert m.passed
+
+
+@pytest.mark.slow
+def test_gimbal_lock_with_a_sideways_kick_goes_through_near_misses():
+    """A lateral start velocity makes the passes near misses (the pendulum axis passes beside
+    the spar axis): the mapper trades a pointing error for bounded rates."""
+    scenario = named_scenario("gimbal_lock")
+    scenario.duration = 30.0
+    scenario.initial.gamma = [0.0] * 7
+    scenario.initial.gamma_dot = [0.0, 0.05, -0.25, 0.0, 0.0, 0.0, 0.0]  # ẏ = −r ω_x
+    result = simulate(scenario)
+    m = keyhole_metrics(result, (0.15, 0.0))
+    assert m.completed and m.passes.count >= 5
+    # Speed within 1 cm/s of the command away from the passes; no tumble.
+    assert m.speed_max_error <= 0.01 and m.peak_torque_ratio <= 2.0
+    assert 0.01 < np.max(result.pointing_error[result.t > 5.0]) < 0.3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_random_drive_two_minutes(seed):
+    trajectory = random_drive_trajectory(seed, 120.0)
+    assert max_speed_of(trajectory) <= 0.3
+    result = simulate(Scenario(name="drive", reference="trajectory", duration=120.0),
+                      trajectory=trajectory)
+    m = tracking_metrics(result)
+    assert m.passes.count >= 1       # both seeds go through the keyhole within 2 minutes
+    assert m.rms_error <= 0.01 and m.max_error <= 0.05
+    assert m.time_at_torque_limit <= 0.005 and m.passed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, params, scenario", [
+    ("paper robot, 1.5 m waypoint square", RobotParams(), Scenario(
+        name="square", reference="waypoints",
+        waypoints=[[1.5, 0.0], [1.5, 1.5], [0.0, 1.5], [0.0, 0.0]], duration=30.0)),
+    ("small robot, 0.5 m circle", SMALL, Scenario(
+        name="circle", reference="circle",
+        circle=CircleSpec(radius=0.5, frequency=0.1, centre=[-0.5, 0.0]), duration=60.0)),
+    ("small robot, 1.5 m waypoint square", SMALL, Scenario(
+        name="square", reference="waypoints",
+        waypoints=[[1.5, 0.0], [1.5, 1.5], [0.0, 1.5], [0.0, 0.0]], duration=30.0)),
+    ("heavy robot, 1.5 m waypoint square", HEAVY, Scenario(
+        name="square", reference="waypoints",
+        waypoints=[[1.5, 0.0], [1.5, 1.5], [0.0, 1.5], [0.0, 0.0]], duration=30.0)),
+], ids=["paper-square", "small-circle", "small-square", "heavy-square"])
+def test_robots_and_paths_go_through_the_keyhole_without_tumbling(name, params, scenario):
+    controller = _controller_for(params)
+    result = simulate(scenario, params=params, controller=controller)
+    limit = controller.pfl.torque_limits.spar
+    passes = keyhole_passes(result)
+    assert result.completed and passes.count >= 1, name
+    speed = np.linalg.norm(result.velocity, axis=1)
+    assert np.max(speed) < 0.45, name            # no tumble (the paper mapper: 4.3 m/s)
+    assert np.max(result.peak_torque_demanded) <= 1.0 * limit, name
+    if scenario.reference == "circle":
+        error = np.linalg.norm(result.position - result.p_ref, axis=1)[result.t >= 10.0]
+        assert np.max(error) < 0.05, name
+    else:
+        assert np.linalg.norm(result.position[-1]) < 0.05, name   # back at the last corner
+
+
+# --- damping across operating points and robots ----------------------------------------
+@pytest.mark.parametrize("params", [RobotParams(), SMALL, HEAVY], ids=["paper", "small", "heavy"])
+@pytest.mark.parametrize("velocity", [(0.0, 0.3), (0.3, 0.0)], ids=["along_y", "along_x"])
+def test_fast_modes_well_damped_while_rolling(params, velocity):
+    model = linearize_closed_loop(params, _controller_for(params), operating_point="rolling",
+                                  rolling_velocity=velocity)
+    assert not model.is_equilibrium and "FirstOrderTaylor" in model.method
+    count, zeta, _ = fast_mode_damping(model)
+    assert count >= 8 and zeta >= 0.6
+    # (The slow modes of a Taylor model along a motion are no stability statement: the small
+    # robot rolling along x at 0.3 m/s shows a 2.1 rad/s pair with Re s = +0.03 1/s.)
+
+
+def test_steady_rolling_state_is_a_relative_equilibrium():
+    params = RobotParams().replace(spar_viscous=0.0, pendulum_viscous=0.0)
+    # Steady along the shell's own axes (the spar spins about a principal axis); a diagonal
+    # direction is not steady (the spar would spin about a non-principal axis).
+    for velocity in ((0.0, 0.3), (0.3, 0.0), (-0.2, 0.0)):
+        state = steady_rolling_state(params, velocity)
+        plant = SphericalRobotPlant(params)
+        context = plant.CreateDefaultContext()
+        context.SetContinuousState(state)
+        plant.get_input_port(0).FixValue(context, [0.0, 0.0])
+        rates = plant.EvalTimeDerivatives(context).CopyToVector()
+        np.testing.assert_allclose(rates[StateIndex.VELOCITIES], 0.0, atol=1e-12)
+        np.testing.assert_allclose(rates[StateIndex.X:StateIndex.Y + 1], velocity, atol=1e-12)
+
+
+# --- keyhole passes ---------------------------------------------------------------------
+def test_keyhole_pass_counter_counts_each_pass_once():
+    counter = KeyholePassCounter(0.05)
+    t = np.linspace(0.0, 10.0, 10001)
+    # αP turning steadily through two keyholes (π/2, 3π/2), with a wobble near the first.
+    alpha_P = 0.7 * t + 0.03 * np.sin(40.0 * t)
+    starts = [counter.update(a, b) for a, b in zip(t.tolist(), alpha_P.tolist())]
+    assert counter.count == 2 == sum(starts)
+    np.testing.assert_allclose(counter.times, [np.pi / 2 / 0.7, 1.5 * np.pi / 0.7], atol=0.05)
+    assert max(counter.closest) < 1e-3
+
+
+def test_keyhole_passes_metric_agrees_with_the_run_monitor():
+    result = simulate("gimbal_lock", duration=12.0)
+    passes = keyhole_passes(result)
+    # 0.15 m/s on a 0.2 m shell: αP turns at 0.75 rad/s, a pass every π/0.75 = 4.19 s,
+    # the first at (π/2)/0.75 = 2.09 s plus the start-up.
+    assert passes.count == len(result.keyhole_pass_times) == 3
+    np.testing.assert_allclose(np.diff(passes.times), np.pi / 0.75, rtol=0.02)
+    np.testing.assert_allclose(passes.times, result.keyhole_pass_times, atol=0.02)

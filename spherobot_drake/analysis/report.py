@@ -160,6 +160,7 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
               "a_d = 0).", ""]
     lines += _mode_table(rest) + [""]
     lines += [attitude_loop_note(rest, pfl), ""]
+    lines += damping_section(params, controller)
     lines += ["## Closed loop with a tilt commanded (not an equilibrium)", "",
               tilt.description + ". " + tilt.method + f"; |f0| = "
               f"{np.linalg.norm(tilt.f0):.4g} (the acceleration).", ""]
@@ -201,6 +202,63 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
     text = "\n".join(lines)
     (out_dir / "analysis_report.md").write_text(text)
     return text
+
+
+#: Issue 12's damping target: every closed-loop mode faster than this [rad/s] ...
+FAST_MODE_THRESHOLD = 5.0
+#: ... has at least this damping ratio ζ = −Re s / |s| [-].
+FAST_MODE_MIN_DAMPING = 0.6
+
+#: Operating points of the damping table: (label, linearize_closed_loop keywords).
+DAMPING_OPERATING_POINTS = (
+    ("rest", {"operating_point": "rest"}),
+    ("tilt commanded (0.5 m/s^2)", {"operating_point": "tilt"}),
+    ("rolling 0.3 m/s along +y (about the spar axis)",
+     {"operating_point": "rolling", "rolling_velocity": (0.0, 0.3)}),
+    ("rolling 0.3 m/s along +x (toward the keyhole)",
+     {"operating_point": "rolling", "rolling_velocity": (0.3, 0.0)}),
+)
+
+
+def fast_mode_damping(model: LinearModel, threshold: float = FAST_MODE_THRESHOLD
+                      ) -> tuple[int, float, float]:
+    """``(count, smallest ζ, largest |s|)`` of the modes with ``|s| > threshold`` [rad/s]
+    (``ζ = −Re s / |s|``; NaN when there is none)."""
+    eigenvalues = model.eigenvalues
+    fast = eigenvalues[np.abs(eigenvalues) > threshold]
+    if fast.size == 0:
+        return 0, float("nan"), float("nan")
+    return int(fast.size), float(np.min(-fast.real / np.abs(fast))), float(np.abs(fast).max())
+
+
+def damping_rows(params: RobotParams, controller) -> list[tuple[str, str, int, float, float]]:
+    """``(mapper mode, operating point, count, smallest ζ, largest |s|)`` of the fast modes
+    (:func:`fast_mode_damping`) of the full closed loop, Drake ``Linearize`` /
+    ``FirstOrderTaylorApproximation``, for the robust mapper and the paper's extraction."""
+    rows = []
+    for mode in ("robust", "paper"):
+        config = dataclasses.replace(controller, angle_mapper=dataclasses.replace(
+            controller.angle_mapper, mode=mode))
+        for label, keywords in DAMPING_OPERATING_POINTS:
+            model = linearize_closed_loop(params, config, **keywords)
+            rows.append((mode, label, *fast_mode_damping(model)))
+    return rows
+
+
+def damping_section(params: RobotParams, controller) -> list[str]:
+    """The report's table of :func:`damping_rows` against the target ζ >= 0.6."""
+    lines = [f"## Damping of every closed-loop mode faster than {FAST_MODE_THRESHOLD:g} rad/s",
+             "", "Target (issue 12): zeta >= "
+             f"{FAST_MODE_MIN_DAMPING:g} at rest and while rolling at 0.3 m/s. The robust "
+             "mapper holds (alpha_d, alpha_dot_d) as its own state and stage 2 feeds "
+             "alpha_ddot_d forward; the paper's stateless extraction makes alpha_d follow the "
+             "shell.", "",
+             r"| mapper | operating point | fast modes | min zeta | max \|s\| [rad/s] | met |",
+             "|---|---|---|---|---|---|"]
+    for mode, label, count, zeta, largest in damping_rows(params, controller):
+        met = "yes" if zeta >= FAST_MODE_MIN_DAMPING else "no"
+        lines.append(f"| {mode} | {label} | {count} | {zeta:.3f} | {largest:.1f} | {met} |")
+    return lines + [""]
 
 
 def attitude_loop_poles(model: LinearModel, pfl: PflConfig) -> np.ndarray:

@@ -25,7 +25,14 @@ and its rate for a fixed tilt ``ṅ_d = −R_ISᵀ (ω_S × z_d)``:
     α̇_ref  = ( c_D·w / (cos² αP + λ²),  c_P·w )               (DLS; c_D, c_P the columns)
     λ²     = λ0² (1 − (cos αP / σ0)²)²  for |cos αP| < σ0, else 0   (damping only near it)
     α̇_ref ← clip(α̇_ref, ±rate_limit)
-    α̈_d    = clip(K_v (α̇_ref − α̇_d), ±acceleration_limit)
+    α̈_d    = clip(K_v (α̇_ref − α̇_d), ±(A_D(αP), A))
+    A_D(αP) = A / (1/b + (1 − 1/b) cos² αP)     (b = keyhole_acceleration_gain)
+
+The αD limit grows toward the keyhole because the inertia αD moves does: the spar and
+pendulum's effective inertia about the spar axis is ``S_DD(αP) ≈ S_DD,⊥ + (S_DD(0) − S_DD,⊥)
+cos² αP`` (the pendulum's mass swings round that axis at a radius ``d |cos αP|``; paper robot
+0.0299 → 0.0028 kg·m², within 1e-4 of the exact PFL's S), so the same torque buys
+``b = S_DD(0) / S_DD,⊥`` (10.7) times the acceleration there.
 
 Away from the keyhole (``|cos αP| >= σ0``) this is the exact inverse, so ``n(α_d)`` follows
 ``n_d`` as the paper's eq. 27–28 would (the error obeys ``ë + K_v ė + K_v K_e e = n̈_d`` to
@@ -39,7 +46,8 @@ continuously: the azimuth–elevation mount's zenith pass), at the price of a po
 selection and no 2π jumps are needed.
 
 Guarantees (for the state started inside the limits, e.g. from the plant's α̇):
-    ``|α̈_d,i| <= acceleration_limit`` always (a clip);
+    ``|α̈_P,d| <= A`` and ``|α̈_D,d| <= A_D(αP) <= b A`` always (a clip), i.e. about the same
+    torque ``S_DD(αP) |α̈_D,d|`` at every αP;
     ``|α̇_d,i| <= rate_limit`` always: ``α̇_ref`` is clipped to ±rate_limit and ``α̈_d`` has the
     sign of ``α̇_ref − α̇_d``, so the box ``|α̇_d,i| <= rate_limit`` is invariant;
     the pointing error is *not* bounded a priori: it is an output to be logged (measured
@@ -59,7 +67,8 @@ from ..scalar import scalar_math, value_of
 from ..validation import require_positive_finite
 
 __all__ = ["AngleMapperConfig", "MAPPER_MODES", "pendulum_axis_in_shell", "pointing_law",
-           "PointingLaw", "acceleration_limit_for", "resolved_config", "ACCELERATION_BUDGET"]
+           "PointingLaw", "acceleration_limit_for", "resolved_config", "ACCELERATION_BUDGET",
+           "keyhole_acceleration_gain_for"]
 
 
 #: Modes of the β → α stage: the singularity-robust law (default) and the paper's exact
@@ -89,26 +98,36 @@ class AngleMapperConfig:
         damping_threshold: σ0 [-] in (0, 1): damping acts only where ``|cos αP,d| < σ0``.
         damping: λ0 [-], > 0: the largest damping (at ``cos αP,d = 0``).
         rate_limit: largest |α̇_d| per joint [rad/s], > 0.
-        acceleration_limit: largest |α̈_d| per joint [rad/s²], >= 0; 0 (default) means "from
-            the robot": :func:`acceleration_limit_for` (the torque left after holding the
+        acceleration_limit: A, the largest |α̈_P,d| and |α̈_D,d| at αP = 0 [rad/s²], >= 0; 0
+            (default) means "from the robot": :func:`acceleration_limit_for` (the torque left
+            after holding the
             largest tilt, divided by the effective inertia).
+        keyhole_acceleration_gain: b >= 1, how much larger the αD limit is at the keyhole
+            (module docstring); 0 (default) means "from the robot"
+            (:func:`keyhole_acceleration_gain_for`), 1 a constant limit.
         gimbal_lock_guard: paper mode only: floor on ``|cos αP,d|`` in its rate formulas [-],
             in (0, 1).
 
-    Defaults: K_e = 12 1/s and K_v = 80 1/s put the pointing loop's poles at about −14 and
-    −66 1/s (several times the stage-1 bandwidth of 2 rad/s, below stage 2's 50 rad/s);
-    σ0 = 0.25 (the last 14.5° before the keyhole), λ0 = 0.1; rate limit 12 rad/s (rolling at
-    1 m/s on a 0.1 m shell needs 10); acceleration limit from the robot (about 100 rad/s² for
-    the paper's robot and its 5 N·m limits).
+    Defaults: K_e = 15 1/s and K_v = 200 1/s: the pointing loop's poles, measured with Drake's
+    ``Linearize`` on the full loop (``spherobot analyze``), are real (about −27, −31, −88,
+    −100 1/s; ζ = 1), several times the stage-1 bandwidth of 2 rad/s; larger K_e with
+    K_v/K_e smaller runs into stage 2's 50 rad/s (K_e = 25, K_v = 150: ζ = 0.30; K_e = 40,
+    K_v = 200: unstable). σ0 = 0.08 (the last 4.6° before the keyhole) and λ0 = 0.03: a
+    near miss wider than σ0 is followed exactly (αD slews, within the rate limit of 30 rad/s
+    and the keyhole-scaled acceleration limit), a closer one is passed with αD nearly still
+    and a pointing error of about the miss distance (benchmarks/random_drives.py and the
+    README's keyhole table measure both). The acceleration limit and its keyhole gain come
+    from the robot (:func:`resolved_config`).
     """
 
     mode: str = "robust"
     error_gain: float = 15.0
     rate_gain: float = 200.0
-    damping_threshold: float = 0.25
-    damping: float = 0.1
-    rate_limit: float = 12.0
+    damping_threshold: float = 0.08
+    damping: float = 0.03
+    rate_limit: float = 30.0
     acceleration_limit: float = 0.0
+    keyhole_acceleration_gain: float = 0.0
     gimbal_lock_guard: float = _PAPER_GUARD
 
     def validate(self) -> "AngleMapperConfig":
@@ -120,6 +139,11 @@ class AngleMapperConfig:
             require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
         require_positive_finite("AngleMapperConfig.acceleration_limit",
                                 self.acceleration_limit, allow_zero=True)
+        gain = require_positive_finite("AngleMapperConfig.keyhole_acceleration_gain",
+                                       self.keyhole_acceleration_gain, allow_zero=True)
+        if 0.0 < gain < 1.0:
+            raise ValueError(f"AngleMapperConfig.keyhole_acceleration_gain = {gain!r} is "
+                             "invalid; allowed: 0 (from the robot) or >= 1")
         for name in ("damping_threshold", "gimbal_lock_guard"):
             value = require_positive_finite(f"AngleMapperConfig.{name}", getattr(self, name))
             if value >= 1.0:
@@ -165,7 +189,26 @@ def resolved_config(config: AngleMapperConfig, params: RobotParams,
     config = dataclasses.replace(config).validate()
     if config.acceleration_limit == 0.0:
         config.acceleration_limit = acceleration_limit_for(params, torque_limits, max_tilt)
+    if config.keyhole_acceleration_gain == 0.0:
+        config.keyhole_acceleration_gain = keyhole_acceleration_gain_for(params)
     return config
+
+
+def _spar_axis_inertia(model: RobotModel, alpha_P: float) -> float:
+    """``S_DD`` [kg·m²] of the exact PFL at rest with the pendulum hanging at ``α_P``."""
+    half = 0.5 * alpha_P
+    state = np.zeros(STATE_SIZE)
+    state[StateIndex.QUATERNION] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # Ry(−αP)
+    state[StateIndex.ALPHA_P] = alpha_P
+    bias = pfl_torque(model, state, np.zeros(2))
+    return float(pfl_torque(model, state, np.array([1.0, 0.0]))[0] - bias[0])
+
+
+def keyhole_acceleration_gain_for(params: RobotParams) -> float:
+    """``b = S_DD(0) / S_DD(π/2)``: the effective inertia about the spar axis with the pendulum
+    across it over that with the pendulum along it (module docstring; paper robot 10.7)."""
+    model = RobotModel(params)
+    return max(1.0, _spar_axis_inertia(model, 0.0) / _spar_axis_inertia(model, 0.5 * math.pi))
 
 
 @dataclasses.dataclass
@@ -231,9 +274,15 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     limit = config.rate_limit
     rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)
     kv, a_limit = config.rate_gain, config.acceleration_limit
+    if a_limit <= 0.0 or config.keyhole_acceleration_gain < 1.0:
+        raise ValueError("pointing_law needs a config with its automatic limits resolved "
+                         "(pointing.resolved_config)")
+    inverse_gain = 1.0 / config.keyhole_acceleration_gain
+    cos_squared = sigma * sigma
+    a_limit_D = a_limit / (inverse_gain + (1.0 - inverse_gain) * cos_squared)
     rate_now_D, rate_now_P = alpha_rate_desired
-    accel = (_clip(kv * (rate_D - rate_now_D), a_limit), _clip(kv * (rate_P - rate_now_P),
-                                                               a_limit))
+    accel = (_clip(kv * (rate_D - rate_now_D), a_limit_D),
+             _clip(kv * (rate_P - rate_now_P), a_limit))
     cross = math.sqrt(value_of((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
                              + (m0 * n1 - m1 * n0) ** 2))
     error = math.atan2(cross, value_of(m0 * n0 + m1 * n1 + m2 * n2))
