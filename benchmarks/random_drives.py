@@ -7,9 +7,10 @@ Each drive is ``drives.random_drive_trajectory(seed, duration)`` (a spline throu
 point every 10 s, speed <= 0.3 m/s) tracked by the default controller (trajectory mode,
 eq. 19) on the paper's robot with its 5 N·m limits. A row gives the keyhole passes
 (``metrics.keyhole_passes``), the position error RMS and max over the whole drive, the peak
-torque demanded, the time at a torque limit and the mapper's largest pointing error; the last
-line says whether every drive met the targets (no tumble, RMS <= 1 cm, max <= 5 cm, time at a
-torque limit <= 0.5 %). Exit status 1 if one did not.
+torque demanded, the time at a torque limit, the mapper's largest pointing error and "ok"
+(finished, no tumble: ``metrics.tumbled``); the last line says whether every drive met the
+targets (no tumble, RMS <= 1 cm, max <= 5 cm, time at a torque limit <= 0.5 %). Exit status
+1 if one did not.
 """
 
 from __future__ import annotations
@@ -47,14 +48,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     print(f"{args.seeds} drives of {args.duration:g} s, mapper {args.mapper}")
     print(f"{'seed':>4} {'passes':>6} {'rms_cm':>7} {'max_cm':>7} {'peak_tau/lim':>12} "
-          f"{'at_limit_%':>10} {'max_pointing_rad':>16} {'done':>5} {'met':>4} {'wall_s':>7}")
+          f"{'at_limit_%':>10} {'max_pointing_rad':>16} {'ok':>5} {'met':>4} {'wall_s':>7}")
     all_met = True
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         m, wall = run_drive(seed, args.duration, args.mapper)
         all_met &= m.passed
         print(f"{seed:>4} {m.passes.count:>6} {100 * m.rms_error:>7.3f} {100 * m.max_error:>7.3f} "
               f"{m.peak_torque_ratio:>12.3f} {100 * m.time_at_torque_limit:>10.3f} "
-              f"{m.max_pointing_error:>16.3f} {str(m.completed):>5} "
+              f"{m.max_pointing_error:>16.3f} {str(m.completed and not m.tumbled):>5} "
               f"{'yes' if m.passed else 'NO':>4} {wall:>7.1f}", flush=True)
     print(f"all drives met the targets: {'yes' if all_met else 'NO'}")
     return 0 if all_met else 1

@@ -265,7 +265,7 @@ class KeyholeMetrics:
     keyhole passes), SI units.
 
     Fields:
-        completed: the run finished; passes: its keyhole passes.
+        completed: the run finished; tumbled: :func:`tumbled`; passes: its keyhole passes.
         speed_max_error: max |v − v_cmd| [m/s] from ``settle_time`` on, outside
             ``± exclusion`` s around each pass; speed_tolerance: its target (0.01).
         cross_track_max_error: max distance [m] from the commanded line through the start,
@@ -275,6 +275,7 @@ class KeyholeMetrics:
     """
 
     completed: bool
+    tumbled: bool
     passes: KeyholePasses
     speed_max_error: float
     speed_tolerance: float
@@ -287,8 +288,8 @@ class KeyholeMetrics:
 
     @property
     def passed(self) -> bool:
-        """Every target met (no tumble: the speed and cross-track bounds hold)."""
-        return (self.completed and self.speed_max_error <= self.speed_tolerance
+        """Every target met (finished, no tumble, speed, cross-track and torque bounds)."""
+        return (self.completed and not self.tumbled and self.speed_max_error <= self.speed_tolerance
                 and self.cross_track_max_error <= self.cross_track_tolerance
                 and self.peak_torque_ratio <= self.peak_torque_ratio_limit
                 and self.time_at_torque_limit <= self.time_at_torque_limit_tolerance)
@@ -319,7 +320,8 @@ def keyhole_metrics(result: SimulationResult, commanded: tuple[float, float] = (
     offset = result.position - result.position[0]
     cross = np.abs(offset[:, 0] * direction[1] - offset[:, 1] * direction[0])
     peak, at_limit = _torque_use(result, torque_limits)
-    return KeyholeMetrics(completed=result.completed, passes=passes, speed_max_error=speed,
+    return KeyholeMetrics(completed=result.completed, tumbled=tumbled(result), passes=passes,
+                          speed_max_error=speed,
                           speed_tolerance=0.01,
                           cross_track_max_error=float(np.max(cross)) if cross.size else math.nan,
                           cross_track_tolerance=0.02, peak_torque_ratio=peak,
@@ -332,7 +334,7 @@ class TrackingMetrics:
     """Position tracking of a long drive (SI units).
 
     Fields:
-        completed: the run finished; passes: its keyhole passes.
+        completed: the run finished; tumbled: :func:`tumbled`; passes: its keyhole passes.
         rms_error, max_error: RMS and max of |p − p_ref| [m] over the run; their targets
             rms_tolerance (0.01) and max_tolerance (0.05).
         peak_torque_ratio: largest |τ demanded| / limit [-].
@@ -343,6 +345,7 @@ class TrackingMetrics:
     """
 
     completed: bool
+    tumbled: bool
     passes: KeyholePasses
     rms_error: float
     max_error: float
@@ -355,8 +358,8 @@ class TrackingMetrics:
 
     @property
     def passed(self) -> bool:
-        """Finished, RMS, max and time at the torque limits within their targets."""
-        return (self.completed and self.rms_error <= self.rms_tolerance
+        """Finished, no tumble, RMS, max and time at the torque limits within targets."""
+        return (self.completed and not self.tumbled and self.rms_error <= self.rms_tolerance
                 and self.max_error <= self.max_tolerance
                 and self.time_at_torque_limit <= self.time_at_torque_limit_tolerance)
 
@@ -369,7 +372,8 @@ def tracking_metrics(result: SimulationResult, *, torque_limits=(5.0, 5.0),
     peak, at_limit = _torque_use(result, torque_limits)
     pointing = result.pointing_error
     return TrackingMetrics(
-        completed=result.completed, passes=keyhole_passes(result, margin=margin),
+        completed=result.completed, tumbled=tumbled(result),
+        passes=keyhole_passes(result, margin=margin),
         rms_error=float(np.sqrt(np.mean(error ** 2))) if error.size else math.nan,
         max_error=float(np.max(error)) if error.size else math.nan, rms_tolerance=0.01,
         max_tolerance=0.05, peak_torque_ratio=peak, time_at_torque_limit=at_limit,
