@@ -33,8 +33,10 @@ def run_drive(seed: int, duration: float, mapper: str = "robust"):
     controller.angle_mapper = dataclasses.replace(controller.angle_mapper, mode=mapper)
     trajectory = random_drive_trajectory(seed, duration)
     start = time.perf_counter()
+    # 10 Hz logs (the statistics need no more; the monitor counts keyhole passes every step).
     result = simulate(Scenario(name=f"drive {seed}", reference="trajectory",
-                               duration=duration), trajectory=trajectory, controller=controller)
+                               duration=duration), trajectory=trajectory, controller=controller,
+                      log_period=0.1)
     wall = time.perf_counter() - start
     return tracking_metrics(result, torque_limits=stage2_torque_limits(RobotParams(), controller)), wall
 

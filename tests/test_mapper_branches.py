@@ -29,8 +29,9 @@ from spherobot_drake.control.angle_mapper import (
     actuator_angles_for_axis,
     pendulum_axis_desired,
 )
-from spherobot_drake.control.pointing import AngleMapperConfig, pointing_law
+from spherobot_drake.control.pointing import AngleMapperConfig, pointing_law, resolved_config
 from spherobot_drake.control.tilt import tilt_vector
+from spherobot_drake.params import RobotParams
 from spherobot_drake.rotations import quaternion_from_rotation, rot_x, rot_y, rot_z, skew
 
 RNG = np.random.default_rng(1919)
@@ -135,7 +136,8 @@ def test_paper_near_lock_alpha_P_rate_is_exact():
 
 # --- robust mode: the pointing law -----------------------------------------------------
 
-CONFIG = AngleMapperConfig().validate()
+#: The default config with the paper robot's automatic limits (5 N·m, max tilt 0.5 rad).
+CONFIG = resolved_config(AngleMapperConfig(), RobotParams(), (5.0, 5.0), 0.5)
 #: Limits out of the way, to see the unclipped law.
 UNCLIPPED = dataclasses.replace(CONFIG, rate_limit=1e9, acceleration_limit=1e12)
 
@@ -176,9 +178,10 @@ def test_robust_law_is_the_exact_inverse_away_from_the_keyhole(cos_alpha_P):
         np.testing.assert_allclose(law.alpha_rate_reference, expected, rtol=1e-10, atol=1e-12)
 
 
-@pytest.mark.parametrize("cos_alpha_P", [0.2, 0.13, 0.05, 1e-3, 1e-6, 0.0])
-def test_robust_law_damped_rate_near_the_keyhole_and_its_bound(cos_alpha_P):
+@pytest.mark.parametrize("fraction", [0.8, 0.52, 0.2, 4e-3, 4e-6, 0.0])
+def test_robust_law_damped_rate_near_the_keyhole_and_its_bound(fraction):
     lam0, sigma0 = UNCLIPPED.damping, UNCLIPPED.damping_threshold
+    cos_alpha_P = fraction * sigma0
     for _ in range(20):
         R_IS, omega, z_d, alpha_d = random_law_inputs(RNG, cos_alpha_P)
         law = pointing_law(R_IS.tolist(), omega.tolist(), z_d.tolist(), alpha_d, [0.0, 0.0],
@@ -212,8 +215,9 @@ def test_robust_law_damping_switches_on_continuously_at_the_threshold(sign):
 
 
 def test_robust_law_limits_and_sign_rule_at_random_states():
-    """|α̇_ref| <= rate_limit, |α̈_d| <= acceleration_limit, and α̈_d has the sign of
-    α̇_ref − α̇_d (so |α̇_d| <= rate_limit is invariant); each limit is reached."""
+    """|α̇_ref| <= rate_limit, |α̈_P,d| <= A, |α̈_D,d| <= A_D(αP) = A / (1/b + (1 − 1/b)
+    cos² αP), and α̈_d has the sign of α̇_ref − α̇_d (so |α̇_d| <= rate_limit is invariant);
+    each limit is reached."""
     hit_rate = hit_accel = 0
     for _ in range(400):
         cos_alpha_P = 10 ** RNG.uniform(-8, 0)
@@ -223,11 +227,15 @@ def test_robust_law_limits_and_sign_rule_at_random_states():
         law = pointing_law(R_IS.tolist(), omega.tolist(), z_d.tolist(), alpha_d,
                            rate_d.tolist(), CONFIG)
         reference, accel = np.array(law.alpha_rate_reference), np.array(law.alpha_acceleration)
+        inverse_gain = 1.0 / CONFIG.keyhole_acceleration_gain
+        limits = np.array([CONFIG.acceleration_limit / (
+            inverse_gain + (1.0 - inverse_gain) * math.cos(alpha_d[1]) ** 2),
+            CONFIG.acceleration_limit])
         assert np.all(np.abs(reference) <= CONFIG.rate_limit)
-        assert np.all(np.abs(accel) <= CONFIG.acceleration_limit)
+        assert np.all(np.abs(accel) <= limits * (1 + 1e-12))
         assert np.all(np.sign(accel) == np.sign(reference - rate_d))
         hit_rate += np.any(np.abs(reference) == CONFIG.rate_limit)
-        hit_accel += np.any(np.abs(accel) == CONFIG.acceleration_limit)
+        hit_accel += np.any(np.abs(accel) >= limits * (1 - 1e-12))
     assert hit_rate > 20 and hit_accel > 20
 
 
@@ -266,7 +274,8 @@ def test_robust_mapper_initialises_from_the_plant_with_clipped_rates():
     context = simulator.get_mutable_context()
     mapper.GetInputPort("tilt_vector").FixValue(context, tilt_vector(0.1, 0.2))
     mapper.GetInputPort("state").FixValue(
-        context, _plant_state(np.eye(3), [0.0, 0.0, 0.0], [7.5, -0.4], [20.0, -3.0]))
+        context, _plant_state(np.eye(3), [0.0, 0.0, 0.0], [7.5, -0.4],
+                              [CONFIG.rate_limit + 8.0, -3.0]))
     simulator.Initialize()
     np.testing.assert_array_equal(context.get_continuous_state_vector().CopyToVector(),
                                   [7.5, -0.4, CONFIG.rate_limit, -3.0])
@@ -297,8 +306,12 @@ def test_robust_rate_box_is_invariant_along_a_run():
     box, α̇P,d runs along its edge, and neither leaves it."""
     state = _plant_state(random_rotation(np.random.default_rng(8)), [9.0, -14.0, 6.0],
                          [0.2, 1.2])
-    limit = CONFIG.rate_limit
-    _, rates = _mapper_run(CONFIG, [0.2, 1.2], [-limit, limit], state, 0.3, 1e-6)
+    # The limits it was written for (a rate box this spin leaves).
+    config = dataclasses.replace(CONFIG, rate_limit=12.0, acceleration_limit=150.0,
+                                 keyhole_acceleration_gain=1.0, damping_threshold=0.25,
+                                 damping=0.1)
+    limit = config.rate_limit
+    _, rates = _mapper_run(config, [0.2, 1.2], [-limit, limit], state, 0.3, 1e-6)
     values = rates.data()[:, 1:]   # (the first sample is the initialisation's)
     assert np.max(np.abs(values)) <= limit * (1 + 1e-9)
     assert values[0, 0] == -limit and values[0, -1] > 0.0   # α̇D,d crossed the box
