@@ -38,7 +38,8 @@ def run_drive(seed: int, duration: float, mapper: str = "robust"):
                                duration=duration), trajectory=trajectory, controller=controller,
                       log_period=0.1)
     wall = time.perf_counter() - start
-    return tracking_metrics(result, torque_limits=stage2_torque_limits(RobotParams(), controller)), wall
+    limits = stage2_torque_limits(RobotParams(), controller)
+    return tracking_metrics(result, torque_limits=limits), wall
 
 
 def main(argv=None) -> int:
