@@ -10,7 +10,7 @@ Prints four tables, each row from a simulation or a Drake linearisation:
 2. near misses: the same command with a small sideways part ``v_y`` (the pendulum axis then
    passes beside the spar axis), 20 s each, at 0.15 and 0.3 m/s;
 3. robots and paths: the paper robot, a small one (r = 0.1 m, 1.05 kg) and a heavy one
-   (r = 0.3 m, 8 kg), torque limits scaled like the paper robot's (5 N·m = 2.12 m_P g d), on a
+   (r = 0.3 m, 8 kg), motor limits scaled like the paper robot's (5 N·m = 2.12 m_P g d), on a
    0.5 m circle (0.1 Hz), a 1.5 m waypoint square and the gimbal-lock command, 60 s each;
 4. damping of every closed-loop mode faster than 5 rad/s (``analysis.report.damping_rows``).
 
@@ -37,21 +37,20 @@ ROBOTS = {
     "small": RobotParams(radius=0.1, shell_mass=0.4, shell_inertia=(0.0027,) * 3,
                          spar_mass=0.15, spar_inertia=(0.0002, 0.0004, 0.0004),
                          pendulum_mass=0.5, pendulum_offset=0.06,
-                         pendulum_inertia=(0.0001,) * 3),
+                         pendulum_inertia=(0.0001,) * 3, spar_torque_limit=0.62,
+                         pendulum_torque_limit=0.62),
     "heavy": RobotParams(radius=0.3, shell_mass=3.0, shell_inertia=(0.18,) * 3, spar_mass=1.0,
                          spar_inertia=(0.01, 0.02, 0.02), pendulum_mass=4.0,
-                         pendulum_offset=0.18, pendulum_inertia=(0.005,) * 3),
+                         pendulum_offset=0.18, pendulum_inertia=(0.005,) * 3,
+                         spar_torque_limit=15.0, pendulum_torque_limit=15.0),
 }
 
 
 def controller_for(params: RobotParams, mode: str) -> ControllerConfig:
-    """Default gains, the mapper ``mode``, torque limits scaled like the paper robot's."""
-    paper = RobotParams()
-    ratio = 5.0 / (paper.pendulum_mass * paper.gravity * paper.pendulum_offset)
-    limit = round(ratio * params.pendulum_mass * params.gravity * params.pendulum_offset, 2)
+    """Default gains, the mapper ``mode`` and the robot's motor limits."""
     controller = ControllerConfig()
     controller.pfl = dataclasses.replace(controller.pfl,
-                                         torque_limits=TorqueLimits(limit, limit))
+                                         torque_limits=TorqueLimits(*params.torque_limits))
     controller.angle_mapper = dataclasses.replace(controller.angle_mapper, mode=mode)
     return controller
 

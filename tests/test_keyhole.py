@@ -23,20 +23,20 @@ from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario, na
 
 SMALL = RobotParams(radius=0.1, shell_mass=0.4, shell_inertia=(0.0027,) * 3, spar_mass=0.15,
                     spar_inertia=(0.0002, 0.0004, 0.0004), pendulum_mass=0.5,
-                    pendulum_offset=0.06, pendulum_inertia=(0.0001,) * 3)
+                    pendulum_offset=0.06, pendulum_inertia=(0.0001,) * 3,
+                    spar_torque_limit=0.62, pendulum_torque_limit=0.62)
 HEAVY = RobotParams(radius=0.3, shell_mass=3.0, shell_inertia=(0.18,) * 3, spar_mass=1.0,
                     spar_inertia=(0.01, 0.02, 0.02), pendulum_mass=4.0, pendulum_offset=0.18,
-                    pendulum_inertia=(0.005,) * 3)
+                    pendulum_inertia=(0.005,) * 3,
+                    spar_torque_limit=15.0, pendulum_torque_limit=15.0)
 
 
 def _controller_for(params: RobotParams, mode: str = "robust") -> ControllerConfig:
-    """Default gains; torque limits scaled like the paper robot's (5 N·m = 2.12 m_P g d)."""
-    paper = RobotParams()
-    ratio = 5.0 / (paper.pendulum_mass * paper.gravity * paper.pendulum_offset)
-    limit = ratio * params.pendulum_mass * params.gravity * params.pendulum_offset
+    """Default gains and the robot's motor limits (the family's are scaled like the paper
+    robot's: 5 N·m = 2.12 m_P g d)."""
     controller = ControllerConfig()
     controller.pfl = dataclasses.replace(controller.pfl,
-                                         torque_limits=TorqueLimits(limit, limit))
+                                         torque_limits=TorqueLimits(*params.torque_limits))
     controller.angle_mapper = dataclasses.replace(controller.angle_mapper, mode=mode)
     return controller
 
