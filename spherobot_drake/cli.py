@@ -436,8 +436,10 @@ def _demo_summary(table: str, configs: dict[str, Any], scale: float,
     lines = ["# spherobot demo: the paper's two scenarios, measured", "",
              "Default robot parameters and controller gains; "
              + ", ".join(f"{name} {c.scenario.duration:g} s" for name, c in configs.items())
-             + f"; integrator {simulator.integration_scheme}, accuracy {simulator.accuracy:g}, "
-             f"max step {simulator.max_step_size:g} s.", ""]
+             + "; " + (f"integrator {simulator.integration_scheme}, accuracy "
+                       f"{simulator.accuracy:g}, max step {simulator.max_step_size:g} s."
+                       if simulator is not None else
+                       "integrator chosen from the robot's time scales."), ""]
     if scale != 1.0:
         lines += [f"**Durations scaled by {scale:g}:** windows the runs do not reach give NaN "
                   "and an unmet target.", ""]

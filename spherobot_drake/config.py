@@ -15,8 +15,8 @@ import typing
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from .closed_loop import default_simulator_config
 from .control.gains import require_positive_finite, second_order_gains
+from .integrator_choice import explicit_config
 from .monitor import MonitorConfig
 from .params import RobotParams, params_yaml_schema
 from .plants import PlantConfig
@@ -40,7 +40,8 @@ class RunConfig:
         controller: gains of both stages; ``controller.task_space.mode = ''`` picks the mode
             that matches ``scenario.reference``.
         scenario: reference, initial state and duration [s] (default: the paper's circle).
-        simulator: Drake's integrator settings (scheme, accuracy, max step [s]).
+        simulator: Drake's integrator settings (scheme, accuracy, max step [s]); omitted
+            (None): chosen from the robot's time scales (``integrator_choice``).
         log_period: logging period [s], >= 0 (0 = every integrator step).
         monitor: when a run stops early (non-finite state, normalisation drift, wall-clock
             limit, gimbal lock).
@@ -53,7 +54,7 @@ class RunConfig:
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
     scenario: Scenario = dataclasses.field(default_factory=lambda: named_scenario("circle"))
-    simulator: SimulatorConfig = dataclasses.field(default_factory=default_simulator_config)
+    simulator: SimulatorConfig | None = None
     log_period: float = 0.02
     monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
     sensor: SensorConfig | None = None
@@ -98,7 +99,24 @@ def load_run_config(*, text: str | None = None,
     source = "config" if filename is None else str(filename)
     config = load_typed(RunConfig, text=text, filename=filename, source=source,
                         allow_empty=True)
+    if config.simulator is not None:
+        # A partial `simulator:` section fills in from the project's explicit default, not
+        # from Drake's SimulatorConfig() (max step 0.1 s, accuracy 1e-4).
+        config.simulator = _onto_explicit_default(config.simulator, text, filename)
     return validate_run_config(config, source)
+
+
+def _onto_explicit_default(loaded: SimulatorConfig, text: str | None,
+                           filename: str | pathlib.Path | None) -> SimulatorConfig:
+    """``explicit_config()`` with the keys the YAML's ``simulator:`` section gives."""
+    from pydrake.common.yaml import yaml_load
+
+    document = yaml_load(data=text if text is not None
+                         else pathlib.Path(filename).read_text(encoding="utf-8"))
+    merged = explicit_config()
+    for key in (document or {}).get("simulator") or {}:
+        setattr(merged, key, getattr(loaded, key))
+    return merged
 
 
 def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
@@ -123,7 +141,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
                                                         controller.servo.natural_frequency)),
         ("", lambda: require_positive_finite("controller.model_scale",
                                                        controller.model_scale)),
-        ("", lambda: _check_simulator(config.simulator)),
+        ("", lambda: config.simulator is None or _check_simulator(config.simulator)),
         ("", lambda: require_positive_finite("log_period", config.log_period,
                                                        allow_zero=True)),
     ]

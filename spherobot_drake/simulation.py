@@ -2,7 +2,8 @@
 ``SimulationResult`` (the diagram itself is built by ``closed_loop.py``).
 
 ``simulate`` builds the loop for a scenario, runs it with Drake's ``Simulator`` (integrator
-from ``default_simulator_config`` or the caller's ``SimulatorConfig``) under the run monitor,
+chosen from the robot's time scales, ``integrator_choice.py``, or the caller's
+``SimulatorConfig``) under the run monitor,
 and collects the loggers. A run that stops early (the monitor, or a non-finite signal anywhere
 in the loop: ``validation.NonFiniteSignalError``) keeps its logs up to the stop, with
 ``completed = False`` and the reason in ``message``.
@@ -11,6 +12,7 @@ in the loop: ``validation.NonFiniteSignalError``) keeps its logs up to the stop,
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -31,22 +33,30 @@ from .control.actuator_loop import TorqueLimits
 from .control.state_predictor import StatePredictor
 from .dynamics import RobotModel
 from .feasibility import Verdict, check_scenario
+from .integrator_choice import (
+    IntegratorChoice,
+    choose_integrator,
+    explicit_config,
+    given_integrator,
+)
 from .monitor import MonitorConfig, RunMonitor
 from .outcome import Outcome, OutcomeConfig, classify_outcome
 from .paper_model import gamma_from_state
 from .params import RobotParams
-from .plants import PlantConfig, make_plant
+from .plants import PlantConfig, make_plant, plant_config
 from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
 from .validation import NonFiniteSignalError
 
 __all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturation_report",
-           "resolve_scenario", "collect_logs"]
+           "resolve_scenario", "collect_logs", "integrator_for_run"]
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """Integrator used by :func:`simulate`: error-controlled RK3, accuracy 1e-2, max step
-    0.02 s.
+    """The explicit integrator :func:`simulate` uses for a robot that is not stiff:
+    error-controlled RK3, accuracy 1e-2, max step 0.02 s
+    (``integrator_choice.explicit_config``; a stiff robot gets ``radau3``, see
+    :mod:`~spherobot_drake.integrator_choice`).
 
     Chosen by ``benchmarks/integrator_accuracy.py`` (README, "Performance"): against an RK5
     run at accuracy 1e-8 the 60 s circle's path stays within 1e-5 m (its tracking error is
@@ -55,8 +65,7 @@ def default_simulator_config() -> SimulatorConfig:
     the torque and tilt limits are less accurate (millimetres); pass a tighter
     ``SimulatorConfig`` to ``simulate`` for studies that need it.
     """
-    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
-                           accuracy=1e-2, use_error_control=True)
+    return explicit_config()
 
 
 @dataclasses.dataclass
@@ -191,7 +200,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             robot (:meth:`ControllerConfig.for_robot`, with the sensor's latency if any);
             without, the defaults (or the latency rule when a sensor is given).
         trajectory: a Drake ``Trajectory`` of the 2-D position, for reference = trajectory.
-        simulator_config: Drake integrator settings (:func:`default_simulator_config`).
+        simulator_config: Drake integrator settings; None: chosen from the robot's time
+            scales (:mod:`~spherobot_drake.integrator_choice`: RK3 as in
+            :func:`default_simulator_config`, or ``radau3`` for a stiff robot). The choice is
+            in ``result.statistics`` (``"integrator"``, ``"integrator_reason"``, ...).
         log_period: logging period [s].
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
@@ -255,14 +267,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         state_predictor=predictor,
         plant=make_plant(params, plant, TorqueLimits(*params.torque_limits)))
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(simulator_config or default_simulator_config(), simulator)
+    choice = (given_integrator(simulator_config) if simulator_config is not None
+              else integrator_for_run(params, scenario, trajectory, controller, plant))
+    ApplySimulatorConfig(choice.config, simulator)
     simulator.set_target_realtime_rate(realtime_rate)
-    context = simulator.get_mutable_context()
-    plant = diagram.GetSubsystemByName("plant")
-    if scenario.initial.gamma:
-        gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
-        plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
-                                   scenario.initial.gamma, gamma_dot)
+    plant = _set_initial_state(diagram, simulator.get_mutable_context(), scenario)
     run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
     simulator.set_monitor(run_monitor)
     completed, message = True, ""
@@ -277,6 +286,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             raise
         completed, message = False, str(error)
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message)
+    result.statistics.update(choice.statistics())
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
     result.keyhole_pass_times = list(run_monitor.keyhole.times)
     result.saturation = saturation_report(result, controller, params)
@@ -290,6 +300,42 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if result.outcome.status == "tracking lost":
         result.completed, result.message = False, f"tracking lost {result.outcome.reason}"
     return result
+
+
+def _set_initial_state(diagram: Diagram, context, scenario: Scenario) -> System:
+    """Put the scenario's initial state (if any) into the plant of ``diagram``; return the
+    plant."""
+    plant = diagram.GetSubsystemByName("plant")
+    if scenario.initial.gamma:
+        gamma_dot = scenario.initial.gamma_dot or [0.0] * 7
+        plant.set_state_from_gamma(plant.GetMyMutableContextFromRoot(context),
+                                   scenario.initial.gamma, gamma_dot)
+    return plant
+
+
+def integrator_for_run(params: RobotParams, scenario: Scenario,
+                       trajectory: Trajectory | None, controller: ControllerConfig,
+                       plant: str | PlantConfig | None = None) -> IntegratorChoice:
+    """:func:`~spherobot_drake.integrator_choice.choose_integrator` for a run's loop (built
+    without loggers and sensors) at its initial state, after the initialisation events.
+    ``controller`` must have its task-space mode set (``closed_loop.controller_with_mode``).
+    The contact plant steps itself (discrete, ``time_step``): its loop keeps the explicit
+    default."""
+    config = plant_config(plant)
+    if config.kind == "contact":
+        return IntegratorChoice(explicit_config(), math.nan, math.nan,
+                                "explicit RK3 for the controllers: the contact plant is "
+                                f"discrete (time step {config.contact.time_step:g} s)")
+    diagram = closed_loop.build_closed_loop(
+        params, reference=make_reference(scenario, trajectory), controller=controller,
+        with_loggers=False,
+        plant=make_plant(params, config, TorqueLimits(*params.torque_limits)))
+    simulator = Simulator(diagram)
+    plant_system = _set_initial_state(diagram, simulator.get_mutable_context(), scenario)
+    simulator.Initialize()
+    context = simulator.get_context()
+    plant_state = plant_system.GetMyContextFromRoot(context).get_continuous_state_vector()
+    return choose_integrator(diagram, context, params, plant_state.CopyToVector())
 
 
 def saturation_report(result: SimulationResult, controller: ControllerConfig,

@@ -1,0 +1,172 @@
+"""The integrator chosen per robot from its time scales (issue 17, integrator_choice.py)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+
+from spherobot_drake.closed_loop import (
+    build_closed_loop,
+    controller_with_mode,
+    make_reference,
+    task_space_mode_for,
+)
+from spherobot_drake.config import load_run_config
+from spherobot_drake.dynamics import RobotModel, StateIndex, mass_matrix_and_forces
+from spherobot_drake.integrator_choice import (
+    RK3_STABILITY_LIMIT,
+    STIFF_RATE,
+    friction_rate,
+    integrator_for_rate,
+)
+from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import ControllerConfig, Scenario, named_scenario
+from spherobot_drake.simulation import default_simulator_config, integrator_for_run, simulate
+
+PAPER = RobotParams()
+
+
+def scaled_robot(radius: float) -> RobotParams:
+    """The paper's robot scaled geometrically to ``radius``: masses ~ L³, inertias ~ L⁵,
+    the default joint friction kept."""
+    s = radius / PAPER.radius
+    return PAPER.replace(
+        radius=radius, pendulum_offset=PAPER.pendulum_offset * s,
+        shell_mass=PAPER.shell_mass * s**3, spar_mass=PAPER.spar_mass * s**3,
+        pendulum_mass=PAPER.pendulum_mass * s**3,
+        shell_inertia=tuple(v * s**5 for v in PAPER.shell_inertia),
+        spar_inertia=tuple(v * s**5 for v in PAPER.spar_inertia),
+        pendulum_inertia=tuple(v * s**5 for v in PAPER.pendulum_inertia))
+
+
+#: An 8 cm robot with tiny joint inertias and the default friction.
+TINY = PAPER.replace(radius=0.08, pendulum_offset=0.04, shell_mass=0.1, spar_mass=0.03,
+                     pendulum_mass=0.15, shell_inertia=(4e-4,) * 3,
+                     spar_inertia=(1e-7, 2e-6, 2e-6), pendulum_inertia=(1e-7,) * 3)
+
+
+def servo() -> ControllerConfig:
+    controller = ControllerConfig()
+    controller.stage2 = "servo"
+    return controller
+
+
+def mode_for(scenario: Scenario) -> str:
+    return task_space_mode_for(scenario.reference)
+
+
+def choice_for(params, controller=None, scenario="circle"):
+    scenario = named_scenario(scenario) if isinstance(scenario, str) else scenario
+    return integrator_for_run(params, scenario, None,
+                              controller_with_mode(controller, mode_for(scenario)))
+
+
+def test_rule_threshold():
+    assert integrator_for_rate(STIFF_RATE)[0].integration_scheme == "runge_kutta3"
+    assert integrator_for_rate(STIFF_RATE * 1.01)[0].integration_scheme == "radau3"
+    assert integrator_for_rate(math.nan)[0].integration_scheme == "runge_kutta3"
+    explicit = integrator_for_rate(10.0)[0]
+    default = default_simulator_config()
+    assert (explicit.integration_scheme, explicit.accuracy, explicit.max_step_size) == (
+        default.integration_scheme, default.accuracy, default.max_step_size)
+
+
+@pytest.mark.parametrize("params", [PAPER, scaled_robot(0.08), scaled_robot(0.35), TINY],
+                         ids=["paper", "8cm-scaled", "35cm-scaled", "8cm-tiny-inertia"])
+def test_pfl_robots_are_explicit(params):
+    """Exact PFL cancels the friction, so the loop's fastest modes are the designed ones
+    (PFL, angle mapper): well within RK3's reach for every robot."""
+    choice = choice_for(params)
+    assert choice.config.integration_scheme == "runge_kutta3"
+    assert 50.0 <= choice.closed_loop_rate <= STIFF_RATE
+    assert "explicit RK3" in choice.reason
+
+
+def test_stiff_robot_gets_radau3_and_the_rate_is_real():
+    """A servo (PD) stage 2 on tiny joint inertias: its gain over the inertia is a mode of
+    thousands of 1/s. RK3's steps on that loop are set by exactly that rate."""
+    choice = choice_for(TINY, servo())
+    assert choice.config.integration_scheme == "radau3"
+    assert choice.closed_loop_rate > 2.0 * STIFF_RATE
+    # RK3 with error control, 0.2 s: its typical step is the stability bound 2.51/|λ|.
+    scenario = named_scenario("circle")
+    diagram = build_closed_loop(TINY, reference=make_reference(scenario),
+                                controller=controller_with_mode(servo(), "trajectory"),
+                                with_loggers=False)
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(default_simulator_config(), simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.2)
+    steps = simulator.get_integrator().get_num_steps_taken()
+    mean_step = 0.2 / steps
+    assert mean_step == pytest.approx(RK3_STABILITY_LIMIT / choice.closed_loop_rate, rel=0.25)
+
+
+@pytest.mark.slow
+def test_stiff_robot_radau3_run_matches_tight_reference():
+    """The radau3 run of the stiff robot follows a tight explicit reference (RK3, accuracy
+    1e-5) to 0.5 mm over 1 s, with far fewer derivative evaluations."""
+    result = simulate("circle", duration=1.0, params=TINY, controller=servo())
+    assert result.completed and result.statistics["integrator"] == "radau3"
+    reference = simulate("circle", duration=1.0, params=TINY, controller=servo(),
+                         simulator_config=SimulatorConfig(integration_scheme="runge_kutta3",
+                                                          max_step_size=0.001,
+                                                          accuracy=1e-5))
+    gap = np.max(np.linalg.norm(result.position - reference.position, axis=1))
+    assert gap < 5e-4
+    assert (result.statistics["derivative_evaluations"]
+            < reference.statistics["derivative_evaluations"] / 3)
+
+
+def test_friction_rate_is_b_over_effective_inertia():
+    """``S⁻¹ B`` against the Schur complement of the mass matrix from the dynamics core; the
+    rate scales with b and inversely with the inertias."""
+    state = np.zeros(13)
+    state[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
+    state[StateIndex.ALPHA] = [0.3, -0.4]
+    M, _ = mass_matrix_and_forces(RobotModel(PAPER), state)
+    S = M[3:, 3:] - M[3:, :3] @ np.linalg.solve(M[:3, :3], M[:3, 3:])
+    B = np.diag([PAPER.spar_viscous, PAPER.pendulum_viscous])
+    expected = np.max(np.abs(np.linalg.eigvals(np.linalg.solve(S, B))))
+    assert friction_rate(PAPER, state) == pytest.approx(expected, rel=1e-12)
+    doubled = PAPER.replace(spar_viscous=0.02, pendulum_viscous=0.02)
+    assert friction_rate(doubled, state) == pytest.approx(2.0 * expected, rel=1e-12)
+    assert friction_rate(PAPER.scaled(0.5), state) == pytest.approx(2.0 * expected, rel=1e-12)
+    coulomb = PAPER.replace(spar_viscous=0.0, pendulum_viscous=0.0, spar_coulomb=1e-4,
+                            pendulum_coulomb=1e-4)
+    # tanh(α̇/ε) has slope 1/ε at rest: c/ε = 1e-4/0.01 = the viscous 0.01.
+    assert friction_rate(coulomb, state) == pytest.approx(expected, rel=1e-12)
+
+
+def test_statistics_name_the_integrator():
+    result = simulate("direction", duration=0.5)
+    stats = result.statistics
+    assert stats["integrator"] == "runge_kutta3"
+    assert stats["accuracy"] == 1e-2 and stats["max_step_size"] == 0.02
+    assert stats["closed_loop_rate"] > 0.0 and stats["friction_rate"] > 0.0
+    assert stats["integrator_reason"].startswith("explicit RK3")
+    given = simulate("direction", duration=0.5, simulator_config=SimulatorConfig(
+        integration_scheme="runge_kutta5", max_step_size=0.01, accuracy=1e-4))
+    assert given.statistics["integrator"] == "runge_kutta5"
+    assert given.statistics["integrator_reason"] == "given by the caller"
+    assert math.isnan(given.statistics["closed_loop_rate"])
+
+
+def test_discrete_loop_is_not_linearised():
+    """A waypoint reference holds discrete state: Drake linearises only purely continuous
+    systems, so the friction rate alone decides, and the reason says so."""
+    scenario = Scenario(name="wp", reference="waypoints", waypoints=[[0.3, 0.0]], duration=0.3)
+    choice = choice_for(PAPER, scenario=scenario)
+    assert math.isnan(choice.closed_loop_rate)
+    assert "discrete state" in choice.reason
+    assert choice.config.integration_scheme == "runge_kutta3"
+
+
+def test_run_config_simulator_is_chosen_unless_given():
+    assert load_run_config(text="").simulator is None
+    partial = load_run_config(text="simulator: {integration_scheme: runge_kutta5}").simulator
+    default = default_simulator_config()
+    assert partial.integration_scheme == "runge_kutta5"
+    assert (partial.accuracy, partial.max_step_size) == (default.accuracy,
+                                                         default.max_step_size)
