@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from spherobot_drake import cli
-from spherobot_drake.closed_loop import default_simulator_config
 from spherobot_drake.config import dump_run_config, load_run_config
 from spherobot_drake.diagram_export import graphviz_text
 from spherobot_drake.plotting import FIGURES
@@ -112,7 +111,7 @@ def test_print_config_round_trips(tmp_path):
     config = load_run_config(filename=tmp_path / "default.yaml")
     assert printed.stdout.endswith(dump_run_config(config))
     assert config.scenario.name == "circle"
-    assert config.simulator.accuracy == default_simulator_config().accuracy == 1e-2
+    assert config.simulator is None  # chosen from the robot's time scales
     again = spherobot("simulate", "direction", "--duration", 3, "--config", "default.yaml",
                       "--print-config", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
