@@ -13,7 +13,7 @@ and the analysis all read their names from here (in the spirit of Drake's
   ``closed_loop.build_closed_loop`` and the arrays of ``SimulationResult``).
 
 One spelling of units throughout: ``m``, ``m/s``, ``m/s^2``, ``rad``, ``rad/s``,
-``rad/s^2``, ``N*m``, ``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV
+``rad/s^2``, ``N*m``, ``N``, ``s``; ``""`` for a dimensionless entry (shown as ``[-]`` in the CSV
 header). Frames: positions, velocities, accelerations and the tilt vector in the inertial
 frame I; ``omega_*`` is the shell's angular velocity expressed in I (README, "Conventions").
 """
@@ -26,7 +26,8 @@ import functools
 __all__ = ["Entry", "Signal", "TIME", "STATE", "GAMMA", "GAMMA_DOT", "REFERENCE", "TILT",
            "TILT_VECTOR", "ACCELERATION_DESIRED", "ALPHA_DESIRED", "ALPHA_RATE_DESIRED",
            "ALPHA_ACCELERATION_DESIRED", "POINTING_ERROR", "ANGLE_MAPPER_STATE", "ACTUATION",
-           "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "LOGGED", "SIGNALS", "signal"]
+           "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "SLIP_VELOCITY", "NORMAL_FORCE", "LOGGED",
+           "SIGNALS", "signal"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,22 +59,22 @@ class Signal:
     description: str
     source: tuple[str, str] | None = None
 
-    @functools.cached_property
+    @property
     def size(self) -> int:
         """Number of entries."""
         return len(self.entries)
 
-    @functools.cached_property
+    @property
     def names(self) -> tuple[str, ...]:
         """The entries' names without units (``"x"``, ``"qw"``, ...)."""
         return tuple(entry.name for entry in self.entries)
 
-    @functools.cached_property
+    @functools.cached_property  # read by the blocks' finiteness checks at every evaluation
     def labels(self) -> tuple[str, ...]:
         """``"name [unit]"`` per entry (bare name when dimensionless)."""
         return tuple(entry.label for entry in self.entries)
 
-    @functools.cached_property
+    @property
     def column_labels(self) -> tuple[str, ...]:
         """``"name [unit]"`` per entry, ``[-]`` when dimensionless (CSV headers)."""
         return tuple(entry.column_label for entry in self.entries)
@@ -197,16 +198,30 @@ TASK_SPACE_STATE = Signal(
     _entries(("xi_x", "m"), ("xi_y", "m"), ("z_vx", "m/s"), ("z_vy", "m/s")),
     "velocity-mode integral of the velocity error and the derivative filter's state")
 
+#: The contact plant's slip: in-plane velocity of the shell's material point at the contact.
+SLIP_VELOCITY = Signal(
+    "slip_velocity", _entries(("slip_x", "m/s"), ("slip_y", "m/s")),
+    "contact plant: velocity of the shell's material point at the contact point, in the "
+    "ground plane (zero when rolling without slip)", source=("plant", "slip_velocity"))
+
+#: The contact plant's normal force on the shell.
+NORMAL_FORCE = Signal("normal_force", _entries(("f_normal", "N"),),
+                      "contact plant: the ground's normal force on the shell",
+                      source=("plant", "normal_force"))
+
 #: Every signal, by name.
 SIGNALS: dict[str, Signal] = {s.name: s for s in (
     TIME, STATE, GAMMA, GAMMA_DOT, REFERENCE, TILT, TILT_VECTOR, ACCELERATION_DESIRED,
     ALPHA_DESIRED, ALPHA_RATE_DESIRED, ALPHA_ACCELERATION_DESIRED, POINTING_ERROR,
-    ANGLE_MAPPER_STATE, ACTUATION, ACTUATION_DEMANDED, TASK_SPACE_STATE)}
+    ANGLE_MAPPER_STATE, ACTUATION, ACTUATION_DEMANDED, TASK_SPACE_STATE, SLIP_VELOCITY,
+    NORMAL_FORCE)}
 
-#: The logged signals, in logging order: name -> (subsystem, output port).
+#: The logged signals, in logging order: name -> (subsystem, output port). A signal whose
+#: port a block lacks is not logged (slip and normal force exist on the contact plant only).
 LOGGED: dict[str, tuple[str, str]] = {
     s.name: s.source for s in (STATE, REFERENCE, TILT, ACCELERATION_DESIRED, ALPHA_DESIRED,
-                               POINTING_ERROR, ACTUATION, ACTUATION_DEMANDED)}
+                               POINTING_ERROR, ACTUATION, ACTUATION_DEMANDED, SLIP_VELOCITY,
+                               NORMAL_FORCE)}
 
 
 def signal(name: str) -> Signal:
