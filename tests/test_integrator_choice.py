@@ -21,6 +21,7 @@ from spherobot_drake.integrator_choice import (
     integrator_for_rate,
 )
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
 from spherobot_drake.scenarios import ControllerConfig, Scenario, named_scenario
 from spherobot_drake.simulation import default_simulator_config, integrator_for_run, simulate
 
@@ -72,8 +73,9 @@ def test_rule_threshold():
         default.integration_scheme, default.accuracy, default.max_step_size)
 
 
-@pytest.mark.parametrize("params", [PAPER, scaled_robot(0.08), scaled_robot(0.35), TINY],
-                         ids=["paper", "8cm-scaled", "35cm-scaled", "8cm-tiny-inertia"])
+@pytest.mark.parametrize("params", [*(RobotParams.preset(name) for name in PRESET_NAMES),
+                                    scaled_robot(0.08), scaled_robot(0.35), TINY],
+                         ids=[*PRESET_NAMES, "8cm-scaled", "35cm-scaled", "8cm-tiny-inertia"])
 def test_pfl_robots_are_explicit(params):
     """Exact PFL cancels the friction, so the loop's fastest modes are the designed ones
     (PFL, angle mapper): well within RK3's reach for every robot."""
