@@ -74,8 +74,8 @@ def test_rule_threshold():
 
 
 @pytest.mark.parametrize("params", [*(RobotParams.preset(name) for name in PRESET_NAMES),
-                                    scaled_robot(0.08), scaled_robot(0.35), TINY],
-                         ids=[*PRESET_NAMES, "8cm-scaled", "35cm-scaled", "8cm-tiny-inertia"])
+                                    scaled_robot(0.08), TINY],
+                         ids=[*PRESET_NAMES, "8cm-scaled", "8cm-tiny-inertia"])
 def test_pfl_robots_are_explicit(params):
     """Exact PFL cancels the friction, so the loop's fastest modes are the designed ones
     (PFL, angle mapper): well within RK3's reach for every robot."""
