@@ -38,7 +38,8 @@ def test_an_infeasible_circle_is_flagged_runs_and_ends_tracking_lost(tmp_path):
     assert completed.returncode == 1
     assert "warning: circle is infeasible for this robot" in completed.stderr
     assert "status: tracking lost (at t = " in completed.stdout
-    assert "torque saturation (tau_D at 0.1 N*m)" in completed.stdout
+    # The derived gains keep the tilt where the weak motors can hold it: the tilt saturates.
+    assert "causes: tilt saturation (beta1 at 0.0212" in completed.stdout
     summary = (tmp_path / "o" / "circle_summary.md").read_text()
     assert "status: tracking lost" in summary and "infeasible" in summary
     with np.load(tmp_path / "o" / "circle.npz") as data:
