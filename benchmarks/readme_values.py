@@ -62,9 +62,71 @@ def gimbal_lock_peak_torque() -> str:
     return f"{peak[0]:.1f} N·m (τD) and {peak[1]:.1f} N·m (τP) within {AFTER_LOCK:g} s"
 
 
+@functools.cache
+def _circle(duration: float, guarded: bool, pfl_frequency: float | None = None):
+    from spherobot_drake import ControllerConfig, PflConfig, TaskSpaceConfig, simulate
+    controller = ControllerConfig()   # with the paper's mapper: the guard's case
+    controller.angle_mapper = dataclasses.replace(controller.angle_mapper, mode="paper")
+    if guarded:
+        controller.task_space = TaskSpaceConfig(mode="", gimbal_guard_gain=0.5)
+    if pfl_frequency is not None:
+        controller.pfl = PflConfig(natural_frequency=pfl_frequency)
+    return simulate("circle", duration=duration, controller=controller)
+
+
+def _rms_after_20s(result) -> float:
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)[result.t >= 20.0]
+    return float(np.sqrt(np.mean(error ** 2)))
+
+
+def gimbal_guard_on_the_circle() -> str:
+    """The guard's cost on the 40 s circle with the paper's mapper: RMS error for t >= 20 s
+    and max |α_P|, guarded against unguarded."""
+    guarded, plain = _circle(40.0, True), _circle(40.0, False)
+    return (f"{1e3 * _rms_after_20s(guarded):.2f} mm RMS against "
+            f"{1e3 * _rms_after_20s(plain):.2f} mm unguarded (t in [20, 40] s), max |α_P| "
+            f"{np.max(np.abs(guarded.alpha[:, 1])):.2f} rad against "
+            f"{np.max(np.abs(plain.alpha[:, 1])):.2f} rad")
+
+
+def alpha_p_drift_on_the_circle() -> str:
+    """max |α_P| in the first period (20 s) and over the 60 s circle (paper's mapper)."""
+    run = _circle(60.0, False)
+    first = np.max(np.abs(run.alpha[run.t <= 20.0, 1]))
+    return f"{first:.2f} rad in the first period to {np.max(np.abs(run.alpha[:, 1])):.2f} rad"
+
+
+def softer_loop_on_the_circle() -> str:
+    """The 60 s circle with PFL ωn2 = 30 rad/s and the paper's mapper, unguarded and
+    guarded."""
+    plain, guarded = _circle(60.0, False, 30.0), _circle(60.0, True, 30.0)
+    if plain.gimbal_lock_time is not None:
+        unguarded = f"the unguarded run reaches gimbal lock at t = {plain.gimbal_lock_time:.1f} s"
+    else:
+        unguarded = (f"the unguarded run stays clear of gimbal lock (max |α_P| "
+                     f"{np.max(np.abs(plain.alpha[:, 1])):.2f} rad, "
+                     f"{1e3 * _rms_after_20s(plain):.1f} mm RMS)")
+    return (f"{unguarded}, the guarded one below {np.max(np.abs(guarded.alpha[:, 1])):.2f} rad "
+            f"({1e3 * _rms_after_20s(guarded):.1f} mm RMS)")
+
+
+def sensor_noise_rms() -> str:
+    """RMS error (t >= 20 s) of the 40 s circle with ``test_robustness.NOISY``'s sensor."""
+    from spherobot_drake import simulate
+    from spherobot_drake.sensors import SensorConfig
+    noisy = SensorConfig(position_noise=0.002, orientation_noise=0.005, shell_rate_noise=0.01,
+                         actuator_angle_noise=0.002, actuator_rate_noise=0.01,
+                         sample_period=0.005, delay=0.005, seed=3)
+    return f"{1e3 * _rms_after_20s(simulate('circle', duration=40.0, sensor=noisy)):.1f} mm"
+
+
 VALUES = {
     "gimbal_lock_detection": gimbal_lock_detection,
     "gimbal_lock_peak_torque": gimbal_lock_peak_torque,
+    "gimbal_guard_on_the_circle": gimbal_guard_on_the_circle,
+    "alpha_p_drift_on_the_circle": alpha_p_drift_on_the_circle,
+    "softer_loop_on_the_circle": softer_loop_on_the_circle,
+    "sensor_noise_rms": sensor_noise_rms,
 }
 
 
