@@ -9,6 +9,7 @@ position error RMS and max over t in [20, 60] s (``metrics.circle_metrics``), th
 
 * ``predictor``: what ``simulate(..., sensor=...)`` does by default when the sensor has a delay
   (state predictor + the rule with θ = T/2);
+* ``no sensor (true state)``: the reference row, default gains (T and delay print as 0);
 * ``rule only``: the rule with θ = delay + T/2 and no predictor (``predict_state=False``);
 * ``predictor, model 1.2`` / ``0.8``: the predictor and PFL with every mass and inertia of
   their model 20 % off (paper robot only);
@@ -55,15 +56,20 @@ NOISE = {"position_noise": 0.002, "orientation_noise": 0.005, "shell_rate_noise"
 
 LATENCIES = [(0.005, 0.005), (0.01, 0.01), (0.02, 0.02), (0.01, 0.03)]  # (T, delay) [s]
 QUICK_LATENCIES = [(0.01, 0.01), (0.02, 0.02)]
+#: The reference row of each robot: no sensor, the controllers read the true state.
+BASELINE = "no sensor (true state)"
 
 
 def run_row(robot: str, period: float, delay: float, way: str, duration: float) -> str:
     """One simulation; the printed row."""
     params = ROBOTS[robot]
-    noise = NOISE if way.endswith("noisy") else {}
-    sensor = SensorConfig(sample_period=period, delay=delay, **noise)
-    predicted = not way.startswith("rule only")
-    controller = ControllerConfig.for_latency(period, delay, predicted=predicted)
+    if way == BASELINE:
+        sensor, predicted, controller = None, None, ControllerConfig()
+    else:
+        noise = NOISE if way.endswith("noisy") else {}
+        sensor = SensorConfig(sample_period=period, delay=delay, **noise)
+        predicted = not way.startswith("rule only")
+        controller = ControllerConfig.for_latency(period, delay, predicted=predicted)
     if way.startswith("predictor, model"):
         controller.model_scale = float(way.split()[-1])
     scenario = named_scenario("circle")
@@ -73,6 +79,8 @@ def run_row(robot: str, period: float, delay: float, way: str, duration: float) 
                       predict_state=predicted)
     wall = time.perf_counter() - start
     metrics = circle_metrics(result, window=(20.0, max(20.0, min(60.0, duration))))
+    if way == BASELINE:
+        period = delay = 0.0
     return (f"| {robot} | {1000 * period:g} | {1000 * delay:g} | {way} "
             f"| {controller.pfl.natural_frequency:.1f} "
             f"| {controller.task_space.natural_frequency:.2f} "
@@ -97,6 +105,8 @@ def main() -> None:
           "| RMS [mm] | max [mm] | max abs α_P [rad] | tumble | wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for robot in robots:
+        if not args.quick:
+            print(run_row(robot, 0.0, 0.0, BASELINE, args.duration), flush=True)
         for period, delay in (QUICK_LATENCIES if args.quick else LATENCIES):
             ways = ["predictor"] if args.quick else ["predictor", "rule only"]
             if robot == "paper" and not args.quick:

@@ -188,7 +188,7 @@ def test_predictor_with_a_mismatched_model_is_much_closer_than_the_measurement()
     errors = _errors(simulator, logs)
     assert errors["predicted"]["position"] < 0.05 * errors["measured"]["position"]
     assert errors["predicted"]["alpha"] < 0.2 * errors["measured"]["alpha"]
-    assert errors["predicted"]["alpha_dot"] < 0.35 * errors["measured"]["alpha_dot"]
+    assert errors["predicted"]["alpha_dot"] < 0.3 * errors["measured"]["alpha_dot"]
 
 
 def test_predictor_block_ports_conversion_and_errors():
