@@ -14,6 +14,8 @@ Prints four tables, each row from a simulation or a Drake linearisation:
    0.5 m circle (0.1 Hz), a 1.5 m waypoint square and the gimbal-lock command, 60 s each;
 4. damping of every closed-loop mode faster than 5 rad/s (``analysis.report.damping_rows``).
 
+``--compare`` prints instead why the defaults: the fast modes' damping for other pointing gains
+and the 0.15 m/s near misses with the first version's wider damping band.
 ``--quick`` shortens the runs (a smoke test; the README's numbers come from the full run).
 """
 
@@ -25,7 +27,8 @@ import sys
 
 import numpy as np
 
-from spherobot_drake.analysis.report import damping_rows
+from spherobot_drake.analysis.linearization import linearize_closed_loop
+from spherobot_drake.analysis.report import damping_rows, fast_mode_damping
 from spherobot_drake.closed_loop import simulate
 from spherobot_drake.control.actuator_loop import TorqueLimits
 from spherobot_drake.metrics import keyhole_metrics, keyhole_passes, tumbled
@@ -143,10 +146,48 @@ def damping_table() -> None:
     print()
 
 
+def compare_table() -> None:
+    """Why the defaults: other pointing gains (damping of the fast modes at rest) and the
+    first version's wider damping band on the 0.15 m/s near misses."""
+    print("## other pointing gains: fast modes at rest (target zeta >= 0.6)")
+    print("| K_e [1/s] | K_v [1/s] | min zeta | max \\|s\\| [rad/s] |")
+    print("|---|---|---|---|")
+    for error_gain, rate_gain in ((15.0, 200.0), (12.0, 80.0), (20.0, 120.0), (25.0, 150.0),
+                                  (40.0, 200.0)):
+        controller = ControllerConfig()
+        controller.angle_mapper = dataclasses.replace(
+            controller.angle_mapper, error_gain=error_gain, rate_gain=rate_gain)
+        controller.task_space = dataclasses.replace(controller.task_space, mode="velocity")
+        _, zeta, largest = fast_mode_damping(linearize_closed_loop(RobotParams(), controller))
+        print(f"| {error_gain:g} | {rate_gain:g} | {zeta:.3f} | {largest:.1f} |")
+    print()
+    print("## near misses at 0.15 m/s with the first version's damping band (sigma0 = 0.25, "
+          "lambda0 = 0.1, rate limit 12 rad/s), 20 s")
+    print("| v_y [m/s] | passes | max speed error [mm/s] | max pointing error [rad] | met |")
+    print("|---|---|---|---|---|")
+    controller = ControllerConfig()
+    controller.angle_mapper = dataclasses.replace(
+        controller.angle_mapper, damping_threshold=0.25, damping=0.1, rate_limit=12.0)
+    for v_y in (0.003, 0.007, 0.01, 0.015, 0.02, 0.03):
+        scenario = dataclasses.replace(named_scenario("gimbal_lock"), velocity=[0.15, v_y],
+                                       duration=20.0)
+        result = simulate(scenario, controller=controller)
+        m = keyhole_metrics(result, (0.15, v_y))
+        pointing = float(np.max(result.pointing_error[result.t > 3.0]))
+        print(f"| {v_y:.3f} | {m.passes.count} | {1e3 * m.speed_max_error:.2f} | "
+              f"{pointing:.3f} | {'yes' if m.passed else 'no'} |", flush=True)
+    print()
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument("--compare", action="store_true",
+                        help="only the comparison with other pointing gains and damping")
     args = parser.parse_args(argv)
+    if args.compare:
+        compare_table()
+        return 0
     damping_table()
     gimbal_lock_table(8.0 if args.quick else 60.0)
     near_miss_table(5.0 if args.quick else 20.0)

@@ -236,3 +236,17 @@ def test_keyhole_passes_metric_agrees_with_the_run_monitor():
     assert passes.count == len(result.keyhole_pass_times) == 3
     np.testing.assert_allclose(np.diff(passes.times), np.pi / 0.75, rtol=0.02)
     np.testing.assert_allclose(passes.times, result.keyhole_pass_times, atol=0.02)
+
+
+def test_random_drives_benchmark_prints_a_row_per_drive(capsys):
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "random_drives.py"
+    spec = importlib.util.spec_from_file_location("random_drives", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--seeds", "2", "--duration", "6"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()
+            if line.strip()[:1].isdigit() and "drives" not in line]
+    assert [row[0] for row in rows] == ["0", "1"]
+    assert all(row[-3] == "True" and row[-2] == "yes" for row in rows)
