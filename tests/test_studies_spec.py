@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from spherobot_drake.config import robot_params
-from spherobot_drake.metrics import circle_metrics, direction_metrics
+from spherobot_drake.metrics import circle_metrics, direction_metrics, keyhole_passes
 from spherobot_drake.params import RobotParams
 from spherobot_drake.simulation import simulate
 from spherobot_drake.studies import METRICS, Metric, load_study, seed_for_run, study_runs
@@ -186,6 +186,10 @@ def test_metrics_are_the_library_metrics(short_circle):
     assert math.isnan(values["ripple"])  # not a velocity command
     assert values["simulated_time"] == pytest.approx(4.0)
     assert values["verdict"] == short_circle.verdict.verdict == "feasible"
+    assert values["keyhole_passes"] == 0.0 and values["tumbled"] == 0.0
+    lock = simulate("gimbal_lock", duration=6.0)
+    passes = measure(("keyhole_passes",), lock, (0.0, 6.0), "velocity")["keyhole_passes"]
+    assert passes == keyhole_passes(lock).count == len(lock.keyhole_pass_times) >= 1
     assert values["limiting_factor"] == short_circle.verdict.limiting_factor
     direction = simulate("direction", duration=3.0)
     ripple = measure(("ripple",), direction, (1.0, 3.0), "velocity")["ripple"]

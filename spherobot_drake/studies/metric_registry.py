@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..metrics import circle_metrics, direction_metrics
+from ..metrics import circle_metrics, direction_metrics, keyhole_passes, tumbled
 from ..simulation import SimulationResult
 
 __all__ = ["Metric", "MetricInput", "METRICS", "metric_names", "measure"]
@@ -97,6 +97,10 @@ METRICS: dict[str, Metric] = {
                              lambda m: float(m.result.t[-1]) if len(m.result.t) else math.nan),
     "integrator_steps": Metric("", "integrator steps taken",
                                lambda m: float(m.result.statistics.get("steps", math.nan))),
+    "keyhole_passes": Metric("", "passes of alpha_P through the keyhole +-pi/2 (mod pi)",
+                             lambda m: float(keyhole_passes(m.result).count)),
+    "tumbled": Metric("", "1 if the robot tumbled (stopped early or pendulum above the "
+                      "horizontal), else 0", lambda m: float(tumbled(m.result))),
     "verdict": Metric("", "feasibility check before the run: feasible, marginal, infeasible",
                       lambda m: _verdict(m, "verdict")),
     "limiting_factor": Metric("", "what limits the robot on the scenario (feasibility check)",

@@ -13,6 +13,6 @@ monte_carlo:
   family: random_robots
 metrics: [verdict, limiting_factor, rms_error, max_error, max_abs_alpha_p, time_at_tilt_limit,
           time_at_tau_D_limit,
-          time_at_tau_P_limit, peak_tau_D, peak_tau_P, gimbal_lock_time]
+          time_at_tau_P_limit, peak_tau_D, peak_tau_P, gimbal_lock_time, keyhole_passes]
 window: [20, 60]
 time_limit: 120

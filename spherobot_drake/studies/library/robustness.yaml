@@ -20,6 +20,6 @@ monte_carlo:
     sensor.actuator_rate_noise: {uniform: [0.0, 0.02]}
     sensor.delay: {choice: [0.0, 0.005, 0.01]}
 metrics: [rms_error, max_error, max_abs_alpha_p, time_at_tilt_limit, time_at_tau_D_limit,
-          time_at_tau_P_limit, peak_tau_D, peak_tau_P, gimbal_lock_time]
+          time_at_tau_P_limit, peak_tau_D, peak_tau_P, gimbal_lock_time, keyhole_passes]
 window: [20, 60]
 time_limit: 120
