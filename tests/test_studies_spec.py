@@ -252,8 +252,9 @@ def test_results_table_is_in_index_order_and_summary_gives_quantiles_and_failure
     study.metrics = ("rms_error", "verdict")
     for row, verdict in zip(rows, ("feasible", "infeasible", "feasible", "")):
         row["metrics"]["verdict"] = verdict
-    assert "verdict (all runs): (none) 1, feasible 2, infeasible 1." in summary_markdown(
-        study, rows)
+    summary = summary_markdown(study, rows)
+    assert "verdict (all runs): (none) 1, feasible 2, infeasible 1." in summary
+    assert "| verdict |" not in summary
 
 
 def test_progress_bar_draws_done_total_and_failures():

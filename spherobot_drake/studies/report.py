@@ -75,6 +75,8 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     lines += [f"## Metrics over the {len(ok)} finished (ok) runs", "",
               f"| metric | {header} |", "|---|" + "---|" * len(QUANTILES)]
     for name in study.metrics:
+        if any(isinstance(row["metrics"].get(name), str) for row in rows):
+            continue  # a text metric: counted below
         values = _numbers(ok, name)
         cells = (" | ".join(f"{v:.4g}" for v in np.quantile(values, QUANTILES))
                  if values.size else " | ".join("—" for _ in QUANTILES))
