@@ -15,7 +15,9 @@ Prints:
   loop (diagram, simulator, initialisation);
 * the integrator and accuracy used (``simulation.default_simulator_config()``) and Drake's
   simulator statistics (steps, derivative evaluations, step sizes);
-* the framework floor: the same diagram with blocks that compute nothing.
+* the framework floor: the same diagram with blocks that compute nothing;
+* the contact plant's real-time factor on the circle (1 and 2 ms steps), by wall clock and by
+  this process's CPU time (the machine is shared), and the plant alone per step.
 
 Wall-clock numbers depend on the load of the machine: compare runs made back to back.
 """
@@ -42,11 +44,13 @@ from spherobot_drake.closed_loop import (
     make_reference,
     task_space_mode_for,
 )
+from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
+from spherobot_drake.plants import PlantConfig
 from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
@@ -174,6 +178,40 @@ def plant_runs(repeats: int) -> tuple[list[float], dict]:
         stats = {"steps": integrator.get_num_steps_taken(),
                  "derivative_evaluations": integrator.get_num_derivative_evaluations()}
     return walls, stats
+
+
+# --- the contact plant (issue 14) ---------------------------------------------------------
+CONTACT_DURATION = 20.0
+
+
+def contact_circle_runs(repeats: int, time_step: float = 1e-3) -> tuple[list[float],
+                                                                         list[float]]:
+    """Wall and CPU seconds of the circle on the contact plant (point contact, SAP)."""
+    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=time_step))
+    walls, cpus = [], []
+    for _ in range(repeats):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - start_cpu)
+        if not result.completed:
+            raise RuntimeError(f"contact circle run did not complete: {result.message}")
+    return walls, cpus
+
+
+def contact_plant_alone_us(repeats: int) -> list[float]:
+    """µs per 1 ms step of the contact plant alone under a fixed torque (CPU time)."""
+    values = []
+    for _ in range(repeats):
+        plant = ContactRobotPlant()
+        simulator = Simulator(plant)
+        plant.GetInputPort("actuation").FixValue(simulator.get_mutable_context(),
+                                                 np.array(PLANT_TORQUE))
+        simulator.Initialize()
+        start = time.process_time()
+        simulator.AdvanceTo(2.0)
+        values.append((time.process_time() - start) / 2000 * 1e6)
+    return values
 
 
 # --- framework floor ----------------------------------------------------------------------
@@ -387,6 +425,16 @@ def main(argv=None) -> int:
     print(f"statistics: {stats}; "
           f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
           "derivative evaluation")
+
+    print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
+          f"contact, SAP, {runs} runs")
+    for step in (1e-3, 2e-3):
+        walls, cpus = contact_circle_runs(runs, step)
+        print(f"time step {1e3 * step:g} ms: wall [s] {spread(walls)}")
+        print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
+        print(f"  real-time factor, CPU time of this process [x]: "
+              f"{spread([CONTACT_DURATION / c for c in cpus])}")
+    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(contact_plant_alone_us(runs))}")
 
     print("\n# re-evaluation after publishes (one-state toy system, 10 s)")
     for period in (None, 0.1):

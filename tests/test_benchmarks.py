@@ -35,6 +35,14 @@ def test_run_helpers_measure_every_block_and_the_framework_floor():
     assert logged["outputs"] == logged["derivatives"] + logged["publishes"] > 0
 
 
+def test_run_measures_the_contact_plant(monkeypatch):
+    run = _load("run")
+    monkeypatch.setattr(run, "CONTACT_DURATION", 0.2)
+    walls, cpus = run.contact_circle_runs(1)
+    assert len(walls) == len(cpus) == 1 and walls[0] > 0.0 and cpus[0] > 0.0
+    assert run.contact_plant_alone_us(1)[0] > 0.0
+
+
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
     study = _load("integrator_accuracy")
     scenario = "direction"
