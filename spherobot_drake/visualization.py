@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 from pydrake.geometry import Meshcat
-from pydrake.systems.framework import DiagramBuilder, System
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, System
 
 from .closed_loop import make_reference
 from .config import RunConfig, robot_params
@@ -39,14 +40,17 @@ from .meshcat_view import (
     start_meshcat,
     write_html,
 )
+from .plants import plant_config
 from .scenarios import Scenario
 from .screenshot import find_chromium, main, screenshot_html
 from .simulation import SimulationResult, resolve_scenario, simulate
+from .terrain import Terrain
 
 __all__ = ["BodyPoses", "body_poses", "RobotGeometry", "RobotVisualizer",
            "MeshcatRobotVisualizer", "MeshcatUnavailableError", "start_meshcat",
            "add_meshcat_view", "animate", "write_html", "require_fps", "find_chromium",
-           "screenshot_html", "main", "ROOT_PATH", "SIMULATE_OPTIONS"]
+           "screenshot_html", "main", "ROOT_PATH", "SIMULATE_OPTIONS", "tilt_scene",
+           "SlopeFrame", "GROUND_FRAME_PATHS"]
 
 
 def _sample_reference(reference: System, duration: float, samples: int = 400) -> np.ndarray | None:
@@ -64,7 +68,8 @@ def _sample_reference(reference: System, duration: float, samples: int = 400) ->
 
 
 #: The keyword arguments of ``simulate`` that :func:`animate`'s ``config`` may give.
-SIMULATE_OPTIONS = ("params", "controller", "simulator_config", "trajectory", "monitor")
+SIMULATE_OPTIONS = ("params", "controller", "simulator_config", "trajectory", "monitor",
+                    "plant")
 
 
 def _simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, Any]:
@@ -78,7 +83,8 @@ def _simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str,
                              f"{', '.join(SIMULATE_OPTIONS)}")
         return {name: value for name, value in config.items() if value is not None}
     options = {"params": robot_params(config), "controller": config.controller,
-               "simulator_config": config.simulator, "monitor": config.monitor}
+               "simulator_config": config.simulator, "monitor": config.monitor,
+               "plant": config.plant}
     return {name: value for name, value in options.items() if value is not None}
 
 
@@ -94,9 +100,14 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
         visualizer.draw_reference(path)
 
     def add_view(builder: DiagramBuilder, plant: System) -> None:
+        # Either plant: the robot's geometry follows the plant's state output.
         add_meshcat_view(builder, plant.GetOutputPort("state"), visualizer.meshcat,
                          options.get("params"), publish_period=1.0 / fps,
                          prefix=visualizer.prefix)
+        terrain = plant_config(options.get("plant")).terrain
+        if not terrain.is_flat:
+            builder.AddNamedSystem("slope_frame", SlopeFrame(visualizer.meshcat, terrain,
+                                                             1.0 / fps))
 
     return simulate(resolved, log_period=log_period, add_systems=add_view,
                     realtime_rate=realtime_rate, **options)
@@ -122,8 +133,9 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
             function returns unless ``meshcat`` is given.
         config: extra ``simulate`` options: None, a mapping of ``simulate``'s keyword
             arguments (:data:`SIMULATE_OPTIONS`: ``params``, ``controller``,
-            ``simulator_config``, ``trajectory``, ``monitor``), or a :class:`RunConfig` (its
-            robot, controller, simulator and monitor; its ``scenario`` is ignored, pass a
+            ``simulator_config``, ``trajectory``, ``monitor``, ``plant``), or a
+            :class:`RunConfig` (its robot, controller, simulator, monitor and plant;
+            its ``scenario`` is ignored, pass a
             Scenario as ``scenario``, and so is ``log_period``: the log runs at ``fps``).
         fps: frames per second of the recording and of the live view [1/s].
         on_url: called with the live view's URL (live only).
@@ -151,6 +163,7 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     if meshcat is None:
         meshcat = start_meshcat()
     visualizer = RobotVisualizer(meshcat, options.get("params"))
+    tilt_scene(meshcat, plant_config(options.get("plant")).terrain)
     visualizer.draw_ground()
     visualizer.frame_camera((0.0, 0.0), distance=camera_distance or 2.0)
     if live:
@@ -165,6 +178,32 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     _frame_run(visualizer, result, camera_distance)
     visualizer.record(result, fps=fps, autoplay=autoplay)
     return write_html(meshcat, html) if html is not None else None
+
+
+#: Meshcat paths drawn in the ground frame G (terrain.py): tilted together on a slope.
+GROUND_FRAME_PATHS = (ROOT_PATH, "/ground", "/reference")
+
+
+def tilt_scene(meshcat: Meshcat, terrain: Terrain) -> None:
+    """Draw the robot, the ground and the reference path on the terrain's slope: their Meshcat
+    parents get the pose ``R_WG`` (identity on flat ground), as the states are in G."""
+    pose = RigidTransform(RotationMatrix(terrain.ground_rotation()), [0.0, 0.0, 0.0])
+    for path in GROUND_FRAME_PATHS:
+        meshcat.SetTransform(path, pose)
+
+
+class SlopeFrame(LeafSystem):
+    """Keeps :func:`tilt_scene`'s poses during a live run (``MeshcatVisualizer`` deletes its
+    subtree, and with it the pose, when the simulation initialises)."""
+
+    def __init__(self, meshcat: Meshcat, terrain: Terrain, period: float) -> None:
+        super().__init__()
+        self.meshcat, self.terrain = meshcat, terrain
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+
+    def _publish(self, context) -> EventStatus:
+        tilt_scene(self.meshcat, self.terrain)
+        return EventStatus.Succeeded()
 
 
 def _frame_run(visualizer: RobotVisualizer, result: SimulationResult,
