@@ -376,11 +376,29 @@ def block_costs(calls: int, repeats: int) -> dict[str, float]:
     return results
 
 
+def print_contact_rows(runs: int) -> None:
+    """The contact plant's rows (also alone: ``python benchmarks/run.py --contact``)."""
+    print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
+          f"contact, SAP, {runs} runs")
+    for step in (1e-3, 2e-3):
+        walls, cpus = contact_circle_runs(runs, step)
+        print(f"time step {1e3 * step:g} ms: wall [s] {spread(walls)}")
+        print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
+        print(f"  real-time factor, CPU time of this process [x]: "
+              f"{spread([CONTACT_DURATION / c for c in cpus])}")
+    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(contact_plant_alone_us(runs))}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--contact", action="store_true",
+                        help="only the contact plant's rows")
     args = parser.parse_args(argv)
     runs, calls, repeats = (2, 200, 3) if args.quick else (5, 500, 5)
+    if args.contact:
+        print_contact_rows(3 if not args.quick else 1)
+        return 0
 
     config = default_simulator_config()
     print(f"spherobot_drake {spherobot_drake.__version__}, Python {sys.version.split()[0]}, "
@@ -426,15 +444,7 @@ def main(argv=None) -> int:
           f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
           "derivative evaluation")
 
-    print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
-          f"contact, SAP, {runs} runs")
-    for step in (1e-3, 2e-3):
-        walls, cpus = contact_circle_runs(runs, step)
-        print(f"time step {1e3 * step:g} ms: wall [s] {spread(walls)}")
-        print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
-        print(f"  real-time factor, CPU time of this process [x]: "
-              f"{spread([CONTACT_DURATION / c for c in cpus])}")
-    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(contact_plant_alone_us(runs))}")
+    print_contact_rows(runs)
 
     print("\n# re-evaluation after publishes (one-state toy system, 10 s)")
     for period in (None, 0.1):

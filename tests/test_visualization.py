@@ -245,7 +245,8 @@ def test_run_config_objects_give_simulate_options():
     simulator = SimulatorConfig()
     config = RunConfig(robot=RobotParamsYaml(radius=0.25), simulator=simulator, log_period=0.5)
     options = _simulate_options(config)
-    assert set(options) == {"params", "controller", "simulator_config", "monitor"}
+    assert set(options) == {"params", "controller", "simulator_config", "monitor", "plant"}
+    assert options["plant"] is config.plant
     assert options["params"] == RobotParams(radius=0.25)
     assert options["simulator_config"] is simulator
     assert options["controller"] is config.controller and options["monitor"] is config.monitor
