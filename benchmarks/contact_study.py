@@ -186,8 +186,8 @@ def main(argv=None) -> int:
     print(f"slip max {row['slip_max']:.3f} m/s, time with slip > 1 cm/s {slipping:.1f} s; "
           f"tracking RMS {row['contact_rms'] * 1e3:.1f} mm, max "
           f"{row['contact_max'] * 1e3:.1f} mm; path gap to no-slip max "
-          f"{row['path_gap_max'] * 1e3:.1f} mm; outcome: "
-          f"{getattr(contact, 'status', 'completed' if contact.completed else 'stopped')}")
+          f"{row['path_gap_max'] * 1e3:.1f} mm")
+    print(f"status: {contact.status} ({contact.outcome.reason})")
 
     slope = math.radians(5.0)
     terrain = Terrain(slope=slope, downhill_direction=DOWNHILL_MINUS_Y)

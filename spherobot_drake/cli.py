@@ -514,7 +514,7 @@ def _cmd_export_model(args: argparse.Namespace) -> int:
     from .model_file import write_robot_sdf
     config = _run_config(args, need_scenario=False)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    write_robot_sdf(str(args.out), robot_params(config), config.controller.pfl.torque_limits)
+    write_robot_sdf(str(args.out), robot_params(config))  # effort limits: the robot's motors
     print(f"wrote {args.out} (SDFormat; load with pydrake.multibody.parsing.Parser)")
     return 0
 
@@ -625,8 +625,9 @@ def build_parser() -> argparse.ArgumentParser:
         "the torque limits as effort limits, collision sphere, visuals) as SDFormat for "
         "Drake's Parser.")
     export.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
-                        help="run config whose robot and torque limits to export "
+                        help="run config whose robot (with its motors' torque limits) to export "
                         "(default: the defaults)")
+    export.add_argument("--robot", **robot)
     export.add_argument("--out", type=pathlib.Path, metavar="FILE.sdf", required=True,
                         help="output file")
     export.set_defaults(handler=_cmd_export_model)

@@ -48,6 +48,16 @@ def test_low_friction_slip_is_measured():
     assert row["slip_max"] > 0.05
     assert row["path_gap_max"] > 0.05  # it no longer follows the no-slip plant
     assert contact.slip_speed.max() == pytest.approx(row["slip_max"])
+    # The run's status says so: tracking lost, slip among the causes.
+    assert contact.status == "tracking lost"
+    assert "slip (faster than" in contact.outcome.reason
+    # At friction 1 the same run is ok and names no slip.
+    assert row_ok_status() == ("ok", "")
+
+
+def row_ok_status():
+    result = study.simulate("circle", duration=5.0, plant="contact")
+    return result.status, result.outcome.reason
 
 
 @pytest.mark.slow

@@ -14,7 +14,7 @@ import pytest
 from pydrake.geometry import Role, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import RevoluteJoint
 from pydrake.systems.framework import DiagramBuilder
 
@@ -108,9 +108,8 @@ def test_bad_contact_properties_name_the_field(field, value):
 
 def test_export_model_command_writes_a_loadable_file(tmp_path):
     config = tmp_path / "run.yaml"
-    config.write_text("robot: {radius: 0.3, pendulum_offset: 0.2}\n"
-                      "controller: {pfl: {torque_limits: {spar: 2.5, pendulum: 4.0}}}\n",
-                      encoding="utf-8")
+    config.write_text("robot: {radius: 0.3, pendulum_offset: 0.2, spar_torque_limit: 2.5, "
+                      "pendulum_torque_limit: 4.0}\n", encoding="utf-8")
     out = tmp_path / "models" / "robot.sdf"
     assert main(["export-model", "--config", str(config), "--out", str(out)]) == 0
     builder = DiagramBuilder()
@@ -125,3 +124,17 @@ def test_export_model_command_writes_a_loadable_file(tmp_path):
     com = plant.CalcCenterOfMassPositionInWorld(context, [model])
     total = 1.5 + 0.5 + 2.0
     np.testing.assert_allclose(com, [0.0, 0.0, -2.0 * 0.2 / total], atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["paper", "roboball2"])
+def test_export_model_of_a_preset_robot(tmp_path, name):
+    out = tmp_path / f"{name}.sdf"
+    assert main(["export-model", "--robot", name, "--out", str(out)]) == 0
+    params = RobotParams.preset(name)
+    plant = MultibodyPlant(0.0)
+    (model,) = Parser(plant).AddModels(str(out))
+    plant.Finalize()
+    assert [plant.get_joint_actuator(i).effort_limit()
+            for i in plant.GetJointActuatorIndices(model)] == list(params.torque_limits)
+    assert plant.CalcTotalMass(plant.CreateDefaultContext()) == pytest.approx(
+        params.total_mass, rel=1e-15)
