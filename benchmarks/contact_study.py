@@ -67,7 +67,9 @@ def compare_plants(scenario: str | Scenario, terrain: Terrain, duration: float,
             "slip_max": float(contact.slip_speed.max()),
             "contact_rms": float(np.sqrt(np.mean(error ** 2))),
             "contact_max": float(error.max()),
-            "completed": no_slip.completed and contact.completed}
+            # Reached the end (a lagging run may still be classed "tracking lost").
+            "completed": all(r.t[-1] >= duration - 1e-9 for r in runs.values()),
+            "status": (no_slip.status, contact.status)}
 
 
 def setpoint_scenario(duration: float) -> Scenario:
@@ -123,8 +125,8 @@ def climbs(params: RobotParams, slope: float, *, speed: float = 0.1, duration: f
     controller.task_space = dataclasses.replace(controller.task_space, max_tilt=max_tilt)
     result = simulate(scenario, params=params, controller=controller,
                       plant=_plant(plant, terrain))
-    if not result.completed:
-        return False
+    if result.status in ("diverged", "stopped") or result.t[-1] < duration - 1e-9:
+        return False  # (a climb that rolls back first counts as "tracking lost": fine here)
     # Moving uphill at the end, at half the command or more (it may have rolled back first).
     return bool(result.velocity[-1, 1] > 0.5 * speed)
 
