@@ -5,7 +5,9 @@ Run from the repository root::
     python benchmarks/contact_study.py           # all rows, a few minutes
     python benchmarks/contact_study.py --quick   # shorter runs
 
-Prints one row per check (the README's "Contact plant and terrain" numbers come from here):
+Prints one row per check (the README's "Contact plant and terrain" numbers come from here).
+Every run uses the default ``ControllerConfig`` (the paper's gains, max tilt 0.5 rad), not the
+gains derived from the robot:
 
 * the paper's circle at friction 1 on both plants: the circle targets on the contact plant,
   the largest distance between the two plants' paths, the largest slip speed;
@@ -57,7 +59,7 @@ def compare_plants(scenario: str | Scenario, terrain: Terrain, duration: float,
     for kind in ("no_slip", "contact"):
         start = time.perf_counter()
         runs[kind] = simulate(scenario, duration=duration, params=params,
-                              plant=_plant(kind, terrain))
+                              controller=ControllerConfig(), plant=_plant(kind, terrain))
         runs[kind].statistics["wall"] = time.perf_counter() - start
     no_slip, contact = runs["no_slip"], runs["contact"]
     count = min(len(no_slip.t), len(contact.t))
@@ -101,7 +103,7 @@ def hold_setpoint(terrain: Terrain, duration: float, params: RobotParams | None 
     rows = {}
     for kind in ("no_slip", "contact"):
         result = simulate(setpoint_scenario(duration), params=params,
-                          plant=_plant(kind, terrain))
+                          controller=ControllerConfig(), plant=_plant(kind, terrain))
         tail = result.t > duration - 2.0
         rows[kind] = {"completed": result.completed,
                       "final_speed": float(np.linalg.norm(result.velocity[-1])),
