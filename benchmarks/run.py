@@ -25,6 +25,7 @@ Wall-clock numbers depend on the load of the machine: compare runs made back to 
 from __future__ import annotations
 
 import argparse
+import pathlib
 import statistics
 import subprocess
 import sys
@@ -55,6 +56,9 @@ from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 from spherobot_drake.simulation import default_simulator_config
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+import speed_table  # noqa: E402, I001  (benchmarks/speed_table.py: issue 17's table)
 
 CIRCLE_DURATION = 60.0
 PLANT_DURATION = 10.0
@@ -452,6 +456,14 @@ def main(argv=None) -> int:
 
     print("\n# framework floor: the same diagram with blocks that compute nothing")
     print(f"µs per derivative evaluation: {spread(framework_floor_us(runs))}")
+
+    print("\n# issue 17: integrator and logging, the old and the new default in this run "
+          "(benchmarks/speed_table.py has more settings)")
+    speed_table.table(["circle", "direction"], ["old default", "new default (chosen)"],
+                      1 if args.quick else 3)
+    speed_table.contact_row()
+    if not args.quick:
+        speed_table.preset_rows()
 
     print(f"\n# µs per evaluation (median of {repeats} x {calls} calls, distinct states)")
     for label, value in {**core_costs(calls, repeats), **block_costs(calls, repeats)}.items():

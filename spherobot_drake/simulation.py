@@ -31,7 +31,7 @@ from .closed_loop import (
 )
 from .control.actuator_loop import TorqueLimits
 from .control.state_predictor import StatePredictor
-from .dynamics import RobotModel
+from .dynamics import RobotModel, StateIndex
 from .feasibility import Verdict, check_scenario
 from .integrator_choice import (
     IntegratorChoice,
@@ -182,6 +182,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              trajectory: Trajectory | None = None,
              simulator_config: SimulatorConfig | None = None,
              log_period: float = 0.02,
+             log_scheme: str = "resample",
              progress: Callable[[float, float], None] | None = None,
              monitor: MonitorConfig | None = None,
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
@@ -204,7 +205,13 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             scales (:mod:`~spherobot_drake.integrator_choice`: RK3 as in
             :func:`default_simulator_config`, or ``radau3`` for a stiff robot). The choice is
             in ``result.statistics`` (``"integrator"``, ``"integrator_reason"``, ...).
-        log_period: logging period [s].
+        log_period: logging period [s]: the spacing of the result's samples (0: every
+            integrator step).
+        log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"resample"`` (default)
+            logs every integrator step and interpolates onto the ``log_period`` grid
+            (:func:`resample_logs`), so logging does not cut the integrator's steps;
+            ``"periodic"``: Drake's loggers publish every ``log_period``, each publish ending
+            a step.
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
             monitor; the library itself never prints).
@@ -254,6 +261,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         controller = ControllerConfig.for_latency(sensor.sample_period, sensor.delay,
                                                   predicted=predict_state)
     controller = _controller_for(scenario, controller)
+    if log_scheme not in LOG_SCHEMES:
+        raise ValueError(f"simulate: log_scheme = {log_scheme!r} is unknown; allowed: "
+                         f"{', '.join(LOG_SCHEMES)}")
+    resampled = log_scheme == "resample" and log_period > 0.0
     predictor = None
     if predict_state:
         model = params if controller.model_scale == 1.0 else params.scaled(
@@ -262,7 +273,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     # Looked up on closed_loop at call time: a study or test may substitute it there.
     diagram = closed_loop.build_closed_loop(
         params, reference=make_reference(scenario, trajectory), controller=controller,
-        log_period=log_period, add_systems=add_systems,
+        log_period=0.0 if resampled else log_period, add_systems=add_systems,
         sensor=NoisySensor(sensor) if sensor is not None else None,
         state_predictor=predictor,
         plant=make_plant(params, plant, TorqueLimits(*params.torque_limits)))
@@ -285,7 +296,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         if not isinstance(error, NonFiniteSignalError) and "non-finite" not in str(error):
             raise
         completed, message = False, str(error)
-    result = collect_logs(diagram, simulator, params, scenario.name, completed, message)
+    result = collect_logs(diagram, simulator, params, scenario.name, completed, message,
+                          resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
     result.keyhole_pass_times = list(run_monitor.keyhole.times)
@@ -353,12 +365,15 @@ def saturation_report(result: SimulationResult, controller: ControllerConfig,
 
 
 def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, name: str,
-                 completed: bool = True, message: str = "") -> SimulationResult:
+                 completed: bool = True, message: str = "", *,
+                 resample_period: float = 0.0) -> SimulationResult:
     """The :class:`SimulationResult` of a run of a :func:`~closed_loop.build_closed_loop`
     diagram: its ``"<signal>_log"`` loggers (:data:`~closed_loop.LOGGED_SIGNALS`) read from
     ``simulator``'s context, γ and γ̇ computed from the logged state with ``params``, the
     integrator's statistics; ``completed`` and ``message`` as the run ended. Logs a run that
-    stopped early may leave one sample short are cut to their common samples.
+    stopped early may leave one sample short are cut to their common samples. With
+    ``resample_period`` > 0 [s] the logs (taken at every step) are resampled onto that grid
+    (:func:`resample_logs`) before γ is computed.
     """
     context = simulator.get_context()
     logs = {}
@@ -370,13 +385,16 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
     # Loggers publish in one event, so they hold the same sample times; a run stopped by an
     # error inside that event can leave some a sample short: keep the common samples.
     common = min(len(times) for times, _ in logs.values())
-    t, state = logs["state"][0][:common], logs["state"][1][:common]
+    t = logs["state"][0][:common]
+    aligned = {name: _aligned(log, t, signals.signal(name).size) for name, log in logs.items()}
+    if resample_period > 0.0:
+        t, aligned = resample_logs(t, aligned, resample_period)
+    state = aligned["state"]
     model = RobotModel(params)
     gamma = np.empty((len(t), signals.GAMMA.size))
     gamma_dot = np.empty((len(t), signals.GAMMA_DOT.size))
     for i, row in enumerate(state):
         gamma[i], gamma_dot[i] = gamma_from_state(model, row)
-    aligned = {name: _aligned(log, t, signals.signal(name).size) for name, log in logs.items()}
     reference = aligned["reference"]
     integrator = simulator.get_integrator()
     statistics = {"steps": integrator.get_num_steps_taken(),
@@ -400,3 +418,41 @@ def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> n
     an error inside a publish event may leave one a sample behind: see :func:`collect_logs`)."""
     times, data = log
     return data[:len(t)].reshape(len(t), width)
+
+
+#: ``simulate(log_scheme=...)``: log every step and resample, or Drake's periodic loggers.
+LOG_SCHEMES = ("resample", "periodic")
+
+#: Logged entries that are angles wrapped to (−π, π] (resampled unwrapped): the tilt
+#: direction β2.
+_WRAPPED_ANGLES = {"beta": (1,)}
+
+
+def resample_logs(times: np.ndarray, logs: dict[str, np.ndarray],
+                  period: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Logs taken at the integrator's steps (``times`` [s], rows of each array) linearly
+    interpolated onto ``t_k = t_0 + k period`` up to the last step.
+
+    Linear interpolation between steps of length ``h`` errs by at most ``h² |ẍ| / 8`` per
+    signal (e.g. 2e-5 m of position on the paper's circle at h = 25 ms, far below the
+    integrator's own error budget; README, "Performance"). The plant's quaternion is
+    renormalised after interpolation (``|q| = 1`` in every sample) and wrapped angles (the
+    tilt direction β2) are interpolated unwrapped and wrapped again.
+    """
+    increasing = np.concatenate(([True], np.diff(times) > 0.0))  # drop repeated samples
+    times = times[increasing]
+    count = int(np.floor((times[-1] - times[0]) / period + 1e-9)) + 1
+    grid = times[0] + period * np.arange(count)
+    resampled = {}
+    for name, data in logs.items():
+        data = data[increasing]
+        wrapped = _WRAPPED_ANGLES.get(name, ())
+        columns = []
+        for j in range(data.shape[1]):
+            column = np.unwrap(data[:, j]) if j in wrapped else data[:, j]
+            value = np.interp(grid, times, column)
+            columns.append(np.angle(np.exp(1j * value)) if j in wrapped else value)
+        resampled[name] = np.column_stack(columns)
+    quaternion = resampled["state"][:, StateIndex.QUATERNION]
+    quaternion /= np.linalg.norm(quaternion, axis=1, keepdims=True)
+    return grid, resampled

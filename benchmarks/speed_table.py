@@ -1,0 +1,188 @@
+"""The integrator/logging table of issue 17: cost and accuracy of each setting, old and new
+side by side in one run.
+
+Run from the repository root::
+
+    python benchmarks/speed_table.py            # circle 60 s, direction 20 s, 3 m/s 5 s
+    python benchmarks/speed_table.py --quick    # circle only, fewer settings
+    python benchmarks/speed_table.py --only presets   # or table, contact
+
+Each row: integrator, accuracy, max step, logging (50 Hz periodic loggers, or every step
+resampled onto the 50 Hz grid), derivative evaluations, steps, CPU and wall time of
+``simulate`` (the median of ``--repeats`` runs; this machine is shared, so the CPU time is the
+steadier number), and the deviation from the reference run (RK5 at accuracy 1e-8, max step
+5 ms, periodic 50 Hz logging; RK3 at 1e-5 for the saturated run) at the common samples: the
+largest position difference and the largest relative difference of any target metric
+(``metrics.circle_metrics``/``direction_metrics`` fields). The last column says whether the
+row meets issue 17's bounds (path within 0.5 mm, every metric within 2 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
+
+from spherobot_drake.metrics import circle_metrics, direction_metrics
+from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
+from spherobot_drake.scenarios import Scenario
+from spherobot_drake.simulation import simulate
+
+PATH_BOUND = 5e-4     # [m]
+METRIC_BOUND = 0.02   # relative
+
+SMOOTH_REFERENCE = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.005,
+                                   accuracy=1e-8)
+SATURATED_REFERENCE = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.005,
+                                      accuracy=1e-5)
+
+
+def rk3(accuracy: float, max_step: float) -> SimulatorConfig:
+    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
+                           max_step_size=max_step)
+
+
+#: label -> (SimulatorConfig or None for the run's own choice, log_scheme)
+SETTINGS = {
+    "old default": (rk3(1e-2, 0.02), "periodic"),
+    "rk3 1e-2, 0.02 s, resampled": (rk3(1e-2, 0.02), "resample"),
+    "rk3 1e-2, 0.05 s, resampled": (rk3(1e-2, 0.05), "resample"),
+    "rk3 3e-2, 0.1 s, resampled": (rk3(3e-2, 0.1), "resample"),
+    "rk3 1e-1, 0.1 s, resampled": (rk3(1e-1, 0.1), "resample"),
+    "new default (chosen)": (None, "resample"),
+}
+QUICK = ("old default", "new default (chosen)")
+
+SCENARIOS = {
+    "circle": ("circle", 60.0, SMOOTH_REFERENCE, circle_metrics),
+    "direction": ("direction", 20.0, SMOOTH_REFERENCE, direction_metrics),
+    "3 m/s (saturated)": (Scenario(name="3 m/s", reference="velocity",
+                                   velocity=[2.1213, 2.1213], duration=5.0), 5.0,
+                          SATURATED_REFERENCE, None),
+}
+
+
+def timed_run(scenario, duration, config, log_scheme, repeats):
+    cpu, wall, result = [], [], None
+    for _ in range(repeats):
+        c, w = time.process_time(), time.perf_counter()
+        result = simulate(scenario, duration=duration, simulator_config=config,
+                          log_scheme=log_scheme)
+        cpu.append(time.process_time() - c)
+        wall.append(time.perf_counter() - w)
+    return result, statistics.median(cpu), statistics.median(wall)
+
+
+def metric_values(metrics_of, result) -> dict[str, float]:
+    if metrics_of is None:
+        return {f"saturation {k}": v for k, v in result.saturation.items()}
+    values = {}
+    for field in dataclasses.fields(metrics_of(result)):
+        value = getattr(metrics_of(result), field.name)
+        if isinstance(value, float) and "tolerance" not in field.name and "time" not in \
+                field.name and "from" not in field.name and "limit" not in field.name:
+            values[field.name] = value
+    return values
+
+
+def deviations(result, reference, metrics_of) -> tuple[float, float, str]:
+    n = min(len(result.t), len(reference.t))
+    assert np.allclose(result.t[:n], reference.t[:n]), "same sample grid"
+    path = float(np.max(np.linalg.norm(result.position[:n] - reference.position[:n], axis=1)))
+    ours, theirs = metric_values(metrics_of, result), metric_values(metrics_of, reference)
+    worst, name = 0.0, ""
+    for key, value in theirs.items():
+        scale = abs(value) if metrics_of is not None else max(abs(value), 1.0)
+        relative = abs(ours[key] - value) / scale if scale > 0 else 0.0
+        if relative > worst:
+            worst, name = relative, key
+    return path, worst, name
+
+
+def table(names, settings, repeats) -> None:
+    header = ("| setting | integrator | accuracy | max step | logging | evaluations | steps | "
+              "CPU [s] | wall [s] | x real time (CPU) | path vs reference | worst metric | "
+              "bounds |")
+    for name in names:
+        scenario, duration, reference_config, metrics_of = SCENARIOS[name]
+        reference, cpu, wall = timed_run(scenario, duration, reference_config, "periodic", 1)
+        reference_metrics = {k: round(v, 6)
+                             for k, v in metric_values(metrics_of, reference).items()}
+        print(f"\n## {name}, {duration:g} s; reference {reference_config.integration_scheme} "
+              f"{reference_config.accuracy:g}: "
+              f"{reference.statistics['derivative_evaluations']} evaluations, CPU {cpu:.1f} s; "
+              f"metrics {reference_metrics}")
+        print(header)
+        print("|" + "---|" * 13)
+        for label in settings:
+            config, log_scheme = SETTINGS[label]
+            result, cpu, wall = timed_run(scenario, duration, config, log_scheme, repeats)
+            path, worst, metric = deviations(result, reference, metrics_of)
+            stats = result.statistics
+            ok = path <= PATH_BOUND and worst <= METRIC_BOUND
+            logging = "50 Hz" if log_scheme == "periodic" else "every step, resampled 50 Hz"
+            print(f"| {label} | {stats['integrator']} | {stats['accuracy']:g} | "
+                  f"{stats['max_step_size']:g} s | {logging} | "
+                  f"{stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
+                  f"{wall:.2f} | {duration / cpu:.0f} | {path * 1e6:.0f} µm | "
+                  f"{worst * 100:.2f} % ({metric}) | {'met' if ok else 'MISSED'} |",
+                  flush=True)
+
+
+def preset_rows(duration: float = 60.0) -> None:
+    """Every preset's circle with the integrator chosen for it: CPU time and real-time
+    factor (issue 17: each >= 20x)."""
+    print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot")
+    print("| preset | integrator | fastest rate [1/s] | evaluations | steps | CPU [s] | "
+          "wall [s] | x real time (CPU) | x real time (wall) | outcome |")
+    print("|" + "---|" * 10)
+    for name in PRESET_NAMES:
+        params = RobotParams.preset(name)
+        c, w = time.process_time(), time.perf_counter()
+        result = simulate("circle", duration=duration, params=params)
+        cpu, wall = time.process_time() - c, time.perf_counter() - w
+        stats = result.statistics
+        rate = max(stats["closed_loop_rate"], stats["friction_rate"])
+        print(f"| {name} | {stats['integrator']} | {rate:.0f} | "
+              f"{stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
+              f"{wall:.2f} | {duration / cpu:.0f} | {duration / wall:.0f} | "
+              f"{result.outcome.status} |", flush=True)
+
+
+def contact_row(duration: float = 5.0) -> None:
+    """The contact plant (MultibodyPlant, discrete) on the circle: real-time factor."""
+    c, w = time.process_time(), time.perf_counter()
+    result = simulate("circle", duration=duration, plant="contact")
+    cpu, wall = time.process_time() - c, time.perf_counter() - w
+    print(f"\n## contact plant: circle, {duration:g} s: CPU {cpu:.2f} s ({duration / cpu:.1f}x "
+          f"real time), wall {wall:.2f} s ({duration / wall:.1f}x); "
+          f"{result.statistics['steps']} steps; {result.statistics['integrator_reason']}",
+          flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--only", choices=("table", "presets", "contact"), default=None)
+    args = parser.parse_args(argv)
+    if args.only in (None, "table"):
+        if args.quick:
+            table(["circle"], QUICK, 1)
+        else:
+            table(list(SCENARIOS), list(SETTINGS), args.repeats)
+    if args.only in (None, "presets"):
+        preset_rows()
+    if args.only in (None, "contact"):
+        contact_row()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
