@@ -459,7 +459,7 @@ def main(argv=None) -> int:
 
     print("\n# issue 17: integrator and logging, the old and the new default in this run "
           "(benchmarks/speed_table.py has more settings)")
-    speed_table.table(["circle", "direction"], ["old default", "new default (chosen)"],
+    speed_table.table(["circle", "direction"], ["old default", "chosen integrator, resampled"],
                       1 if args.quick else 3)
     speed_table.contact_row()
     if not args.quick:

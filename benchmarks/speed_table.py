@@ -55,9 +55,9 @@ SETTINGS = {
     "rk3 1e-2, 0.05 s, resampled": (rk3(1e-2, 0.05), "resample"),
     "rk3 3e-2, 0.1 s, resampled": (rk3(3e-2, 0.1), "resample"),
     "rk3 1e-1, 0.1 s, resampled": (rk3(1e-1, 0.1), "resample"),
-    "new default (chosen)": (None, "resample"),
+    "chosen integrator, resampled": (None, "resample"),
 }
-QUICK = ("old default", "new default (chosen)")
+QUICK = ("old default", "chosen integrator, resampled")
 
 SCENARIOS = {
     "circle": ("circle", 60.0, SMOOTH_REFERENCE, circle_metrics),
@@ -136,16 +136,16 @@ def table(names, settings, repeats) -> None:
 
 
 def preset_rows(duration: float = 60.0) -> None:
-    """Every preset's circle with the integrator chosen for it: CPU time and real-time
-    factor (issue 17: each >= 20x)."""
-    print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot")
+    """Every preset's circle with the integrator chosen for it and resampled logging: CPU
+    time and real-time factor (issue 17: each >= 20x)."""
+    print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot, resampled logging")
     print("| preset | integrator | fastest rate [1/s] | evaluations | steps | CPU [s] | "
           "wall [s] | x real time (CPU) | x real time (wall) | outcome |")
     print("|" + "---|" * 10)
     for name in PRESET_NAMES:
         params = RobotParams.preset(name)
         c, w = time.process_time(), time.perf_counter()
-        result = simulate("circle", duration=duration, params=params)
+        result = simulate("circle", duration=duration, params=params, log_scheme="resample")
         cpu, wall = time.process_time() - c, time.perf_counter() - w
         stats = result.statistics
         rate = max(stats["closed_loop_rate"], stats["friction_rate"])

@@ -182,7 +182,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              trajectory: Trajectory | None = None,
              simulator_config: SimulatorConfig | None = None,
              log_period: float = 0.02,
-             log_scheme: str = "resample",
+             log_scheme: str = "periodic",
              progress: Callable[[float, float], None] | None = None,
              monitor: MonitorConfig | None = None,
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
@@ -207,11 +207,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             in ``result.statistics`` (``"integrator"``, ``"integrator_reason"``, ...).
         log_period: logging period [s]: the spacing of the result's samples (0: every
             integrator step).
-        log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"resample"`` (default)
-            logs every integrator step and interpolates onto the ``log_period`` grid
-            (:func:`resample_logs`), so logging does not cut the integrator's steps;
-            ``"periodic"``: Drake's loggers publish every ``log_period``, each publish ending
-            a step.
+        log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"periodic"``
+            (default): Drake's loggers publish every ``log_period``, each publish ending a
+            step; ``"resample"`` logs every integrator step and interpolates onto the
+            ``log_period`` grid (:func:`resample_logs`), so logging does not cut the
+            integrator's steps (about 24 % fewer evaluations on the circle, README
+            "Performance").
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
             monitor; the library itself never prints).

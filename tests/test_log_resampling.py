@@ -34,8 +34,8 @@ def test_quaternion_renormalised_and_tilt_direction_unwrapped():
 def test_resampled_run_matches_periodic_logging_with_fewer_steps():
     """Same sample times; the paths agree far inside the 0.5 mm budget; logging no longer
     ends integrator steps."""
-    resampled = simulate("circle", duration=8.0)
-    periodic = simulate("circle", duration=8.0, log_scheme="periodic")
+    resampled = simulate("circle", duration=8.0, log_scheme="resample")
+    periodic = simulate("circle", duration=8.0)
     np.testing.assert_array_equal(resampled.t, periodic.t)
     gap = np.max(np.linalg.norm(resampled.position - periodic.position, axis=1))
     assert gap < 2e-4
@@ -45,7 +45,7 @@ def test_resampled_run_matches_periodic_logging_with_fewer_steps():
 
 
 def test_every_step_logging_is_not_resampled():
-    result = simulate("direction", duration=0.5, log_period=0.0)
+    result = simulate("direction", duration=0.5, log_period=0.0, log_scheme="resample")
     assert len(np.unique(np.round(np.diff(result.t), 9))) > 1
 
 
