@@ -12,11 +12,12 @@ direction step has no position reference: its row gives the RMS velocity error a
 against 1 % of the command (the project's choice). Waypoint runs give the distance to the
 last waypoint at the end against the same position bound.
 
-The family: radius 0.05–0.5 m, pendulum 20–70 % of the total mass, offset 0.3–0.8 of the
-radius, thin-shell / rod / cube inertias (realisable), motors at twice the holding torque at
-0.5 rad; per robot a circle sized feasible (demand with margin = half the envelope) and one
-sized infeasible (bare peak = twice the envelope). Agreement: verdict feasible or marginal
-and status ok, or verdict infeasible and status tracking lost.
+The family (``studies.families.random_robot_params``, the generator the ``random_robots``
+study draws from too): radius 0.05–0.5 m, pendulum 20–70 % of the total mass, offset 0.3–0.8
+of the radius, thin-shell / rod / cube inertias (realisable), motors at twice the holding
+torque at 0.5 rad; per robot a circle sized feasible (demand with margin = half the
+envelope) and one sized infeasible (bare peak = twice the envelope). Agreement: verdict
+feasible or marginal and status ok, or verdict infeasible and status tracking lost.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES, load_preset
 from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario
 from spherobot_drake.simulation import simulate
+from spherobot_drake.studies.families import random_robot_params
 
 #: Share of the envelope a preset's path is sized to use (with the tracking margin).
 ENVELOPE_SHARE = 0.5
@@ -166,26 +168,6 @@ def preset_rows(quick: bool) -> list[dict]:
     return rows
 
 
-def random_robot(rng: np.random.Generator) -> RobotParams:
-    """One robot of the family (module docstring)."""
-    r = rng.uniform(0.05, 0.5)
-    total = 400.0 * r ** 3 * rng.uniform(0.5, 2.0)
-    share = rng.uniform(0.2, 0.7)
-    m_p = share * total
-    m_s, m_d = 0.75 * (total - m_p), 0.25 * (total - m_p)
-    d = rng.uniform(0.3, 0.8) * r
-    side = 0.8 * min(r - d, d)
-    shell = 2.0 / 3.0 * m_s * r * r
-    rod = m_d * (2 * r) ** 2 / 12.0
-    cube = m_p * side ** 2 / 6.0
-    limit = 2.0 * m_p * 9.81 * d * math.sin(0.5)
-    return RobotParams(radius=r, shell_mass=m_s, shell_inertia=(shell, shell, shell),
-                       spar_mass=m_d, spar_inertia=(0.5 * m_d * (0.05 * r) ** 2, rod, rod),
-                       pendulum_mass=m_p, pendulum_offset=d, pendulum_inertia=(cube,) * 3,
-                       spar_viscous=0.002 * limit, pendulum_viscous=0.002 * limit,
-                       spar_torque_limit=limit, pendulum_torque_limit=limit)
-
-
 def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
@@ -193,7 +175,7 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict
           "status | RMS after 10 s [m] | target | at limit | agree | targets |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for index in range(count):
-        params = random_robot(rng)
+        params = random_robot_params(rng)
         controller = ControllerConfig.for_robot(params)
         envelope = robot_envelope(params, controller.task_space.max_tilt)
         a_min = envelope.weakest_acceleration

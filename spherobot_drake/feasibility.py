@@ -36,6 +36,10 @@ own acceleration, or for a velocity step the designed loop's response) plus a tr
   speed);
 * ``marginal``: the bare peak fits, the margin does not;
 * ``infeasible``: even the bare peak does not fit; the limiting factor is named.
+
+With a controller, :func:`check_stage1_loop` also checks its stage-1 loop against the
+robot's inverse response (moving the pendulum first rolls the shell the other way): an
+unstable loop is infeasible, one with a gain margin below the rule's is marginal.
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ from .params import RobotParams
 __all__ = ["Envelope", "Demand", "Verdict", "FeasibilityConfig", "robot_envelope",
            "holding_torque", "axis_acceleration", "axis_peak_tilt", "tilt_for_axis_acceleration",
            "scenario_demand", "check_demand", "check_scenario", "VERDICTS", "SHELL_AXES",
-           "step_response_peak_rate", "envelope_lines"]
+           "step_response_peak_rate", "envelope_lines", "check_stage1_loop"]
 
 VERDICTS = ("feasible", "marginal", "infeasible")
 SHELL_AXES = ("x", "y")
@@ -284,6 +288,8 @@ class Verdict:
             (nan: no tilt gives it).
         torque_needed: holding torque at that tilt [N·m] (nan likewise).
         reason: one sentence for the CLI.
+        stage1: the controller's stage-1 loop against the inverse response
+            (``robot_gains.Stage1Margin``; None before :func:`check_stage1_loop`).
     """
 
     verdict: str
@@ -293,6 +299,7 @@ class Verdict:
     tilt_needed: float
     torque_needed: float
     reason: str
+    stage1: object = None
 
     @property
     def feasible(self) -> bool:
@@ -334,12 +341,45 @@ def check_demand(params: RobotParams, demand: Demand, envelope: Envelope) -> Ver
 
 def check_scenario(params: RobotParams, scenario, controller=None, *, trajectory=None,
                    config: FeasibilityConfig | None = None) -> Verdict:
-    """Envelope of ``params`` under ``controller``'s max tilt, demand of ``scenario``, verdict."""
+    """Envelope of ``params`` under ``controller``'s max tilt, demand of ``scenario``, verdict;
+    then :func:`check_stage1_loop` (the controller's stage-1 loop against the robot's inverse
+    response)."""
     from .scenarios import ControllerConfig
     controller = controller or ControllerConfig()
     envelope = robot_envelope(params, controller.task_space.max_tilt, config)
     demand = scenario_demand(scenario, controller, trajectory=trajectory, config=config)
-    return check_demand(params, demand, envelope)
+    return check_stage1_loop(params, controller, check_demand(params, demand, envelope))
+
+
+def check_stage1_loop(params: RobotParams, controller, verdict: Verdict) -> Verdict:
+    """``verdict`` made worse when ``controller``'s stage-1 loop cannot work on this robot.
+
+    Moving the pendulum rolls the shell the other way first: the rolling acceleration's
+    response to the tilt has a right-half-plane zero ``z = sqrt(m_P g d / (m_P r d − I_O))``
+    (``control/robot_gains.py``, rule step 4). Stage 1's loop ``L = (2ζ₁ωn₁ s + ωn₁²)/s² ·
+    (1 − s²/z²) · G(s)`` then has a plateau ``2 ζ₁ ωn₁ ω_t / z²`` above the tilt loop's
+    bandwidth ``ω_t``: **infeasible** when the linear loop is unstable (poles, exactly:
+    ``robot_gains.stage1_loop_margin``; the robot falls into a limit cycle at the tilt and
+    torque limits), **marginal** when the plateau is above ``1 / GM`` (GM = 2, the rule's
+    margin), limiting factor ``"inverse response"``. ``ControllerConfig.for_robot``'s gains
+    always pass.
+    """
+    from .control.robot_gains import INVERSE_RESPONSE_GAIN_MARGIN, stage1_loop_margin
+    margin = stage1_loop_margin(params, controller)
+    if margin.stable and margin.plateau <= 1.0 / INVERSE_RESPONSE_GAIN_MARGIN + 1e-9:
+        return dataclasses.replace(verdict, stage1=margin)
+    task = controller.task_space
+    detail = (f"stage 1 (wn {task.natural_frequency:.3g} rad/s) against the inverse response "
+              f"(zero at {margin.zero:.3g} rad/s): loop gain {margin.plateau:.3g} above the "
+              f"tilt loop's bandwidth ({'unstable' if not margin.stable else 'stable'}, gain "
+              f"margin {margin.gain_margin:.3g}; ControllerConfig.for_robot keeps it <= "
+              f"{1.0 / INVERSE_RESPONSE_GAIN_MARGIN:g})")
+    level = "infeasible" if not margin.stable else "marginal"
+    if VERDICTS.index(level) <= VERDICTS.index(verdict.verdict):
+        return dataclasses.replace(verdict, stage1=margin,
+                                   reason=f"{verdict.reason}; and {detail}")
+    return dataclasses.replace(verdict, verdict=level, limiting_factor="inverse response",
+                               reason=detail, stage1=margin)
 
 
 def envelope_lines(envelope: Envelope, circle_radii: Sequence[float] = (0.5, 2.0)) -> list[str]:

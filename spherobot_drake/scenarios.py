@@ -24,7 +24,11 @@ import functools
 from .control.gains import DEFAULT_SEPARATION, gains_for_latency
 from .control.pfl import PflConfig
 from .control.pointing import AngleMapperConfig
-from .control.robot_gains import DEFAULT_DESIGN_STEP, torque_limited_stage2_frequency
+from .control.robot_gains import (
+    DEFAULT_DESIGN_STEP,
+    inverse_response_gains,
+    torque_limited_stage2_frequency,
+)
 from .control.servo import ServoConfig
 from .control.task_space import TaskSpaceConfig
 from .validation import require_finite_vector, require_positive_finite
@@ -126,9 +130,12 @@ class ControllerConfig:
         The maximum tilt from the holding torque, the stage-2 bandwidth bounded by the torque
         left after holding (a step of ``design_step`` [rad] at ωn₂ needs ``S ωn₂² Δα``) and,
         when a ``sample_period`` [s] is given, by the latency rule of :meth:`for_latency`
-        (``delay`` [s], ``predicted``), stage 1 five times slower; none above ``base``'s
-        values (defaults if None). The servo's gains use the robot's actuator inertia. This
-        is what ``simulate`` and the CLI use when a robot is given without gains.
+        (``delay`` [s], ``predicted``), stage 1 five times slower; then stage 1 and the
+        mapper's ``K_e`` bounded by the robot's inverse response
+        (``robot_gains.inverse_response_gains``: gain margin 2 on the shell's reaction to
+        the pendulum); none above ``base``'s values (defaults if None). The servo's gains
+        use the robot's actuator inertia. This is what ``simulate`` and the CLI use when a
+        robot is given without gains.
         """
         bound = torque_limited_stage2_frequency(params, design_step=design_step)
         config = dataclasses.replace(base) if base is not None else cls()
@@ -136,16 +143,21 @@ class ControllerConfig:
             config.task_space, max_tilt=min(config.task_space.max_tilt, bound.max_tilt))
         config.servo = dataclasses.replace(config.servo, nominal_inertia=bound.actuator_inertia)
         if sample_period is not None:
-            return cls.for_latency(sample_period, delay, predicted=predicted, base=config,
-                                   max_stage2_frequency=bound.stage2_frequency_bound)
-        stage2 = min(config.pfl.natural_frequency, bound.stage2_frequency_bound)
-        servo = min(config.servo.natural_frequency, bound.stage2_frequency_bound)
-        config.pfl = dataclasses.replace(config.pfl, natural_frequency=stage2)
-        config.servo = dataclasses.replace(config.servo, natural_frequency=servo)
-        inner = stage2 if config.stage2 == "pfl" else servo
-        config.task_space = dataclasses.replace(
-            config.task_space, natural_frequency=min(config.task_space.natural_frequency,
-                                                     inner / DEFAULT_SEPARATION))
+            config = cls.for_latency(sample_period, delay, predicted=predicted, base=config,
+                                     max_stage2_frequency=bound.stage2_frequency_bound)
+        else:
+            stage2 = min(config.pfl.natural_frequency, bound.stage2_frequency_bound)
+            servo = min(config.servo.natural_frequency, bound.stage2_frequency_bound)
+            config.pfl = dataclasses.replace(config.pfl, natural_frequency=stage2)
+            config.servo = dataclasses.replace(config.servo, natural_frequency=servo)
+            inner = stage2 if config.stage2 == "pfl" else servo
+            config.task_space = dataclasses.replace(
+                config.task_space, natural_frequency=min(config.task_space.natural_frequency,
+                                                         inner / DEFAULT_SEPARATION))
+        # Rule step 4 (robot_gains): stage 1 and the mapper's K_e against the inverse response.
+        stage1, error_gain = inverse_response_gains(params, config)
+        config.task_space = dataclasses.replace(config.task_space, natural_frequency=stage1)
+        config.angle_mapper = dataclasses.replace(config.angle_mapper, error_gain=error_gain)
         return config
 
 

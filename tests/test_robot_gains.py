@@ -4,6 +4,7 @@ replaces."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -90,3 +91,110 @@ def test_the_cli_derives_the_gains_when_a_robot_comes_without_them(tmp_path):
     given = spherobot("simulate", "circle", "--robot", "rt_g", "--config", "gains.yaml",
                       "--print-config", cwd=tmp_path)
     assert "natural_frequency: 30.0" in given.stdout
+
+
+# Rule step 4: the inverse response (robot_gains module docstring).
+
+
+def _family_robot(index: int) -> RobotParams:
+    from spherobot_drake.studies.families import random_robot_params
+    rng = np.random.default_rng(13)
+    for _ in range(index):
+        random_robot_params(rng)
+    return random_robot_params(rng)
+
+
+@pytest.mark.parametrize("params", [RobotParams(), RobotParams.preset("rt_g"),
+                                    RobotParams.preset("desk_toy")], ids=["paper", "rt_g", "toy"])
+def test_the_inverse_response_zero_comes_from_the_full_model(params):
+    """The 1-D derivation's β̈ coefficient, checked against the full model at rest: a unit α̈
+    (exact PFL) along each joint gives the rolling acceleration
+    ``r (m r d − I_O) / (J + M r² − 2 m r d + I_O)`` against the direction a held tilt
+    accelerates (inverse response), and z² = k / k_b with the 1-D slope k."""
+    from spherobot_drake.control.robot_gains import inverse_response_zero, pendulum_side_inertia
+    from spherobot_drake.control.tilt import rolling_inertia, tilt_slope
+    from spherobot_drake.dynamics import RobotModel, pfl_torque, velocity_derivatives
+    model = RobotModel(params)
+    rest = np.zeros(13)
+    rest[2] = 1.0
+    r, m, d = params.radius, params.pendulum_mass, params.pendulum_offset
+    zeros = []
+    for joint, axis, sign in ((1, "x", 1.0), (0, "y", -1.0)):  # ẋ = r ω_y, ẏ = −r ω_x
+        u = np.eye(2)[joint]
+        nu = velocity_derivatives(model, rest, pfl_torque(model, rest, u)) - velocity_derivatives(
+            model, rest, pfl_torque(model, rest, np.zeros(2)))
+        reaction = sign * r * (nu[1] if axis == "x" else nu[0])  # rolling acc. per unit α̈
+        lever = m * r * d - pendulum_side_inertia(params, axis)
+        den = rolling_inertia(params, axis) + params.total_mass * r * r - m * r * d
+        assert abs(reaction) == pytest.approx(r * lever / (den - lever), rel=1e-12)
+        # A small held joint angle accelerates the other way (the steady 1-D relation).
+        tilted = rest.copy()
+        tilted[6 + joint] = 1e-3
+        held = velocity_derivatives(model, tilted, pfl_torque(model, tilted, np.zeros(2)))
+        steady = sign * r * (held[1] if axis == "x" else held[0])
+        assert steady * reaction < 0.0
+        k_b = r * lever / den
+        zeros.append(math.sqrt(tilt_slope(params, axis) / k_b))
+    assert inverse_response_zero(params) == pytest.approx(min(zeros), rel=1e-12)
+
+
+def test_rule_step_4_keeps_the_paper_gains_and_bounds_a_large_robot():
+    from spherobot_drake.control.robot_gains import inverse_response_zero, stage1_loop_margin
+    paper = ControllerConfig.for_robot(RobotParams())
+    assert paper.task_space.natural_frequency == 2.0 and paper.angle_mapper.error_gain == 15.0
+    assert stage1_loop_margin(RobotParams(), paper).gain_margin == pytest.approx(2.06, abs=0.01)
+    large = _family_robot(8)  # r = 0.375 m: lost tracking with ωn1 = 2, K_e = 15
+    zero = inverse_response_zero(large)
+    assert zero == pytest.approx(6.40, abs=0.01)
+    old = ControllerConfig.for_robot(large)
+    old.task_space.natural_frequency, old.angle_mapper.error_gain = 2.0, 15.0
+    assert not stage1_loop_margin(large, old).stable
+    config = ControllerConfig.for_robot(large)
+    assert config.task_space.natural_frequency == pytest.approx(zero / math.sqrt(20.0))
+    assert config.angle_mapper.error_gain == pytest.approx(5.0 * zero / math.sqrt(20.0))
+    margin = stage1_loop_margin(large, config)
+    assert margin.stable and margin.plateau == pytest.approx(0.5)
+    assert 1.9 < margin.gain_margin < 2.0  # the plateau slightly overstates the exact margin
+    paper_mapper = ControllerConfig.for_robot(large, base=ControllerConfig(
+        angle_mapper=dataclasses.replace(ControllerConfig().angle_mapper, mode="paper")))
+    assert stage1_loop_margin(large, paper_mapper).plateau == pytest.approx(0.5)
+
+
+def test_the_check_flags_gains_the_inverse_response_makes_unstable():
+    from spherobot_drake.feasibility import check_scenario
+    from spherobot_drake.scenarios import CircleSpec, Scenario
+    large = _family_robot(8)
+    circle = Scenario(reference="circle", circle=CircleSpec(radius=1.875, frequency=0.03,
+                                                            centre=[-1.875, 0.0]))
+    config = ControllerConfig.for_robot(large)
+    assert check_scenario(large, circle, config).verdict == "feasible"
+    old = ControllerConfig.for_robot(large)
+    old.task_space.natural_frequency, old.angle_mapper.error_gain = 2.0, 15.0
+    verdict = check_scenario(large, circle, old)
+    assert verdict.verdict == "infeasible" and verdict.limiting_factor == "inverse response"
+    assert "zero at 6.4 rad/s" in verdict.reason
+    old.angle_mapper.error_gain = 9.0  # plateau 0.88: stable, margin below the rule's
+    assert check_scenario(large, circle, old).verdict == "marginal"
+
+
+@pytest.mark.slow
+def test_a_large_robot_tracks_with_the_rule_and_not_with_the_old_gains():
+    """Family robot 8 (r = 0.375 m) on its circle (1.875 m, 0.35 m/s), 6 s: with ωn1 = 2 and
+    K_e = 15 the stage-1 loop is unstable (the pendulum's pointing error reaches tenths of a
+    radian within 2 s); with the rule's gains it is below 0.01 rad from 3 s on (the start
+    from rest begins 0.5 rad off and decays at K_e)."""
+    from spherobot_drake.scenarios import CircleSpec, Scenario
+    from spherobot_drake.simulation import simulate
+    large = _family_robot(8)
+    circle = Scenario(reference="circle", duration=6.0, circle=CircleSpec(
+        radius=1.875, frequency=0.352 / 1.875 / (2 * math.pi), centre=[-1.875, 0.0]))
+    config = ControllerConfig.for_robot(large)
+    good = simulate(circle, params=large, controller=config)
+    old = ControllerConfig.for_robot(large)
+    old.task_space.natural_frequency, old.angle_mapper.error_gain = 2.0, 15.0
+    bad = simulate(circle, params=large, controller=old)
+    late = good.t > 3.0
+    assert good.status == "ok" and np.max(good.pointing_error[late]) < 0.01
+    assert np.max(bad.pointing_error[bad.t > 1.0]) > 0.3
+    error = np.linalg.norm(good.position - good.p_ref, axis=1)
+    assert np.max(error[good.t > 4.0]) < 0.03

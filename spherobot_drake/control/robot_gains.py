@@ -22,6 +22,35 @@ Rule (documented in the README, "Gains from the robot"):
    crossover ``1/(2θ)``, stage 1 five times slower than stage 2, neither above the nominal
    50 and 2 rad/s) with ``ωn₂,torque`` as an extra bound on ωn₂. Without a latency, the same
    bounds with θ = 0: ``ωn₂ = min(50, ωn₂,torque)``, ``ωn₁ = min(2, ωn₂ / 5)``.
+4. **Stage 1 and the tilt loop against the inverse response** (:func:`inverse_response_zero`,
+   :func:`inverse_response_gains`). Moving the pendulum relative to the shell rolls the
+   shell the other way first. In one dimension (pendulum at inertial tilt β, robot at x,
+   the pendulum's side — the pendulum, plus the spar when rolling about the spar axis —
+   with inertia ``I_O`` about the sphere centre O), Lagrange's equations with the motor
+   torque eliminated give, linearised about rest (eq. 13–16 is its steady part)::
+
+       (J + M r² − m_P r d) ẍ = r m_P g d β − r (m_P r d − I_O) β̈,
+
+   i.e. ``a(s) = k (1 − s²/z²) β(s)`` with ``k`` the 1-D slope (``tilt.tilt_slope``) and
+
+       z² = m_P g d / (m_P r d − I_O):
+
+   a zero at ``+z`` (non-minimum phase) when ``I_O < m_P r d``. Stage 1 (eq. 19; velocity
+   mode likewise) closes ``L(s) = (2ζ₁ωn₁ s + ωn₁²)/s² · (1 − s²/z²) · G(s)`` through the
+   tilt loop ``G`` (mapper + stage 2). Above the tilt loop's bandwidth ``ω_t``
+   (``G ≈ ω_t / s``) the velocity feedback sees the shell's reaction: ``L`` tends to the
+   negative real plateau ``−2ζ₁ ωn₁ ω_t / z²`` — the stage-1 loop is unstable when that
+   reaches 1 (large robots: z ≈ 5.5–6.5 rad/s at 0.4–0.5 m radius, ωn₁ = 2, ω_t = K_e = 15
+   give 1.4–1.9: a limit cycle that saturates tilt and torque). The rule keeps a gain
+   margin ``GM`` (2, 6 dB) and the cascade separation ``N`` (5) between ωn₁ and ω_t::
+
+       2 ζ₁ ωn₁ ω_t <= z² / GM,   ω_t >= N ωn₁   =>   ωn₁ <= z / sqrt(2 ζ₁ N GM),
+
+   and with the robust mapper (``ω_t = K_e``: the pointing loop ``K_v K_e / (s² + K_v s +
+   K_v K_e)``, the shell's rotation fed forward) ``K_e = min(K_e, z² / (2 ζ₁ ωn₁ GM))``; in
+   the paper mapper mode (no mapper state) ``ω_t = 2 ζ₂ ωn₂`` of stage 2's PD and only ωn₁
+   is lowered. The paper robot (z = 11.4 rad/s along shell x) keeps ωn₁ = 2 and K_e = 15
+   (plateau 0.47, exact gain margin 2.06).
 """
 
 from __future__ import annotations
@@ -34,10 +63,17 @@ import numpy as np
 from ..params import RobotParams
 
 __all__ = ["RobotGains", "torque_limited_stage2_frequency", "actuator_inertia_at_rest",
-           "DEFAULT_DESIGN_STEP", "DEFAULT_MAX_TILT_CAP"]
+           "DEFAULT_DESIGN_STEP", "DEFAULT_MAX_TILT_CAP", "INVERSE_RESPONSE_GAIN_MARGIN",
+           "TILT_LOOP_SEPARATION", "pendulum_side_inertia", "inverse_response_zero",
+           "tilt_loop_bandwidth", "inverse_response_loop_gain", "inverse_response_gains",
+           "stage1_loop_margin", "Stage1Margin"]
 
 DEFAULT_DESIGN_STEP = 0.25
 DEFAULT_MAX_TILT_CAP = 0.5
+#: Gain margin [-] the rule keeps against the inverse response (step 4): 2, i.e. 6 dB.
+INVERSE_RESPONSE_GAIN_MARGIN = 2.0
+#: Ratio ω_t / ωn₁ [-] the rule keeps between the tilt loop and stage 1 (cascade, 3–10×).
+TILT_LOOP_SEPARATION = 5.0
 
 
 def actuator_inertia_at_rest(params: RobotParams) -> np.ndarray:
@@ -95,3 +131,126 @@ def torque_limited_stage2_frequency(params: RobotParams, *,
     return RobotGains(max_tilt=tilt, max_tilt_limited_by=envelope.tilt_limited_by,
                       holding_torque=hold, torque_left=left, actuator_inertia=inertia,
                       stage2_frequency_bound=frequency)
+
+
+def pendulum_side_inertia(params: RobotParams, axis: str) -> float:
+    """``I_O`` [kg·m²]: inertia about the sphere centre O of what moves with the pendulum when
+    the robot rolls along the shell's ``axis`` (the complement of ``tilt.rolling_inertia``):
+    along y (rolling about the spar axis, shell x) the pendulum and the spar,
+    ``I_P,x + I_D,x + m_P d²``; along x the pendulum alone, ``I_P,y + m_P d²``."""
+    d, m = params.pendulum_offset, params.pendulum_mass
+    if axis == "y":
+        return params.pendulum_inertia[0] + params.spar_inertia[0] + m * d * d
+    if axis == "x":
+        return params.pendulum_inertia[1] + m * d * d
+    raise ValueError(f"axis = {axis!r} is invalid; allowed: 'x' or 'y'")
+
+
+def inverse_response_zero(params: RobotParams) -> float:
+    """``z`` [rad/s] (module docstring, step 4): the right-half-plane zero of the rolling
+    acceleration's response to the pendulum's inertial tilt, ``z² = m_P g d / (m_P r d −
+    I_O)``, the smaller over the two shell axes; ``inf`` when ``I_O >= m_P r d`` on both (no
+    inverse response)."""
+    m, d, r, g = params.pendulum_mass, params.pendulum_offset, params.radius, params.gravity
+    zeros = []
+    for axis in ("x", "y"):
+        lever = m * r * d - pendulum_side_inertia(params, axis)
+        zeros.append(math.sqrt(m * g * d / lever) if lever > 0.0 else math.inf)
+    return min(zeros)
+
+
+def _stage2_frequency(controller) -> tuple[float, float]:
+    """(ζ₂, ωn₂) of the stage 2 in use."""
+    block = controller.pfl if controller.stage2 == "pfl" else controller.servo
+    return block.damping_ratio, block.natural_frequency
+
+
+def tilt_loop_bandwidth(controller) -> float:
+    """``ω_t`` [rad/s]: the tilt loop's high-frequency gain, ``G(s) ≈ ω_t / s`` (step 4):
+    ``K_e`` with the robust mapper, ``2 ζ₂ ωn₂`` of stage 2's PD in the paper mapper mode.
+    ``controller``: a ``scenarios.ControllerConfig``."""
+    if controller.angle_mapper.mode == "robust":
+        return float(controller.angle_mapper.error_gain)
+    zeta2, omega2 = _stage2_frequency(controller)
+    return 2.0 * zeta2 * omega2
+
+
+def inverse_response_loop_gain(params: RobotParams, controller) -> float:
+    """``2 ζ₁ ωn₁ ω_t / z²`` [-]: the plateau of the stage-1 loop above the tilt loop's
+    bandwidth (step 4; >= 1: unstable). 0 when the robot has no inverse response."""
+    zero = inverse_response_zero(params)
+    task = controller.task_space
+    return (2.0 * task.damping_ratio * task.natural_frequency * tilt_loop_bandwidth(controller)
+            / (zero * zero))
+
+
+def inverse_response_gains(params: RobotParams, controller, *,
+                           gain_margin: float = INVERSE_RESPONSE_GAIN_MARGIN,
+                           separation: float = TILT_LOOP_SEPARATION) -> tuple[float, float]:
+    """Rule step 4: ``(ωn₁, K_e)`` [rad/s, 1/s] for ``controller`` (a
+    ``scenarios.ControllerConfig``), neither above its own values. Robust mapper:
+    ``ωn₁ <= min(K_e / N, z / sqrt(2 ζ₁ N GM))``, then ``K_e <= z² / (2 ζ₁ ωn₁ GM)``; paper
+    mapper: ``ωn₁ <= z² / (2 ζ₁ ω_t GM)`` with ``ω_t = 2 ζ₂ ωn₂``."""
+    task = controller.task_space
+    zeta1, omega1 = task.damping_ratio, task.natural_frequency
+    k_e = float(controller.angle_mapper.error_gain)
+    zero = inverse_response_zero(params)
+    if not math.isfinite(zero):
+        return omega1, k_e
+    squared = zero * zero
+    if controller.angle_mapper.mode == "robust":
+        omega1 = min(omega1, k_e / separation,
+                     zero / math.sqrt(2.0 * zeta1 * separation * gain_margin))
+        k_e = min(k_e, squared / (2.0 * zeta1 * omega1 * gain_margin))
+        return omega1, k_e
+    omega1 = min(omega1, squared / (2.0 * zeta1 * tilt_loop_bandwidth(controller)
+                                    * gain_margin))
+    return omega1, k_e
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage1Margin:
+    """The linear stage-1 loop of step 4, exactly (SI units).
+
+    Fields:
+        stable: every closed-loop pole in the open left half-plane.
+        gain_margin: ``1 / |L(jω₁₈₀)|`` at the phase crossovers, the smallest [-] (inf if the
+            phase never crosses −180°).
+        plateau: :func:`inverse_response_loop_gain` [-].
+        zero: ``z`` [rad/s].
+    """
+
+    stable: bool
+    gain_margin: float
+    plateau: float
+    zero: float
+
+
+def stage1_loop_margin(params: RobotParams, controller) -> Stage1Margin:
+    """Poles and gain margin of ``L(s) = (2ζ₁ωn₁ s + ωn₁²)/s² · (1 − s²/z²) · G(s)`` (step 4),
+    ``G = K_v K_e / (s² + K_v s + K_v K_e)`` (robust mapper) or stage 2's PD loop
+    ``(2ζ₂ωn₂ s + ωn₂²) / (s² + 2ζ₂ωn₂ s + ωn₂²)`` (paper mapper)."""
+    zero = inverse_response_zero(params)
+    task = controller.task_space
+    controller_num = np.array([2.0 * task.damping_ratio * task.natural_frequency,
+                               task.natural_frequency ** 2])
+    zero_poly = np.array([-1.0 / zero ** 2, 0.0, 1.0]) if math.isfinite(zero) else np.ones(1)
+    if controller.angle_mapper.mode == "robust":
+        k_v, k_e = controller.angle_mapper.rate_gain, controller.angle_mapper.error_gain
+        g_num, g_den = np.array([k_v * k_e]), np.array([1.0, k_v, k_v * k_e])
+    else:
+        zeta2, omega2 = _stage2_frequency(controller)
+        g_num = np.array([2.0 * zeta2 * omega2, omega2 ** 2])
+        g_den = np.array([1.0, 2.0 * zeta2 * omega2, omega2 ** 2])
+    numerator = np.polymul(np.polymul(controller_num, zero_poly), g_num)
+    denominator = np.polymul(np.array([1.0, 0.0, 0.0]), g_den)
+    poles = np.roots(np.polyadd(denominator, numerator))
+    frequencies = np.logspace(-3, 4, 20001)
+    s = 1j * frequencies
+    loop = np.polyval(numerator, s) / np.polyval(denominator, s)
+    phase = np.unwrap(np.angle(loop))
+    crossings = np.nonzero(np.diff(np.sign(phase + math.pi)))[0]
+    margin = min((1.0 / abs(loop[i]) for i in crossings), default=math.inf)
+    return Stage1Margin(stable=bool(np.all(poles.real < 0.0)), gain_margin=float(margin),
+                        plateau=inverse_response_loop_gain(params, controller)
+                        if math.isfinite(zero) else 0.0, zero=zero)

@@ -1,4 +1,6 @@
-"""Families of robots a Monte Carlo study can draw from, by name (``monte_carlo.family``).
+"""Families of robots a Monte Carlo study can draw from, by name (``monte_carlo.family``), and
+the one generator of issue 13's random robot family (:func:`random_robot_params`), which
+``benchmarks/robot_family.py`` uses too.
 
 A family draws a few descriptive numbers (recorded as the run's inputs, ``family.*``) and
 turns them into a complete, physically consistent robot (the config keys it sets).
@@ -17,10 +19,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Family", "FAMILIES", "random_robot"]
+from ..params import RobotParams
 
-#: Paper robot's total mass [kg] at its radius [m]: the family's mass scales with r².
-_PAPER_TOTAL_MASS, _PAPER_RADIUS = 4.0, 0.2
+__all__ = ["Family", "FAMILIES", "random_robot", "random_robot_params", "DENSITY_SCALE"]
+
+#: Total mass per radius cubed [kg/m³] of the family, before the U(0.5, 2) factor: 400, so
+#: 200–800 r³ (the presets: paper 500, RoboBall-II 1330, RT-G 1730, desk toy 1820 r³).
+DENSITY_SCALE = 400.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,39 +37,57 @@ class Family:
     draw: Callable[[np.random.Generator, Any], tuple[dict[str, float], dict[str, Any]]]
 
 
+def random_robot_params(rng: np.random.Generator, gravity: float = 9.81) -> RobotParams:
+    """One robot of the issue-13 family (SI units); four draws from ``rng``, in this order.
+
+    Drawn: radius r ~ U(0.05, 0.5) m; total mass ``400 kg/m³ · r³ · U(0.5, 2)`` (similar
+    robots of one material: mass grows with the volume); pendulum share ~ U(0.2, 0.7) of the
+    total; offset d = U(0.3, 0.8) r. The rest of the mass is shell (75 %) and spar (25 %).
+    Inertias from shapes, so each is realisable: thin spherical shell ``2/3 m_S r²``; spar a
+    rod of length 2r and radius 0.05 r along the shell's x axis (``m_D (0.05 r)² / 2`` about
+    it, ``m_D (2r)² / 12`` across); pendulum a cube of side ``0.8 min(r − d, d)`` (it fits
+    between the axis and the shell), ``m_P side² / 6`` about each axis. Torque limits: twice
+    the holding torque ``m_P g d sin 0.5`` at the maximum tilt (0.5 rad), on both joints;
+    viscous joint friction 0.2 % of the limit per rad/s.
+    """
+    r = float(rng.uniform(0.05, 0.5))
+    total = DENSITY_SCALE * r ** 3 * float(rng.uniform(0.5, 2.0))
+    share = float(rng.uniform(0.2, 0.7))
+    m_p = share * total
+    m_s, m_d = 0.75 * (total - m_p), 0.25 * (total - m_p)
+    d = float(rng.uniform(0.3, 0.8)) * r
+    side = 0.8 * min(r - d, d)
+    shell = 2.0 / 3.0 * m_s * r * r
+    rod = m_d * (2 * r) ** 2 / 12.0
+    cube = m_p * side ** 2 / 6.0
+    limit = 2.0 * m_p * gravity * d * math.sin(0.5)
+    return RobotParams(radius=r, shell_mass=m_s, shell_inertia=(shell, shell, shell),
+                       spar_mass=m_d, spar_inertia=(0.5 * m_d * (0.05 * r) ** 2, rod, rod),
+                       pendulum_mass=m_p, pendulum_offset=d, pendulum_inertia=(cube,) * 3,
+                       spar_viscous=0.002 * limit, pendulum_viscous=0.002 * limit,
+                       spar_torque_limit=limit, pendulum_torque_limit=limit, gravity=gravity)
+
+
+#: The RobotParams fields the study family sets (the rest keep the base's values).
+_FAMILY_FIELDS = ("radius", "shell_mass", "spar_mass", "pendulum_mass", "pendulum_offset",
+                  "shell_inertia", "spar_inertia", "pendulum_inertia", "spar_viscous",
+                  "pendulum_viscous", "spar_torque_limit", "pendulum_torque_limit")
+
+
 def random_robot(rng: np.random.Generator, base: Any = None,
                  ) -> tuple[dict[str, float], dict[str, Any]]:
-    """One robot of the issue-13 family (SI units).
-
-    Drawn: radius r ~ U(0.05, 0.5) m; total mass ``4 kg (r / 0.2 m)² · U(0.5, 1.5)``;
-    pendulum fraction ~ U(0.2, 0.7); offset ratio d / r ~ U(0.3, 0.8). The rest of the mass is
-    shell (75 %) and spar (25 %). Inertias scale the paper robot's with ``m r²`` (thin shell
-    ``2/3 m r²``; spar ``m r² (0.1, 0.2, 0.2)``; pendulum ``0.0125 m r²`` about each axis),
-    so each is realisable. Torque limits: twice the holding torque ``m_P g d sin 0.5`` of the
-    maximum tilt (0.5 rad), on both joints.
-    """
-    radius = float(rng.uniform(0.05, 0.5))
-    total = _PAPER_TOTAL_MASS * (radius / _PAPER_RADIUS) ** 2 * float(rng.uniform(0.5, 1.5))
-    fraction = float(rng.uniform(0.2, 0.7))
-    ratio = float(rng.uniform(0.3, 0.8))
-    pendulum_mass = fraction * total
-    shell_mass, spar_mass = 0.75 * (total - pendulum_mass), 0.25 * (total - pendulum_mass)
-    offset = ratio * radius
+    """The study family ``random_robots``: :func:`random_robot_params` (with the base
+    config's gravity) as recorded inputs and ``robot.*`` config keys."""
     gravity = 9.81 if base is None else float(base.robot.gravity)
-    holding = pendulum_mass * gravity * offset * math.sin(0.5)
-    r2 = radius ** 2
-    recorded = {"family.radius": radius, "family.total_mass": total,
-                "family.pendulum_fraction": fraction, "family.offset_ratio": ratio,
-                "family.torque_limit": 2.0 * holding}
-    settings = {
-        "robot.radius": radius, "robot.shell_mass": shell_mass, "robot.spar_mass": spar_mass,
-        "robot.pendulum_mass": pendulum_mass, "robot.pendulum_offset": offset,
-        "robot.shell_inertia": [2.0 / 3.0 * shell_mass * r2] * 3,
-        "robot.spar_inertia": [spar_mass * r2 * k for k in (0.1, 0.2, 0.2)],
-        "robot.pendulum_inertia": [0.0125 * pendulum_mass * r2] * 3,
-        "robot.spar_torque_limit": 2.0 * holding,
-        "robot.pendulum_torque_limit": 2.0 * holding,
-    }
+    params = random_robot_params(rng, gravity)
+    recorded = {"family.radius": params.radius, "family.total_mass": params.total_mass,
+                "family.pendulum_fraction": params.pendulum_mass / params.total_mass,
+                "family.offset_ratio": params.pendulum_offset / params.radius,
+                "family.torque_limit": params.spar_torque_limit}
+    settings = {}
+    for name in _FAMILY_FIELDS:
+        value = getattr(params, name)
+        settings[f"robot.{name}"] = list(value) if isinstance(value, tuple) else value
     return recorded, settings
 
 
