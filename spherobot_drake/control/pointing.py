@@ -45,6 +45,17 @@ continuously: the azimuth–elevation mount's zenith pass), at the price of a po
 ``K_e`` term removes once ``σ`` grows again. ``α_d`` is a continuous state: no branch
 selection and no 2π jumps are needed.
 
+Damping that follows the speed (:func:`sweep_damping`). In the damped band the αD rate is at
+most ``|w| / (2λ)`` (the DLS gain ``σ/(σ² + λ²)`` peaks at σ = λ), and it builds up while
+σ sweeps over about λ at the target's rate ``|ṅ_d|``, i.e. within ``λ / |ṅ_d|``: the pass
+asks ``α̈_D ≈ |ṅ_d|² / (2 λ²)``, which the keyhole's αD limit ``b A`` allows only for
+``λ >= |ṅ_d| / sqrt(2 b A)``. So λ0 is at least that (and σ0 grows in proportion, at most
+0.5): a slow robot or a slow pass keeps the defaults (paper robot, 5 N·m, b A = 1110 rad/s²:
+λ0 = 0.03 up to |ṅ_d| = 1.4 rad/s, i.e. 0.28 m/s of rolling); a heavy robot rolling fast
+gets a wider, stronger band (RT-G, b A = 106 rad/s², at 2 rad/s: λ0 = 0.14, σ0 = 0.37),
+where with the fixed band αD ran into its acceleration limit and the pointing error grew to
+0.9 rad after the pass.
+
 Guarantees (for the state started inside the limits, e.g. from the plant's α̇):
     ``|α̈_P,d| <= A`` and ``|α̈_D,d| <= A_D(αP) <= b A`` always (a clip), i.e. about the same
     torque ``S_DD(αP) |α̈_D,d|`` at every αP;
@@ -68,7 +79,7 @@ from ..validation import require_positive_finite
 
 __all__ = ["AngleMapperConfig", "MAPPER_MODES", "pendulum_axis_in_shell", "pointing_law",
            "PointingLaw", "acceleration_limit_for", "resolved_config", "ACCELERATION_BUDGET",
-           "keyhole_acceleration_gain_for"]
+           "keyhole_acceleration_gain_for", "sweep_damping", "MAX_DAMPING_THRESHOLD"]
 
 
 #: Modes of the β → α stage: the singularity-robust law (default) and the paper's exact
@@ -261,22 +272,22 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     m0, m1, m2 = sP, -sD * cP, cD * cP          # n(α_d)
     k = config.error_gain
     v0, v1, v2 = d0 + k * (n0 - m0), d1 + k * (n1 - m1), d2 + k * (n2 - m2)
+    kv, a_limit = config.rate_gain, config.acceleration_limit
+    if a_limit <= 0.0 or config.keyhole_acceleration_gain < 1.0:
+        raise ValueError("pointing_law needs a config with its automatic limits resolved "
+                         "(pointing.resolved_config)")
     sigma = abs(value_of(cP))
-    sigma0 = config.damping_threshold
+    damping, sigma0 = sweep_damping(math.sqrt(value_of(d0 * d0 + d1 * d1 + d2 * d2)), config)
     if sigma < sigma0:
         ratio = cP / sigma0
         taper = 1.0 - ratio * ratio
-        damping_squared = config.damping * config.damping * taper * taper
+        damping_squared = damping * damping * taper * taper
     else:
         damping_squared = 0.0
     rate_D = (-cD * cP * v1 - sD * cP * v2) / (cP * cP + damping_squared)
     rate_P = cP * v0 + sD * sP * v1 - cD * sP * v2
     limit = config.rate_limit
     rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)
-    kv, a_limit = config.rate_gain, config.acceleration_limit
-    if a_limit <= 0.0 or config.keyhole_acceleration_gain < 1.0:
-        raise ValueError("pointing_law needs a config with its automatic limits resolved "
-                         "(pointing.resolved_config)")
     inverse_gain = 1.0 / config.keyhole_acceleration_gain
     cos_squared = sigma * sigma
     a_limit_D = a_limit / (inverse_gain + (1.0 - inverse_gain) * cos_squared)
@@ -287,6 +298,22 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
                              + (m0 * n1 - m1 * n0) ** 2))
     error = math.atan2(cross, value_of(m0 * n0 + m1 * n1 + m2 * n2))
     return PointingLaw(accel, (rate_D, rate_P), error, sigma)
+
+
+#: Upper bound on the sweep-scaled damping threshold σ0 [-] (:func:`sweep_damping`): the
+#: damped band never reaches beyond |cos αP| = 0.5 (30° from the keyhole).
+MAX_DAMPING_THRESHOLD = 0.5
+
+
+def sweep_damping(sweep_rate: float, config: AngleMapperConfig) -> tuple[float, float]:
+    """``(λ0, σ0)`` at the target's sweep rate ``|ṅ_d|`` [rad/s] (module docstring, "Damping
+    that follows the speed"): ``λ0 = max(config.damping, |ṅ_d| / sqrt(2 b A))``, σ0 scaled
+    with it (``σ0 λ0 / config.damping``, at most :data:`MAX_DAMPING_THRESHOLD`)."""
+    floor = sweep_rate / math.sqrt(2.0 * config.acceleration_limit
+                                   * config.keyhole_acceleration_gain)
+    damping = max(config.damping, floor)
+    return damping, min(MAX_DAMPING_THRESHOLD,
+                        config.damping_threshold * damping / config.damping)
 
 
 def _clip(x: Any, limit: float) -> Any:

@@ -49,8 +49,14 @@ Rule (documented in the README, "Gains from the robot"):
    and with the robust mapper (``ω_t = K_e``: the pointing loop ``K_v K_e / (s² + K_v s +
    K_v K_e)``, the shell's rotation fed forward) ``K_e = min(K_e, z² / (2 ζ₁ ωn₁ GM))``; in
    the paper mapper mode (no mapper state) ``ω_t = 2 ζ₂ ωn₂`` of stage 2's PD and only ωn₁
-   is lowered. The paper robot (z = 11.4 rad/s along shell x) keeps ωn₁ = 2 and K_e = 15
-   (plateau 0.47, exact gain margin 2.06).
+   is lowered. Before that, K_e is bounded by the torque like ωn₂
+   (:func:`torque_limited_error_gain`): the pointing loop corrects an error Δ at the rate
+   ``K_e Δ`` and, to stop without overshoot within Δ, decelerates at ``(K_e Δ)² / (2Δ)``, which
+   the mapper's acceleration limit ``A`` (``pointing.acceleration_limit_for``: the torque left
+   after holding, over the effective inertia) must allow: ``K_e <= sqrt(2 A / Δ)``, Δ the
+   design step (0.25 rad). Faster, the mapper runs into its own limit and rings (RT-G,
+   A = 13.6 rad/s²: K_e <= 10.4 instead of 15). The paper robot (z = 11.4 rad/s along
+   shell x) keeps ωn₁ = 2 and K_e = 15 (plateau 0.47, exact gain margin 2.06).
 """
 
 from __future__ import annotations
@@ -66,7 +72,7 @@ __all__ = ["RobotGains", "torque_limited_stage2_frequency", "actuator_inertia_at
            "DEFAULT_DESIGN_STEP", "DEFAULT_MAX_TILT_CAP", "INVERSE_RESPONSE_GAIN_MARGIN",
            "TILT_LOOP_SEPARATION", "pendulum_side_inertia", "inverse_response_zero",
            "tilt_loop_bandwidth", "inverse_response_loop_gain", "inverse_response_gains",
-           "stage1_loop_margin", "Stage1Margin"]
+           "stage1_loop_margin", "Stage1Margin", "torque_limited_error_gain"]
 
 DEFAULT_DESIGN_STEP = 0.25
 DEFAULT_MAX_TILT_CAP = 0.5
@@ -184,16 +190,35 @@ def inverse_response_loop_gain(params: RobotParams, controller) -> float:
             / (zero * zero))
 
 
+def torque_limited_error_gain(params: RobotParams, controller, *,
+                              design_step: float = DEFAULT_DESIGN_STEP) -> float:
+    """``sqrt(2 A / Δ)`` [1/s] (step 4): the largest mapper ``K_e`` whose correction of an
+    error ``Δ = design_step`` [rad] the mapper's acceleration limit ``A`` [rad/s²] can stop
+    without overshoot; ``A`` is the controller's ``angle_mapper.acceleration_limit``, or when
+    that is automatic (0) ``pointing.acceleration_limit_for`` with the robot's torque limits
+    and the controller's max tilt."""
+    from .pointing import acceleration_limit_for
+    limit = float(controller.angle_mapper.acceleration_limit)
+    if limit <= 0.0:
+        limit = acceleration_limit_for(params, params.torque_limits,
+                                       controller.task_space.max_tilt)
+    return math.sqrt(2.0 * limit / design_step)
+
+
 def inverse_response_gains(params: RobotParams, controller, *,
                            gain_margin: float = INVERSE_RESPONSE_GAIN_MARGIN,
                            separation: float = TILT_LOOP_SEPARATION) -> tuple[float, float]:
     """Rule step 4: ``(ωn₁, K_e)`` [rad/s, 1/s] for ``controller`` (a
     ``scenarios.ControllerConfig``), neither above its own values. Robust mapper:
-    ``ωn₁ <= min(K_e / N, z / sqrt(2 ζ₁ N GM))``, then ``K_e <= z² / (2 ζ₁ ωn₁ GM)``; paper
+    ``K_e <= torque_limited_error_gain``, ``ωn₁ <= min(K_e / N, z / sqrt(2 ζ₁ N GM))``, then
+    ``K_e <= z² / (2 ζ₁ ωn₁ GM)``; paper
     mapper: ``ωn₁ <= z² / (2 ζ₁ ω_t GM)`` with ``ω_t = 2 ζ₂ ωn₂``."""
     task = controller.task_space
     zeta1, omega1 = task.damping_ratio, task.natural_frequency
     k_e = float(controller.angle_mapper.error_gain)
+    if controller.angle_mapper.mode == "robust":
+        k_e = min(k_e, torque_limited_error_gain(params, controller))
+        omega1 = min(omega1, k_e / separation)
     zero = inverse_response_zero(params)
     if not math.isfinite(zero):
         return omega1, k_e
