@@ -1,8 +1,10 @@
 """Issue 13's targets: every preset on five paths, and a seeded random family of robots.
 
 Run: ``PYTHONPATH=$PWD python benchmarks/robot_family.py [--family N] [--quick]``. Prints a row
-per case. Every path is sized inside the robot's envelope by the feasibility check
-(``feasibility.robot_envelope``), the gains are the robot's (``ControllerConfig.for_robot``,
+per case. Chunks of the family: ``--no-presets --family 25`` then ``--no-presets --first 25``
+(the same robots), and ``--summary-from LOG LOG`` for the summary over both. Every path is
+sized inside the robot's envelope by the feasibility check (``feasibility.robot_envelope``),
+the gains are the robot's (``ControllerConfig.for_robot``,
 what ``simulate`` uses when a robot is given without gains).
 
 Targets (issue 13): no tumble (status not "tracking lost", the pendulum never above the
@@ -136,6 +138,24 @@ def measure(result, params: RobotParams, controller: ControllerConfig, kind: str
             "torque_share": torque_share, "tumbled": tumbled, "met": met}
 
 
+def gain_rows() -> None:
+    """The derived gains of every preset (``ControllerConfig.for_robot``) and rule step 4's
+    figures (``control/robot_gains.py``)."""
+    from spherobot_drake.control.robot_gains import stage1_loop_margin
+    print("| robot | wn2 [rad/s] | wn1 [rad/s] | K_e [1/s] | max tilt [rad] | zero z [rad/s] "
+          "| loop plateau | gain margin |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in PRESET_NAMES:
+        params = load_preset(name).params
+        config = ControllerConfig.for_robot(params)
+        margin = stage1_loop_margin(params, config)
+        print(f"| {name} | {config.pfl.natural_frequency:.3g} | "
+              f"{config.task_space.natural_frequency:.3g} | {config.angle_mapper.error_gain:.3g} "
+              f"| {config.task_space.max_tilt:.3g} | {margin.zero:.3g} | {margin.plateau:.2f} | "
+              f"{margin.gain_margin:.2f} |")
+    print()
+
+
 def preset_rows(quick: bool) -> list[dict]:
     rows = []
     print("| robot | path | verdict | status | metric | measured | target | at torque limit "
@@ -168,7 +188,10 @@ def preset_rows(quick: bool) -> list[dict]:
     return rows
 
 
-def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict]:
+def family_rows(count: int, seed: int = 13, duration: float = 30.0,
+                first: int = 0) -> list[dict]:
+    """Rows of robots ``first .. count − 1`` of the seeded family (the generator draws every
+    robot from 0 on, so a chunk gives the same robots as the whole run)."""
     rng = np.random.default_rng(seed)
     rows = []
     print("\n| # | radius [m] | pendulum share | offset/r | limit [N*m] | circle | verdict | "
@@ -176,6 +199,8 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for index in range(count):
         params = random_robot_params(rng)
+        if index < first:
+            continue
         controller = ControllerConfig.for_robot(params)
         envelope = robot_envelope(params, controller.task_space.max_tilt)
         a_min = envelope.weakest_acceleration
@@ -201,13 +226,32 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0) -> list[dict
                   f"{params.spar_torque_limit:.3g} | {label} | {verdict} | {result.status} | "
                   f"{m['tracking']:.3g} | {m['target']:.3g} | {100 * m['torque_share']:.2f} % | "
                   f"{'yes' if agree else 'NO'} | {'yes' if m['met'] else 'no'} |", flush=True)
+    print_summary(rows)
+    return rows
+
+
+def print_summary(rows: list[dict]) -> None:
+    """The family's summary line over ``rows`` (dicts with verdict, agree, met, feasible)."""
     pairs = len(rows)
     agreement = sum(r["agree"] for r in rows) / pairs if pairs else math.nan
     feasible = [r for r in rows if r["feasible"]]
-    print(f"\nfamily: {count} robots, {pairs} pairs; verdict agrees with the outcome in "
+    print(f"\nfamily: {pairs // 2} robots, {pairs} pairs; verdict agrees with the outcome in "
           f"{100 * agreement:.1f} % (target >= 95 %); feasible pairs meeting every target: "
           f"{sum(r['met'] for r in feasible)} of {len(feasible)}")
-    return rows
+
+
+def summary_from_logs(paths: list[str]) -> None:
+    """The summary over the family rows printed in the logs ``paths`` (chunks of one family,
+    e.g. ``--first 0 --family 25`` and ``--first 25``), each robot counted once."""
+    rows = {}
+    for path in paths:
+        for line in open(path, encoding="utf-8"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if len(cells) == 13 and cells[0].isdigit():
+                rows[(int(cells[0]), cells[5])] = {
+                    "verdict": cells[6], "agree": cells[11] == "yes", "met": cells[12] == "yes",
+                    "feasible": cells[6] == "feasible"}
+    print_summary([rows[key] for key in sorted(rows)])
 
 
 def main() -> None:
@@ -215,11 +259,19 @@ def main() -> None:
     parser.add_argument("--family", type=int, default=50, help="robots in the family")
     parser.add_argument("--quick", action="store_true", help="shorter runs, no random drive")
     parser.add_argument("--no-presets", action="store_true")
+    parser.add_argument("--first", type=int, default=0,
+                        help="first robot of the family to run (chunks; the same robots)")
+    parser.add_argument("--summary-from", nargs="+", metavar="LOG",
+                        help="only print the family summary over the rows in these logs")
     args = parser.parse_args()
+    if args.summary_from:
+        summary_from_logs(args.summary_from)
+        return
+    gain_rows()
     if not args.no_presets:
         preset_rows(args.quick)
-    if args.family > 0:
-        family_rows(args.family)
+    if args.family > args.first:
+        family_rows(args.family, first=args.first)
 
 
 if __name__ == "__main__":
