@@ -156,16 +156,22 @@ def gain_rows() -> None:
     print()
 
 
-def preset_rows(quick: bool) -> list[dict]:
+def preset_rows(quick: bool, only: str = "") -> list[dict]:
+    """A row per preset × path; ``only``: ``ROBOT`` or ``ROBOT:PATH`` to run a subset."""
     rows = []
+    robot_only, _, path_only = only.partition(":")
     print("| robot | path | verdict | status | metric | measured | target | at torque limit "
           "(t>5 s) | met | wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in PRESET_NAMES:
+        if robot_only and name != robot_only:
+            continue
         params = load_preset(name).params
         controller = ControllerConfig.for_robot(params)
         for case in scenarios_for(params, controller, quick):
             kind, scenario, extra = case
+            if path_only and kind != path_only:
+                continue
             config = controller
             trajectory = extra if scenario.reference == "trajectory" else None
             if scenario.reference == "waypoints":
@@ -230,6 +236,40 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0,
     return rows
 
 
+def family_margins(count: int, seed: int = 13) -> None:
+    """No simulation: the stage-1 loop of every family robot against its inverse response
+    (``robot_gains.stage1_loop_margin``) with the derived gains and with the gains before rule
+    step 4 (ωn₁ = min(2, ωn₂/5), K_e = 15)."""
+    import dataclasses
+
+    from spherobot_drake.control.robot_gains import stage1_loop_margin
+    rng = np.random.default_rng(seed)
+    print("\n| # | radius [m] | zero z [rad/s] | before: wn1, K_e | stable | gain margin | "
+          "derived: wn1, K_e | stable | gain margin |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    margins = []
+    for index in range(count):
+        params = random_robot_params(rng)
+        new = ControllerConfig.for_robot(params)
+        old = dataclasses.replace(
+            new, task_space=dataclasses.replace(
+                new.task_space, natural_frequency=min(2.0, new.pfl.natural_frequency / 5)),
+            angle_mapper=dataclasses.replace(new.angle_mapper, error_gain=15.0))
+        before, after = stage1_loop_margin(params, old), stage1_loop_margin(params, new)
+        margins.append((before, after))
+        print(f"| {index} | {params.radius:.3f} | {after.zero:.3g} | "
+              f"{old.task_space.natural_frequency:.3g}, 15 | {'yes' if before.stable else 'NO'} "
+              f"| {before.gain_margin:.2f} | {new.task_space.natural_frequency:.3g}, "
+              f"{new.angle_mapper.error_gain:.3g} | {'yes' if after.stable else 'NO'} | "
+              f"{after.gain_margin:.2f} |")
+    old_gm = [b.gain_margin for b, _ in margins]
+    new_gm = [a.gain_margin for _, a in margins]
+    print(f"\nbefore: {sum(not b.stable for b, _ in margins)} of {count} unstable, gain margin "
+          f"{min(old_gm):.2f}-{max(old_gm):.2f}; derived: "
+          f"{sum(not a.stable for _, a in margins)} unstable, gain margin "
+          f"{min(new_gm):.3f}-{max(new_gm):.2f}")
+
+
 def print_summary(rows: list[dict]) -> None:
     """The family's summary line over ``rows`` (dicts with verdict, agree, met, feasible)."""
     pairs = len(rows)
@@ -259,17 +299,24 @@ def main() -> None:
     parser.add_argument("--family", type=int, default=50, help="robots in the family")
     parser.add_argument("--quick", action="store_true", help="shorter runs, no random drive")
     parser.add_argument("--no-presets", action="store_true")
+    parser.add_argument("--only", default="", metavar="ROBOT[:PATH]",
+                        help="run only this preset (and path), e.g. rt_g:figure-eight")
     parser.add_argument("--first", type=int, default=0,
                         help="first robot of the family to run (chunks; the same robots)")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the family summary over the rows in these logs")
+    parser.add_argument("--margins", action="store_true",
+                        help="only the family's stage-1 loop margins (no simulation)")
     args = parser.parse_args()
+    if args.margins:
+        family_margins(args.family)
+        return
     if args.summary_from:
         summary_from_logs(args.summary_from)
         return
     gain_rows()
     if not args.no_presets:
-        preset_rows(args.quick)
+        preset_rows(args.quick, args.only)
     if args.family > args.first:
         family_rows(args.family, first=args.first)
 
