@@ -195,9 +195,10 @@ def preset_rows(quick: bool, only: str = "") -> list[dict]:
 
 
 def family_rows(count: int, seed: int = 13, duration: float = 30.0,
-                first: int = 0) -> list[dict]:
-    """Rows of robots ``first .. count − 1`` of the seeded family (the generator draws every
-    robot from 0 on, so a chunk gives the same robots as the whole run)."""
+                first: int = 0, only: frozenset[int] | None = None) -> list[dict]:
+    """Rows of robots ``first .. count − 1`` of the seeded family (or only those in ``only``;
+    the generator draws every robot from 0 on, so a chunk gives the same robots as the whole
+    run)."""
     rng = np.random.default_rng(seed)
     rows = []
     print("\n| # | radius [m] | pendulum share | offset/r | limit [N*m] | circle | verdict | "
@@ -205,7 +206,7 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0,
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for index in range(count):
         params = random_robot_params(rng)
-        if index < first:
+        if index < first or (only is not None and index not in only):
             continue
         controller = ControllerConfig.for_robot(params)
         envelope = robot_envelope(params, controller.task_space.max_tilt)
@@ -305,6 +306,8 @@ def main() -> None:
                         help="first robot of the family to run (chunks; the same robots)")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the family summary over the rows in these logs")
+    parser.add_argument("--robots", default="", metavar="I,J,...",
+                        help="run only these robots of the family (e.g. the earlier misses)")
     parser.add_argument("--margins", action="store_true",
                         help="only the family's stage-1 loop margins (no simulation)")
     args = parser.parse_args()
@@ -317,8 +320,9 @@ def main() -> None:
     gain_rows()
     if not args.no_presets:
         preset_rows(args.quick, args.only)
+    only = frozenset(int(i) for i in args.robots.split(",")) if args.robots else None
     if args.family > args.first:
-        family_rows(args.family, first=args.first)
+        family_rows(args.family, first=args.first, only=only)
 
 
 if __name__ == "__main__":
