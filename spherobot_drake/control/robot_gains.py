@@ -72,7 +72,8 @@ __all__ = ["RobotGains", "torque_limited_stage2_frequency", "actuator_inertia_at
            "DEFAULT_DESIGN_STEP", "DEFAULT_MAX_TILT_CAP", "INVERSE_RESPONSE_GAIN_MARGIN",
            "TILT_LOOP_SEPARATION", "pendulum_side_inertia", "inverse_response_zero",
            "tilt_loop_bandwidth", "inverse_response_loop_gain", "inverse_response_gains",
-           "stage1_loop_margin", "Stage1Margin", "torque_limited_error_gain"]
+           "stage1_loop_margin", "Stage1Margin", "torque_limited_error_gain",
+           "mapper_gains"]
 
 DEFAULT_DESIGN_STEP = 0.25
 DEFAULT_MAX_TILT_CAP = 0.5
@@ -171,12 +172,26 @@ def _stage2_frequency(controller) -> tuple[float, float]:
     return block.damping_ratio, block.natural_frequency
 
 
+def mapper_gains(controller) -> tuple[float, float]:
+    """``(K_e, K_v)`` [1/s] the robust mapper will use: the config's, or where one is automatic
+    (0) what ``pointing`` resolves it to from stage 2's ωn₂ (``pointing.mapper_gains_for``,
+    issue 12; the former defaults 15 and 200 where that does not exist)."""
+    from . import pointing
+    k_e = float(controller.angle_mapper.error_gain)
+    k_v = float(controller.angle_mapper.rate_gain)
+    if k_e > 0.0 and k_v > 0.0:
+        return k_e, k_v
+    resolve = getattr(pointing, "mapper_gains_for", None)
+    auto_e, auto_v = resolve(_stage2_frequency(controller)[1]) if resolve else (15.0, 200.0)
+    return (k_e if k_e > 0.0 else auto_e), (k_v if k_v > 0.0 else auto_v)
+
+
 def tilt_loop_bandwidth(controller) -> float:
     """``ω_t`` [rad/s]: the tilt loop's high-frequency gain, ``G(s) ≈ ω_t / s`` (step 4):
     ``K_e`` with the robust mapper, ``2 ζ₂ ωn₂`` of stage 2's PD in the paper mapper mode.
     ``controller``: a ``scenarios.ControllerConfig``."""
     if controller.angle_mapper.mode == "robust":
-        return float(controller.angle_mapper.error_gain)
+        return mapper_gains(controller)[0]
     zeta2, omega2 = _stage2_frequency(controller)
     return 2.0 * zeta2 * omega2
 
@@ -215,7 +230,7 @@ def inverse_response_gains(params: RobotParams, controller, *,
     mapper: ``ωn₁ <= z² / (2 ζ₁ ω_t GM)`` with ``ω_t = 2 ζ₂ ωn₂``."""
     task = controller.task_space
     zeta1, omega1 = task.damping_ratio, task.natural_frequency
-    k_e = float(controller.angle_mapper.error_gain)
+    k_e = mapper_gains(controller)[0]
     if controller.angle_mapper.mode == "robust":
         k_e = min(k_e, torque_limited_error_gain(params, controller))
         omega1 = min(omega1, k_e / separation)
@@ -261,7 +276,7 @@ def stage1_loop_margin(params: RobotParams, controller) -> Stage1Margin:
                                task.natural_frequency ** 2])
     zero_poly = np.array([-1.0 / zero ** 2, 0.0, 1.0]) if math.isfinite(zero) else np.ones(1)
     if controller.angle_mapper.mode == "robust":
-        k_v, k_e = controller.angle_mapper.rate_gain, controller.angle_mapper.error_gain
+        k_e, k_v = mapper_gains(controller)
         g_num, g_den = np.array([k_v * k_e]), np.array([1.0, k_v, k_v * k_e])
     else:
         zeta2, omega2 = _stage2_frequency(controller)
