@@ -139,6 +139,16 @@ class RobotModel:
         # Last (state bytes, _Equations) of _equations_at.
         self._last_equations: tuple | None = None
 
+    def clear_equation_cache(self) -> None:
+        """Forget the cached ``M, f`` (see :func:`mass_matrix_and_forces`): the next call
+        computes them afresh."""
+        self._last_equations = None
+
+    @property
+    def cached_state_key(self) -> bytes | None:
+        """The bytes of the float64 state whose ``M, f`` are cached, or None if none are."""
+        return None if self._last_equations is None else self._last_equations[0]
+
     def __repr__(self) -> str:
         if self.is_tilted:
             return f"RobotModel({self.params!r}, {self.terrain!r})"
@@ -404,5 +414,3 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
     return np.array([S[0][0] * u_D + S[0][1] * u_P + h[0], S[1][0] * u_D + S[1][1] * u_P + h[1]])
 
-
-_split = split_state  # old private name (branches made before today)

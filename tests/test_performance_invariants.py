@@ -33,7 +33,7 @@ def _states(count, seed=0):
 def test_mass_matrix_cache_is_bit_identical_and_never_stale():
     cached = RobotModel()
     for state in _states(20):
-        cached._last_equations = None
+        cached.clear_equation_cache()
         fresh = mass_matrix_and_forces(cached, state)          # miss: computed
         again = mass_matrix_and_forces(cached, state)          # hit
         for a, b in zip(fresh, again):
@@ -58,7 +58,7 @@ def test_state_derivatives_and_pfl_agree_with_and_without_cache_in_any_order():
         x_dot = state_derivatives(shared, state, torque)         # served from it
         clean = RobotModel()
         assert np.array_equal(x_dot, state_derivatives(clean, state, torque))
-        clean._last_equations = None
+        clean.clear_equation_cache()
         assert np.array_equal(tau_first, pfl_torque(clean, state, u))
 
 
@@ -74,7 +74,7 @@ def test_autodiff_bypasses_the_cache_and_matches_float():
     values = ExtractValue(state_derivatives(model, x_ad, np.array([0.1, -0.2]))).ravel()
     np.testing.assert_allclose(values, state_derivatives(model, state, [0.1, -0.2]),
                                rtol=0, atol=1e-13)
-    assert model._last_equations is None or model._last_equations[0] == state.tobytes()
+    assert model.cached_state_key in (None, state.tobytes())
 
 
 def test_angle_mapper_outputs_follow_changed_inputs():
