@@ -32,13 +32,13 @@ import time
 
 import numpy as np
 
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control.tilt import peak_acceleration_tilt, tilt_acceleration
 from spherobot_drake.metrics import circle_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig
 from spherobot_drake.scenarios import ControllerConfig, Scenario, named_scenario
+from spherobot_drake.simulation import simulate
 from spherobot_drake.terrain import Terrain
 
 #: Downhill along the ground's −y: the circle and the climbs then start rolling about the

@@ -29,11 +29,11 @@ import numpy as np
 
 from spherobot_drake.analysis.linearization import linearize_closed_loop
 from spherobot_drake.analysis.report import damping_rows, fast_mode_damping
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.control.actuator_loop import TorqueLimits
 from spherobot_drake.metrics import keyhole_metrics, keyhole_passes, tumbled
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario, named_scenario
+from spherobot_drake.simulation import simulate
 
 ROBOTS = {
     "paper": RobotParams(),

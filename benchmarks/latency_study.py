@@ -27,11 +27,11 @@ import time
 
 import numpy as np
 
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.metrics import circle_metrics, tumbled
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 from spherobot_drake.sensors import SensorConfig
+from spherobot_drake.simulation import simulate
 
 ROBOTS = {
     "paper": RobotParams(),

@@ -20,11 +20,12 @@ import dataclasses
 import sys
 import time
 
-from spherobot_drake.closed_loop import simulate, stage2_torque_limits
+from spherobot_drake.closed_loop import stage2_torque_limits
 from spherobot_drake.drives import random_drive_trajectory
 from spherobot_drake.metrics import tracking_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig, Scenario
+from spherobot_drake.simulation import simulate
 
 
 def run_drive(seed: int, duration: float, mapper: str = "robust"):

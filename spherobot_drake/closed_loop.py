@@ -7,8 +7,7 @@ Block diagram (subsystem names in quotes)::
 
 ``"actuator_controller"`` is the PFL block (eq. 29–33) or, if asked, the PD servo. Loggers
 (``LogVectorOutput``) are named ``"<signal>_log"``. Running the diagram (``simulate``,
-``SimulationResult``) is ``simulation.py``; the names below from there are re-exported for the
-old import path ``spherobot_drake.closed_loop``.
+``SimulationResult``) is ``simulation.py``.
 """
 
 from __future__ import annotations
@@ -221,17 +220,3 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
     builder.Connect(actuator_controller.GetOutputPort("actuation"),
                     plant.GetInputPort("actuation"))
 
-
-# Running the loop lives in simulation.py. Its names are re-exported here for the old import
-# path (``from spherobot_drake.closed_loop import simulate``), at least for today, while
-# branches made before the split are merged; looked up lazily, as simulation.py imports this
-# module.
-_MOVED_TO_SIMULATION = ("simulate", "SimulationResult", "default_simulator_config",
-                        "saturation_report", "resolve_scenario", "collect_logs")
-
-
-def __getattr__(name: str):
-    if name in _MOVED_TO_SIMULATION or name == "_resolve":
-        from . import simulation
-        return getattr(simulation, "resolve_scenario" if name == "_resolve" else name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

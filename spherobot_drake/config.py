@@ -15,13 +15,14 @@ import typing
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from .control.gains import require_positive_finite, second_order_gains
+from .control.gains import second_order_gains
 from .integrator_choice import explicit_config
 from .monitor import MonitorConfig
 from .params import RobotParams, params_yaml_schema
 from .plants import PlantConfig
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario, named_scenario
 from .sensors import SensorConfig
+from .validation import require_positive_finite
 from .yaml_loader import ConfigError, load_typed
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",

@@ -9,7 +9,7 @@ path serves any plant whose ``SceneGraph`` holds the robot (pass it to :func:`ad
   ``MeshcatVisualizer`` to a diagram that is simulated in float (never to one that is
   linearised: ``RobotGeometry`` is not templated).
 * Replay: :meth:`RobotVisualizer.record` feeds the logged states of a
-  :class:`~spherobot_drake.closed_loop.SimulationResult` through its own small diagram (state
+  :class:`~spherobot_drake.simulation.SimulationResult` through its own small diagram (state
   source → ``RobotGeometry`` → ``SceneGraph`` → ``MeshcatVisualizer``) between Meshcat's
   ``StartRecording`` and ``PublishRecording``; :func:`write_html` then saves
   ``Meshcat.StaticHtml()``, a self-contained replay (three.js and the scene are inlined; it

@@ -27,8 +27,8 @@ import math
 from collections.abc import Sequence
 
 from .control.actuator_loop import TorqueLimits
-from .control.gains import require_positive_finite
 from .params import RobotParams
+from .validation import require_positive_finite
 
 __all__ = ["ContactProperties", "robot_sdf", "add_robot_model", "MODEL_NAME", "write_robot_sdf"]
 

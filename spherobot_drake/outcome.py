@@ -1,6 +1,6 @@
 """How a run ended: ``ok``, ``tracking lost``, ``diverged`` or ``stopped``, with the reason.
 
-Pure numpy on the logged signals of a run (``closed_loop.SimulationResult``):
+Pure numpy on the logged signals of a run (``simulation.SimulationResult``):
 
 * ``diverged``: the integration failed (a non-finite state or torque, the orientation's norm
   drifting away) — the physics can no longer be trusted;
@@ -25,9 +25,9 @@ import math
 
 import numpy as np
 
-from .control.gains import require_positive_finite
 from .monitor import gimbal_distance
 from .rotations import rotation_from_quaternion
+from .validation import require_positive_finite
 
 __all__ = ["OutcomeConfig", "Outcome", "classify_outcome", "STATUSES",
            "pendulum_elevation"]

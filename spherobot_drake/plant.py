@@ -16,18 +16,9 @@ from .params import RobotParams
 from .scalar_types import SCALAR_TYPES
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
 from .terrain import Terrain
-from .validation import (
-    NonFiniteSignalError,
-    NonFiniteStateError,
-    all_finite,
-    check_finite,
-    require_plant_state,
-)
+from .validation import check_finite, require_plant_state
 
-# NonFiniteStateError, SCALAR_TYPES, check_finite and all_finite are re-exported from their
-# own modules (validation.py, scalar_types.py) for the old import paths.
-__all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "NonFiniteStateError",
-           "NonFiniteSignalError", "STATE_NAMES", "SCALAR_TYPES", "check_finite", "all_finite"]
+__all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "STATE_NAMES"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets): ``signals.STATE``.
 STATE_NAMES = STATE.labels

@@ -201,7 +201,7 @@ def WaypointReference_(T):
             output ``waypoint_index`` (1): the active index ``k`` (a float).
 
         Discrete state: ``[k]`` (starts at 0). A non-finite ``state`` input at an update raises
-        ``plant.NonFiniteStateError``.
+        ``validation.NonFiniteSignalError``.
         """
 
         def _construct(self, waypoints, tolerance: float = 0.05, update_period: float = 0.01,

@@ -49,8 +49,8 @@ from .terrain import Terrain
 __all__ = ["BodyPoses", "body_poses", "RobotGeometry", "RobotVisualizer",
            "MeshcatRobotVisualizer", "MeshcatUnavailableError", "start_meshcat",
            "add_meshcat_view", "animate", "write_html", "require_fps", "find_chromium",
-           "screenshot_html", "main", "ROOT_PATH", "SIMULATE_OPTIONS", "tilt_scene",
-           "SlopeFrame", "GROUND_FRAME_PATHS"]
+           "screenshot_html", "main", "ROOT_PATH", "SIMULATE_OPTIONS", "simulate_options",
+           "tilt_scene", "SlopeFrame", "GROUND_FRAME_PATHS"]
 
 
 def _sample_reference(reference: System, duration: float, samples: int = 400) -> np.ndarray | None:
@@ -72,8 +72,9 @@ SIMULATE_OPTIONS = ("params", "controller", "simulator_config", "trajectory", "m
                     "plant")
 
 
-def _simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, Any]:
-    """``simulate`` keyword arguments from ``config`` (see :func:`animate`)."""
+def simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, Any]:
+    """``simulate`` keyword arguments from ``config`` (a ``RunConfig``, a mapping of
+    :data:`SIMULATE_OPTIONS` names, or None for none); see :func:`animate`."""
     if config is None:
         return {}
     if isinstance(config, Mapping):
@@ -158,7 +159,7 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     if html is None and not live:
         raise ValueError("animate needs html=PATH (an HTML replay) and/or live=True")
     require_fps(fps)
-    options = _simulate_options(config)
+    options = simulate_options(config)
     log_period = 1.0 / fps
     if meshcat is None:
         meshcat = start_meshcat()

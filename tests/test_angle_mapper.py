@@ -14,7 +14,6 @@ from spherobot_drake.control.angle_mapper import (
     pendulum_axis_from_tilt_vector,
 )
 from spherobot_drake.control.tilt import tilt_vector
-from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.rotations import (
     cross3,
     quaternion_from_rotation,
@@ -24,6 +23,7 @@ from spherobot_drake.rotations import (
     rotation_from_quaternion,
     skew,
 )
+from spherobot_drake.validation import NonFiniteStateError
 
 E_Z = np.array([0.0, 0.0, 1.0])
 RNG = np.random.default_rng(20240517)

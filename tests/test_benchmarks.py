@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import SimulatorConfig
 
-from spherobot_drake.closed_loop import default_simulator_config, simulate
+from spherobot_drake.simulation import default_simulator_config, simulate
 
 BENCHMARKS = pathlib.Path(__file__).resolve().parents[1] / "benchmarks"
 

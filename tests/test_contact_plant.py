@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from spherobot_drake.cli import main
-from spherobot_drake.closed_loop import build_closed_loop, simulate
+from spherobot_drake.closed_loop import build_closed_loop
 from spherobot_drake.config import dump_run_config, load_run_config
 from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.dynamics import StateIndex
@@ -27,6 +27,7 @@ from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.plants import PlantConfig, make_plant, plant_config
 from spherobot_drake.references import CircleReference
 from spherobot_drake.scenarios import ControllerConfig
+from spherobot_drake.simulation import simulate
 from spherobot_drake.terrain import Terrain
 
 ROBOTS = {

@@ -3,12 +3,12 @@ MeshcatVisualizer, in a SceneGraph of its own or one shared with a MultibodyPlan
 
 import numpy as np
 import pytest
+from pose_reference import expected_poses, random_state
 from pydrake.geometry import Mesh, Role, SceneGraph, Sphere
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
-from test_visualization import _expected_poses, _random_state
 
 from spherobot_drake import RobotParams
 from spherobot_drake.dynamics import STATE_SIZE, StateIndex
@@ -45,12 +45,12 @@ def _diagram(state: np.ndarray, *, meshcat=None, with_multibody: bool = False):
 def test_scene_graph_poses_follow_the_state(with_multibody):
     rng = np.random.default_rng(18)
     for _ in range(5):
-        state = _random_state(rng)
+        state = random_state(rng)
         diagram, scene_graph, geometry = _diagram(state, with_multibody=with_multibody)
         context = diagram.CreateDefaultContext()
         query = scene_graph.get_query_output_port().Eval(
             scene_graph.GetMyContextFromRoot(context))
-        R_IS, R_ID, R_IP, centre, bob = _expected_poses(state, PARAMS)
+        R_IS, R_ID, R_IP, centre, bob = expected_poses(state, PARAMS)
         for frame, R in zip(BODY_FRAMES, (R_IS, R_ID, R_IP)):
             X = query.GetPoseInWorld(geometry.frame_ids[frame])
             np.testing.assert_allclose(X.rotation().matrix(), R, atol=1e-12)

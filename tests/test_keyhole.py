@@ -7,7 +7,6 @@ import pytest
 
 from spherobot_drake.analysis.linearization import linearize_closed_loop, steady_rolling_state
 from spherobot_drake.analysis.report import fast_mode_damping
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.control.actuator_loop import TorqueLimits
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pointing import AngleMapperConfig, pointing_law, resolved_config
@@ -20,6 +19,7 @@ from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.rotations import quaternion_from_rotation, rot_y
 from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario, named_scenario
+from spherobot_drake.simulation import simulate
 
 SMALL = RobotParams(radius=0.1, shell_mass=0.4, shell_inertia=(0.0027,) * 3, spar_mass=0.15,
                     spar_inertia=(0.0002, 0.0004, 0.0004), pendulum_mass=0.5,

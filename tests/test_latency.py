@@ -7,13 +7,7 @@ import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.primitives import LogVectorOutput
 
-from spherobot_drake.closed_loop import (
-    build_closed_loop,
-    default_simulator_config,
-    make_reference,
-    simulate,
-    task_space_mode_for,
-)
+from spherobot_drake.closed_loop import build_closed_loop, make_reference, task_space_mode_for
 from spherobot_drake.control.gains import (
     crossover_per_natural_frequency,
     gains_for_latency,
@@ -25,6 +19,7 @@ from spherobot_drake.metrics import circle_metrics, tumbled
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 from spherobot_drake.sensors import NoisySensor, SensorConfig
+from spherobot_drake.simulation import default_simulator_config, simulate
 
 
 def _loop(omega: float, natural_frequency: float, zeta: float, latency: float) -> complex:

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from spherobot_drake.closed_loop import SimulationResult
 from spherobot_drake.metrics import (
     ALPHA_P_LIMIT,
     circle_metrics,
     direction_metrics,
     summary_markdown,
 )
+from spherobot_drake.simulation import SimulationResult
 
 
 def _result(t, *, position=None, velocity=None, p_ref=None, alpha_p=None):

@@ -25,8 +25,9 @@ from spherobot_drake.paper_model import (
     state_from_gamma,
 )
 from spherobot_drake.params import RobotParams
-from spherobot_drake.plant import NonFiniteStateError, SphericalRobotPlant
+from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.rotations import cross3, rot_x, rot_y, rotation_from_quaternion
+from spherobot_drake.validation import NonFiniteStateError
 
 FRICTIONLESS = RobotParams(spar_viscous=0.0, pendulum_viscous=0.0)
 #: Non-default, asymmetric parameters (with Coulomb friction) so that swapped axes would show.

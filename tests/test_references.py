@@ -6,13 +6,13 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator, Simulator_
 from pydrake.trajectories import PiecewisePolynomial
 
-from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.references import (
     CircleReference,
     ConstantVelocityReference,
     TrajectoryReference,
     WaypointReference,
 )
+from spherobot_drake.validation import NonFiniteStateError
 
 TIMES = (0.0, 0.3, 1.7, 5.0, 13.2)
 

@@ -125,13 +125,14 @@ class _NanAfter(LeafSystem):
 
 def test_monitor_stops_on_non_finite_torque_and_keeps_the_logs(monkeypatch):
     import spherobot_drake.closed_loop as closed_loop
+    import spherobot_drake.simulation as simulation
     original = closed_loop.build_closed_loop
 
     def with_bad_actuator(*args, **kwargs):
         return original(*args, actuator_controller=_NanAfter(0.5), **kwargs)
 
     monkeypatch.setattr(closed_loop, "build_closed_loop", with_bad_actuator)
-    result = closed_loop.simulate("direction", duration=2.0)
+    result = simulation.simulate("direction", duration=2.0)
     assert not result.completed
     assert "non-finite actuation" in result.message and "tau_D" in result.message
     assert 0.45 <= result.t[-1] <= 0.52

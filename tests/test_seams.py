@@ -1,5 +1,5 @@
 """Public seams: no module reaches into another's private names; the old import paths of
-moved names still work (re-exports)."""
+moved names (re-exported for one session) are gone."""
 
 import ast
 import pathlib
@@ -35,8 +35,8 @@ def _private_imports(path: pathlib.Path) -> list[str]:
 
 
 def test_no_module_imports_another_modules_private_names():
-    files = sorted((ROOT / "spherobot_drake").rglob("*.py")) + sorted(
-        (ROOT / "benchmarks").rglob("*.py"))
+    files = [path for folder in ("spherobot_drake", "benchmarks", "tests")
+             for path in sorted((ROOT / folder).rglob("*.py"))]
     assert len(files) > 30
     found = [hit for path in files for hit in _private_imports(path)]
     assert found == [], "make these public (with a docstring) or move them:\n" + "\n".join(found)
@@ -49,29 +49,34 @@ def test_the_scan_finds_a_private_import(tmp_path):
     assert len(_private_imports(sample)) == 2
 
 
-def test_old_import_paths_still_work():
-    from spherobot_drake import closed_loop, scalar_types, simulation, validation
-    from spherobot_drake.closed_loop import (
-        SimulationResult,
-        default_simulator_config,
-        saturation_report,
-        simulate,
-    )
-    from spherobot_drake.control.gains import require_positive_finite
-    from spherobot_drake.plant import SCALAR_TYPES, NonFiniteStateError, all_finite, check_finite
-    assert simulate is simulation.simulate is spherobot_drake.simulate
-    assert SimulationResult is simulation.SimulationResult is spherobot_drake.SimulationResult
-    assert default_simulator_config is simulation.default_simulator_config
-    assert saturation_report is simulation.saturation_report
-    assert closed_loop.build_closed_loop is spherobot_drake.build_closed_loop
-    assert NonFiniteStateError is validation.NonFiniteSignalError
+# Names that were re-exported from their old modules for one session (session 3) and are gone:
+# each is imported from the module that defines it.
+_REMOVED_OLD_PATHS = {
+    "closed_loop": ("simulate", "SimulationResult", "default_simulator_config",
+                    "saturation_report", "resolve_scenario", "collect_logs", "_resolve"),
+    "plant": ("NonFiniteStateError", "NonFiniteSignalError", "all_finite"),
+    "dynamics": ("_split",),
+    "analysis.report": ("_designed_pole_errors",),
+    "analysis.controllability_rank": ("_sparse_basis",),
+}
+
+
+def test_old_import_paths_are_gone():
+    import importlib
+    left = [f"{module}.{name}" for module, names in _REMOVED_OLD_PATHS.items()
+            for name in names
+            if hasattr(importlib.import_module(f"spherobot_drake.{module}"), name)]
+    assert left == []
+    plant = importlib.import_module("spherobot_drake.plant")
+    gains = importlib.import_module("spherobot_drake.control.gains")
+    assert "SCALAR_TYPES" not in plant.__all__ and "check_finite" not in plant.__all__
+    assert "require_positive_finite" not in gains.__all__
+
+
+def test_moved_names_live_in_their_modules():
+    from spherobot_drake import scalar_types, simulation, validation
+    assert simulation.simulate is spherobot_drake.simulate
+    assert simulation.SimulationResult is spherobot_drake.SimulationResult
     assert spherobot_drake.NonFiniteStateError is validation.NonFiniteSignalError
-    assert SCALAR_TYPES is scalar_types.SCALAR_TYPES
-    assert check_finite is validation.check_finite and all_finite is validation.all_finite
-    assert require_positive_finite is validation.require_positive_finite
-    try:
-        closed_loop.no_such_name  # noqa: B018
-    except AttributeError as error:
-        assert "no_such_name" in str(error)
-    else:
-        raise AssertionError("closed_loop.no_such_name should not exist")
+    assert "SCALAR_TYPES" in scalar_types.__dict__
+    assert callable(validation.require_positive_finite) and callable(validation.all_finite)

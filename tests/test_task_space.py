@@ -17,8 +17,8 @@ from spherobot_drake.control.task_space import (
 )
 from spherobot_drake.control.tilt import tilt_acceleration, tilt_for_acceleration
 from spherobot_drake.params import RobotParams
-from spherobot_drake.plant import NonFiniteStateError
 from spherobot_drake.references import CircleReference
+from spherobot_drake.validation import NonFiniteStateError
 
 PARAMS = RobotParams()
 R = PARAMS.radius

@@ -9,7 +9,7 @@ import pytest
 from pydrake.systems.framework import LeafSystem
 
 from spherobot_drake import signals, validation
-from spherobot_drake.closed_loop import SimulationResult, simulate
+from spherobot_drake.simulation import SimulationResult, simulate
 from spherobot_drake.validation import NonFiniteSignalError
 
 

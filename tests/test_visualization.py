@@ -14,8 +14,7 @@ import urllib.request
 import matplotlib.image
 import numpy as np
 import pytest
-from pydrake.common.eigen_geometry import Quaternion
-from pydrake.math import RotationMatrix
+from pose_reference import expected_poses, random_state
 from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
@@ -26,11 +25,11 @@ from spherobot_drake.visualization import (
     MeshcatRobotVisualizer,
     MeshcatUnavailableError,
     RobotVisualizer,
-    _simulate_options,
     animate,
     body_poses,
     find_chromium,
     screenshot_html,
+    simulate_options,
     start_meshcat,
 )
 
@@ -58,32 +57,14 @@ def html(tmp_path_factory) -> pathlib.Path:
     return path
 
 
-def _random_state(rng: np.random.Generator) -> np.ndarray:
-    state = rng.normal(size=STATE_SIZE)
-    state[StateIndex.QUATERNION] *= 1.7  # not unit length: the view must normalise it
-    return state
-
-
-def _expected_poses(state: np.ndarray, params: RobotParams):
-    """Shell rotation, spar rotation, centre and bob position from first principles (Drake's
-    Quaternion and elementary rotations; independent of rotations.py and dynamics.py)."""
-    q = state[StateIndex.QUATERNION]
-    R_IS = RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
-    R_ID = R_IS @ RotationMatrix.MakeXRotation(state[StateIndex.ALPHA_D]).matrix()
-    R_IP = R_ID @ RotationMatrix.MakeYRotation(state[StateIndex.ALPHA_P]).matrix()
-    centre = np.array([state[StateIndex.X], state[StateIndex.Y], params.radius])
-    bob = centre + R_IP @ np.array([0.0, 0.0, -params.pendulum_offset])
-    return R_IS, R_ID, R_IP, centre, bob
-
-
 def test_body_poses_follow_the_state():
     params = RobotParams()
     model = RobotModel(params)
     rng = np.random.default_rng(6)
     for _ in range(20):
-        state = _random_state(rng)
+        state = random_state(rng)
         poses = body_poses(model, state)
-        R_IS, R_ID, R_IP, centre, bob = _expected_poses(state, params)
+        R_IS, R_ID, R_IP, centre, bob = expected_poses(state, params)
         for X in (poses.shell, poses.spar, poses.pendulum):
             np.testing.assert_allclose(X.translation(), centre, atol=1e-12)
         np.testing.assert_allclose(poses.shell.rotation().matrix(), R_IS, atol=1e-12)
@@ -111,7 +92,7 @@ def test_recording_holds_the_logged_states(result):
     for t, poses in visualizer.sent[::10]:
         row = int(np.argmin(np.abs(result.t - t)))
         assert result.t[row] == pytest.approx(t, abs=1e-12)
-        R_IS, _, R_IP, centre, bob = _expected_poses(result.state[row], params)
+        R_IS, _, R_IP, centre, bob = expected_poses(result.state[row], params)
         np.testing.assert_allclose(poses.shell.translation(), centre, atol=1e-12)
         np.testing.assert_allclose(poses.shell.rotation().matrix(), R_IS, atol=1e-12)
         np.testing.assert_allclose(poses.pendulum @ np.array([0, 0, -params.pendulum_offset]),
@@ -244,18 +225,18 @@ def test_bad_arguments_and_disabled_meshcat(monkeypatch, tmp_path):
 def test_run_config_objects_give_simulate_options():
     simulator = SimulatorConfig()
     config = RunConfig(robot=RobotParamsYaml(radius=0.25), simulator=simulator, log_period=0.5)
-    options = _simulate_options(config)
+    options = simulate_options(config)
     assert set(options) == {"params", "controller", "simulator_config", "monitor", "plant"}
     assert options["plant"] is config.plant
     assert options["params"] == RobotParams(radius=0.25)
     assert options["simulator_config"] is simulator
     assert options["controller"] is config.controller and options["monitor"] is config.monitor
-    assert _simulate_options({"params": RobotParams()})["params"] == RobotParams()
+    assert simulate_options({"params": RobotParams()})["params"] == RobotParams()
     with pytest.raises(ValueError, match="radius"):
-        _simulate_options(RunConfig(robot=RobotParamsYaml(radius=-1.0)))
+        simulate_options(RunConfig(robot=RobotParamsYaml(radius=-1.0)))
     # One form each: simulate's own keywords, or a RunConfig (no third, "robot as a mapping").
     with pytest.raises(ValueError, match=r"unknown keys \['robot'\]"):
-        _simulate_options({"robot": {"radius": 0.25}})
+        simulate_options({"robot": {"radius": 0.25}})
 
 
 CHROMIUM = find_chromium()

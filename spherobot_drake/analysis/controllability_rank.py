@@ -127,5 +127,3 @@ def describe_uncontrollable(result: ControllabilityResult, state_names: Sequence
         lines.append(" ".join(terms))
     return lines
 
-
-_sparse_basis = sparse_basis  # old private name (branches made before today)

@@ -310,5 +310,3 @@ def _double_pole_summary(model: LinearModel, pfl: PflConfig) -> str:
             f"root: eigenvalue error ~ sqrt(eps)·wn2); their mean {mean.real:.12g} and the "
             f"alpha rows of A equal [0 I; -{kp:g} I -{kd:g} I] (see tests).")
 
-
-_designed_pole_errors = designed_pole_errors  # old private name (branches made before today)

@@ -190,7 +190,7 @@ def PendulumAngleMapper_(T):
             params: the robot (default ``RobotParams()``); torque_limits: (τ_D, τ_P) limits
                 [N·m] (default 5, 5); max_tilt: stage 1's largest tilt [rad] (default 0.5).
 
-        A non-finite input raises ``plant.NonFiniteStateError``.
+        A non-finite input raises ``validation.NonFiniteSignalError``.
         """
 
         def _construct(self, gimbal_lock_guard: float | None = None, *,

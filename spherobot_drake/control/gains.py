@@ -8,8 +8,7 @@ import math
 
 from ..validation import require, require_positive_finite, to_float
 
-# require_positive_finite lives in validation.py; re-exported here for the old import path.
-__all__ = ["second_order_gains", "require_positive_finite", "LatencyGains", "loop_latency",
+__all__ = ["second_order_gains", "LatencyGains", "loop_latency",
            "crossover_per_natural_frequency", "gains_for_latency",
            "NOMINAL_STAGE2_FREQUENCY", "NOMINAL_STAGE1_FREQUENCY", "DEFAULT_SEPARATION"]
 

@@ -186,7 +186,7 @@ def TaskSpaceController_(T):
             Both outputs are direct feedthrough of both inputs.
 
         Continuous state: ``ξ`` (2) in velocity mode, plus ``z`` (2) when Kd > 0; none in the
-        other modes. A non-finite input raises ``plant.NonFiniteStateError``.
+        other modes. A non-finite input raises ``validation.NonFiniteSignalError``.
         """
 
         def _construct(self, config: TaskSpaceConfig | None = None,
