@@ -156,77 +156,27 @@ def closed_form_row() -> Row:
 
 def multibody_rows() -> list[Row]:
     """test_multibody_energy.py and test_friction_and_pfl_reference.py."""
-    from multibody_reference import MultibodyReference, random_state
+    from multibody_reference import MultibodyReference
     from test_friction_and_pfl_reference import (
         FRICTION_SETS,
-        NUM_STATES,
-        UNLIMITED,
         energy_balance_run,
+        friction_acceleration_errors,
+        pfl_reference_error,
     )
-    from test_multibody_energy import PARAMETER_SETS, sample_states
+    from test_multibody_energy import CHECK_SEEDS, PARAMETER_SETS, multibody_error
 
-    from spherobot_drake.control.pfl import PflController
-    from spherobot_drake.dynamics import (
-        RobotModel,
-        StateIndex,
-        energy,
-        mass_matrix_and_forces,
-        state_derivatives,
-        velocity_derivatives,
-    )
+    from spherobot_drake.dynamics import RobotModel, energy
     worst = 0.0
     for name in sorted(PARAMETER_SETS):
         params = PARAMETER_SETS[name]
         model, reference = RobotModel(params), MultibodyReference(params)
-        for seed, check in ((2, "energy"), (3, "mass"), (4, "gravity"), (5, "forces"),
-                            (6, "rates")):
-            for state in sample_states(seed):
-                if check == "gravity":
-                    state[StateIndex.VELOCITIES] = 0.0
-                reference.set_state(state)
-                if check == "energy":
-                    kinetic, potential = energy(model, state)
-                    kinetic_mbp, potential_mbp = reference.energy()
-                    worst = max(worst, _relative(kinetic, kinetic_mbp),
-                                _relative(potential, potential_mbp))
-                elif check == "mass":
-                    worst = max(worst, _relative(mass_matrix_and_forces(model, state)[0],
-                                                 reference.reduced_mass_matrix()))
-                elif check == "gravity":
-                    worst = max(worst, _relative(mass_matrix_and_forces(model, state)[1],
-                                                 reference.reduced_gravity_forces()))
-                elif check == "forces":
-                    worst = max(worst, _relative(mass_matrix_and_forces(model, state)[1],
-                                                 reference.reduced_forces()))
-                else:
-                    worst = max(worst, _relative(state_derivatives(model, state, [0, 0])[:6],
-                                                 reference.state_rates()))
+        worst = max(worst, *(multibody_error(check, model, reference) for check in CHECK_SEEDS))
     friction = pfl = 0.0
     for name in sorted(FRICTION_SETS):
         params = FRICTION_SETS[name]
-        model, reference = RobotModel(params), MultibodyReference(params)
-        rng = np.random.default_rng(31)
-        for _ in range(NUM_STATES):
-            state = random_state(rng)
-            torque = rng.normal(scale=0.5, size=2)
-            reference.set_state(state)
-            friction = max(friction, _relative(velocity_derivatives(model, state, torque),
-                                               reference.accelerations(torque)))
-        block = PflController(params.replace(spar_torque_limit=1e9, pendulum_torque_limit=1e9),
-                              UNLIMITED)
-        context = block.CreateDefaultContext()
-        rng = np.random.default_rng(33)
-        for _ in range(NUM_STATES):
-            state = random_state(rng)
-            block.GetInputPort("alpha_desired").FixValue(
-                context, state[StateIndex.ALPHA] + rng.normal(scale=0.3, size=2))
-            block.GetInputPort("alpha_rate_desired").FixValue(context, rng.normal(size=2))
-            block.GetInputPort("state").FixValue(context, state)
-            u = block.GetOutputPort("alpha_acceleration_command").Eval(context)
-            reference.set_state(state)
-            alpha_ddot = reference.accelerations(
-                block.GetOutputPort("actuation").Eval(context))[3:]
-            pfl = max(pfl, np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u))))
+        reference = MultibodyReference(params)
+        friction = max(friction, friction_acceleration_errors(params, reference)[0])
+        pfl = max(pfl, pfl_reference_error(params, reference))
     params = FRICTION_SETS["default_with_coulomb"].replace(
         spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
     model = RobotModel(params)
@@ -311,72 +261,23 @@ def rolling_row() -> Row:
 
 def autodiff_row() -> Row:
     """test_autodiff_plant_matches_float_plant."""
-    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
-    from test_plant_physics import ODD, random_gamma
-
-    from spherobot_drake.dynamics import RobotModel, state_derivatives
-    from spherobot_drake.paper_model import state_from_gamma
-    from spherobot_drake.plant import SphericalRobotPlant
-    plant = SphericalRobotPlant(ODD)
-    plant_ad = plant.ToAutoDiffXd()
-    model = RobotModel(ODD)
-    state = state_from_gamma(model, *random_gamma(np.random.default_rng(5), model))
-    tau = np.array([0.2, -0.1])
-    context = plant.CreateDefaultContext()
-    context.SetContinuousState(state)
-    plant.GetInputPort("actuation").FixValue(context, tau)
-    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
-    context_ad = plant_ad.CreateDefaultContext()
-    context_ad.SetContinuousState(InitializeAutoDiff(state).ravel())
-    plant_ad.GetInputPort("actuation").FixValue(context_ad, tau)
-    xdot_ad = plant_ad.EvalTimeDerivatives(context_ad).CopyToVector()
-    values = np.array([v.value() for v in xdot_ad])
-    numeric = np.zeros((13, 13))
-    for i in range(13):
-        delta = np.zeros(13)
-        delta[i] = 1e-6
-        numeric[:, i] = (state_derivatives(model, state + delta, tau)
-                         - state_derivatives(model, state - delta, tau)) / 2e-6
-    jacobian_error = np.max(np.abs(ExtractGradient(xdot_ad) - numeric)) / max(
-        1.0, np.abs(numeric).max())
+    from test_plant_physics import autodiff_check
+    check = autodiff_check()
+    numeric = check.numeric_jacobian
+    jacobian_error = np.max(np.abs(check.jacobian - numeric)) / max(1.0, np.abs(numeric).max())
     return Row("AutoDiff plant", "values vs float; Jacobian vs central differences (test "
                "only), relative to its largest entry", "{} (1e-14); {} (1e-8)",
-               (np.max(np.abs(values - xdot)), jacobian_error))
+               (np.max(np.abs(check.xdot_ad_values - check.xdot)), jacobian_error))
 
 
 def pfl_row() -> Row:
     """test_pfl_with_matched_model_gives_alpha_ddot_equal_u and the printed eq. 32."""
-    from test_actuator_controllers import UNLIMITED, evaluate
-    from test_plant_physics import ODD, random_gamma
+    from test_actuator_controllers import matched_pfl_samples, pfl_miss, printed_eq32_miss
+    from test_plant_physics import ODD
 
-    from spherobot_drake.control.pfl import PflController
-    from spherobot_drake.dynamics import RobotModel, velocity_derivatives
-    from spherobot_drake.paper_model import paper_terms, state_from_gamma
     from spherobot_drake.params import RobotParams
-    worst = 0.0
-    for params in (RobotParams(), ODD):
-        model = RobotModel(params)
-        block = PflController(params.replace(spar_torque_limit=1e9, pendulum_torque_limit=1e9),
-                              UNLIMITED)
-        rng = np.random.default_rng(21)
-        for _ in range(100):
-            state = state_from_gamma(model, *random_gamma(rng, model))
-            alpha_d = state[6:8] + rng.normal(scale=0.3, size=2)
-            alpha_rate_d = rng.normal(size=2)
-            u = evaluate(block, state, alpha_d, alpha_rate_d, "alpha_acceleration_command")
-            tau = evaluate(block, state, alpha_d, alpha_rate_d)
-            alpha_ddot = velocity_derivatives(model, state, tau)[3:]
-            worst = max(worst, np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u))))
-    params = RobotParams()
-    model = RobotModel(params)
-    gamma, gamma_dot = random_gamma(np.random.default_rng(4), model, max_theta=0.5)
-    terms = paper_terms(params, gamma, gamma_dot)
-    H, bias = terms.H, terms.bias
-    u = np.array([1.0, -2.0])
-    gamma1_ddot = np.linalg.solve(H[:5, :5], -H[:5, 5:] @ u - bias[:5])
-    tau_printed = H[5:, :5] @ gamma1_ddot + H[5:, 5:] @ u + bias[5:]
-    state = state_from_gamma(model, gamma, gamma_dot)
-    printed_miss = np.max(np.abs(velocity_derivatives(model, state, tau_printed)[3:] - u))
+    worst = max(pfl_miss(matched_pfl_samples(params)) for params in (RobotParams(), ODD))
+    printed_miss = printed_eq32_miss()[2]
     return Row("exact PFL", "`α̈ = u` in the plant at 100 random states, two robots",
                "{} (1e-8); the printed eq. 32 misses by {} rad/s² (> 1e-2)",
                (worst, printed_miss))

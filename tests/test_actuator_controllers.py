@@ -31,24 +31,40 @@ def evaluate(block, state, alpha_desired, alpha_rate_desired, port="actuation"):
     return block.GetOutputPort(port).Eval(context)
 
 
-@pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
-def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
+def matched_pfl_samples(params: RobotParams, count: int = 100, seed: int = 21):
+    """The PFL block with the plant's own model (motors unlimited) at ``count`` random states
+    and targets: a list of ``(state, alpha_desired, alpha_rate_desired, u, alpha_ddot)``, ``u``
+    the block's commanded ``α̈`` and ``alpha_ddot`` the core's under the block's torque
+    [rad/s²] (also run by ``benchmarks/physics_checks.py``)."""
     model = RobotModel(params)
     block = PflController(unlimited(params), UNLIMITED)
-    kp, kd = second_order_gains(UNLIMITED.damping_ratio, UNLIMITED.natural_frequency)
-    rng = np.random.default_rng(21)
-    worst = 0.0
-    for _ in range(100):
-        gamma, gamma_dot = random_gamma(rng, model)
-        state = state_from_gamma(model, gamma, gamma_dot)
+    rng = np.random.default_rng(seed)
+    samples = []
+    for _ in range(count):
+        state = state_from_gamma(model, *random_gamma(rng, model))
         alpha_d = state[6:8] + rng.normal(scale=0.3, size=2)
         alpha_rate_d = rng.normal(size=2)
         u = evaluate(block, state, alpha_d, alpha_rate_d, "alpha_acceleration_command")
+        tau = evaluate(block, state, alpha_d, alpha_rate_d)
+        samples.append((state, alpha_d, alpha_rate_d, u,
+                        velocity_derivatives(model, state, tau)[3:]))
+    return samples
+
+
+def pfl_miss(samples) -> float:
+    """Largest ``|α̈ − u| / max(1, |u|)`` of :func:`matched_pfl_samples`' samples."""
+    return max(np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u)))
+               for *_, u, alpha_ddot in samples)
+
+
+@pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
+def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
+    kp, kd = second_order_gains(UNLIMITED.damping_ratio, UNLIMITED.natural_frequency)
+    samples = matched_pfl_samples(params)
+    for state, alpha_d, alpha_rate_d, u, _ in samples:
         np.testing.assert_allclose(u, kp * (alpha_d - state[6:8])
                                    + kd * (alpha_rate_d - state[11:13]), rtol=1e-14)
-        tau = evaluate(block, state, alpha_d, alpha_rate_d)
-        alpha_ddot = velocity_derivatives(model, state, tau)[3:]
-        worst = max(worst, np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u))))
+    worst = pfl_miss(samples)
     assert worst < 1e-8, worst
 
 
@@ -62,12 +78,14 @@ def test_pfl_with_a_mismatched_model_is_not_exact():
     assert np.max(np.abs(alpha_ddot - u)) > 1e-3
 
 
-def test_printed_eq32_without_the_constraint_force_is_not_exact():
-    """Dropping A1ᵀλ (the paper's eq. 32 as printed) misses α̈ = u: why the exact form matters."""
+def printed_eq32_miss(params: RobotParams | None = None, seed: int = 4):
+    """``(model, state, miss)``: the paper's eq. 32 as printed (without A1ᵀλ), applied at a
+    random state (``|θ| < 0.5``) for ``u = (1, −2)`` rad/s², misses ``α̈ = u`` in the core by
+    ``miss`` [rad/s²] (also run by ``benchmarks/physics_checks.py``)."""
     from spherobot_drake.paper_model import paper_terms
-    params = RobotParams()
+    params = RobotParams() if params is None else params
     model = RobotModel(params)
-    gamma, gamma_dot = random_gamma(np.random.default_rng(4), model, max_theta=0.5)
+    gamma, gamma_dot = random_gamma(np.random.default_rng(seed), model, max_theta=0.5)
     terms = paper_terms(params, gamma, gamma_dot)
     H, bias = terms.H, terms.bias
     u = np.array([1.0, -2.0])
@@ -76,7 +94,14 @@ def test_printed_eq32_without_the_constraint_force_is_not_exact():
     tau_printed = H21 @ gamma1_ddot + H22 @ u + bias[5:]
     state = state_from_gamma(model, gamma, gamma_dot)
     alpha_ddot = velocity_derivatives(model, state, tau_printed)[3:]
-    assert np.max(np.abs(alpha_ddot - u)) > 1e-2
+    return model, state, float(np.max(np.abs(alpha_ddot - u)))
+
+
+def test_printed_eq32_without_the_constraint_force_is_not_exact():
+    """Dropping A1ᵀλ (the paper's eq. 32 as printed) misses α̈ = u: why the exact form matters."""
+    params = RobotParams()
+    model, state, miss = printed_eq32_miss(params)
+    assert miss > 1e-2
     exact = evaluate(PflController(unlimited(params), UNLIMITED), state, state[6:8], state[11:13])
     assert np.max(np.abs(velocity_derivatives(model, state, exact)[3:])) < 1e-12
 

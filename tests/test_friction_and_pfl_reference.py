@@ -77,9 +77,13 @@ def test_reference_applies_coulomb_friction_from_the_parameters(case):
          -params.pendulum_coulomb * np.tanh(1.9 / params.coulomb_smoothing)], rtol=1e-15)
 
 
-def test_accelerations_with_friction_and_torque_match_multibody_plant(case):
-    """``ν̇`` of the plant's core = the MultibodyPlant's, with both frictions and torque."""
-    params, model, reference = case
+def friction_acceleration_errors(params: RobotParams,
+                                 reference: MultibodyReference) -> tuple[float, float]:
+    """``(worst, smallest_friction_effect)`` over ``NUM_STATES`` random states and torques:
+    the largest relative error of the core's ``ν̇`` against the MultibodyPlant's, and the
+    smallest relative change that dropping both frictions makes (also run by
+    ``benchmarks/physics_checks.py``)."""
+    model = RobotModel(params)
     frictionless = RobotModel(params.replace(spar_viscous=0.0, pendulum_viscous=0.0,
                                              spar_coulomb=0.0, pendulum_coulomb=0.0))
     rng = np.random.default_rng(31)
@@ -93,6 +97,13 @@ def test_accelerations_with_friction_and_torque_match_multibody_plant(case):
                                            expected))
         smallest_friction_effect = min(smallest_friction_effect, _relative_error(
             velocity_derivatives(frictionless, state, torque), expected))
+    return worst, smallest_friction_effect
+
+
+def test_accelerations_with_friction_and_torque_match_multibody_plant(case):
+    """``ν̇`` of the plant's core = the MultibodyPlant's, with both frictions and torque."""
+    params, _, reference = case
+    worst, smallest_friction_effect = friction_acceleration_errors(params, reference)
     assert worst < RELATIVE_TOLERANCE, worst
     # Friction is a visible part of every one of these accelerations (so the check is real).
     assert smallest_friction_effect > 1e-4, smallest_friction_effect
@@ -114,10 +125,10 @@ def test_coulomb_friction_alone_matches_multibody_plant(case):
         assert _relative_error(difference, expected) < 1e-9
 
 
-def test_pfl_torque_gives_alpha_ddot_equal_u_in_the_multibody_plant(case):
-    """Exact PFL (eq. 29–33) without the shared ``actuator_reduction``: the block's torque,
-    applied to the independent MultibodyPlant, gives ``α̈ = u``."""
-    params, _, reference = case
+def pfl_reference_error(params: RobotParams, reference: MultibodyReference) -> float:
+    """Largest ``|α̈ − u| / max(1, |u|)`` over ``NUM_STATES`` random states when the PFL
+    block's torque (eq. 29–33, motors unlimited) drives the MultibodyPlant ``reference``
+    (also run by ``benchmarks/physics_checks.py``)."""
     block = PflController(params.replace(**BIG_MOTORS), UNLIMITED)
     context = block.CreateDefaultContext()
     rng = np.random.default_rng(33)
@@ -133,6 +144,14 @@ def test_pfl_torque_gives_alpha_ddot_equal_u_in_the_multibody_plant(case):
         reference.set_state(state)
         alpha_ddot = reference.accelerations(torque)[3:]
         worst = max(worst, np.max(np.abs(alpha_ddot - u)) / max(1.0, np.max(np.abs(u))))
+    return worst
+
+
+def test_pfl_torque_gives_alpha_ddot_equal_u_in_the_multibody_plant(case):
+    """Exact PFL (eq. 29–33) without the shared ``actuator_reduction``: the block's torque,
+    applied to the independent MultibodyPlant, gives ``α̈ = u``."""
+    params, _, reference = case
+    worst = pfl_reference_error(params, reference)
     assert worst < 1e-10, worst
 
 

@@ -56,6 +56,36 @@ def sample_states(seed: int, count: int = NUM_STATES) -> list[np.ndarray]:
     return [random_state(rng) for _ in range(count)]
 
 
+#: The seed of each check's sample states (``sample_states``), for :func:`multibody_error`.
+CHECK_SEEDS = {"energy": 2, "mass": 3, "gravity": 4, "forces": 5, "rates": 6}
+
+
+def multibody_error(check: str, model: RobotModel, reference: MultibodyReference) -> float:
+    """The largest relative error, over the check's sample states, of one quantity of the core
+    against the MultibodyPlant: ``"energy"`` (K and U, each relative to its own size),
+    ``"mass"`` (M), ``"gravity"`` (f at rest: gravity alone, friction vanishes there),
+    ``"forces"`` (f: gravity, Coriolis/centripetal, viscous friction) or ``"rates"``
+    (``ẋ, ẏ, q̇``). Also run by ``benchmarks/physics_checks.py``."""
+    worst = 0.0
+    for state in sample_states(CHECK_SEEDS[check]):
+        if check == "gravity":
+            state[StateIndex.VELOCITIES] = 0.0
+        reference.set_state(state)
+        if check == "energy":
+            pairs = zip(energy(model, state), reference.energy())
+        elif check == "mass":
+            pairs = [(mass_matrix_and_forces(model, state)[0], reference.reduced_mass_matrix())]
+        elif check == "gravity":
+            pairs = [(mass_matrix_and_forces(model, state)[1],
+                      reference.reduced_gravity_forces())]
+        elif check == "forces":
+            pairs = [(mass_matrix_and_forces(model, state)[1], reference.reduced_forces())]
+        else:
+            pairs = [(state_derivatives(model, state, [0.0, 0.0])[:6], reference.state_rates())]
+        worst = max(worst, *(_relative_error(actual, expected) for actual, expected in pairs))
+    return worst
+
+
 #: How the Drake plant is made: body by body here, from the SDFormat model file (model_file.py,
 #: via Drake's Parser), or body by body on a tilted ground (the core's gravity is then tilted
 #: against the ground normal, terrain.py; Drake's world keeps gravity vertical).
@@ -97,17 +127,9 @@ def test_reference_plant_layout(case):
 
 
 def test_kinetic_and_potential_energy_match_multibody_plant(case):
-    params, model, reference = case
-    worst_kinetic = worst_potential = 0.0
-    for state in sample_states(2):
-        reference.set_state(state)
-        kinetic_mbp, potential_mbp = reference.energy()
-        kinetic, potential = energy(model, state)
-        assert kinetic > 0.0
-        worst_kinetic = max(worst_kinetic, _relative_error(kinetic, kinetic_mbp))
-        worst_potential = max(worst_potential, _relative_error(potential, potential_mbp))
-    assert worst_kinetic < RELATIVE_TOLERANCE
-    assert worst_potential < RELATIVE_TOLERANCE
+    _, model, reference = case
+    assert all(energy(model, state)[0] > 0.0 for state in sample_states(CHECK_SEEDS["energy"]))
+    assert multibody_error("energy", model, reference) < RELATIVE_TOLERANCE
 
 
 def test_potential_energy_reference_is_the_ground(case):
@@ -125,46 +147,25 @@ def test_potential_energy_reference_is_the_ground(case):
 
 def test_mass_matrix_matches_multibody_plant(case):
     _, model, reference = case
-    worst = 0.0
-    for state in sample_states(3):
-        reference.set_state(state)
-        mass_matrix, _ = mass_matrix_and_forces(model, state)
-        worst = max(worst, _relative_error(mass_matrix, reference.reduced_mass_matrix()))
-    assert worst < RELATIVE_TOLERANCE
+    assert multibody_error("mass", model, reference) < RELATIVE_TOLERANCE
 
 
 def test_gravity_forces_match_multibody_plant(case):
     _, model, reference = case
-    worst = 0.0
-    for state in sample_states(4):
-        state[StateIndex.VELOCITIES] = 0.0  # f is then gravity alone (friction vanishes at rest)
-        reference.set_state(state)
-        _, forces = mass_matrix_and_forces(model, state)
-        worst = max(worst, _relative_error(forces, reference.reduced_gravity_forces()))
-    assert worst < RELATIVE_TOLERANCE
+    assert multibody_error("gravity", model, reference) < RELATIVE_TOLERANCE
 
 
 def test_velocity_dependent_forces_match_multibody_plant(case):
     """Gravity, Coriolis/centripetal and viscous friction: ``f = Nᵀ (τ_app − C v)``."""
     params, model, reference = case
     assert params.spar_coulomb == params.pendulum_coulomb == 0.0  # not modelled in the MBP
-    worst = 0.0
-    for state in sample_states(5):
-        reference.set_state(state)
-        _, forces = mass_matrix_and_forces(model, state)
-        worst = max(worst, _relative_error(forces, reference.reduced_forces()))
-    assert worst < RELATIVE_TOLERANCE
+    assert multibody_error("forces", model, reference) < RELATIVE_TOLERANCE
 
 
 def test_position_rates_match_multibody_plant(case):
     """``(ẋ, ẏ)`` from rolling and ``q̇`` from ω in the world frame agree with Drake's."""
     _, model, reference = case
-    worst = 0.0
-    for state in sample_states(6):
-        reference.set_state(state)
-        rates = state_derivatives(model, state, [0.0, 0.0])[:6]
-        worst = max(worst, _relative_error(rates, reference.state_rates()))
-    assert worst < RELATIVE_TOLERANCE
+    assert multibody_error("rates", model, reference) < RELATIVE_TOLERANCE
 
 
 # --- The comparison detects the mistakes it is meant to catch. -----------------------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
@@ -206,16 +208,28 @@ def test_rolls_straight_along_x_for_60_seconds_through_the_euler_singularity():
     assert np.max(np.abs(totals - totals[0])) / abs(totals[0]) < 1e-7
 
 
-def test_autodiff_plant_matches_float_plant():
-    params = ODD
+@dataclasses.dataclass(frozen=True)
+class AutoDiffCheck:
+    """The float and AutoDiffXd plants' ``ẋ`` at one state, and the Jacobian ``∂ẋ/∂x``
+    from AutoDiff and from central differences (step 1e-6, test only) of the float core."""
+
+    plant_ad: object
+    xdot: np.ndarray
+    xdot_ad_values: np.ndarray
+    jacobian: np.ndarray
+    numeric_jacobian: np.ndarray
+
+
+def autodiff_check(params: RobotParams = ODD, seed: int = 5,
+                   tau=(0.2, -0.1)) -> AutoDiffCheck:
+    """Both plants at a random state (``random_gamma`` with ``seed``) under torque ``tau``
+    [N·m] (also run by ``benchmarks/physics_checks.py``)."""
     plant = SphericalRobotPlant(params)
     plant_ad = plant.ToAutoDiffXd()
-    assert plant_ad.params is params
-    rng = np.random.default_rng(5)
     model = RobotModel(params)
-    gamma, gamma_dot = random_gamma(rng, model)
+    gamma, gamma_dot = random_gamma(np.random.default_rng(seed), model)
     state = state_from_gamma(model, gamma, gamma_dot)
-    tau = np.array([0.2, -0.1])
+    tau = np.asarray(tau, dtype=float)
     context = plant.CreateDefaultContext()
     context.SetContinuousState(state)
     plant.GetInputPort("actuation").FixValue(context, tau)
@@ -224,10 +238,6 @@ def test_autodiff_plant_matches_float_plant():
     context_ad.SetContinuousState(InitializeAutoDiff(state).ravel())
     plant_ad.GetInputPort("actuation").FixValue(context_ad, tau)
     xdot_ad = plant_ad.EvalTimeDerivatives(context_ad).CopyToVector()
-    values = np.array([v.value() for v in xdot_ad])
-    np.testing.assert_allclose(values, xdot, rtol=1e-14, atol=1e-14)
-    jacobian = ExtractGradient(xdot_ad)
-    # Central differences (test only) of the float derivatives.
     step = 1e-6
     numeric = np.zeros((13, 13))
     for i in range(13):
@@ -235,7 +245,17 @@ def test_autodiff_plant_matches_float_plant():
         delta[i] = step
         numeric[:, i] = (state_derivatives(model, state + delta, tau)
                          - state_derivatives(model, state - delta, tau)) / (2 * step)
-    np.testing.assert_allclose(jacobian, numeric, atol=1e-8 * max(1, np.abs(numeric).max()))
+    return AutoDiffCheck(plant_ad, xdot, np.array([v.value() for v in xdot_ad]),
+                         ExtractGradient(xdot_ad), numeric)
+
+
+def test_autodiff_plant_matches_float_plant():
+    check = autodiff_check(ODD)
+    assert check.plant_ad.params is ODD
+    np.testing.assert_allclose(check.xdot_ad_values, check.xdot, rtol=1e-14, atol=1e-14)
+    numeric = check.numeric_jacobian
+    np.testing.assert_allclose(check.jacobian, numeric,
+                               atol=1e-8 * max(1, np.abs(numeric).max()))
 
 
 def test_ports_have_no_direct_feedthrough_and_named_sizes():
