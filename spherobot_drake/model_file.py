@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 from .control.actuator_loop import TorqueLimits
 from .params import RobotParams
-from .validation import require_positive_finite
+from .validation import require_positive_fields
 
 __all__ = ["ContactProperties", "robot_sdf", "add_robot_model", "MODEL_NAME", "write_robot_sdf"]
 
@@ -59,11 +59,9 @@ class ContactProperties:
 
     def validate(self) -> ContactProperties:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
-        for name in ("friction", "point_stiffness", "hydroelastic_modulus",
-                     "mesh_resolution_hint"):
-            require_positive_finite(f"ContactProperties.{name}", getattr(self, name))
-        require_positive_finite("ContactProperties.relaxation_time", self.relaxation_time,
-                                allow_zero=True)
+        require_positive_fields(self, ("friction", "point_stiffness", "hydroelastic_modulus",
+                                       "mesh_resolution_hint"))
+        require_positive_fields(self, ("relaxation_time",), allow_zero=True)
         return self
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from .monitor import gimbal_distance
 from .rotations import rotation_from_quaternion
-from .validation import require_positive_finite
+from .validation import require_positive_fields
 
 __all__ = ["OutcomeConfig", "Outcome", "classify_outcome", "STATUSES",
            "pendulum_elevation"]
@@ -68,8 +68,7 @@ class OutcomeConfig:
 
     def validate(self) -> OutcomeConfig:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
-        for field in dataclasses.fields(self):
-            require_positive_finite(f"OutcomeConfig.{field.name}", getattr(self, field.name))
+        require_positive_fields(self)
         if self.error_hold_share > 1.0:
             raise ValueError(f"OutcomeConfig.error_hold_share = {self.error_hold_share!r} is "
                              "invalid; allowed: 0 < share <= 1")

@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping, Sequence, Set
 from typing import Any
 
-from .validation import require, require_finite, to_float
+from .validation import require, require_finite, require_positive_fields, to_float
 
 __all__ = ["RobotParams"]
 
@@ -79,11 +79,9 @@ class RobotParams:
                 object.__setattr__(self, field.name, _as_inertia(field.name, value))
             else:
                 object.__setattr__(self, field.name, _as_finite_float(field.name, value))
-        for name in ("radius", "gravity", "coulomb_smoothing", *_MASS_FIELDS,
-                     *_TORQUE_LIMIT_FIELDS):
-            _require(name, getattr(self, name) > 0.0, getattr(self, name), "> 0")
-        for name in (*_FRICTION_FIELDS, *_MAX_SPEED_FIELDS):
-            _require(name, getattr(self, name) >= 0.0, getattr(self, name), ">= 0")
+        require_positive_fields(self, ("radius", "gravity", "coulomb_smoothing", *_MASS_FIELDS,
+                                       *_TORQUE_LIMIT_FIELDS))
+        require_positive_fields(self, (*_FRICTION_FIELDS, *_MAX_SPEED_FIELDS), allow_zero=True)
         d = self.pendulum_offset
         _require("pendulum_offset", 0.0 < d < self.radius, d,
                  f"0 < pendulum_offset < radius = {self.radius}")

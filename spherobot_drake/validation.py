@@ -5,7 +5,8 @@ Two kinds of check live here:
 * **Configuration values** (parameters, gains, scenario fields, block arguments): a bad value
   is a ``ValueError`` whose message names the field, the value and what is allowed, in one
   form: ``"<name> = <value> is invalid; allowed: <what>"`` (:func:`require`,
-  :func:`require_finite`, :func:`require_positive_finite`, :func:`require_finite_vector`).
+  :func:`require_finite`, :func:`require_positive_finite`, :func:`require_finite_vector`;
+  :func:`require_positive_fields` for the fields of a configuration dataclass).
   Booleans and strings are not numbers here (``True`` is not a radius, ``"0.2"`` not a mass).
 * **Signals** inside a running diagram: every block checks its float inputs with
   :func:`check_finite`, which raises :class:`NonFiniteSignalError` naming the signal, the
@@ -16,8 +17,9 @@ Two kinds of check live here:
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -26,7 +28,8 @@ from .signals import STATE
 
 __all__ = ["NonFiniteSignalError", "NonFiniteStateError", "all_finite", "check_finite",
            "non_finite_entries", "require", "to_float", "require_finite",
-           "require_positive_finite", "require_finite_vector", "require_plant_state"]
+           "require_positive_finite", "require_positive_fields", "require_finite_vector",
+           "require_plant_state"]
 
 
 class NonFiniteSignalError(RuntimeError, ValueError):
@@ -107,6 +110,18 @@ def require_positive_finite(name: str, value: Any, *, allow_zero: bool = False) 
     require(math.isfinite(number) and (number >= 0.0 if allow_zero else number > 0.0), name,
             value, f"a finite number {'>= 0' if allow_zero else '> 0'}")
     return number
+
+
+def require_positive_fields(instance: Any, names: Iterable[str] | None = None, *,
+                            allow_zero: bool = False) -> None:
+    """:func:`require_positive_finite` on the fields ``names`` (default: every field) of the
+    dataclass ``instance``, each named ``<Class>.<field>`` in the error."""
+    owner = type(instance).__name__
+    if names is None:
+        names = [field.name for field in dataclasses.fields(instance)]
+    for name in names:
+        require_positive_finite(f"{owner}.{name}", getattr(instance, name),
+                                allow_zero=allow_zero)
 
 
 def require_finite_vector(name: str, value: Any, size: int, *,

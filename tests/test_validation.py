@@ -1,6 +1,7 @@
 """One module of checks (``validation.py``) and one way a NaN is reported, wherever it appears."""
 
 import ast
+import dataclasses
 import math
 import pathlib
 
@@ -34,6 +35,22 @@ def test_configuration_checks_name_the_field_value_and_range():
             validation.require_finite_vector("v", bad, 2)
 
 
+def test_field_checks_name_the_class_and_field():
+    @dataclasses.dataclass
+    class Gains:
+        kp: float = 1.0
+        kd: float = 0.0
+
+    with pytest.raises(ValueError, match=r"^Gains\.kd = 0\.0 is invalid; allowed: a finite "
+                                         r"number > 0$"):
+        validation.require_positive_fields(Gains())
+    validation.require_positive_fields(Gains(), allow_zero=True)
+    validation.require_positive_fields(Gains(kd=-1.0), ("kp",))
+    with pytest.raises(ValueError, match=r"^Gains\.kd = -1\.0 is invalid; allowed: a finite "
+                                         r"number >= 0$"):
+        validation.require_positive_fields(Gains(kd=-1.0), ("kp", "kd"), allow_zero=True)
+
+
 def test_signal_check_names_signal_time_and_entries():
     validation.check_finite("x", np.array([1.0, 2.0]), 0.0)
     validation.check_finite("x", np.array([np.nan], dtype=object), 0.0)  # AutoDiff: skipped
@@ -55,7 +72,8 @@ def test_validation_module_does_not_import_drake():
     modules = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
                for alias in node.names}
     modules |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    allowed = {"__future__", "math", "collections.abc", "typing", "numpy", "signals"}
+    allowed = {"__future__", "dataclasses", "math", "collections.abc", "typing", "numpy",
+               "signals"}
     assert modules <= allowed, modules
 
 
