@@ -65,15 +65,13 @@ def _relative(actual, expected) -> float:
 
 def energy_and_constraint_rows() -> list[Row]:
     """test_energy_is_conserved_without_friction_or_torque, test_rolling_constraint_*."""
-    from test_plant_physics import FRICTIONLESS, ODD, random_gamma, simulate_plant
+    from test_plant_physics import FRICTIONLESS, ODD, energy_run, random_gamma
 
     from spherobot_drake.dynamics import RobotModel, StateIndex, energy, state_derivatives
     from spherobot_drake.paper_model import euler_rate_matrix, gamma_from_state, state_from_gamma
     from spherobot_drake.rotations import cross3
     model = RobotModel(FRICTIONLESS)
-    gamma, gamma_dot = random_gamma(np.random.default_rng(7), model, max_theta=0.8)
-    state0 = state_from_gamma(model, gamma, gamma_dot)
-    _, states = simulate_plant(FRICTIONLESS, state0, 20.0, accuracy=1e-11)
+    state0, _, states = energy_run()
     totals = np.array([sum(energy(model, s)) for s in states])
     kinetic0 = energy(model, state0)[0]
     drift = np.max(np.abs(totals - totals[0]))
@@ -239,16 +237,12 @@ def tilt_row() -> Row:
 
 def rolling_row() -> Row:
     """test_rolls_straight_along_x_for_60_seconds_through_the_euler_singularity."""
-    from test_plant_physics import FRICTIONLESS, simulate_plant
+    from test_plant_physics import FRICTIONLESS, rolling_run
 
     from spherobot_drake.dynamics import StateIndex
     from spherobot_drake.rotations import rot_y, rotation_from_quaternion
     params = FRICTIONLESS
-    state0 = np.zeros(13)
-    state0[StateIndex.QUATERNION] = [1, 0, 0, 0]
-    state0[StateIndex.OMEGA] = [0.0, 0.15 / params.radius, 0.0]
-    state0[StateIndex.ALPHA_P] = 0.3
-    _, states = simulate_plant(params, state0, 60.0, accuracy=1e-10)
+    _, states = rolling_run()
     x = states[:, 0]
     worst = max(float(np.max(np.abs(rotation_from_quaternion(s[StateIndex.QUATERNION])
                                     - rot_y((xi - x[0]) / params.radius))))

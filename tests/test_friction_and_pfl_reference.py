@@ -17,6 +17,8 @@ invisible to tests that compare those routes with each other. Here:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from multibody_reference import MultibodyReference, random_state
@@ -198,9 +200,11 @@ class WorkMeter(LeafSystem):
             self.coulomb @ (rates * np.tanh(rates / self.smoothing))])
 
 
+@functools.cache
 def energy_balance_run(params: RobotParams, duration: float):
-    """A plant run under joint-reversing torques: its logged states and the work done (also
-    used by ``benchmarks/physics_checks.py``)."""
+    """A plant run under joint-reversing torques: its logged states and the work done;
+    read-only, made once per process for each ``(params, duration)`` (also used by
+    ``benchmarks/physics_checks.py``)."""
     builder = DiagramBuilder()
     plant = builder.AddSystem(SphericalRobotPlant(params))
     # Torques that reverse the joints' rates several times (Coulomb friction changes sign).
@@ -225,6 +229,8 @@ def energy_balance_run(params: RobotParams, duration: float):
     simulator.AdvanceTo(duration)
     states = state_log.FindLog(context).data().T
     work = work_log.FindLog(context).data().T
+    states.setflags(write=False)
+    work.setflags(write=False)
     return states, work
 
 

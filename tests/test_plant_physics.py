@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -72,12 +73,39 @@ def simulate_plant(params, state0, duration, accuracy=1e-10, torque=(0.0, 0.0)):
     return log.sample_times(), log.data().T
 
 
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    for array in arrays:
+        array.setflags(write=False)
+    return arrays
+
+
+@functools.cache
+def energy_run() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(state0, times, states)`` of a 20 s frictionless, torque-free run (RK5, accuracy
+    1e-11) from a random state (seed 7, ``|θ| < 0.8``); read-only, made once per process
+    (also used by ``benchmarks/physics_checks.py``)."""
+    model = RobotModel(FRICTIONLESS)
+    gamma, gamma_dot = random_gamma(np.random.default_rng(7), model, max_theta=0.8)
+    state0 = state_from_gamma(model, gamma, gamma_dot)
+    return _read_only(state0, *simulate_plant(FRICTIONLESS, state0, 20.0, accuracy=1e-11))
+
+
+@functools.cache
+def rolling_run() -> tuple[np.ndarray, np.ndarray]:
+    """``(times, states)`` of 60 s of frictionless rolling along +x at 0.15 m/s with the
+    pendulum swinging (``α_P(0) = 0.3`` rad), RK5 at accuracy 1e-10; read-only, made once per
+    process (also used by ``benchmarks/physics_checks.py``)."""
+    params = FRICTIONLESS
+    state0 = np.zeros(13)
+    state0[StateIndex.QUATERNION] = [1, 0, 0, 0]
+    state0[StateIndex.OMEGA] = [0.0, 0.15 / params.radius, 0.0]   # 0.15 m/s along +x
+    state0[StateIndex.ALPHA_P] = 0.3                              # and a swinging pendulum
+    return _read_only(*simulate_plant(params, state0, 60.0, accuracy=1e-10))
+
+
 def test_energy_is_conserved_without_friction_or_torque():
     model = RobotModel(FRICTIONLESS)
-    rng = np.random.default_rng(7)
-    gamma, gamma_dot = random_gamma(rng, model, max_theta=0.8)
-    state0 = state_from_gamma(model, gamma, gamma_dot)
-    times, states = simulate_plant(FRICTIONLESS, state0, 20.0, accuracy=1e-11)
+    state0, times, states = energy_run()
     assert times[-1] == pytest.approx(20.0)
     totals = np.array([sum(energy(model, s)) for s in states])
     kinetic0 = energy(model, state0)[0]
@@ -186,11 +214,7 @@ def test_rolls_straight_along_x_for_60_seconds_through_the_euler_singularity():
     """Several full turns about y: the paper's Euler angles would fail after a quarter turn."""
     params = FRICTIONLESS
     model = RobotModel(params)
-    state0 = np.zeros(13)
-    state0[StateIndex.QUATERNION] = [1, 0, 0, 0]
-    state0[StateIndex.OMEGA] = [0.0, 0.15 / params.radius, 0.0]   # 0.15 m/s along +x
-    state0[StateIndex.ALPHA_P] = 0.3                              # and a swinging pendulum
-    times, states = simulate_plant(params, state0, 60.0, accuracy=1e-10)
+    times, states = rolling_run()
     assert times[-1] == pytest.approx(60.0)
     x = states[:, 0]
     turns = (x[-1] - x[0]) / (2 * np.pi * params.radius)
