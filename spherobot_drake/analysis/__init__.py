@@ -30,9 +30,8 @@ from .controllability_rank import (
                                    pbh_test,
                                    tangent_space_projection,
 )
+from .jacobians import label_modes, linearize_system
 from .linearization import (
-                                   designed_poles,
-                                   label_modes,
                                    linearize_actuator_loop,
                                    linearize_closed_loop,
                                    linearize_plant,
@@ -48,6 +47,7 @@ from .models import (
                                    StepMetrics,
                                    StepResponse,
 )
+from .modes import designed_poles
 from .report import write_analysis_report
 from .steps import (
                                    alpha_step,
@@ -61,7 +61,8 @@ from .steps import (
 __all__ = [
     "LinearModel", "Mode", "StepMetrics", "StepResponse", "ControllabilityResult",
     "linearize_closed_loop", "linearize_actuator_loop", "linearize_plant",
-    "make_analysis_closed_loop", "make_actuator_loop", "label_modes", "controllability",
+    "make_analysis_closed_loop", "make_actuator_loop", "label_modes", "linearize_system",
+    "controllability",
     "tangent_space_projection", "pbh_test", "describe_uncontrollable",
     "steady_rolling_state", "TANGENT_STATE_NAMES", "step_metrics", "second_order_step_metrics",
     "second_order_step", "designed_poles", "alpha_step", "velocity_step",

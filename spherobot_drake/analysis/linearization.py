@@ -1,18 +1,14 @@
-"""Linearisation of the closed loop, the inner loop and the plant with Drake's tools, with
-mode labels and explanations (issue 4)."""
+"""Linearisation of the closed loop, the inner loop and the plant (issue 4): the diagrams,
+the operating points (rest, a commanded tilt, steady rolling) and their linear models, via
+``jacobians.linearize_system``; the modes are explained by ``modes.py``."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortSelection
-from pydrake.systems.primitives import (
-    ConstantVectorSource,
-    FirstOrderTaylorApproximation,
-    Linearize,
-    LogVectorOutput,
-)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from .. import signals
 from ..closed_loop import (
@@ -25,19 +21,19 @@ from ..control.angle_mapper import actuator_angles_for_tilt
 from ..control.gains import second_order_gains
 from ..control.task_space import TaskSpaceController
 from ..control.tilt import tilt_direction, tilt_for_acceleration
-from ..dynamics import QUATERNION_STABILISATION, STATE_SIZE, StateIndex
+from ..dynamics import STATE_SIZE, StateIndex
 from ..params import RobotParams
 from ..plant import STATE_NAMES, SphericalRobotPlant
 from ..scenarios import ControllerConfig
+from .jacobians import linearize_system
 from .models import (
     ALPHA_DESIRED_NAMES,
-    DIFFERENCE_STEP,
     REFERENCE_NAMES,
     TASK_SPACE_STATE_NAMES,
     TORQUE_NAMES,
     LinearModel,
-    Mode,
 )
+from .modes import explain_actuator_loop_modes, explain_closed_loop_modes
 
 
 # --------------------------------------------------------------------------------------
@@ -118,102 +114,8 @@ def _rest_state() -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------
-# Jacobians
-# --------------------------------------------------------------------------------------
-def _derivatives(system, x: np.ndarray, u: np.ndarray | None) -> np.ndarray:
-    context = system.CreateDefaultContext()
-    context.SetContinuousState(x)
-    if u is not None:
-        system.get_input_port(0).FixValue(context, u)
-    return system.EvalTimeDerivatives(context).CopyToVector()
-
-
-def _central_difference(system, x0: np.ndarray, u0: np.ndarray | None,
-                        h: float = DIFFERENCE_STEP) -> tuple[np.ndarray, np.ndarray]:
-    """``(∂ẋ/∂x, ∂ẋ/∂u)`` of a float Drake system by central differences (step ``h``)."""
-    def column(f, z, i):
-        e = np.zeros_like(z)
-        e[i] = h
-        return (f(z + e) - f(z - e)) / (2.0 * h)
-    A = np.column_stack([column(lambda z: _derivatives(system, z, u0), x0, i)
-                         for i in range(len(x0))])
-    if u0 is None:
-        return A, np.zeros((len(x0), 0))
-    B = np.column_stack([column(lambda v: _derivatives(system, x0, v), u0, i)
-                         for i in range(len(u0))])
-    return A, B
-
-
-def _linearize(system, x0: np.ndarray, u0: np.ndarray | None, *, jacobian: str,
-               state_names, input_names, output_names, description: str) -> LinearModel:
-    """Drake ``Linearize`` (equilibrium) or ``FirstOrderTaylorApproximation`` (otherwise),
-    or central differences of the same diagram (``jacobian="central_difference"``)."""
-    context = system.CreateDefaultContext()
-    context.SetContinuousState(x0)
-    if u0 is not None:
-        system.get_input_port(0).FixValue(context, u0)
-    f0 = system.EvalTimeDerivatives(context).CopyToVector()
-    scale = max(1.0, float(np.max(np.abs(x0))))
-    is_equilibrium = bool(np.max(np.abs(f0)) <= 1e-10 * scale)
-    selection = {} if u0 is not None else {"input_port_index": InputPortSelection.kNoInput}
-    if is_equilibrium:
-        drake_model = Linearize(system, context, equilibrium_check_tolerance=1e-8, **selection)
-        method = "Drake Linearize (AutoDiffXd)"
-    else:
-        drake_model = FirstOrderTaylorApproximation(system, context, **selection)
-        method = "Drake FirstOrderTaylorApproximation (AutoDiffXd; not an equilibrium)"
-    A, B = drake_model.A(), drake_model.B()
-    C, D = drake_model.C(), drake_model.D()
-    autodiff_A = None
-    if jacobian == "central_difference":
-        autodiff_A = A
-        A, B = _central_difference(system, x0, u0)
-        method = ("central differences of the Drake diagram (h = 1e-6), "
-                  + ("an equilibrium" if is_equilibrium else "not an equilibrium")
-                  + "; Drake's AutoDiff A kept as autodiff_A")
-    elif jacobian != "autodiff":
-        raise ValueError(f"jacobian = {jacobian!r} is invalid; allowed: 'auto', 'autodiff', "
-                         "'central_difference'")
-    if B.size == 0:
-        B = np.zeros((len(x0), 0))
-    model = LinearModel(A=A, B=B, C=C, D=D, x0=np.array(x0), u0=np.array(
-        u0 if u0 is not None else []), f0=f0, state_names=tuple(state_names),
-        input_names=tuple(input_names), output_names=tuple(output_names), method=method,
-        is_equilibrium=is_equilibrium, autodiff_A=autodiff_A, description=description)
-    model.modes = label_modes(A, model.state_names)
-    return model
-
-
-def label_modes(A: np.ndarray, state_names: Sequence[str], threshold: float = 0.2
-                ) -> list[Mode]:
-    """Eigenvalues of ``A`` with the states their eigenvectors move.
-
-    An entry counts when ``|v_i| >= threshold · max |v|`` (eigenvector magnitudes in the
-    states' SI units; angles and rates are O(1) so this is meaningful for this robot).
-    Sorted by real part, then imaginary part; complex pairs appear twice (conjugates).
-    """
-    values, vectors = np.linalg.eig(A)
-    order = np.lexsort((values.imag, values.real))
-    modes = []
-    for k in order:
-        magnitude = np.abs(vectors[:, k])
-        magnitude = magnitude / magnitude.max()
-        idx = [i for i in np.argsort(-magnitude) if magnitude[i] >= threshold]
-        modes.append(Mode(complex(values[k]), [(state_names[i], float(magnitude[i]))
-                                               for i in idx]))
-    return modes
-
-
-# --------------------------------------------------------------------------------------
 # Linearisations
 # --------------------------------------------------------------------------------------
-def designed_poles(damping_ratio: float, natural_frequency: float) -> np.ndarray:
-    """``−ζωn ± j ωn sqrt(1 − ζ²)`` (real pair for ζ ≥ 1) [1/s]: roots of s² + 2ζωn s + ωn²."""
-    z, w = damping_ratio, natural_frequency
-    root = complex(z * z - 1.0) ** 0.5
-    return np.array([-z * w - w * root, -z * w + w * root])
-
-
 def _tilted_rest_state(params: RobotParams, acceleration: np.ndarray,
                        max_tilt: float) -> tuple[np.ndarray, np.ndarray]:
     """Rest state with the pendulum at the tilt that the demand ``acceleration`` asks for
@@ -307,10 +209,10 @@ def linearize_closed_loop(params: RobotParams | None = None,
                              plant_state[StateIndex.ALPHA_DOT]])
     if jacobian == "auto":
         jacobian = "autodiff"
-    model = _linearize(diagram, x0, reference, jacobian=jacobian,
+    model = linearize_system(diagram, x0, reference, jacobian=jacobian,
                        state_names=STATE_NAMES + extra, input_names=REFERENCE_NAMES,
                        output_names=STATE_NAMES, description=description)
-    _explain_closed_loop(model, params, controller)
+    explain_closed_loop_modes(model, params, controller)
     return model
 
 
@@ -330,11 +232,11 @@ def linearize_actuator_loop(params: RobotParams | None = None,
     diagram = make_actuator_loop(params, controller)
     x0 = _rest_state()
     x0[StateIndex.ALPHA] = alpha_desired
-    model = _linearize(diagram, x0, np.asarray(alpha_desired, float), jacobian="autodiff",
+    model = linearize_system(diagram, x0, np.asarray(alpha_desired, float), jacobian="autodiff",
                        state_names=STATE_NAMES, input_names=ALPHA_DESIRED_NAMES,
                        output_names=STATE_NAMES,
                        description="inner loop: plant + stage 2 with alpha_d as input")
-    _explain_actuator_loop(model, controller)
+    explain_actuator_loop_modes(model, controller)
     return model
 
 
@@ -381,79 +283,9 @@ def linearize_plant(params: RobotParams | None = None, *, operating_point: str =
         raise ValueError(f"operating_point = {operating_point!r} is invalid; allowed: "
                          "'rest', 'rolling'")
     plant = SphericalRobotPlant(params)
-    model = _linearize(plant, x0, np.zeros(2), jacobian="autodiff", state_names=STATE_NAMES,
+    model = linearize_system(plant, x0, np.zeros(2), jacobian="autodiff", state_names=STATE_NAMES,
                        input_names=TORQUE_NAMES, output_names=STATE_NAMES,
                        description=description)
     return model
 
 
-# --------------------------------------------------------------------------------------
-# Mode explanations
-# --------------------------------------------------------------------------------------
-def _is(mode: Mode, *prefixes: str) -> bool:
-    return any(mode.states[0].startswith(p) for p in prefixes) if mode.states else False
-
-
-def _common_explanations(mode: Mode, tol: float) -> str:
-    lam = mode.eigenvalue
-    if abs(lam + 2.0 * QUATERNION_STABILISATION) < 1e-6 and _is(mode, "qw"):
-        return ("quaternion norm direction: -2k from the stabilisation -k(|q|^2-1)q, "
-                f"k = {QUATERNION_STABILISATION} 1/s (4 numbers for 3 DOF; no physics)")
-    if abs(lam) < tol:
-        names = set(n.split(" ")[0] for n in mode.states)
-        if names & {"qz", "omega_z"} and not names & {"x", "y", "qx", "qy"}:
-            return ("heading psi (yaw about the vertical): free, nothing acts on it at rest "
-                    "(both actuator axes horizontal, no ground torque about the vertical); "
-                    "yaw angle and yaw rate form a double zero (Jordan block)")
-        if names & {"x", "y"}:
-            return ("free position x, y: velocity mode has no position feedback, and "
-                    "position minus r times the shell's rolling angle is a constant of the "
-                    "linear model")
-        if names & {"qx", "qy"}:
-            return ("shell rolling angle with the pendulum's absolute attitude fixed: the "
-                    "shell is a uniform sphere, gravity and the controller see only the "
-                    "pendulum's attitude, so the shell's own angle is free")
-        return "zero mode"
-    return ""
-
-
-def _explain_closed_loop(model: LinearModel, params: RobotParams,
-                         controller: ControllerConfig) -> None:
-    tol = 1e-5
-    config = controller.task_space
-    for mode in model.modes:
-        text = _common_explanations(mode, tol)
-        if not text:
-            lam = mode.eigenvalue
-            if abs(lam) < 0.5 and _is(mode, "qz", "omega_z"):
-                text = ("heading coupled to the commanded tilt (slow; a Taylor model along an "
-                        "accelerating motion, so not a stability statement)")
-            elif abs(lam) < 10.0:
-                designed = -config.damping_ratio * config.natural_frequency
-                text = (f"outer (velocity) loop, designed -zeta wn = {designed:g} "
-                        f"(wn = {config.natural_frequency:g} rad/s, I-P); moved by the finite "
-                        "inner-loop bandwidth")
-            else:
-                zeta = -lam.real / abs(lam)
-                text = (f"pendulum-attitude loop (PFL alpha loop closed through the angle "
-                        f"mapper and the shell): |s| = {abs(lam):.2f} rad/s, zeta = "
-                        f"{zeta:.3f}; designed {controller.pfl.natural_frequency:g} rad/s, "
-                        f"zeta2 = {controller.pfl.damping_ratio:g}")
-        mode.explanation = text
-
-
-def _explain_actuator_loop(model: LinearModel, controller: ControllerConfig) -> None:
-    poles = designed_poles(controller.pfl.damping_ratio, controller.pfl.natural_frequency)
-    scale = controller.pfl.natural_frequency
-    for mode in model.modes:
-        text = _common_explanations(mode, 1e-6)
-        lam = mode.eigenvalue
-        if not text:
-            distance = np.min(np.abs(poles - lam))
-            if distance < 1e-3 * scale:
-                text = (f"designed alpha-loop pole (distance {distance:.2e} 1/s), "
-                        "alpha_ddot = u exactly (PFL, matched model)")
-            elif abs(lam.real) < 1e-6 * scale:
-                text = ("rocking of the robot with the pendulum locked to the shell (alpha "
-                        "held): an undamped rolling pendulum (no rolling friction)")
-        mode.explanation = text

@@ -18,12 +18,12 @@ from .controllability_rank import (
     tangent_space_projection,
 )
 from .linearization import (
-    designed_poles,
     linearize_actuator_loop,
     linearize_closed_loop,
     linearize_plant,
 )
 from .models import LinearModel, StepResponse
+from .modes import designed_poles
 from .steps import alpha_step, velocity_step
 
 
@@ -292,7 +292,7 @@ def attitude_loop_note(model: LinearModel, pfl: PflConfig) -> str:
 def designed_pole_errors(model: LinearModel, designed: np.ndarray) -> list[float]:
     """Distance [1/s] of each designed pole (each twice: the two joints) to the nearest
     eigenvalue of ``model`` not yet matched (e.g. the inner loop's α poles, eq. 33, against
-    :func:`~spherobot_drake.analysis.linearization.designed_poles`)."""
+    :func:`~spherobot_drake.analysis.modes.designed_poles`)."""
     remaining = list(model.eigenvalues)
     errors = []
     for pole in list(designed) * 2:
