@@ -48,6 +48,9 @@ ROBOTS = {
                          spar_torque_limit=15.0, pendulum_torque_limit=15.0),
 }
 
+#: The near misses' sideways command at 0.15 m/s [m/s] (scaled with the speed).
+SIDEWAYS = (0.003, 0.007, 0.01, 0.015, 0.02, 0.03)
+
 
 def controller_for(params: RobotParams, mode: str) -> ControllerConfig:
     """Default gains, the mapper ``mode`` and the robot's motor limits."""
@@ -71,52 +74,65 @@ def paths(duration: float) -> dict[str, Scenario]:
     }
 
 
+def table_header(title: str, *columns: str) -> None:
+    """Print a table's title line, its column names and the markdown rule."""
+    print(title)
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "---|" * len(columns))
+
+
+def near_miss(speed: float, v_y: float, duration: float,
+              controller: ControllerConfig | None = None):
+    """The gimbal-lock command ``(speed, v_y)`` [m/s] for ``duration`` [s]: its
+    ``keyhole_metrics`` and the largest pointing error after 3 s [rad]."""
+    scenario = dataclasses.replace(named_scenario("gimbal_lock"), velocity=[speed, v_y],
+                                   duration=duration)
+    result = simulate(scenario, controller=controller)
+    return (keyhole_metrics(result, (speed, v_y)),
+            float(np.max(result.pointing_error[result.t > 3.0])))
+
+
+def met(metrics) -> str:
+    return "yes" if metrics.passed else "no"
+
+
 def gimbal_lock_table(duration: float) -> None:
-    print(f"## gimbal_lock scenario, {duration:g} s (targets: speed within 1 cm/s from 5 s "
-          "outside +-1 s of each pass, cross-track <= 2 cm, peak torque <= 2x limit, time at "
-          "a limit <= 1 %)")
-    print("| mapper | passes | max speed error [mm/s] | max cross-track [mm] | "
-          "peak torque / limit | time at a limit [%] | tumbled | met |")
-    print("|---|---|---|---|---|---|---|---|")
+    table_header(f"## gimbal_lock scenario, {duration:g} s (targets: speed within 1 cm/s from "
+                 "5 s outside +-1 s of each pass, cross-track <= 2 cm, peak torque <= 2x "
+                 "limit, time at a limit <= 1 %)", "mapper", "passes",
+                 "max speed error [mm/s]", "max cross-track [mm]", "peak torque / limit",
+                 "time at a limit [%]", "tumbled", "met")
     for mode in ("robust", "paper"):
         result = simulate("gimbal_lock", duration=duration,
                           controller=controller_for(RobotParams(), mode))
         m = keyhole_metrics(result, (0.15, 0.0))
         print(f"| {mode} | {m.passes.count} | {1e3 * m.speed_max_error:.2f} | "
               f"{1e3 * m.cross_track_max_error:.2f} | {m.peak_torque_ratio:.3f} | "
-              f"{100 * m.time_at_torque_limit:.2f} | {m.tumbled} | "
-              f"{'yes' if m.passed else 'no'} |", flush=True)
+              f"{100 * m.time_at_torque_limit:.2f} | {m.tumbled} | {met(m)} |", flush=True)
     print()
 
 
 def near_miss_table(duration: float) -> None:
-    print(f"## near misses: command (v, v_y), {duration:g} s, robust mapper")
-    print("| v [m/s] | v_y [m/s] | passes (< 0.05 rad) | closest approach [rad] | "
-          "max speed error [mm/s] | max cross-track [mm] | max pointing error [rad] | "
-          "peak torque / limit | met |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    table_header(f"## near misses: command (v, v_y), {duration:g} s, robust mapper",
+                 "v [m/s]", "v_y [m/s]", "passes (< 0.05 rad)", "closest approach [rad]",
+                 "max speed error [mm/s]", "max cross-track [mm]", "max pointing error [rad]",
+                 "peak torque / limit", "met")
     for speed in (0.15, 0.3):
-        for sideways in (0.003, 0.007, 0.01, 0.015, 0.02, 0.03):
+        for sideways in SIDEWAYS:
             v_y = sideways * speed / 0.15
-            scenario = dataclasses.replace(named_scenario("gimbal_lock"),
-                                           velocity=[speed, v_y], duration=duration)
-            result = simulate(scenario)
-            m = keyhole_metrics(result, (speed, v_y))
+            m, pointing = near_miss(speed, v_y, duration)
             closest = f"{min(m.passes.closest):.3f}" if m.passes.count else "-"
-            pointing = float(np.max(result.pointing_error[result.t > 3.0]))
             print(f"| {speed:g} | {v_y:.3f} | {m.passes.count} | {closest} | "
                   f"{1e3 * m.speed_max_error:.2f} | {1e3 * m.cross_track_max_error:.2f} | "
-                  f"{pointing:.3f} | {m.peak_torque_ratio:.3f} | "
-                  f"{'yes' if m.passed else 'no'} |", flush=True)
+                  f"{pointing:.3f} | {m.peak_torque_ratio:.3f} | {met(m)} |", flush=True)
     print()
 
 
 def family_table(duration: float) -> None:
-    print(f"## robots and paths, {duration:g} s (position error from t = 10 s; speed: the "
-          "largest, a tumble shows as metres per second)")
-    print("| mapper | robot | torque limit [N*m] | path | passes | max error [cm] | "
-          "max speed [m/s] | peak torque / limit | tumbled |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    table_header(f"## robots and paths, {duration:g} s (position error from t = 10 s; speed: "
+                 "the largest, a tumble shows as metres per second)", "mapper", "robot",
+                 "torque limit [N*m]", "path", "passes", "max error [cm]", "max speed [m/s]",
+                 "peak torque / limit", "tumbled")
     for mode in ("robust", "paper"):
         for name, params in ROBOTS.items():
             controller = controller_for(params, mode)
@@ -138,9 +154,8 @@ def family_table(duration: float) -> None:
 
 
 def damping_table() -> None:
-    print("## damping of every closed-loop mode faster than 5 rad/s (target zeta >= 0.6)")
-    print("| mapper | operating point | fast modes | min zeta | max \\|s\\| [rad/s] |")
-    print("|---|---|---|---|---|")
+    table_header("## damping of every closed-loop mode faster than 5 rad/s (target zeta >= 0.6)",
+                 "mapper", "operating point", "fast modes", "min zeta", "max \\|s\\| [rad/s]")
     for mode, label, count, zeta, largest in damping_rows(RobotParams(), ControllerConfig()):
         print(f"| {mode} | {label} | {count} | {zeta:.3f} | {largest:.1f} |")
     print()
@@ -149,9 +164,8 @@ def damping_table() -> None:
 def compare_table() -> None:
     """Why the defaults: other pointing gains (damping of the fast modes at rest) and the
     first version's wider damping band on the 0.15 m/s near misses."""
-    print("## other pointing gains: fast modes at rest (target zeta >= 0.6)")
-    print("| K_e [1/s] | K_v [1/s] | min zeta | max \\|s\\| [rad/s] |")
-    print("|---|---|---|---|")
+    table_header("## other pointing gains: fast modes at rest (target zeta >= 0.6)",
+                 "K_e [1/s]", "K_v [1/s]", "min zeta", "max \\|s\\| [rad/s]")
     for error_gain, rate_gain in ((15.0, 200.0), (12.0, 80.0), (20.0, 120.0), (25.0, 150.0),
                                   (40.0, 200.0)):
         controller = ControllerConfig()
@@ -161,21 +175,16 @@ def compare_table() -> None:
         _, zeta, largest = fast_mode_damping(linearize_closed_loop(RobotParams(), controller))
         print(f"| {error_gain:g} | {rate_gain:g} | {zeta:.3f} | {largest:.1f} |")
     print()
-    print("## near misses at 0.15 m/s with the first version's damping band (sigma0 = 0.25, "
-          "lambda0 = 0.1, rate limit 12 rad/s), 20 s")
-    print("| v_y [m/s] | passes | max speed error [mm/s] | max pointing error [rad] | met |")
-    print("|---|---|---|---|---|")
+    table_header("## near misses at 0.15 m/s with the first version's damping band (sigma0 = "
+                 "0.25, lambda0 = 0.1, rate limit 12 rad/s), 20 s", "v_y [m/s]", "passes",
+                 "max speed error [mm/s]", "max pointing error [rad]", "met")
     controller = ControllerConfig()
     controller.angle_mapper = dataclasses.replace(
         controller.angle_mapper, damping_threshold=0.25, damping=0.1, rate_limit=12.0)
-    for v_y in (0.003, 0.007, 0.01, 0.015, 0.02, 0.03):
-        scenario = dataclasses.replace(named_scenario("gimbal_lock"), velocity=[0.15, v_y],
-                                       duration=20.0)
-        result = simulate(scenario, controller=controller)
-        m = keyhole_metrics(result, (0.15, v_y))
-        pointing = float(np.max(result.pointing_error[result.t > 3.0]))
+    for v_y in SIDEWAYS:
+        m, pointing = near_miss(0.15, v_y, 20.0, controller)
         print(f"| {v_y:.3f} | {m.passes.count} | {1e3 * m.speed_max_error:.2f} | "
-              f"{pointing:.3f} | {'yes' if m.passed else 'no'} |", flush=True)
+              f"{pointing:.3f} | {met(m)} |", flush=True)
     print()
 
 
