@@ -1,6 +1,7 @@
 """Mutation check: do the tests catch deliberate one-line bugs? (issue 19; not part of CI)
 
-Each mutant replaces one exact snippet (found exactly once) in one module of the package.
+Each mutant replaces one exact snippet, found exactly once in the whole package (the module
+is found by its content, so splitting a module does not break a mutant).
 Mutants are applied one at a time to a temporary copy of the repository (the working tree
 itself is never modified), and the relevant test files run against that copy
 (``pytest -x``); a mutant is *caught* when they fail, and *survives* when they pass. The
@@ -36,176 +37,201 @@ TIMEOUT_S = 600
 
 @dataclasses.dataclass(frozen=True)
 class Mutant:
-    """One deliberate bug: ``old`` (exactly once in ``path``) becomes ``new``."""
+    """One deliberate bug: ``old`` (exactly once in the package, or in ``module`` if given)
+    becomes ``new``."""
 
     name: str
-    path: str            # relative to spherobot_drake/
     old: str
     new: str
     tests: tuple[str, ...]   # test files (relative to tests/) that should catch it
     from_issue: bool = False  # one of issue 19's planted bugs
     why: str = ""
+    module: str = ""  # where to look (relative to spherobot_drake/); "": the whole package
+
+
+def caught_by(tests: tuple[str, ...], *rows: tuple[str, str, str, str],
+              from_issue: bool = False, module: str = "") -> tuple[Mutant, ...]:
+    """Mutants that the test files ``tests`` should catch, one per ``(name, old, new, why)``."""
+    return tuple(Mutant(name, old, new, tests, from_issue, why, module)
+                 for name, old, new, why in rows)
+
+
+def planted(tests: tuple[str, ...], *rows: tuple[str, str, str, str]) -> tuple[Mutant, ...]:
+    """:func:`caught_by` for issue 19's planted bugs."""
+    return caught_by(tests, *rows, from_issue=True)
+
+
+def package_files() -> list[pathlib.Path]:
+    return sorted((ROOT / PACKAGE).rglob("*.py"))
+
+
+def locate(mutant: Mutant, files: list[pathlib.Path] | None = None) -> list[pathlib.Path]:
+    """The package modules (or ``mutant.module``) holding ``mutant.old``, once per occurrence
+    (one entry when the mutant is well defined); found by content, so a module split does not
+    break a mutant."""
+    found = []
+    for path in files if files is not None else package_files():
+        if not mutant.module or path == ROOT / PACKAGE / mutant.module:
+            found += [path] * path.read_text().count(mutant.old)
+    return found
 
 
 PHYSICS_TESTS = ("test_friction_and_pfl_reference.py",)
+REDUCTION_TESTS = ("test_actuator_controllers.py", *PHYSICS_TESTS)
 MAPPER_TESTS = ("test_angle_mapper.py", "test_mapper_branches.py")
 TASK_TESTS = ("test_task_space.py", "test_branches.py")
 
 MUTANTS: tuple[Mutant, ...] = (
-    # --- issue 19's planted bugs ----------------------------------------------------------
-    Mutant("coulomb_pendulum_uses_spar_rate", "reduced_equations.py",
-           "coulomb_P * ops.tanh(rate_P / eps)", "coulomb_P * ops.tanh(rate_D / eps)",
-           PHYSICS_TESTS, True, "pendulum Coulomb term evaluated at the spar's rate"),
-    Mutant("reduction_S_DP_scaled", "reduced_equations.py",
-           "s_DP = M[3][4] - (m03 * k0P + m13 * k1P + m23 * k2P)",
-           "s_DP = M[3][4] - 0.99 * (m03 * k0P + m13 * k1P + m23 * k2P)",
-           ("test_actuator_controllers.py", *PHYSICS_TESTS), True,
-           "a 0.99 factor in a term of actuator_reduction (shared by plant and PFL)"),
-    Mutant("reduction_h_scaled", "reduced_equations.py",
-           "h = (m03 * g[0] + m13 * g[1] + m23 * g[2] - f[3],",
-           "h = (0.99 * (m03 * g[0] + m13 * g[1] + m23 * g[2]) - f[3],",
-           ("test_actuator_controllers.py", *PHYSICS_TESTS), True,
-           "a 0.99 factor in the bias h of actuator_reduction"),
-    Mutant("gimbal_guard_anti_windup_inverted", "control/task_space.py",
-           "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
-           "held_by_guard = guard is not None and value_of(guard @ error) > 0.0",
-           ("test_branches.py",), True, "the gimbal guard's anti-windup holds the wrong way"),
-    Mutant("gimbal_guard_anti_windup_removed", "control/task_space.py",
-           "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
-           "held_by_guard = False",
-           ("test_branches.py",), True, "the gimbal guard's anti-windup disabled"),
-    # --- physics core ---------------------------------------------------------------------
-    Mutant("viscous_pendulum_uses_spar_coefficient", "reduced_equations.py",
-           "viscous_D * rate_D, viscous_P * rate_P", "viscous_D * rate_D, viscous_D * rate_P",
-           PHYSICS_TESTS, why="pendulum viscous friction with the spar's b"),
-    Mutant("coulomb_smoothing_doubled", "reduced_equations.py",
-           "coulomb_D * ops.tanh(rate_D / eps)", "coulomb_D * ops.tanh(rate_D / (2.0 * eps))",
-           PHYSICS_TESTS, why="spar Coulomb with 2ε"),
-    Mutant("coulomb_spar_uses_pendulum_coefficient", "reduced_equations.py",
-           "friction_D = friction_D + coulomb_D", "friction_D = friction_D + coulomb_P",
-           PHYSICS_TESTS, why="spar Coulomb with the pendulum's c"),
-    Mutant("gravity_on_pendulum_halved", "reduced_equations.py",
-           "mP * (bias_v[2] + model.gravity)", "mP * (bias_v[2] + 0.5 * model.gravity)",
-           ("test_multibody_energy.py",), why="gravity load on the pendulum"),
-    # (Dropping m_DP's m_P term is an equivalent mutant: (a1 × ρ)·(a2 × ρ) = 0 since a2 ⟂ ρ.)
-    Mutant("mass_matrix_PP_wrong_moment", "reduced_equations.py",
-           "m_PP = IP[1] + mP * _dot(a2_rho, a2_rho)", "m_PP = IP[0] + mP * _dot(a2_rho, a2_rho)",
-           ("test_multibody_energy.py",), why="pendulum's moment about its joint axis"),
-    Mutant("reduction_K_row_swapped", "reduced_equations.py",
-           "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))",
-           "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + E * m24))",
-           PHYSICS_TESTS, why="one cofactor wrong in K = M11⁻¹ M12"),
-    Mutant("forward_dynamics_S_inverse_transposed_term", "dynamics.py",
-           "acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P",
-           "acc_P = S_inverse[1][0] * e_D + S_inverse[0][0] * e_P",
-           PHYSICS_TESTS, why="α̈_P from the wrong entry of S⁻¹"),
-    Mutant("pfl_torque_wrong_entry", "dynamics.py",
-           "S[1][0] * u_D + S[1][1] * u_P + h[1]", "S[1][0] * u_D + S[0][0] * u_P + h[1]",
-           PHYSICS_TESTS, why="PFL τ_P from the wrong entry of S"),
-    Mutant("quaternion_rate_sign", "dynamics.py",
-           "0.5 * (w * wx + (wy * qz - wz * qy))", "0.5 * (w * wx + (wz * qy - wy * qz))",
-           ("test_multibody_energy.py",), why="q̇ cross-product sign"),
-    Mutant("potential_energy_pendulum_sign", "dynamics.py",
-           "+ model.pendulum_mass * kin.pendulum_com[2])",
-           "- model.pendulum_mass * kin.pendulum_com[2])",
-           ("test_multibody_energy.py",), why="pendulum height in U"),
-    # --- control blocks -------------------------------------------------------------------
-    Mutant("saturation_anti_windup_inverted", "control/task_space.py",
-           "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
-           "if (law.saturated and value_of(accel @ error) < 0.0) or held_by_guard:",
-           TASK_TESTS, why="tilt-limit anti-windup holds the wrong way"),
-    Mutant("saturation_anti_windup_always", "control/task_space.py",
-           "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
-           "if law.saturated or held_by_guard:",
-           TASK_TESTS, why="integrator held whenever saturated (no unwinding)"),
-    Mutant("torque_clip_pendulum_uses_spar_limit", "control/actuator_loop.py",
-           "min(max(tau_P, -limit_P), limit_P)", "min(max(tau_P, -limit_D), limit_D)",
-           ("test_actuator_controllers.py", "test_branches.py"),
-           why="τ_P clipped to the spar's limit"),
-    Mutant("torque_clip_one_sided", "control/actuator_loop.py",
-           "min(max(tau_D, -limit_D), limit_D)", "min(tau_D, limit_D)",
-           ("test_actuator_controllers.py", "test_branches.py"),
-           why="no lower clip on τ_D"),
-    Mutant("pd_command_rate_sign", "control/actuator_loop.py",
-           "kd * (rate_P - alpha_P_dot)", "kd * (rate_P + alpha_P_dot)",
-           ("test_actuator_controllers.py",), why="damping term sign"),
-    Mutant("nearest_branch_off_by_half_turn", "rotations.py",
-           "turns = math.floor((value_of(angle) - value_of(reference) + math.pi) / TWO_PI)",
-           "turns = math.floor((value_of(angle) - value_of(reference)) / TWO_PI)",
-           ("test_branches.py", "test_angle_mapper.py"), why="unwrapping without the +π"),
-    Mutant("nearest_branch_one_turn_off", "rotations.py",
-           "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * turns",
-           "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * (turns + 1)",
-           ("test_branches.py", "test_angle_mapper.py"), why="unwrapping one turn off"),
-    Mutant("mapper_rate_P_sign", "control/angle_mapper.py",
-           "rate_P = d0 * rho - n0 * rho_dot", "rate_P = d0 * rho + n0 * rho_dot",
-           MAPPER_TESTS, why="α̇P,d sign of the ρ̇ term"),
-    Mutant("mapper_near_lock_rate_discontinuous", "control/angle_mapper.py",
-           "rate_D = cross / (rho * guard)", "rate_D = cross / (rho * rho + guard * guard)",
-           ("test_mapper_branches.py",), True,
-           "near-lock α̇D,d no longer continuous at ρ = guard"),
-    Mutant("mapper_near_lock_rate_formula", "control/angle_mapper.py",
-           "rate_D = cross / (rho * guard)", "rate_D = cross / (guard * guard)",
-           MAPPER_TESTS, why="near-lock α̇D,d continuous but not the documented formula"),
-    Mutant("mapper_near_lock_branch_dropped", "control/angle_mapper.py",
-           "if rho_value >= guard:", "if rho_value > 0.0:",
-           MAPPER_TESTS, why="no floor: α̇D,d unbounded near the lock"),
-    # --- the robust (default) mapper, pointing.py ---------------------------------------
-    Mutant("pointing_damping_taper_linear", "control/pointing.py",
-           "taper = 1.0 - ratio * ratio", "taper = 1.0 - ratio",
-           MAPPER_TESTS, why="DLS damping discontinuous at cos αP = −σ0"),
-    Mutant("pointing_damping_region_halved", "control/pointing.py",
-           "if sigma < sigma0:", "if sigma < 0.5 * sigma0:",
-           MAPPER_TESTS, why="damping switched on late"),
-    Mutant("pointing_damping_squared_missing", "control/pointing.py",
-           "damping_squared = config.damping * config.damping * taper * taper",
-           "damping_squared = config.damping * taper * taper",
-           MAPPER_TESTS, why="λ0 instead of λ0²"),
-    Mutant("pointing_clik_error_sign", "control/pointing.py",
-           "v0, v1, v2 = d0 + k * (n0 - m0), d1 + k * (n1 - m1), d2 + k * (n2 - m2)",
-           "v0, v1, v2 = d0 + k * (m0 - n0), d1 + k * (m1 - n1), d2 + k * (m2 - n2)",
-           MAPPER_TESTS, why="CLIK drives the pointing error up"),
-    Mutant("pointing_rate_clip_missing_P", "control/pointing.py",
-           "rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)",
-           "rate_D, rate_P = _clip(rate_D, limit), rate_P",
-           MAPPER_TESTS, why="α̇P,ref not clipped"),
-    Mutant("pointing_acceleration_limit_ignored", "control/pointing.py",
-           "kv, a_limit = config.rate_gain, config.acceleration_limit",
-           "kv, a_limit = config.rate_gain, 10.0 * config.acceleration_limit",
-           MAPPER_TESTS, why="α̈_d clipped at 10× its limit"),
-    Mutant("pointing_clip_lower_side", "control/pointing.py",
-           "return 0.0 * x - limit", "return 0.0 * x + limit",
-           MAPPER_TESTS, why="clip maps −∞ to +limit"),
-    Mutant("mapper_initial_rate_not_clipped", "control/angle_mapper.py",
-           "rates = [min(max(rate, -limit), limit) for rate in x[StateIndex.ALPHA_DOT]]",
-           "rates = list(x[StateIndex.ALPHA_DOT])",
-           MAPPER_TESTS, why="α̇_d starts outside the rate box"),
-    Mutant("mapper_locked_drops_present_alpha_D", "control/angle_mapper.py",
-           "alpha_D = alpha_now[0] + 0.0 * n1", "alpha_D = 0.0 * n1",
-           MAPPER_TESTS, why="at the lock αD,d = 0 instead of the present αD"),
-    Mutant("gimbal_guard_wrong_side", "control/gimbal_guard.py",
-           "(1.0 if _v(s) >= 0.0 else -1.0)", "(-1.0 if _v(s) >= 0.0 else 1.0)",
-           ("test_branches.py",), why="guard pushes toward the lock"),
-    Mutant("gimbal_guard_band_shifted", "control/gimbal_guard.py",
-           "depth = eta - (eta_max - width)", "depth = eta - (eta_max - 0.5 * width)",
-           ("test_branches.py",), why="guard band starts late"),
-    Mutant("gimbal_guard_barrier_floor_ignored", "control/gimbal_guard.py",
-           "psi = depth / (gap if _v(gap) > _BARRIER_FLOOR else _BARRIER_FLOOR)",
-           "psi = depth / max(_v(gap), 1e-9)",
-           ("test_branches.py",), why="guard unbounded at the limit"),
-    Mutant("setpoint_speed_limit_inverted", "control/task_space.py",
-           "if speed > max_speed:", "if speed < max_speed:",
-           TASK_TESTS, why="setpoint cruise limit applied when near"),
-    Mutant("trajectory_feedforward_dropped", "control/task_space.py",
-           "np.array([ax + kd * (vx - u) + kp * (px - x),",
-           "np.array([kd * (vx - u) + kp * (px - x),",
-           TASK_TESTS, why="eq. 19 without a_ref,x"),
-    Mutant("tilt_saturation_ignores_max_tilt", "control/tilt.py",
-           "if value_of(beta1) > max_tilt:", "if value_of(beta1) > 2.0 * max_tilt:",
-           ("test_tilt.py", "test_task_space.py"), why="tilt limit doubled"),
-    Mutant("servo_kd_uses_kp", "control/servo.py",
-           "return inertia * kp, inertia * kd", "return inertia * kp, inertia * kp",
-           ("test_actuator_controllers.py",), why="servo damping gain"),
+    # --- issue 19's planted bugs -------------------------------------------------------------
+    *planted(PHYSICS_TESTS,
+        ("coulomb_pendulum_uses_spar_rate", "coulomb_P * ops.tanh(rate_P / eps)",
+         "coulomb_P * ops.tanh(rate_D / eps)",
+         "pendulum Coulomb term evaluated at the spar's rate"),
+    ),
+    *planted(REDUCTION_TESTS,
+        ("reduction_S_DP_scaled", "s_DP = M[3][4] - (m03 * k0P + m13 * k1P + m23 * k2P)",
+         "s_DP = M[3][4] - 0.99 * (m03 * k0P + m13 * k1P + m23 * k2P)",
+         "a 0.99 factor in a term of actuator_reduction (shared by plant and PFL)"),
+        ("reduction_h_scaled", "h = (m03 * g[0] + m13 * g[1] + m23 * g[2] - f[3],",
+         "h = (0.99 * (m03 * g[0] + m13 * g[1] + m23 * g[2]) - f[3],",
+         "a 0.99 factor in the bias h of actuator_reduction"),
+    ),
+    *planted(("test_branches.py",),
+        ("gimbal_guard_anti_windup_inverted",
+         "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
+         "held_by_guard = guard is not None and value_of(guard @ error) > 0.0",
+         "the gimbal guard's anti-windup holds the wrong way"),
+        ("gimbal_guard_anti_windup_removed",
+         "held_by_guard = guard is not None and value_of(guard @ error) < 0.0",
+         "held_by_guard = False", "the gimbal guard's anti-windup disabled"),
+    ),
+    # --- physics core ------------------------------------------------------------------------
+    *caught_by(PHYSICS_TESTS,
+        ("viscous_pendulum_uses_spar_coefficient", "viscous_D * rate_D, viscous_P * rate_P",
+         "viscous_D * rate_D, viscous_D * rate_P", "pendulum viscous friction with the spar's b"),
+        ("coulomb_smoothing_doubled", "coulomb_D * ops.tanh(rate_D / eps)",
+         "coulomb_D * ops.tanh(rate_D / (2.0 * eps))", "spar Coulomb with 2ε"),
+        ("coulomb_spar_uses_pendulum_coefficient", "friction_D = friction_D + coulomb_D",
+         "friction_D = friction_D + coulomb_P", "spar Coulomb with the pendulum's c"),
+    ),
+    *caught_by(("test_multibody_energy.py",),
+        ("gravity_on_pendulum_halved", "mP * (bias_v[2] + model.gravity)",
+         "mP * (bias_v[2] + 0.5 * model.gravity)", "gravity load on the pendulum"),
+        # (Dropping m_DP's m_P term is an equivalent mutant: (a1 × ρ)·(a2 × ρ) = 0, a2 ⟂ ρ.)
+        ("mass_matrix_PP_wrong_moment", "m_PP = IP[1] + mP * _dot(a2_rho, a2_rho)",
+         "m_PP = IP[0] + mP * _dot(a2_rho, a2_rho)", "pendulum's moment about its joint axis"),
+    ),
+    *caught_by(PHYSICS_TESTS,
+        ("reduction_K_row_swapped", "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))",
+         "(C * m03 + E * m13 + F * m23, C * m04 + E * m14 + E * m24))",
+         "one cofactor wrong in K = M11⁻¹ M12"),
+        ("forward_dynamics_S_inverse_transposed_term",
+         "acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P",
+         "acc_P = S_inverse[1][0] * e_D + S_inverse[0][0] * e_P",
+         "α̈_P from the wrong entry of S⁻¹"),
+        ("pfl_torque_wrong_entry", "S[1][0] * u_D + S[1][1] * u_P + h[1]",
+         "S[1][0] * u_D + S[0][0] * u_P + h[1]", "PFL τ_P from the wrong entry of S"),
+    ),
+    *caught_by(("test_multibody_energy.py",),
+        ("quaternion_rate_sign", "0.5 * (w * wx + (wy * qz - wz * qy))",
+         "0.5 * (w * wx + (wz * qy - wy * qz))", "q̇ cross-product sign"),
+        ("potential_energy_pendulum_sign", "+ model.pendulum_mass * kin.pendulum_com[2])",
+         "- model.pendulum_mass * kin.pendulum_com[2])", "pendulum height in U"),
+    ),
+    # --- control blocks ----------------------------------------------------------------------
+    *caught_by(TASK_TESTS,
+        ("saturation_anti_windup_inverted",
+         "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
+         "if (law.saturated and value_of(accel @ error) < 0.0) or held_by_guard:",
+         "tilt-limit anti-windup holds the wrong way"),
+        ("saturation_anti_windup_always",
+         "if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:",
+         "if law.saturated or held_by_guard:", "integrator held whenever saturated (no unwinding)"),
+    ),
+    # (The plant clips the same way, plant._motor_torque: these two mutate stage 2's clip.)
+    *caught_by(("test_actuator_controllers.py", "test_branches.py"),
+        ("torque_clip_pendulum_uses_spar_limit", "min(max(tau_P, -limit_P), limit_P)",
+         "min(max(tau_P, -limit_D), limit_D)", "τ_P clipped to the spar's limit"),
+        ("torque_clip_one_sided", "min(max(tau_D, -limit_D), limit_D)", "min(tau_D, limit_D)",
+         "no lower clip on τ_D"), module="control/actuator_loop.py",
+    ),
+    *caught_by(("test_actuator_controllers.py",),
+        ("pd_command_rate_sign", "kd * (rate_P - alpha_P_dot)", "kd * (rate_P + alpha_P_dot)",
+         "damping term sign"),
+    ),
+    *caught_by(("test_branches.py", "test_angle_mapper.py"),
+        ("nearest_branch_off_by_half_turn",
+         "turns = math.floor((value_of(angle) - value_of(reference) + math.pi) / TWO_PI)",
+         "turns = math.floor((value_of(angle) - value_of(reference)) / TWO_PI)",
+         "unwrapping without the +π"),
+        ("nearest_branch_one_turn_off", "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * turns",
+         "+ math.pi) / TWO_PI)\n    return angle - TWO_PI * (turns + 1)",
+         "unwrapping one turn off"),
+    ),
+    *caught_by(MAPPER_TESTS,
+        ("mapper_rate_P_sign", "rate_P = d0 * rho - n0 * rho_dot",
+         "rate_P = d0 * rho + n0 * rho_dot", "α̇P,d sign of the ρ̇ term"),
+    ),
+    *planted(("test_mapper_branches.py",),
+        ("mapper_near_lock_rate_discontinuous", "rate_D = cross / (rho * guard)",
+         "rate_D = cross / (rho * rho + guard * guard)",
+         "near-lock α̇D,d no longer continuous at ρ = guard"),
+    ),
+    *caught_by(MAPPER_TESTS,
+        ("mapper_near_lock_rate_formula", "rate_D = cross / (rho * guard)",
+         "rate_D = cross / (guard * guard)",
+         "near-lock α̇D,d continuous but not the documented formula"),
+        ("mapper_near_lock_branch_dropped", "if rho_value >= guard:", "if rho_value > 0.0:",
+         "no floor: α̇D,d unbounded near the lock"),
+        ("pointing_damping_taper_linear", "taper = 1.0 - ratio * ratio", "taper = 1.0 - ratio",
+         "DLS damping discontinuous at cos αP = −σ0"),
+        ("pointing_damping_region_halved", "if sigma < sigma0:", "if sigma < 0.5 * sigma0:",
+         "damping switched on late"),
+        ("pointing_damping_squared_missing",
+         "damping_squared = config.damping * config.damping * taper * taper",
+         "damping_squared = config.damping * taper * taper", "λ0 instead of λ0²"),
+        ("pointing_clik_error_sign",
+         "v0, v1, v2 = d0 + k * (n0 - m0), d1 + k * (n1 - m1), d2 + k * (n2 - m2)",
+         "v0, v1, v2 = d0 + k * (m0 - n0), d1 + k * (m1 - n1), d2 + k * (m2 - n2)",
+         "CLIK drives the pointing error up"),
+        ("pointing_rate_clip_missing_P",
+         "rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)",
+         "rate_D, rate_P = _clip(rate_D, limit), rate_P", "α̇P,ref not clipped"),
+        ("pointing_acceleration_limit_ignored",
+         "kv, a_limit = config.rate_gain, config.acceleration_limit",
+         "kv, a_limit = config.rate_gain, 10.0 * config.acceleration_limit",
+         "α̈_d clipped at 10× its limit"),
+        ("pointing_clip_lower_side", "return 0.0 * x - limit", "return 0.0 * x + limit",
+         "clip maps −∞ to +limit"),
+        ("mapper_initial_rate_not_clipped",
+         "rates = [min(max(rate, -limit), limit) for rate in x[StateIndex.ALPHA_DOT]]",
+         "rates = list(x[StateIndex.ALPHA_DOT])", "α̇_d starts outside the rate box"),
+        ("mapper_locked_drops_present_alpha_D", "alpha_D = alpha_now[0] + 0.0 * n1",
+         "alpha_D = 0.0 * n1", "at the lock αD,d = 0 instead of the present αD"),
+    ),
+    *caught_by(("test_branches.py",),
+        ("gimbal_guard_wrong_side", "(1.0 if _v(s) >= 0.0 else -1.0)",
+         "(-1.0 if _v(s) >= 0.0 else 1.0)", "guard pushes toward the lock"),
+        ("gimbal_guard_band_shifted", "depth = eta - (eta_max - width)",
+         "depth = eta - (eta_max - 0.5 * width)", "guard band starts late"),
+        ("gimbal_guard_barrier_floor_ignored",
+         "psi = depth / (gap if _v(gap) > _BARRIER_FLOOR else _BARRIER_FLOOR)",
+         "psi = depth / max(_v(gap), 1e-9)", "guard unbounded at the limit"),
+    ),
+    *caught_by(TASK_TESTS,
+        ("setpoint_speed_limit_inverted", "if speed > max_speed:", "if speed < max_speed:",
+         "setpoint cruise limit applied when near"),
+        ("trajectory_feedforward_dropped", "np.array([ax + kd * (vx - u) + kp * (px - x),",
+         "np.array([kd * (vx - u) + kp * (px - x),", "eq. 19 without a_ref,x"),
+    ),
+    *caught_by(("test_tilt.py", "test_task_space.py"),
+        ("tilt_saturation_ignores_max_tilt", "if value_of(beta1) > max_tilt:",
+         "if value_of(beta1) > 2.0 * max_tilt:", "tilt limit doubled"),
+    ),
+    *caught_by(("test_actuator_controllers.py",),
+        ("servo_kd_uses_kp", "return inertia * kp, inertia * kd",
+         "return inertia * kp, inertia * kp", "servo damping gain"),
+    ),
 )
 
 
@@ -239,13 +265,15 @@ def _check_definitions(mutants) -> list[str]:
     names = [m.name for m in mutants]
     if len(set(names)) != len(names):
         problems.append("duplicate mutant names")
+    files = package_files()
     for mutant in mutants:
-        path = ROOT / PACKAGE / mutant.path
-        text = path.read_text()
-        count = text.count(mutant.old)
-        if count != 1:
-            problems.append(f"{mutant.name}: snippet found {count} times in {mutant.path}")
+        places = locate(mutant, files)
+        if len(places) != 1:
+            where = mutant.module or "the package"
+            problems.append(f"{mutant.name}: snippet found {len(places)} times in {where}")
             continue
+        path = places[0]
+        text = path.read_text()
         try:
             compile(text.replace(mutant.old, mutant.new), str(path), "exec")
         except SyntaxError as error:
@@ -270,7 +298,7 @@ def run(mutants) -> list[tuple[Mutant, bool, float, str]]:
         if not passed:
             raise SystemExit("the unmutated tests fail: fix them before checking mutants")
         for mutant in mutants:
-            target = tree / PACKAGE / mutant.path
+            target = tree / locate(mutant)[0].relative_to(ROOT)
             original = target.read_text()
             target.write_text(original.replace(mutant.old, mutant.new))
             try:
@@ -299,7 +327,8 @@ def main(argv=None) -> int:
         return 2
     if args.list:
         for m in mutants:
-            print(f"{m.name:45s} {m.path:26s} {'[issue] ' if m.from_issue else ''}{m.why}")
+            path = locate(m)[0].relative_to(ROOT / PACKAGE).as_posix()
+            print(f"{m.name:45s} {path:26s} {'[issue] ' if m.from_issue else ''}{m.why}")
         return 0
     rows = run(mutants)
     issue = [caught for m, caught, _, _ in rows if m.from_issue]
