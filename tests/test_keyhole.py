@@ -115,9 +115,15 @@ def test_every_fast_closed_loop_mode_is_well_damped(operating_point):
     assert min(-v.real / abs(v) for v in old.eigenvalues if abs(v) > 5.0) < 0.35
 
 
+@pytest.fixture(scope="module")
+def gimbal_lock_run():
+    """The ``gimbal_lock`` scenario for 60 s (shared by the tests below)."""
+    return simulate("gimbal_lock", duration=60.0)
+
+
 @pytest.mark.slow
-def test_gimbal_lock_scenario_goes_through_the_keyhole():
-    result = simulate("gimbal_lock", duration=60.0)
+def test_gimbal_lock_scenario_goes_through_the_keyhole(gimbal_lock_run):
+    result = gimbal_lock_run
     m = keyhole_metrics(result, (0.15, 0.0))
     # About 9 m at 0.15 m/s: αP turns with the shell (r = 0.2 m) at 0.75 rad/s, a pass every
     # π / 0.75 = 4.2 s.
@@ -228,12 +234,12 @@ def test_keyhole_pass_counter_counts_each_pass_once():
     assert max(counter.closest) < 1e-3
 
 
-def test_keyhole_passes_metric_agrees_with_the_run_monitor():
-    result = simulate("gimbal_lock", duration=12.0)
+def test_keyhole_passes_metric_agrees_with_the_run_monitor(gimbal_lock_run):
+    result = gimbal_lock_run
     passes = keyhole_passes(result)
     # 0.15 m/s on a 0.2 m shell: αP turns at 0.75 rad/s, a pass every π/0.75 = 4.19 s,
-    # the first at (π/2)/0.75 = 2.09 s plus the start-up.
-    assert passes.count == len(result.keyhole_pass_times) == 3
+    # the first at (π/2)/0.75 = 2.09 s plus the start-up: 14 in 60 s.
+    assert passes.count == len(result.keyhole_pass_times) == 14
     np.testing.assert_allclose(np.diff(passes.times), np.pi / 0.75, rtol=0.02)
     np.testing.assert_allclose(passes.times, result.keyhole_pass_times, atol=0.02)
 
