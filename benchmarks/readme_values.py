@@ -25,6 +25,7 @@ import sys
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the tests' runs (achieved_levels.cached_run)
 SPAN = re.compile(r"<!-- value:(?P<name>[a-z_]+) -->(?P<text>.*?)<!-- /value -->", re.S)
 #: How long after the lock is first detected the paper-mode demand is watched [s].
 AFTER_LOCK = 0.6
@@ -74,19 +75,27 @@ def _circle(duration: float, guarded: bool, pfl_frequency: float | None = None):
     return simulate("circle", duration=duration, controller=controller)
 
 
-def _rms_after_20s(result) -> float:
-    error = np.linalg.norm(result.position - result.p_ref, axis=1)[result.t >= 20.0]
+def _rms_after_20s(result, until: float = math.inf) -> float:
+    """RMS of |p − p_ref| [m] for 20 s <= t <= ``until``."""
+    window = (result.t >= 20.0) & (result.t <= until)
+    error = np.linalg.norm(result.position - result.p_ref, axis=1)[window]
     return float(np.sqrt(np.mean(error ** 2)))
+
+
+def _max_alpha_P(result, until: float = math.inf) -> float:
+    """max |α_P| [rad] for t <= ``until``."""
+    return float(np.max(np.abs(result.alpha[result.t <= until, 1])))
 
 
 def gimbal_guard_on_the_circle() -> str:
     """The guard's cost on the 40 s circle with the paper's mapper: RMS error for t >= 20 s
-    and max |α_P|, guarded against unguarded."""
-    guarded, plain = _circle(40.0, True), _circle(40.0, False)
+    and max |α_P|, guarded against unguarded. The unguarded numbers are the first 40 s of the
+    60 s run (the same steps: a run does not depend on its end time before it)."""
+    guarded, plain = _circle(40.0, True), _circle(60.0, False)
     return (f"{1e3 * _rms_after_20s(guarded):.2f} mm RMS against "
-            f"{1e3 * _rms_after_20s(plain):.2f} mm unguarded (t in [20, 40] s), max |α_P| "
-            f"{np.max(np.abs(guarded.alpha[:, 1])):.2f} rad against "
-            f"{np.max(np.abs(plain.alpha[:, 1])):.2f} rad")
+            f"{1e3 * _rms_after_20s(plain, 40.0):.2f} mm unguarded (t in [20, 40] s), max "
+            f"|α_P| {_max_alpha_P(guarded):.2f} rad against {_max_alpha_P(plain, 40.0):.2f} "
+            "rad")
 
 
 def alpha_p_drift_on_the_circle() -> str:
@@ -111,13 +120,36 @@ def softer_loop_on_the_circle() -> str:
 
 
 def sensor_noise_rms() -> str:
-    """RMS error (t >= 20 s) of the 40 s circle with ``test_robustness.NOISY``'s sensor."""
-    from spherobot_drake import simulate
-    from spherobot_drake.sensors import SensorConfig
-    noisy = SensorConfig(position_noise=0.002, orientation_noise=0.005, shell_rate_noise=0.01,
-                         actuator_angle_noise=0.002, actuator_rate_noise=0.01,
-                         sample_period=0.005, delay=0.005, seed=3)
-    return f"{1e3 * _rms_after_20s(simulate('circle', duration=40.0, sensor=noisy)):.1f} mm"
+    """RMS error (t >= 20 s) of the 40 s circle with ``test_robustness.NOISY``'s sensor: the
+    tests' own run (``achieved_levels.cached_run``, made once per process)."""
+    from achieved_levels import cached_run
+    return f"{1e3 * _rms_after_20s(cached_run('sensor_noise_and_delay')):.1f} mm"
+
+
+def central_difference_agreement() -> str:
+    """Largest difference of the full closed loop's A (default controller) between Drake's
+    AutoDiff and central differences of the same diagram, relative to A's largest entry,
+    over the rest, tilt and rolling operating points (``analysis.linearize_closed_loop``)."""
+    from spherobot_drake.analysis import linearize_closed_loop
+    worst = 0.0
+    for point in ("rest", "tilt", "rolling"):
+        autodiff = linearize_closed_loop(operating_point=point)
+        differences = linearize_closed_loop(operating_point=point,
+                                            jacobian="central_difference")
+        worst = max(worst, float(np.max(np.abs(differences.A - autodiff.A))
+                                 / np.max(np.abs(autodiff.A))))
+    return f"{worst:.0e} of A's largest entry"
+
+
+def velocity_step_rise() -> str:
+    """10-90 % rise time of the nonlinear velocity step (``analysis.velocity_step``, 0.1 m/s,
+    default controller) against the designed second order's, and its overshoot."""
+    from spherobot_drake.analysis import velocity_step
+    response = velocity_step()
+    nonlinear, formula = response.metrics_nonlinear, response.metrics_formula
+    overshoot = ("no overshoot" if nonlinear.overshoot == 0.0
+                 else f"{100 * nonlinear.overshoot:.1f} % overshoot")
+    return f"{nonlinear.rise_time:.3f} s vs {formula.rise_time:.3f} s, {overshoot}"
 
 
 VALUES = {
@@ -127,6 +159,8 @@ VALUES = {
     "alpha_p_drift_on_the_circle": alpha_p_drift_on_the_circle,
     "softer_loop_on_the_circle": softer_loop_on_the_circle,
     "sensor_noise_rms": sensor_noise_rms,
+    "central_difference_agreement": central_difference_agreement,
+    "velocity_step_rise": velocity_step_rise,
 }
 
 
