@@ -102,30 +102,10 @@ def energy_and_constraint_rows() -> list[Row]:
 
 def gamma_form_row() -> Row:
     """test_plant_accelerations_equal_the_papers_gamma_form."""
-    from test_plant_physics import ODD, random_gamma
+    from test_plant_physics import ODD, gamma_form_error
 
-    from spherobot_drake.dynamics import RobotModel, velocity_derivatives
-    from spherobot_drake.paper_model import euler_rate_matrix, paper_accelerations, state_from_gamma
     from spherobot_drake.params import RobotParams
-    from spherobot_drake.rotations import cross3
-    worst = 0.0
-    for params in (RobotParams(), ODD):
-        model = RobotModel(params)
-        rng = np.random.default_rng(11)
-        for _ in range(100):
-            gamma, gamma_dot = random_gamma(rng, model, max_theta=1.2)
-            tau = rng.normal(scale=0.5, size=2)
-            expected = paper_accelerations(params, gamma, gamma_dot, tau)
-            nu_dot = velocity_derivatives(model, state_from_gamma(model, gamma, gamma_dot), tau)
-            E = euler_rate_matrix(gamma[2], gamma[3])
-            u1, u2, u3 = E.T
-            phi_dot, theta_dot, psi_dot = gamma_dot[2:5]
-            bias = (theta_dot * cross3(phi_dot * u1, u2)
-                    + psi_dot * cross3(phi_dot * u1 + theta_dot * u2, u3))
-            euler_acc = np.linalg.solve(E, nu_dot[:3] - bias)
-            actual = np.r_[model.radius * nu_dot[1], -model.radius * nu_dot[0], euler_acc,
-                           nu_dot[3:]]
-            worst = max(worst, np.max(np.abs(actual - expected)) / np.max(np.abs(expected)))
+    worst = max(gamma_form_error(params) for params in (RobotParams(), ODD))
     return Row("plant accelerations vs the paper's γ-form (eq. 11, saddle point with "
                "multipliers)", "100 random states, \\|θ\\| < 1.2, two parameter sets (one "
                "with Coulomb friction)", "{} (1e-9)", (worst,))
@@ -157,13 +137,13 @@ def multibody_rows() -> list[Row]:
     from multibody_reference import MultibodyReference
     from test_friction_and_pfl_reference import (
         FRICTION_SETS,
-        energy_balance_run,
+        energy_balance,
         friction_acceleration_errors,
         pfl_reference_error,
     )
     from test_multibody_energy import CHECK_SEEDS, PARAMETER_SETS, multibody_error
 
-    from spherobot_drake.dynamics import RobotModel, energy
+    from spherobot_drake.dynamics import RobotModel
     worst = 0.0
     for name in sorted(PARAMETER_SETS):
         params = PARAMETER_SETS[name]
@@ -175,13 +155,9 @@ def multibody_rows() -> list[Row]:
         reference = MultibodyReference(params)
         friction = max(friction, friction_acceleration_errors(params, reference)[0])
         pfl = max(pfl, pfl_reference_error(params, reference))
-    params = FRICTION_SETS["default_with_coulomb"].replace(
-        spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
-    model = RobotModel(params)
-    states, work = energy_balance_run(params, 4.0)
-    energies = np.array([sum(energy(model, s)) for s in states])
-    motor, viscous, coulomb = work.T
-    balance = np.max(np.abs(energies - energies[0] - (motor - viscous - coulomb)))
+    _, work, balance_error = energy_balance()
+    _, viscous, coulomb = work.T
+    balance = np.max(np.abs(balance_error))
     return [
         Row("kinetic and potential energy, mass matrix, forces, position rates",
             "a Drake `MultibodyPlant` of the same three bodies (free shell, two revolute "

@@ -234,14 +234,25 @@ def energy_balance_run(params: RobotParams, duration: float):
     return states, work
 
 
-def test_energy_balance_with_viscous_and_coulomb_friction_along_a_run():
-    params = FRICTION_SETS["default_with_coulomb"].replace(
-        spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
-    model = RobotModel(params)
-    states, work = energy_balance_run(params, 4.0)
+#: The energy-balance run's robot: both frictions, a sharp Coulomb smoothing.
+BALANCE_PARAMS = FRICTION_SETS["default_with_coulomb"].replace(
+    spar_viscous=0.02, pendulum_viscous=0.015, coulomb_smoothing=0.3)
+
+
+def energy_balance(duration: float = 4.0):
+    """``(states, work, balance)`` of :func:`energy_balance_run` for ``BALANCE_PARAMS``:
+    ``balance = E(t) − E(0) − (W_motor − D_viscous − D_coulomb)`` [J] at each sample (also
+    run by ``benchmarks/physics_checks.py``)."""
+    model = RobotModel(BALANCE_PARAMS)
+    states, work = energy_balance_run(BALANCE_PARAMS, duration)
     energies = np.array([sum(energy(model, s)) for s in states])
     motor, viscous, coulomb = work.T
-    balance = energies - energies[0] - (motor - viscous - coulomb)
+    return states, work, energies - energies[0] - (motor - viscous - coulomb)
+
+
+def test_energy_balance_with_viscous_and_coulomb_friction_along_a_run():
+    states, work, balance = energy_balance()
+    _, viscous, coulomb = work.T
     dissipated = viscous[-1] + coulomb[-1]
     # The run is a real test: both dissipations are large and the rates change sign.
     assert viscous[-1] > 0.05 and coulomb[-1] > 0.2, (viscous[-1], coulomb[-1])

@@ -146,12 +146,14 @@ def test_rolling_constraint_residual_and_contact_point_at_rest():
         assert np.max(np.abs(residual)) < 1e-12
 
 
-@pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
-def test_plant_accelerations_equal_the_papers_gamma_form(params):
+def gamma_form_error(params: RobotParams, count: int = 100, seed: int = 11) -> float:
+    """Largest relative difference between the plant's accelerations, mapped to γ̈, and the
+    paper's γ-form (eq. 11, ``paper_accelerations``) at ``count`` random states (|θ| < 1.2)
+    and torques (also run by ``benchmarks/physics_checks.py``)."""
     model = RobotModel(params)
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(seed)
     worst = 0.0
-    for _ in range(100):
+    for _ in range(count):
         gamma, gamma_dot = random_gamma(rng, model, max_theta=1.2)
         tau = rng.normal(scale=0.5, size=2)
         expected = paper_accelerations(params, gamma, gamma_dot, tau)
@@ -167,6 +169,12 @@ def test_plant_accelerations_equal_the_papers_gamma_form(params):
         actual = np.r_[model.radius * nu_dot[1], -model.radius * nu_dot[0], euler_acc,
                        nu_dot[3:]]
         worst = max(worst, np.max(np.abs(actual - expected)) / np.max(np.abs(expected)))
+    return worst
+
+
+@pytest.mark.parametrize("params", [RobotParams(), ODD], ids=["default", "odd"])
+def test_plant_accelerations_equal_the_papers_gamma_form(params):
+    worst = gamma_form_error(params)
     assert worst < 1e-9, worst
 
 
