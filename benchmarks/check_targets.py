@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 
 from pydrake.systems.analysis import SimulatorConfig
 
@@ -19,11 +20,15 @@ from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.simulation import default_simulator_config
 
 
-def check(config: SimulatorConfig) -> bool:
+def check(config: SimulatorConfig, simulate: Callable | None = None) -> bool:
     """Run both scenarios at ``config``, print each target metric against its limit (the
-    library's :mod:`spherobot_drake.metrics`, as ``spherobot demo``), return all met."""
+    library's :mod:`spherobot_drake.metrics`, as ``spherobot demo``), return all met.
+
+    ``simulate``: called as ``simulate(name, duration=..., simulator_config=config)``;
+    default ``spherobot_drake.simulate`` (a test hands in runs it already has)."""
+    simulate = simulate if simulate is not None else spherobot_drake.simulate
     start = time.perf_counter()
-    circle = spherobot_drake.simulate("circle", duration=60.0, simulator_config=config)
+    circle = simulate("circle", duration=60.0, simulator_config=config)
     wall = time.perf_counter() - start
     m = circle_metrics(circle)
     print(f"circle 60 s: wall {wall:.2f} s, {circle.statistics}, completed={circle.completed}")
@@ -32,7 +37,7 @@ def check(config: SimulatorConfig) -> bool:
             ("max_abs_alpha_P", m.max_abs_alpha_p, m.alpha_p_limit)]
     ok = _report(rows, circle.completed and m.passed)
     start = time.perf_counter()
-    direction = spherobot_drake.simulate("direction", duration=20.0, simulator_config=config)
+    direction = simulate("direction", duration=20.0, simulator_config=config)
     wall = time.perf_counter() - start
     d = direction_metrics(direction)
     print(f"direction 20 s: wall {wall:.2f} s, {direction.statistics}, "
@@ -48,7 +53,7 @@ def _report(rows, passed: bool) -> bool:
     return passed
 
 
-def main(argv=None) -> int:
+def main(argv=None, *, simulate: Callable | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scheme")
     parser.add_argument("--accuracy", type=float)
@@ -66,7 +71,7 @@ def main(argv=None) -> int:
         config.use_error_control = False
     print(f"integrator {config.integration_scheme}, accuracy {config.accuracy}, max step "
           f"{config.max_step_size} s, error control {config.use_error_control}")
-    ok = check(config)
+    ok = check(config, simulate)
     print("ALL TARGETS MET" if ok else "TARGETS MISSED")
     return 0 if ok else 1
 
