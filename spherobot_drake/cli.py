@@ -273,6 +273,7 @@ def _stopped_message(label: str, config, result) -> str:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .config import dump_run_config
+    from .plants import describe_steps
     from .plotting import save_figures
     config = _run_config(args, need_scenario=not args.print_config)
     if args.print_config:
@@ -297,7 +298,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             save_figures(result, stage, prefix=f"{stem}_")
         written = sorted(p.name for p in stage.iterdir())
     print(f"{config.scenario.name}: {result.t[-1]:g} s simulated in {wall:.1f} s "
-          f"({result.statistics.get('steps', '?')} steps); wrote {len(written)} files to {out}:")
+          f"({describe_steps(result.statistics)}); wrote {len(written)} files to {out}:")
     for name in written:
         print(f"  {name}")
     print(result.outcome.line if result.outcome is not None else "status: ok")

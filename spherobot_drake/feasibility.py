@@ -23,8 +23,14 @@ the shell alone along the shell's y, shell plus spar along its x). ``a(β)`` ris
   may point along either shell axis, so the weaker one counts), and no more than
   ``r · ω_max`` when a motor speed is rated (rolling about the spar axis the spar motor turns
   at ``v / r``).
-* **Steepest slope** held at rest: the moments of the weights about the contact point balance
-  when ``m_P d sin β = M r sin s``, so ``s_max = asin(m_P d sin β_usable / (M r))``.
+* **Steepest slope** held at rest (:func:`steepest_slope`): on a slope ``s`` the sphere's
+  centre is ``r sin s`` (horizontally) downhill of the contact point, so the weights balance
+  about it when the pendulum's mass is ``m_P d sin β_w = M r sin s`` uphill of the centre,
+  ``β_w`` its tilt from the vertical. The controller measures its tilt ``β`` from the ground's
+  normal (it works in the ground frame), which is itself ``s`` from the vertical, so
+  ``β_w = β + s`` and its tilt limit allows ``tan s = m_P d sin β / (M r − m_P d cos β)``;
+  the weaker motor holds ``m_P g d sin β_w`` [N·m] at most its full limit τ (at rest holding
+  is all it does), which allows ``sin s = min(τ, m_P g d) / (g M r)``. The smaller counts.
 * **Distance to the keyhole** driving along the shell's x axis: ``r π / 2`` (MODEL.md,
   "Gimbal lock of the mechanism").
 
@@ -54,7 +60,7 @@ from .control.tilt import rolling_inertia
 from .params import RobotParams
 
 __all__ = ["Envelope", "Demand", "Verdict", "FeasibilityConfig", "robot_envelope",
-           "holding_torque", "axis_acceleration", "axis_peak_tilt", "tilt_for_axis_acceleration",
+           "holding_torque", "axis_acceleration", "steepest_slope", "axis_peak_tilt", "tilt_for_axis_acceleration",
            "scenario_demand", "check_demand", "check_scenario", "VERDICTS", "SHELL_AXES",
            "step_response_peak_rate", "envelope_lines", "check_stage1_loop"]
 
@@ -119,6 +125,34 @@ def tilt_for_axis_acceleration(params: RobotParams, accel: float, axis: str) -> 
     return math.asin(argument) - math.atan2(accel, g)
 
 
+def steepest_slope(params: RobotParams, controller_tilt: float,
+                   torque_limit: float | None = None) -> float:
+    """The steepest slope [rad] the robot holds at rest (and climbs slowly).
+
+    The moments of the weights about the contact point balance on a slope ``s`` when the
+    pendulum's tilt from the vertical is ``β_w`` with ``m_P d sin β_w = M r sin s`` (the
+    sphere's centre ``r sin s`` downhill of the contact point, the pendulum's mass ``d sin β_w``
+    uphill of the centre; shell and spar centred at it). Two limits:
+
+    * ``controller_tilt`` [rad], the largest tilt the controller commands, measured from the
+      ground's normal (``β_w = β + s``): ``tan s = m_P d sin β / (M r − m_P d cos β)``;
+    * ``torque_limit`` [N·m] (default: the weaker motor's), which must hold the pendulum's
+      weight at ``β_w`` from the vertical: ``m_P g d sin β_w <= τ``, i.e.
+      ``sin s <= min(τ, m_P g d) / (g M r)`` (no holding margin: at rest, holding is all the
+      motor does).
+
+    Returns the smaller of the two.
+    """
+    limit = min(params.torque_limits) if torque_limit is None else torque_limit
+    moment = params.pendulum_mass * params.pendulum_offset
+    lever = params.total_mass * params.radius
+    by_controller = math.atan2(moment * math.sin(controller_tilt),
+                               lever - moment * math.cos(controller_tilt))
+    by_torque = math.asin(min(1.0, min(limit, moment * params.gravity)
+                              / (params.gravity * lever)))
+    return min(by_controller, by_torque)
+
+
 @dataclasses.dataclass(frozen=True)
 class Envelope:
     """What the robot can do (SI units), from :func:`robot_envelope`.
@@ -133,7 +167,7 @@ class Envelope:
         peak_tilt: ``β*`` of the weaker axis [rad].
         max_acceleration: largest steady acceleration along the shell's x and y axes at
             ``max_tilt`` [m/s²].
-        max_slope: steepest slope held at rest [rad].
+        max_slope: steepest slope held at rest [rad] (:func:`steepest_slope`).
         keyhole_distance: distance to the keyhole driving along the shell's x axis [m].
         max_rolling_speed: ``r ω_max`` of the spar motor [m/s] (inf if not rated).
     """
@@ -178,15 +212,13 @@ def robot_envelope(params: RobotParams, max_tilt: float = 0.5 * math.pi,
                                                    priority[name]))
     tilt = candidates[limited_by]
     acceleration = {axis: axis_acceleration(params, tilt, axis) for axis in SHELL_AXES}
-    slope_sine = weight_moment * math.sin(tilt) / (params.gravity * params.total_mass
-                                                   * params.radius)
     speed_limit = params.max_speeds[0]
     return Envelope(
         torque_limit=limit, controller_max_tilt=max_tilt, max_tilt=tilt,
         tilt_limited_by=limited_by,
         holding_torque_at_max_tilt=holding_torque(params, min(max_tilt, 0.5 * math.pi)),
         torque_limited_tilt=torque_tilt, peak_tilt=peak, max_acceleration=acceleration,
-        max_slope=math.asin(min(slope_sine, 1.0)),
+        max_slope=steepest_slope(params, min(max_tilt, peak), limit),
         keyhole_distance=params.radius * 0.5 * math.pi,
         max_rolling_speed=params.radius * speed_limit if speed_limit > 0 else math.inf)
 

@@ -1,9 +1,11 @@
 """Drake's ``MeshcatVisualizer`` on the robot's geometry: a loopback Meshcat, the live view, the
 recorded replay and the scenery (ground, reference path, camera).
 
-The robot is always drawn through ``SceneGraph``: :class:`~spherobot_drake.geometry.RobotGeometry`
-turns the plant state into frame poses and Drake's ``MeshcatVisualizer`` draws them, so the same
-path serves any plant whose ``SceneGraph`` holds the robot (pass it to :func:`add_meshcat_view`).
+The robot is always drawn through ``SceneGraph``: for the no-slip plant
+:class:`~spherobot_drake.geometry.RobotGeometry` turns the plant state into frame poses and
+Drake's ``MeshcatVisualizer`` draws them; a plant with a ``SceneGraph`` of its own (the contact
+plant's ``query`` port) drives a ``MeshcatVisualizer`` directly (``visualization.animate``),
+and :class:`RobotVisualizer` then draws only the scenery (``robot=False``).
 
 * Live: :func:`add_meshcat_view` adds ``RobotGeometry`` (+ a ``SceneGraph``) and a
   ``MeshcatVisualizer`` to a diagram that is simulated in float (never to one that is
@@ -140,6 +142,10 @@ class RobotVisualizer:
         meshcat: the Meshcat to draw in (see :func:`start_meshcat`).
         params: robot parameters (radius r and pendulum offset d set the geometry) [m].
         prefix: Meshcat path of the robot's subtree.
+        robot: draw the robot from the plant state (``RobotGeometry``). False when the
+            plant's own ``SceneGraph`` draws it (the contact plant, ``visualization.animate``):
+            then only the scenery is drawn, without a ground slab (the plant has its own
+            ground), and :meth:`set_state` / :meth:`record` are not available.
 
     Attributes:
         sent: every pose set with a time, as ``(t [s], BodyPoses)`` in call order, read back
@@ -148,12 +154,15 @@ class RobotVisualizer:
     """
 
     def __init__(self, meshcat: Meshcat, params: RobotParams | None = None, *,
-                 prefix: str = ROOT_PATH) -> None:
+                 prefix: str = ROOT_PATH, robot: bool = True) -> None:
         self.meshcat = meshcat
         self.model = RobotModel(params)
         self.prefix = prefix.rstrip("/")
         self.sent: list[tuple[float, BodyPoses]] = []
         self.camera_fov = 50.0  # vertical field of view [deg]
+        self.robot = robot
+        if not robot:
+            return
         builder = DiagramBuilder()
         self._state = builder.AddNamedSystem("state", ConstantVectorSource(np.zeros(STATE_SIZE)))
         self._view = add_meshcat_view(builder, self._state.get_output_port(), meshcat, params,
@@ -173,8 +182,9 @@ class RobotVisualizer:
         m.SetProperty("/Grid", "visible", False)  # Meshcat's own grid would z-fight with ours
         m.SetProperty("/Axes", "visible", False)
         cx, cy = (float(v) for v in centre)
-        m.SetObject("/ground/slab", Box(2 * half_size, 2 * half_size, 0.02), _GROUND_RGBA)
-        m.SetTransform("/ground/slab", RigidTransform([cx, cy, -0.0101]))
+        if self.robot:  # (else the plant's SceneGraph has a ground of its own)
+            m.SetObject("/ground/slab", Box(2 * half_size, 2 * half_size, 0.02), _GROUND_RGBA)
+            m.SetTransform("/ground/slab", RigidTransform([cx, cy, -0.0101]))
         ticks = np.arange(-half_size, half_size + 1e-9, spacing)
         n = len(ticks)
         z = np.full(n, 0.0005)
@@ -222,6 +232,9 @@ class RobotVisualizer:
         """Pose the bodies from a plant state (13) by publishing the ``MeshcatVisualizer``.
         With ``time`` [s], the poses also go into the recording (if one is running) at that
         time."""
+        if not self.robot:
+            raise ValueError("RobotVisualizer(robot=False) draws no robot: the plant's own "
+                             "SceneGraph poses it")
         source_context = self._state.GetMyContextFromRoot(self._context)
         self._state.get_mutable_source_value(source_context).set_value(
             np.asarray(state, dtype=float))
@@ -240,6 +253,9 @@ class RobotVisualizer:
         frame; the scene is left at the final state, which is what a page shows before (or
         without, ``autoplay=False``) playing the animation and after it has played."""
         require_fps(fps)
+        if not self.robot:
+            raise ValueError("RobotVisualizer(robot=False) records no robot: record with the "
+                             "plant's own MeshcatVisualizer (visualization.animate does)")
         if len(result.t) == 0:
             raise ValueError("the SimulationResult has no samples to animate")
         if draw_reference:

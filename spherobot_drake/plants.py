@@ -19,7 +19,8 @@ from .params import RobotParams
 from .plant import SphericalRobotPlant
 from .terrain import Terrain
 
-__all__ = ["PlantConfig", "PLANT_KINDS", "make_plant", "plant_config"]
+__all__ = ["PlantConfig", "PLANT_KINDS", "make_plant", "plant_config", "plant_time_step",
+           "describe_steps"]
 
 #: The plants: ``no_slip`` (exact rolling, numpy core) and ``contact`` (Drake's contact engine).
 PLANT_KINDS = ("no_slip", "contact")
@@ -72,3 +73,23 @@ def make_plant(params: RobotParams, plant: str | PlantConfig | None = None,
     if config.kind == "contact":
         return ContactRobotPlant(params, config.contact, config.terrain, torque_limits)
     return SphericalRobotPlant(params, config.terrain)
+
+
+def plant_time_step(plant: System) -> float:
+    """The plant's discrete time step [s]: the contact plant's ``time_step``, 0 for the
+    no-slip plant (continuous: integrated by the simulator's integrator)."""
+    return float(plant.config.time_step) if isinstance(plant, ContactRobotPlant) else 0.0
+
+
+def describe_steps(statistics: dict) -> str:
+    """How a run advanced, from ``SimulationResult.statistics``: ``"N steps"`` of the
+    integrator for a continuous plant; for a discrete one (``plant_time_step`` > 0) also its
+    updates: ``"N updates of the 1 ms contact plant, M integrator steps"`` (the integrator
+    then only carries the controllers' continuous states between the plant's updates;
+    ``plant_updates`` counts the plant's steps after initialisation)."""
+    steps = statistics.get("steps", "?")
+    step = statistics.get("plant_time_step", 0.0)
+    if step > 0.0:
+        return (f"{statistics.get('plant_updates', '?')} updates of the "
+                f"{1e3 * step:g} ms contact plant, {steps} integrator steps")
+    return f"{steps} steps"

@@ -43,7 +43,7 @@ from .monitor import MonitorConfig, RunMonitor
 from .outcome import Outcome, OutcomeConfig, classify_outcome
 from .paper_model import gamma_from_state
 from .params import RobotParams
-from .plants import PlantConfig, make_plant, plant_config
+from .plants import PlantConfig, make_plant, plant_config, plant_time_step
 from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
 from .validation import NonFiniteSignalError
@@ -287,8 +287,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
     simulator.set_monitor(run_monitor)
     completed, message = True, ""
+    initial_updates = 0
     try:
         simulator.Initialize()
+        initial_updates = simulator.get_num_unrestricted_updates()
         run_monitor.restart_clock()
         status = simulator.AdvanceTo(scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
@@ -300,6 +302,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message,
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
+    # A discrete plant's steps (MultibodyPlant's step is an unrestricted update in drake
+    # 1.51), not counting initialisation events.
+    result.statistics["plant_time_step"] = plant_time_step(plant)
+    result.statistics["plant_updates"] = (
+        simulator.get_num_unrestricted_updates() - initial_updates
+        if result.statistics["plant_time_step"] > 0.0 else 0)
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
     result.keyhole_pass_times = list(run_monitor.keyhole.times)
     result.saturation = saturation_report(result, controller, params)
@@ -400,6 +408,8 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
     integrator = simulator.get_integrator()
     statistics = {"steps": integrator.get_num_steps_taken(),
                   "derivative_evaluations": integrator.get_num_derivative_evaluations(),
+                  "discrete_updates": simulator.get_num_discrete_updates(),
+                  "unrestricted_updates": simulator.get_num_unrestricted_updates(),
                   "final_time": context.get_time()}
     return SimulationResult(
         scenario=name, t=t, state=state, gamma=gamma, gamma_dot=gamma_dot,

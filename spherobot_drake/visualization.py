@@ -22,7 +22,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, System
 
@@ -50,7 +50,7 @@ __all__ = ["BodyPoses", "body_poses", "RobotGeometry", "RobotVisualizer",
            "MeshcatRobotVisualizer", "MeshcatUnavailableError", "start_meshcat",
            "add_meshcat_view", "animate", "write_html", "require_fps", "find_chromium",
            "screenshot_html", "main", "ROOT_PATH", "SIMULATE_OPTIONS", "simulate_options",
-           "tilt_scene", "SlopeFrame", "GROUND_FRAME_PATHS"]
+           "tilt_scene", "SlopeFrame", "GROUND_FRAME_PATHS", "CONTACT_PLANT_PATH"]
 
 
 def _sample_reference(reference: System, duration: float, samples: int = 400) -> np.ndarray | None:
@@ -101,7 +101,7 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
         visualizer.draw_reference(path)
 
     def add_view(builder: DiagramBuilder, plant: System) -> None:
-        # Either plant: the robot's geometry follows the plant's state output.
+        # The no-slip plant: the robot's geometry follows the plant's state output.
         add_meshcat_view(builder, plant.GetOutputPort("state"), visualizer.meshcat,
                          options.get("params"), publish_period=1.0 / fps,
                          prefix=visualizer.prefix)
@@ -112,6 +112,47 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
 
     return simulate(resolved, log_period=log_period, add_systems=add_view,
                     realtime_rate=realtime_rate, **options)
+
+
+#: Meshcat path under which the contact plant's own ``SceneGraph`` is drawn (world frame:
+#: its ground is tilted in the plant, so this path is not tilted by :func:`tilt_scene`).
+CONTACT_PLANT_PATH = "/contact_plant"
+
+
+def _simulate_contact_plant(scenario: str | Scenario, duration: float | None,
+                            options: dict[str, Any], visualizer: RobotVisualizer, fps: float,
+                            live: bool, realtime_rate: float, log_period: float,
+                            autoplay: bool) -> SimulationResult:
+    """:func:`simulate` on the contact plant with Drake's ``MeshcatVisualizer`` on the plant's
+    own ``SceneGraph`` (its ``query`` port: the ``MultibodyPlant``'s bodies and tilted ground
+    as simulated, sinkage and slip included) in the loop, recording at ``fps`` for the
+    replay; live (paced at ``realtime_rate``) or as fast as possible."""
+    resolved = resolve_scenario(scenario, duration)
+    path = _sample_reference(make_reference(resolved, options.get("trajectory")),
+                             resolved.duration)
+    if path is not None:
+        visualizer.draw_reference(path)
+    views: list[MeshcatVisualizer] = []
+
+    def add_view(builder: DiagramBuilder, plant: System) -> None:
+        view = MeshcatVisualizer.AddToBuilder(
+            builder, plant.GetOutputPort("query"), visualizer.meshcat,
+            MeshcatVisualizerParams(publish_period=1.0 / fps, prefix=CONTACT_PLANT_PATH))
+        # Poses are also set as they are recorded: the page shows the final state before
+        # (or without) playing, as RobotVisualizer.record leaves it.
+        view.StartRecording(set_transforms_while_recording=True)
+        views.append(view)
+
+    result = simulate(resolved, log_period=log_period, add_systems=add_view,
+                      realtime_rate=realtime_rate if live else 0.0, **options)
+    (view,) = views
+    view.StopRecording()
+    animation = view.get_mutable_recording()
+    animation.set_autoplay(autoplay)
+    animation.set_clamp_when_finished(True)
+    view.PublishRecording()
+    visualizer.draw_reference(result.p_ref)
+    return result
 
 
 def animate(scenario: str | Scenario, *, duration: float | None = None,
@@ -163,10 +204,21 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
     log_period = 1.0 / fps
     if meshcat is None:
         meshcat = start_meshcat()
-    visualizer = RobotVisualizer(meshcat, options.get("params"))
+    contact = plant_config(options.get("plant")).kind == "contact"
+    visualizer = RobotVisualizer(meshcat, options.get("params"), robot=not contact)
     tilt_scene(meshcat, plant_config(options.get("plant")).terrain)
     visualizer.draw_ground()
     visualizer.frame_camera((0.0, 0.0), distance=camera_distance or 2.0)
+    if contact:
+        # The contact plant's own SceneGraph draws the robot and its tilted ground.
+        if live and on_url is not None:
+            on_url(meshcat.web_url())
+        result = _simulate_contact_plant(scenario, duration, options, visualizer, fps, live,
+                                         realtime_rate, log_period, autoplay)
+        if on_result is not None:
+            on_result(result)
+        _frame_run(visualizer, result, camera_distance)
+        return write_html(meshcat, html) if html is not None else None
     if live:
         if on_url is not None:
             on_url(meshcat.web_url())

@@ -24,7 +24,7 @@ from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
-from spherobot_drake.plants import PlantConfig, make_plant, plant_config
+from spherobot_drake.plants import PlantConfig, describe_steps, make_plant, plant_config
 from spherobot_drake.references import CircleReference
 from spherobot_drake.scenarios import ControllerConfig
 from spherobot_drake.simulation import simulate
@@ -241,3 +241,18 @@ def test_command_line_plant_option(tmp_path, capsys):
     header = (out / "circle.csv").read_text(encoding="utf-8").splitlines()[0].split(",")
     assert header[-3:] == ["slip_x [m/s]", "slip_y [m/s]", "f_normal [N]"]
     assert "kind: contact" in (out / "circle_config.yaml").read_text(encoding="utf-8")
+    # The summary counts the discrete plant's updates (its integrator takes no steps).
+    assert "(300 updates of the 1 ms contact plant, " in capsys.readouterr().out
+
+
+def test_statistics_count_the_discrete_updates():
+    contact = simulate("direction", duration=0.05, plant=PlantConfig(
+        kind="contact", contact=ContactPlantConfig(time_step=2e-3)))
+    stats = contact.statistics
+    assert stats["plant_updates"] == 25 and stats["plant_time_step"] == 2e-3
+    assert describe_steps(stats) == (f"25 updates of the 2 ms contact plant, "
+                                     f"{stats['steps']} integrator steps")
+    no_slip = simulate("direction", duration=0.05)
+    assert no_slip.statistics["plant_time_step"] == 0.0
+    assert no_slip.statistics["steps"] > 0 and no_slip.statistics["plant_updates"] == 0
+    assert describe_steps(no_slip.statistics) == f"{no_slip.statistics['steps']} steps"

@@ -1,0 +1,137 @@
+"""The steepest slope climbed in simulation against the feasibility check's figure (issue 14).
+
+Run from the repository root::
+
+    python benchmarks/steepest_slope.py           # every robot, bisection to 0.2 deg
+    python benchmarks/steepest_slope.py --quick   # paper robot and one preset
+
+For each robot (the presets, an asymmetric robot, and a weak-motor robot whose slope is set by
+its torque) the no-slip plant is given a velocity command of 0.1 m/s straight uphill from rest;
+the steepest slope it climbs (moving uphill at half the command or more after 12 s) is found by
+bisection and printed next to ``feasibility.steepest_slope`` (the check's figure, the same
+function ``robot_envelope`` uses) with the same controller tilt limit and motors. The controller
+is the one derived from the robot (``ControllerConfig.for_robot``) with the stated max tilt.
+The last column is the old figure ``asin(m_P d sin β / (M r))`` (the tilt taken from the
+vertical) for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+
+from spherobot_drake.closed_loop import simulate
+from spherobot_drake.contact_plant import ContactPlantConfig
+from spherobot_drake.control.tilt import peak_acceleration_tilt
+from spherobot_drake.feasibility import steepest_slope
+from spherobot_drake.params import RobotParams
+from spherobot_drake.plants import PlantConfig
+from spherobot_drake.presets import load_preset
+from spherobot_drake.scenarios import ControllerConfig, named_scenario
+from spherobot_drake.terrain import Terrain
+
+#: Downhill along the ground's −y: the climb starts rolling about the shell's x axis (the
+#: spar axis), far from the keyhole.
+DOWNHILL_MINUS_Y = -0.5 * math.pi
+
+#: A robot unlike the presets (anisotropic inertias, heavy pendulum).
+ASYMMETRIC = RobotParams(
+    radius=0.25, shell_mass=1.2, shell_inertia=(0.031, 0.047, 0.066), spar_mass=0.7,
+    spar_inertia=(0.0021, 0.0052, 0.0063), pendulum_mass=1.3, pendulum_offset=0.17,
+    pendulum_inertia=(0.0011, 0.0029, 0.0034), spar_viscous=0.03, pendulum_viscous=0.05)
+
+#: The paper robot with 1.3 N·m motors: they hold its 0.5 rad tilt on flat ground (1.13 N·m)
+#: but not the 0.5 rad from the slope's normal that an 11° slope needs (1.5 N·m), so holding
+#: the pendulum sets its slope.
+WEAK_MOTORS = RobotParams(spar_torque_limit=1.3, pendulum_torque_limit=1.3)
+
+
+def controller_for(params: RobotParams, max_tilt: float) -> ControllerConfig:
+    """The robot's own gains (``ControllerConfig.for_robot``) with stage 1's tilt limit
+    ``max_tilt`` [rad]."""
+    controller = ControllerConfig.for_robot(params)
+    controller.task_space = dataclasses.replace(controller.task_space, max_tilt=max_tilt)
+    return controller
+
+
+def climbs(params: RobotParams, slope: float, *, max_tilt: float = 0.5, speed: float = 0.1,
+           duration: float = 12.0, plant: str = "no_slip",
+           controller: ControllerConfig | None = None) -> bool:
+    """Whether a velocity command ``speed`` [m/s] straight uphill (from rest) on ``slope``
+    [rad] has the robot moving up at half that speed or more after ``duration`` [s]
+    (``plant``: ``"no_slip"`` or ``"contact"``, time step 1 ms)."""
+    terrain = Terrain(slope=slope, downhill_direction=DOWNHILL_MINUS_Y)
+    scenario = dataclasses.replace(named_scenario("direction"), velocity=[0.0, speed],
+                                   duration=duration)
+    controller = controller or controller_for(params, max_tilt)
+    result = simulate(scenario, params=params, controller=controller,
+                      plant=PlantConfig(kind=plant, terrain=terrain,
+                                        contact=ContactPlantConfig(time_step=1e-3)))
+    if result.status in ("diverged", "stopped") or result.t[-1] < duration - 1e-9:
+        return False  # (a climb that rolls back first counts as "tracking lost": fine here)
+    return bool(result.velocity[-1, 1] > 0.5 * speed)
+
+
+def steepest_climb(params: RobotParams, *, max_tilt: float = 0.5, low: float = 0.0,
+                   high: float = math.radians(35.0), tolerance: float = math.radians(0.2),
+                   **options) -> float:
+    """The steepest slope [rad] :func:`climbs` manages, by bisection to ``tolerance``."""
+    while high - low > tolerance:
+        middle = 0.5 * (low + high)
+        if climbs(params, middle, max_tilt=max_tilt, **options):
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+def check_figure(params: RobotParams, max_tilt: float) -> float:
+    """The feasibility check's steepest slope [rad] for a controller tilt limit ``max_tilt``:
+    ``steepest_slope`` with the tilt the controller can command (its limit or the 1-D
+    relation's peak ``β*``, which its tilt law saturates at) and the weaker motor."""
+    return steepest_slope(params, min(max_tilt, peak_acceleration_tilt(params)))
+
+
+def old_figure(params: RobotParams, max_tilt: float) -> float:
+    """The figure the check used before: ``asin(m_P d sin β / (M r))``, β from the vertical."""
+    beta = min(max_tilt, peak_acceleration_tilt(params))
+    return math.asin(min(1.0, params.pendulum_mass * params.pendulum_offset * math.sin(beta)
+                         / (params.total_mass * params.radius)))
+
+
+def robots(quick: bool) -> list[tuple[str, RobotParams, float]]:
+    """``(name, params, controller max tilt)`` rows of the benchmark."""
+    rows = [("paper", RobotParams(), 0.5), ("desk_toy", load_preset("desk_toy").params, 0.5)]
+    if quick:
+        return rows
+    return rows + [("paper", RobotParams(), 1.0),
+                   ("roboball2", load_preset("roboball2").params, 0.5),
+                   ("rt_g", load_preset("rt_g").params, 0.5),
+                   ("asymmetric", ASYMMETRIC, 0.5),
+                   ("weak motors (1.3 N*m)", WEAK_MOTORS, 0.5)]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="two robots only")
+    args = parser.parse_args(argv)
+    print("robot | max tilt [rad] | climbed [deg] | check [deg] | climbed/check - 1 | "
+          "old figure [deg] | wall [s]")
+    worst = 0.0
+    for name, params, max_tilt in robots(args.quick):
+        start = time.perf_counter()
+        climbed = steepest_climb(params, max_tilt=max_tilt)
+        figure, old = check_figure(params, max_tilt), old_figure(params, max_tilt)
+        worst = max(worst, abs(climbed / figure - 1))
+        print(f"{name} | {max_tilt:g} | {math.degrees(climbed):.2f} | "
+              f"{math.degrees(figure):.2f} | {100 * (climbed / figure - 1):+.1f} % | "
+              f"{math.degrees(old):.2f} | {time.perf_counter() - start:.0f}", flush=True)
+    print(f"largest disagreement: {100 * worst:.1f} % (target <= 10 %)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
