@@ -15,17 +15,15 @@ gains derived from the robot:
   outcome;
 * the circle on a 5° slope: the two plants' paths;
 * a set-point held on the 5° slope (both plants): final speed, offset, the offset the
-  controller's tilt relation predicts;
-* the steepest slope the robot climbs (bisection, no-slip plant, velocity command uphill) and
-  the static figure ``asin(m_P d sin β / (M r))`` of the feasibility check, with β the tilt
-  limit measured from the vertical and, as the controller measures it, from the slope's
-  normal (``asin(M r sin s / (m_P d)) − s <= β``).
+  controller's tilt relation predicts.
+
+The steepest slope climbed against the feasibility check's figure is
+``benchmarks/steepest_slope.py`` (across robots).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import time
@@ -33,11 +31,11 @@ import time
 import numpy as np
 
 from spherobot_drake.contact_plant import ContactPlantConfig
-from spherobot_drake.control.tilt import peak_acceleration_tilt, tilt_acceleration
+from spherobot_drake.control.tilt import tilt_acceleration
 from spherobot_drake.metrics import circle_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig
-from spherobot_drake.scenarios import ControllerConfig, Scenario, named_scenario
+from spherobot_drake.scenarios import ControllerConfig, Scenario
 from spherobot_drake.simulation import simulate
 from spherobot_drake.terrain import Terrain
 
@@ -116,62 +114,11 @@ def hold_setpoint(terrain: Terrain, duration: float, params: RobotParams | None 
     return rows
 
 
-def climbs(params: RobotParams, slope: float, *, speed: float = 0.1, duration: float = 12.0,
-           max_tilt: float = 0.5, plant: str = "no_slip") -> bool:
-    """Whether a velocity command ``speed`` [m/s] straight uphill (from rest) has the robot
-    moving up the slope at half that speed or more after ``duration`` [s]."""
-    terrain = Terrain(slope=slope, downhill_direction=DOWNHILL_MINUS_Y)
-    scenario = dataclasses.replace(named_scenario("direction"), velocity=[0.0, speed],
-                                   duration=duration)
-    controller = ControllerConfig()
-    controller.task_space = dataclasses.replace(controller.task_space, max_tilt=max_tilt)
-    result = simulate(scenario, params=params, controller=controller,
-                      plant=_plant(plant, terrain))
-    if result.status in ("diverged", "stopped") or result.t[-1] < duration - 1e-9:
-        return False  # (a climb that rolls back first counts as "tracking lost": fine here)
-    # Moving uphill at the end, at half the command or more (it may have rolled back first).
-    return bool(result.velocity[-1, 1] > 0.5 * speed)
-
-
-def steepest_climb(params: RobotParams, *, max_tilt: float = 0.5, low: float = 0.0,
-                   high: float = math.radians(30.0), tolerance: float = math.radians(0.1),
-                   **options) -> float:
-    """The steepest slope [rad] :func:`climbs` manages, by bisection to ``tolerance``."""
-    while high - low > tolerance:
-        middle = 0.5 * (low + high)
-        if climbs(params, middle, max_tilt=max_tilt, **options):
-            low = middle
-        else:
-            high = middle
-    return low
-
-
-def static_slope(params: RobotParams, tilt: float, *, from_normal: bool) -> float:
-    """Steepest slope [rad] held at rest with the pendulum tilted at most ``tilt`` [rad].
-
-    ``from_normal = False``: the tilt from the vertical, ``m_P d sin β = M r sin s`` (the
-    feasibility check's formula). ``from_normal = True``: the tilt from the slope's normal,
-    as the controller measures it: ``m_P d sin(β + s) = M r sin s``, i.e.
-    ``tan s = m_P d sin β / (M r − m_P d cos β)``.
-    """
-    moment, weight_lever = params.pendulum_mass * params.pendulum_offset, \
-        params.total_mass * params.radius
-    if from_normal:
-        return math.atan2(moment * math.sin(tilt), weight_lever - moment * math.cos(tilt))
-    return math.asin(min(1.0, moment * math.sin(tilt) / weight_lever))
-
-
-def usable_tilt(params: RobotParams, max_tilt: float) -> float:
-    """The tilt the controller can command: its limit or the 1-D relation's peak."""
-    return min(max_tilt, peak_acceleration_tilt(params))
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs")
     args = parser.parse_args(argv)
     circle_duration, slope_duration = (20.0, 10.0) if args.quick else (60.0, 20.0)
-    params = RobotParams()
 
     print(f"# circle, friction 1, {circle_duration:g} s: contact plant vs no-slip plant")
     row = compare_plants("circle", Terrain(), circle_duration)
@@ -211,17 +158,6 @@ def main(argv=None) -> int:
               f"{np.round(hold['offset_direction'], 3)}")
     print(f"predicted offset (PD at rest, tilt relation): {rows['predicted_offset'] * 1e3:.2f} mm")
 
-    print("\n# steepest slope climbed at 0.1 m/s (no-slip plant, bisection to 0.2 deg)")
-    for max_tilt in (0.5, 1.0):
-        climbed = steepest_climb(params, max_tilt=max_tilt, tolerance=math.radians(0.2))
-        beta = usable_tilt(params, max_tilt)
-        vertical = static_slope(params, beta, from_normal=False)
-        normal = static_slope(params, beta, from_normal=True)
-        print(f"max_tilt {max_tilt:g} rad (usable {beta:.3f}): climbed "
-              f"{math.degrees(climbed):.2f} deg; check's formula (tilt from vertical) "
-              f"{math.degrees(vertical):.2f} deg ({100 * (climbed / vertical - 1):+.1f} %); "
-              f"tilt from the slope's normal {math.degrees(normal):.2f} deg "
-              f"({100 * (climbed / normal - 1):+.1f} %)")
     return 0
 
 

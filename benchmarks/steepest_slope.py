@@ -26,7 +26,9 @@ import time
 from spherobot_drake.closed_loop import simulate
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control.tilt import peak_acceleration_tilt
+from spherobot_drake.dynamics import RobotModel
 from spherobot_drake.feasibility import steepest_slope
+from spherobot_drake.geometry import body_poses
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig
 from spherobot_drake.presets import load_preset
@@ -57,35 +59,59 @@ def controller_for(params: RobotParams, max_tilt: float) -> ControllerConfig:
     return controller
 
 
-def climbs(params: RobotParams, slope: float, *, max_tilt: float = 0.5, speed: float = 0.1,
-           duration: float = 12.0, plant: str = "no_slip",
-           controller: ControllerConfig | None = None) -> bool:
-    """Whether a velocity command ``speed`` [m/s] straight uphill (from rest) on ``slope``
-    [rad] has the robot moving up at half that speed or more after ``duration`` [s]
-    (``plant``: ``"no_slip"`` or ``"contact"``, time step 1 ms)."""
+def climb_run(params: RobotParams, slope: float, *, max_tilt: float = 0.5,
+              speed: float = 0.1, duration: float = 12.0, plant: str = "no_slip",
+              controller: ControllerConfig | None = None):
+    """A velocity command ``speed`` [m/s] straight uphill from rest on ``slope`` [rad] for
+    ``duration`` [s] (``plant``: ``"no_slip"`` or ``"contact"``, time step 1 ms); the
+    ``SimulationResult``."""
     terrain = Terrain(slope=slope, downhill_direction=DOWNHILL_MINUS_Y)
     scenario = dataclasses.replace(named_scenario("direction"), velocity=[0.0, speed],
                                    duration=duration)
     controller = controller or controller_for(params, max_tilt)
-    result = simulate(scenario, params=params, controller=controller,
-                      plant=PlantConfig(kind=plant, terrain=terrain,
-                                        contact=ContactPlantConfig(time_step=1e-3)))
+    return simulate(scenario, params=params, controller=controller,
+                    plant=PlantConfig(kind=plant, terrain=terrain,
+                                      contact=ContactPlantConfig(time_step=1e-3)))
+
+
+def climbed(result, speed: float = 0.1, duration: float = 12.0) -> bool:
+    """Whether the run reached its end ``duration`` [s] moving uphill at half the command
+    ``speed`` or more (it may have rolled back first: that counts as "tracking lost", fine
+    here)."""
     if result.status in ("diverged", "stopped") or result.t[-1] < duration - 1e-9:
-        return False  # (a climb that rolls back first counts as "tracking lost": fine here)
+        return False
     return bool(result.velocity[-1, 1] > 0.5 * speed)
+
+
+def climbs(params: RobotParams, slope: float, *, speed: float = 0.1, duration: float = 12.0,
+           **options) -> bool:
+    """:func:`climbed` of :func:`climb_run`."""
+    return climbed(climb_run(params, slope, speed=speed, duration=duration, **options), speed,
+                   duration)
+
+
+def held_tilt(params: RobotParams, result) -> float:
+    """The pendulum's tilt from the ground's normal [rad] at the end of a run (the attitude
+    the plant actually has, not the one commanded)."""
+    down = body_poses(RobotModel(params), result.state[-1]).pendulum.rotation().matrix() @ [
+        0.0, 0.0, -1.0]
+    return math.acos(max(-1.0, min(1.0, -down[2])))
 
 
 def steepest_climb(params: RobotParams, *, max_tilt: float = 0.5, low: float = 0.0,
                    high: float = math.radians(35.0), tolerance: float = math.radians(0.2),
-                   **options) -> float:
-    """The steepest slope [rad] :func:`climbs` manages, by bisection to ``tolerance``."""
+                   **options) -> tuple[float, float]:
+    """The steepest slope [rad] :func:`climbs` manages, by bisection to ``tolerance``, and
+    the pendulum's tilt held there (:func:`held_tilt` at the end of that run) [rad]."""
+    tilt = math.nan
     while high - low > tolerance:
         middle = 0.5 * (low + high)
-        if climbs(params, middle, max_tilt=max_tilt, **options):
-            low = middle
+        result = climb_run(params, middle, max_tilt=max_tilt, **options)
+        if climbed(result, options.get("speed", 0.1), options.get("duration", 12.0)):
+            low, tilt = middle, held_tilt(params, result)
         else:
             high = middle
-    return low
+    return low, tilt
 
 
 def check_figure(params: RobotParams, max_tilt: float) -> float:
@@ -102,16 +128,29 @@ def old_figure(params: RobotParams, max_tilt: float) -> float:
                          / (params.total_mass * params.radius)))
 
 
-def robots(quick: bool) -> list[tuple[str, RobotParams, float]]:
-    """``(name, params, controller max tilt)`` rows of the benchmark."""
-    rows = [("paper", RobotParams(), 0.5), ("desk_toy", load_preset("desk_toy").params, 0.5)]
+def stiff_stage2(params: RobotParams, max_tilt: float) -> ControllerConfig:
+    """The robot's gains with stage 2 (PFL) at 50 rad/s, the paper robot's: it holds the
+    commanded tilt on a slope more closely (its model is of flat ground, so a slope leaves a
+    steady tilt error of about the gravity mismatch over ``S ωn₂²``)."""
+    controller = controller_for(params, max_tilt)
+    controller.pfl = dataclasses.replace(controller.pfl, natural_frequency=50.0)
+    return controller
+
+
+def robots(quick: bool) -> list[tuple[str, RobotParams, float, ControllerConfig | None]]:
+    """``(name, params, controller max tilt, controller)`` rows of the benchmark (None: the
+    robot's own gains, :func:`controller_for`)."""
+    rows = [("paper", RobotParams(), 0.5, None),
+            ("desk_toy", load_preset("desk_toy").params, 0.5, None)]
     if quick:
         return rows
-    return rows + [("paper", RobotParams(), 1.0),
-                   ("roboball2", load_preset("roboball2").params, 0.5),
-                   ("rt_g", load_preset("rt_g").params, 0.5),
-                   ("asymmetric", ASYMMETRIC, 0.5),
-                   ("weak motors (1.3 N*m)", WEAK_MOTORS, 0.5)]
+    rt_g = load_preset("rt_g").params
+    return rows + [("paper", RobotParams(), 1.0, None),
+                   ("roboball2", load_preset("roboball2").params, 0.5, None),
+                   ("rt_g", rt_g, 0.5, None),
+                   ("rt_g, stage 2 at 50 rad/s", rt_g, 0.5, stiff_stage2(rt_g, 0.5)),
+                   ("asymmetric", ASYMMETRIC, 0.5, None),
+                   ("weak motors (1.3 N*m)", WEAK_MOTORS, 0.5, None)]
 
 
 def main(argv=None) -> int:
@@ -119,17 +158,22 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="two robots only")
     args = parser.parse_args(argv)
     print("robot | max tilt [rad] | climbed [deg] | check [deg] | climbed/check - 1 | "
+          "tilt held there [rad] | balance at the held tilt [deg] | climbed/balance - 1 | "
           "old figure [deg] | wall [s]")
-    worst = 0.0
-    for name, params, max_tilt in robots(args.quick):
+    worst = {}
+    for name, params, max_tilt, controller in robots(args.quick):
         start = time.perf_counter()
-        climbed = steepest_climb(params, max_tilt=max_tilt)
+        slope, tilt = steepest_climb(params, max_tilt=max_tilt, controller=controller)
         figure, old = check_figure(params, max_tilt), old_figure(params, max_tilt)
-        worst = max(worst, abs(climbed / figure - 1))
-        print(f"{name} | {max_tilt:g} | {math.degrees(climbed):.2f} | "
-              f"{math.degrees(figure):.2f} | {100 * (climbed / figure - 1):+.1f} % | "
+        balance = steepest_slope(params, tilt)
+        worst[name] = abs(slope / figure - 1)
+        print(f"{name} | {max_tilt:g} | {math.degrees(slope):.2f} | "
+              f"{math.degrees(figure):.2f} | {100 * (slope / figure - 1):+.1f} % | "
+              f"{tilt:.3f} | {math.degrees(balance):.2f} | {100 * (slope / balance - 1):+.1f} % | "
               f"{math.degrees(old):.2f} | {time.perf_counter() - start:.0f}", flush=True)
-    print(f"largest disagreement: {100 * worst:.1f} % (target <= 10 %)")
+    name = max(worst, key=worst.get)
+    print(f"largest disagreement with the check: {100 * worst[name]:.1f} % ({name}; target "
+          "<= 10 %)")
     return 0
 
 

@@ -60,7 +60,8 @@ from .control.tilt import rolling_inertia
 from .params import RobotParams
 
 __all__ = ["Envelope", "Demand", "Verdict", "FeasibilityConfig", "robot_envelope",
-           "holding_torque", "axis_acceleration", "steepest_slope", "axis_peak_tilt", "tilt_for_axis_acceleration",
+           "holding_torque", "axis_acceleration", "steepest_slope", "axis_peak_tilt",
+           "tilt_for_axis_acceleration",
            "scenario_demand", "check_demand", "check_scenario", "VERDICTS", "SHELL_AXES",
            "step_response_peak_rate", "envelope_lines", "check_stage1_loop"]
 

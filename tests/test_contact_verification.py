@@ -1,8 +1,8 @@
 """Issue 14's verification: the contact plant against the no-slip plant in closed loop, low
 friction, a 5° slope, set-point holding and the steepest slope climbed.
 
-The runs are ``benchmarks/contact_study.py``'s (which prints the README's numbers); here they
-are asserted. The long ones are marked slow.
+The runs are ``benchmarks/contact_study.py``'s and ``benchmarks/steepest_slope.py``'s (which
+print the README's numbers); here they are asserted. The long ones are marked slow.
 """
 
 from __future__ import annotations
@@ -14,14 +14,23 @@ import pathlib
 import numpy as np
 import pytest
 
+from spherobot_drake.feasibility import robot_envelope
 from spherobot_drake.metrics import circle_metrics
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import load_preset
 from spherobot_drake.terrain import Terrain
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "contact_study.py"
-_SPEC = importlib.util.spec_from_file_location("contact_study", _PATH)
-study = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(study)
+
+def _benchmark(name: str):
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+study = _benchmark("contact_study")
+slopes = _benchmark("steepest_slope")
 
 SLOPE = Terrain(slope=math.radians(5.0), downhill_direction=study.DOWNHILL_MINUS_Y)
 ASYMMETRIC = RobotParams(
@@ -84,16 +93,15 @@ def test_set_point_is_held_on_a_five_degree_slope(params):
     assert abs(rows["no_slip"]["offset"] - rows["contact"]["offset"]) < 5e-3
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("params", [RobotParams(), ASYMMETRIC], ids=["defaults", "asymmetric"])
-def test_steepest_slope_climbed_matches_the_static_balance(params):
-    """Bisection on the slope the robot climbs at 0.1 m/s, against the static balance with the
-    controller's tilt limit measured from the slope's normal (the controller's frame):
-    measured 3.5 % (defaults) and 3.1 % (asymmetric) below it."""
-    beta = study.usable_tilt(params, 0.5)
-    tolerance = math.radians(0.2)
-    climbed = study.steepest_climb(params, max_tilt=0.5, tolerance=tolerance)
-    expected = study.static_slope(params, beta, from_normal=True)
-    assert expected * 0.95 < climbed < expected + tolerance
-    # The feasibility check's formula takes the tilt from the vertical: 20-30 % lower here.
-    assert climbed > 1.1 * study.static_slope(params, beta, from_normal=False)
+@pytest.mark.parametrize("robot", ["paper", "desk_toy"])
+def test_steepest_slope_climbed_is_the_checks_figure_within_ten_percent(robot):
+    """The no-slip plant under the robot's own gains climbs at 0.1 m/s 10 % below the
+    feasibility check's steepest slope and not 10 % above it (``benchmarks/steepest_slope.py``
+    bisects: paper −4.7 %, desk toy −7.6 %); the old figure (tilt from the vertical) is below
+    what the robot climbs."""
+    params = RobotParams() if robot == "paper" else load_preset(robot).params
+    figure = slopes.check_figure(params, 0.5)
+    assert robot_envelope(params, 0.5).max_slope == figure  # the check's own figure
+    assert slopes.climbs(params, 0.9 * figure)
+    assert not slopes.climbs(params, 1.1 * figure)
+    assert slopes.old_figure(params, 0.5) < 0.85 * figure

@@ -10,8 +10,8 @@ import re
 
 import numpy as np
 import pytest
-from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.common.eigen_geometry import Quaternion
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder

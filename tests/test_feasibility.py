@@ -18,6 +18,7 @@ from spherobot_drake.feasibility import (
     holding_torque,
     robot_envelope,
     scenario_demand,
+    steepest_slope,
     step_response_peak_rate,
     tilt_for_axis_acceleration,
 )
@@ -67,15 +68,48 @@ def test_paper_envelope_numbers():
     assert math.isinf(envelope.max_rolling_speed)
 
 
-def test_steepest_slope_balances_the_moments_about_the_contact_point():
-    envelope = robot_envelope(PAPER, 0.5)
-    s = envelope.max_slope
-    # Horizontal offsets from the contact point, on a slope s: sphere centre r sin s downhill
-    # ... of the contact; the pendulum's mass d sin(0.5) uphill of the centre.
-    moment = (PAPER.shell_mass + PAPER.spar_mass) * 0.2 * math.sin(s) + PAPER.pendulum_mass * (
-        0.2 * math.sin(s) - 0.12 * math.sin(0.5))
-    assert moment == pytest.approx(0.0, abs=1e-13)
-    assert math.degrees(s) == pytest.approx(8.27, abs=0.01)
+def _moment_about_contact(params: RobotParams, slope: float, tilt_from_vertical: float
+                          ) -> float:
+    """Horizontal moment arm sum ``Σ m x`` [kg m] of the weights about the contact point on
+    ``slope``: every body's centre ``r sin s`` downhill of the contact (shell and spar centred
+    at the sphere centre), the pendulum's mass ``d sin β_w`` uphill of the centre."""
+    downhill = params.total_mass * params.radius * math.sin(slope)
+    return params.pendulum_mass * params.pendulum_offset * math.sin(tilt_from_vertical) \
+        - downhill
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_steepest_slope_balances_the_moments_about_the_contact_point(seed):
+    """Random robots: the controller's tilt β is measured from the ground's normal, so the
+    pendulum is β + s from the vertical and the moments balance at the figure; where the
+    motor is the limit, its full torque holds the pendulum's weight there."""
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(0.05, 0.5)
+    params = PAPER.replace(radius=radius, pendulum_offset=rng.uniform(0.2, 0.8) * radius,
+                           shell_mass=rng.uniform(0.2, 30), spar_mass=rng.uniform(0.1, 10),
+                           pendulum_mass=rng.uniform(0.2, 80))
+    weight = params.pendulum_mass * params.gravity * params.pendulum_offset
+    for tilt in rng.uniform(0.1, 1.4, 5):
+        strong = params.replace(spar_torque_limit=2 * weight, pendulum_torque_limit=2 * weight)
+        s = steepest_slope(strong, tilt)
+        assert _moment_about_contact(params, s, tilt + s) == pytest.approx(0.0, abs=1e-12)
+        assert robot_envelope(strong, tilt).max_slope == pytest.approx(
+            steepest_slope(strong, min(tilt, robot_envelope(strong, tilt).peak_tilt)),
+            rel=1e-15)
+        # A weaker motor than that holding needs: its full torque sets the slope.
+        limit = 0.9 * weight * math.sin(tilt + s)
+        weak = params.replace(spar_torque_limit=limit, pendulum_torque_limit=5 * limit)
+        s_weak = steepest_slope(weak, tilt)
+        assert s_weak < s
+        beta_w = math.asin(limit / weight)  # the tilt from the vertical the motor holds
+        assert _moment_about_contact(params, s_weak, beta_w) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_steepest_slope_of_the_paper_robot():
+    # tan s = m_P d sin 0.5 / (M r - m_P d cos 0.5), m_P d = 0.24, M r = 0.8.
+    expected = math.atan(0.24 * math.sin(0.5) / (0.8 - 0.24 * math.cos(0.5)))
+    assert robot_envelope(PAPER, 0.5).max_slope == pytest.approx(expected, rel=1e-14)
+    assert math.degrees(expected) == pytest.approx(11.05, abs=0.01)
 
 
 def test_weak_motors_limit_the_tilt():
