@@ -188,19 +188,23 @@ def plant_runs(repeats: int) -> tuple[list[float], dict]:
 CONTACT_DURATION = 20.0
 
 
-def contact_circle_runs(repeats: int, time_step: float = 1e-3) -> tuple[list[float],
-                                                                         list[float]]:
-    """Wall and CPU seconds of the circle on the contact plant (point contact, SAP)."""
+def contact_circle_runs(repeats: int, time_step: float = 1e-3,
+                        simulator_config: SimulatorConfig | None = None,
+                        ) -> tuple[list[float], list[float], object]:
+    """Wall and CPU seconds of the circle on the contact plant (point contact, SAP), and the
+    last run's result. ``simulator_config``: the controllers' integrator (default: the run's
+    own choice, explicit RK3)."""
     plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=time_step))
-    walls, cpus = [], []
+    walls, cpus, result = [], [], None
     for _ in range(repeats):
         start, start_cpu = time.perf_counter(), time.process_time()
-        result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant)
+        result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant,
+                                          simulator_config=simulator_config)
         walls.append(time.perf_counter() - start)
         cpus.append(time.process_time() - start_cpu)
         if not result.completed:
             raise RuntimeError(f"contact circle run did not complete: {result.message}")
-    return walls, cpus
+    return walls, cpus, result
 
 
 def contact_plant_alone_us(repeats: int) -> list[float]:
@@ -380,17 +384,54 @@ def block_costs(calls: int, repeats: int) -> dict[str, float]:
     return results
 
 
+#: The controllers' integrator alternatives on the contact plant (fixed step = the plant's).
+CONTACT_INTEGRATORS = ("runge_kutta2", "explicit_euler")
+
+
 def print_contact_rows(runs: int) -> None:
-    """The contact plant's rows (also alone: ``python benchmarks/run.py --contact``)."""
+    """The contact plant's rows (also alone: ``python benchmarks/run.py --contact``).
+
+    Per 1 ms step the loop does one ``MultibodyPlant`` (SAP) step, the stage-2 actuation
+    sampled once at the update, and the controllers' continuous states (the angle mapper's)
+    integrated by the run's explicit RK3 between updates: 3 derivative evaluations per step,
+    each evaluating stage 1 and the mapper. The rows give the real-time factors, the CPU per
+    plant step, the plant alone's share of it, and what other integrators for the
+    controllers would save and change (not adopted: they change the path)."""
     print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
           f"contact, SAP, {runs} runs")
+    reference = None
+    per_step = {}
     for step in (1e-3, 2e-3):
-        walls, cpus = contact_circle_runs(runs, step)
+        walls, cpus, result = contact_circle_runs(runs, step)
+        stats = result.statistics
+        updates = stats["plant_updates"]
+        per_step[step] = statistics.median(cpus) / updates * 1e6
+        if step == 1e-3:
+            reference = result
         print(f"time step {1e3 * step:g} ms: wall [s] {spread(walls)}")
         print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
         print(f"  real-time factor, CPU time of this process [x]: "
               f"{spread([CONTACT_DURATION / c for c in cpus])}")
-    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(contact_plant_alone_us(runs))}")
+        print(f"  {updates} plant updates, {stats['steps']} integrator steps, "
+              f"{stats['derivative_evaluations']} derivative evaluations "
+              f"({stats['derivative_evaluations'] / updates:g} per plant update); CPU per "
+              f"plant update {per_step[step]:.0f} µs")
+    alone = contact_plant_alone_us(runs)
+    share = 100 * statistics.median(alone) / per_step[1e-3]
+    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(alone)}; its share of the "
+          f"closed loop's CPU per 1 ms step: {share:.0f} %")
+    print("controllers' integrator at 1 ms (fixed step = the plant's), against the default "
+          "RK3 of the same run:")
+    for scheme in CONTACT_INTEGRATORS:
+        config = SimulatorConfig(integration_scheme=scheme, max_step_size=1e-3,
+                                 use_error_control=False)
+        walls, cpus, result = contact_circle_runs(runs, 1e-3, config)
+        count = min(len(result.t), len(reference.t))
+        gap = np.linalg.norm(result.position[:count] - reference.position[:count], axis=1)
+        factors = spread([CONTACT_DURATION / c for c in cpus])
+        print(f"  {scheme}: real-time factor, CPU [x] {factors}"
+              f"; {result.statistics['derivative_evaluations']} derivative evaluations; "
+              f"largest distance from the RK3 path {gap.max() * 1e6:.1f} µm")
 
 
 def main(argv=None) -> int:

@@ -38,8 +38,9 @@ def test_run_helpers_measure_every_block_and_the_framework_floor():
 def test_run_measures_the_contact_plant(monkeypatch):
     run = _load("run")
     monkeypatch.setattr(run, "CONTACT_DURATION", 0.2)
-    walls, cpus = run.contact_circle_runs(1)
+    walls, cpus, result = run.contact_circle_runs(1)
     assert len(walls) == len(cpus) == 1 and walls[0] > 0.0 and cpus[0] > 0.0
+    assert result.statistics["plant_updates"] == 200  # 0.2 s at 1 ms
     assert run.contact_plant_alone_us(1)[0] > 0.0
 
 
