@@ -27,7 +27,7 @@ from spherobot_drake.closed_loop import simulate
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control.tilt import peak_acceleration_tilt
 from spherobot_drake.dynamics import RobotModel
-from spherobot_drake.feasibility import steepest_slope
+from spherobot_drake.feasibility import robot_envelope, steepest_slope
 from spherobot_drake.geometry import body_poses
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig
@@ -115,10 +115,10 @@ def steepest_climb(params: RobotParams, *, max_tilt: float = 0.5, low: float = 0
 
 
 def check_figure(params: RobotParams, max_tilt: float) -> float:
-    """The feasibility check's steepest slope [rad] for a controller tilt limit ``max_tilt``:
-    ``steepest_slope`` with the tilt the controller can command (its limit or the 1-D
-    relation's peak ``β*``, which its tilt law saturates at) and the weaker motor."""
-    return steepest_slope(params, min(max_tilt, peak_acceleration_tilt(params)))
+    """The feasibility check's steepest slope [rad] for a controller tilt limit ``max_tilt``
+    (``robot_envelope(...).max_slope``: ``steepest_slope`` with the tilt the controller can
+    command, its limit or the 1-D relation's peak ``β*``, and the weaker motor)."""
+    return robot_envelope(params, max_tilt).max_slope
 
 
 def old_figure(params: RobotParams, max_tilt: float) -> float:

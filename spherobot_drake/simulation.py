@@ -305,6 +305,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     # A discrete plant's steps (MultibodyPlant's step is an unrestricted update in drake
     # 1.51), not counting initialisation events.
     result.statistics["plant_time_step"] = plant_time_step(plant)
+    result.statistics["discrete_updates"] = simulator.get_num_discrete_updates()
+    result.statistics["unrestricted_updates"] = simulator.get_num_unrestricted_updates()
     result.statistics["plant_updates"] = (
         simulator.get_num_unrestricted_updates() - initial_updates
         if result.statistics["plant_time_step"] > 0.0 else 0)
@@ -408,8 +410,6 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
     integrator = simulator.get_integrator()
     statistics = {"steps": integrator.get_num_steps_taken(),
                   "derivative_evaluations": integrator.get_num_derivative_evaluations(),
-                  "discrete_updates": simulator.get_num_discrete_updates(),
-                  "unrestricted_updates": simulator.get_num_unrestricted_updates(),
                   "final_time": context.get_time()}
     return SimulationResult(
         scenario=name, t=t, state=state, gamma=gamma, gamma_dot=gamma_dot,

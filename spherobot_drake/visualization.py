@@ -143,8 +143,11 @@ def _simulate_contact_plant(scenario: str | Scenario, duration: float | None,
         view.StartRecording(set_transforms_while_recording=True)
         views.append(view)
 
-    result = simulate(resolved, log_period=log_period, add_systems=add_view,
-                      realtime_rate=realtime_rate if live else 0.0, **options)
+    # The plant steps every time_step and the view publishes every 1/fps: loggers on that
+    # period cost no extra step.
+    result = simulate(resolved, log_period=log_period, log_scheme="periodic",
+                      add_systems=add_view, realtime_rate=realtime_rate if live else 0.0,
+                      **options)
     (view,) = views
     view.StopRecording()
     animation = view.get_mutable_recording()

@@ -100,8 +100,8 @@ def test_steepest_slope_climbed_is_the_checks_figure_within_ten_percent(robot):
     bisects: paper −4.7 %, desk toy −7.6 %); the old figure (tilt from the vertical) is below
     what the robot climbs."""
     params = RobotParams() if robot == "paper" else load_preset(robot).params
-    figure = slopes.check_figure(params, 0.5)
-    assert robot_envelope(params, 0.5).max_slope == figure  # the check's own figure
+    figure = robot_envelope(params, 0.5).max_slope  # the check's own figure
+    assert slopes.check_figure(params, 0.5) == figure
     assert slopes.climbs(params, 0.9 * figure)
     assert not slopes.climbs(params, 1.1 * figure)
     assert slopes.old_figure(params, 0.5) < 0.85 * figure
