@@ -23,7 +23,6 @@ import math
 import sys
 import time
 
-from spherobot_drake.closed_loop import simulate
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control.tilt import peak_acceleration_tilt
 from spherobot_drake.dynamics import RobotModel
@@ -33,6 +32,7 @@ from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig
 from spherobot_drake.presets import load_preset
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
+from spherobot_drake.simulation import simulate
 from spherobot_drake.terrain import Terrain
 
 #: Downhill along the ground's −y: the climb starts rolling about the shell's x axis (the
