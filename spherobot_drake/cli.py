@@ -34,10 +34,12 @@ from .cli_run import run_scenario
 from .cli_views import cmd_analyze, cmd_animate, cmd_demo, cmd_diagram
 
 __all__ = ["main", "build_parser", "ProgressBar", "signal_columns", "write_csv", "write_npz",
-           "staged_output", "BadInput", "RunFailed", "NPZ_ARRAYS", "run_scenario"]
+           "staged_output", "BadInput", "RunFailed", "NPZ_ARRAYS", "run_scenario",
+           "add_robot_options", "positive_float", "ROBOT_AND_CONFIG"]
 
 
 def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (``--duration``)."""
     try:
         value = float(text)
     except ValueError:
@@ -45,6 +47,32 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: a finite number > 0")
     return value
+
+
+#: How ``--robot`` and ``--config`` combine (the same on every command; README "Command line").
+ROBOT_AND_CONFIG = ("--robot replaces the --config file's robot section; a controller section "
+                    "in the file is used as written, without one the gains are derived from the "
+                    "robot (and the sensor's latency)")
+
+
+def add_robot_options(parser: argparse.ArgumentParser, *, config: bool = True,
+                      predict: bool = True, config_help: str = "run config") -> None:
+    """``--robot NAME|FILE.yaml`` (every command), and ``--config FILE.yaml`` and
+    ``--predict-state``/``--no-predict-state`` where the command takes a run config."""
+    from .presets import PRESET_NAMES
+    parser.add_argument("--robot", metavar="NAME|FILE.yaml",
+                        help=f"the robot: a preset ({', '.join(PRESET_NAMES)}; see 'spherobot "
+                        "robots') or a YAML file (preset format, or parameter: value lines "
+                        "as under a config's robot:)" + ("; " + ROBOT_AND_CONFIG
+                                                         if config else ""))
+    if config:
+        parser.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
+                            help=config_help)
+    if predict:
+        parser.add_argument("--predict-state", action=argparse.BooleanOptionalAction,
+                            default=None, help="put the state predictor between the sensor "
+                            "and the controllers, or not (default: the config's predict_state;"
+                            " omitted there: on when the sensor has a delay; needs a sensor)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -58,9 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     duration = dict(type=positive_float, metavar="S",
                     help="simulated time [s] (overrides the scenario's)")
-    from .presets import PRESET_NAMES
-    robot = dict(metavar="NAME|FILE.yaml", help=f"the robot: a preset ({', '.join(PRESET_NAMES)};"
-                 " see 'spherobot robots') or a YAML file; replaces the config's robot")
+
+    def out_option(command: argparse.ArgumentParser, default: str) -> None:
+        command.add_argument("--out", type=pathlib.Path, metavar="DIR",
+                             help=f"output folder (default: {DEFAULT_OUT}/{default})")
 
     simulate = commands.add_parser(
         "simulate", help="run one scenario; write CSV, .npz and figures",
@@ -69,19 +98,17 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("scenario", nargs="?", metavar="SCENARIO",
                           help=f"{names} (default: the config's scenario)")
     simulate.add_argument("--duration", **duration)
-    simulate.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
-                          help="run config (see --print-config); SCENARIO and --duration "
-                          "override it")
-    simulate.add_argument("--out", type=pathlib.Path, metavar="DIR",
-                          help=f"output folder (default: {DEFAULT_OUT}/<scenario>)")
-    simulate.add_argument("--robot", **robot)
+    add_robot_options(simulate, config_help="run config (see --print-config); SCENARIO, "
+                      "--duration, --plant, --predict-state and --robot override it")
+    out_option(simulate, "<scenario>")
     simulate.add_argument("--no-plots", action="store_true", help="skip the figures")
     simulate.add_argument("--plant", choices=("no_slip", "contact"),
                           help="the no-slip plant or Drake's contact engine (overrides the "
                           "config's plant.kind)")
     simulate.add_argument("--print-config", action="store_true",
                           help="print the complete config (defaults, merged with --config, "
-                          "SCENARIO and --duration) as YAML and exit")
+                          "SCENARIO, --duration and --robot, with the gains used) as YAML "
+                          "and exit")
     simulate.set_defaults(handler=cmd_simulate)
 
     check = commands.add_parser(
@@ -91,21 +118,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--config) its demand and a verdict (feasible, marginal, infeasible; exit 1 when "
         "infeasible).")
     check.add_argument("scenario", nargs="?", metavar="SCENARIO", help=names)
-    check.add_argument("--robot", **robot)
-    check.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml", help="run config")
+    add_robot_options(check)
     check.set_defaults(handler=cmd_check)
 
-    robots = commands.add_parser("robots", help="list the robot presets",
-                                 description="The packaged robots (presets) and key figures.")
+    robots = commands.add_parser(
+        "robots", help="list the robot presets",
+        description="The packaged robots (presets) and key figures; with --robot, every "
+        "parameter of that robot and its source.")
+    add_robot_options(robots, config=False, predict=False)
     robots.set_defaults(handler=cmd_robots)
 
     demo = commands.add_parser(
         "demo", help="both paper scenarios: figures, diagram, metrics table",
         description="Run the direction (20 s) and circle (60 s) scenarios and write all "
         "figures, the closed-loop diagram and summary.md, the measured target metrics.")
-    demo.add_argument("--out", type=pathlib.Path, metavar="DIR",
-                      help=f"output folder (default: {DEFAULT_OUT}/demo)")
-    demo.add_argument("--robot", **robot)
+    out_option(demo, "demo")
+    add_robot_options(demo, config_help="run config (its scenario is replaced by each demo "
+                      "scenario)")
     demo.add_argument("--duration-scale", type=float, default=1.0, metavar="F",
                       help="multiply both durations by F in (0, 1], for a quick smoke test "
                       "(the metrics need the full durations)")
@@ -113,16 +142,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     diagram = commands.add_parser(
         "diagram", help="the closed-loop diagram as Graphviz .dot (+ .svg, .png)",
-        description="Write Drake's Graphviz source of the closed loop (circle scenario) as "
-        "closed_loop.dot and, when Graphviz's dot is installed, closed_loop.svg and .png.")
-    diagram.add_argument("--out", type=pathlib.Path, metavar="DIR",
-                         help=f"output folder (default: {DEFAULT_OUT}/diagram)")
+        description="Write Drake's Graphviz source of the closed loop (the config's scenario, "
+        "default the circle; with the sensor and state predictor when the config has a "
+        "sensor) as closed_loop.dot and, when Graphviz's dot is installed, closed_loop.svg "
+        "and .png.")
+    out_option(diagram, "diagram")
+    add_robot_options(diagram)
     diagram.set_defaults(handler=cmd_diagram)
 
-    analyze = commands.add_parser("analyze", help="linearisation and step-response report",
-                                  description="Write the analysis report and its figures.")
-    analyze.add_argument("--out", type=pathlib.Path, metavar="DIR",
-                         help=f"output folder (default: {DEFAULT_OUT}/analysis)")
+    analyze = commands.add_parser(
+        "analyze", help="linearisation and step-response report",
+        description="Write the analysis report and its figures for the robot and the "
+        "controller gains (the linear analysis uses the true state: a sensor section is "
+        "ignored).")
+    out_option(analyze, "analysis")
+    add_robot_options(analyze, predict=False)
     analyze.set_defaults(handler=cmd_analyze)
 
     animate = commands.add_parser("animate", help="3-D animation (Meshcat)",
@@ -130,8 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
                                   "self-contained HTML file and/or a live viewer.")
     animate.add_argument("scenario", metavar="SCENARIO", help=names)
     animate.add_argument("--duration", **duration)
-    animate.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml", help="run config")
-    animate.add_argument("--robot", **robot)
+    add_robot_options(animate, predict=False)
     animate.add_argument("--html", type=pathlib.Path, metavar="FILE",
                          help="write a self-contained HTML animation")
     animate.add_argument("--live", action="store_true", help="serve a live Meshcat viewer")
@@ -142,16 +175,14 @@ def build_parser() -> argparse.ArgumentParser:
         description="Write the robot (bodies, inertias, joints with damping, actuators with "
         "the torque limits as effort limits, collision sphere, visuals) as SDFormat for "
         "Drake's Parser.")
-    export.add_argument("--config", type=pathlib.Path, metavar="FILE.yaml",
-                        help="run config whose robot (with its motors' torque limits) to export "
-                        "(default: the defaults)")
-    export.add_argument("--robot", **robot)
+    add_robot_options(export, predict=False, config_help="run config whose robot (with its "
+                      "motors' torque limits) to export (default: the defaults)")
     export.add_argument("--out", type=pathlib.Path, metavar="FILE.sdf", required=True,
                         help="output file")
     export.set_defaults(handler=cmd_export_model)
 
     from .studies.command import add_sweep_parser
-    add_sweep_parser(commands)
+    add_sweep_parser(commands, add_robot_options)
     return parser
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
@@ -15,7 +16,13 @@ from .cli_output import (
     write_csv,
     write_npz,
 )
-from .cli_run import run_config_from_args, run_scenario, stopped_message, verdict_warning
+from .cli_run import (
+    robot_label,
+    run_config_from_args,
+    run_scenario,
+    stopped_message,
+    verdict_warning,
+)
 
 __all__ = ["cmd_simulate", "cmd_check", "cmd_robots", "cmd_export_model", "run_summary",
            "CONFIG_HEADER"]
@@ -86,8 +93,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     config = run_config_from_args(args, need_scenario=False)
     params = robot_params(config)
     envelope = robot_envelope(params, config.controller.task_space.max_tilt)
-    robot = args.robot or (str(args.config) if args.config else "default robot")
-    print(f"robot: {robot}")
+    print(f"robot: {robot_label(args)}")
     for line in envelope_lines(envelope):
         print(f"  {line}")
     if not (args.scenario or args.config):
@@ -107,8 +113,20 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_robots(args: argparse.Namespace) -> int:
+    """``spherobot robots``: the presets; with ``--robot``, that robot's every parameter and
+    its source."""
     from .feasibility import robot_envelope
-    from .presets import presets
+    from .presets import preset_from_argument, presets
+    if args.robot:
+        preset = preset_from_argument(args.robot)
+        print(f"{preset.name}: {preset.title}")
+        if preset.description:
+            print(f"  {preset.description}")
+        for name, value in dataclasses.asdict(preset.params).items():
+            shown = ", ".join(f"{v:g}" for v in value) if isinstance(value, tuple) \
+                else f"{value:g}"
+            print(f"  {name} = {shown}  [{preset.sources[name]}]")
+        return 0
     print(f"{'name':<10} {'radius':>8} {'mass':>8} {'pendulum':>9} {'offset':>7} "
           f"{'torque':>8} {'a_max':>7}  title")
     for preset in presets():
@@ -118,7 +136,8 @@ def cmd_robots(args: argparse.Namespace) -> int:
               f"{p.pendulum_mass:>6.3g} kg {p.pendulum_offset:>5.3g} m "
               f"{min(p.torque_limits):>5.3g} Nm {a:>5.3g}    {preset.title}")
     print("a_max: largest steady acceleration at 0.5 rad tilt along the weaker shell axis "
-          "[m/s^2]; details: spherobot check --robot NAME")
+          "[m/s^2]; details: spherobot check --robot NAME; sources: spherobot robots "
+          "--robot NAME")
     return 0
 
 

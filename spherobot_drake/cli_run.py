@@ -11,45 +11,77 @@ import math
 
 from .cli_output import BadInput, ProgressBar, RunFailed
 
-__all__ = ["run_config_from_args", "has_key", "apply_robot", "run_scenario",
+__all__ = ["run_config_from_args", "top_level_keys", "robot_label", "apply_robot", "run_scenario",
            "verdict_warning", "stopped_message", "optional_function"]
 
 
-def run_config_from_args(args: argparse.Namespace, *, need_scenario: bool = True):
-    from .config import default_run_config, load_run_config
-    from .scenarios import named_scenario
+def run_config_from_args(args: argparse.Namespace, *, need_scenario: bool = True,
+                         scenario: str | None = None):
+    """The :class:`~spherobot_drake.config.RunConfig` of a command's arguments.
+
+    Every command that runs, checks or draws the robot builds its config here, so ``--robot``
+    and ``--config`` mean the same everywhere (README, "Command line"). Later wins:
+
+    1. the defaults (the ``paper`` robot, the default gains, the circle);
+    2. ``--config FILE.yaml``: the keys the file gives;
+    3. SCENARIO (or ``scenario``, e.g. demo's), ``--duration`` [s], ``--plant``,
+       ``--predict-state``/``--no-predict-state``: those parts of the config;
+    4. ``--robot NAME|FILE.yaml``: replaces the file's whole ``robot`` section (a robot file's
+       missing keys are the defaults, not the config file's).
+
+    Gains: a ``controller`` section in the file is used as written. Without one they are
+    derived (``config.derive_gains``, the rule of ``simulate(controller=None)``): from the
+    robot when one is given (``--robot`` or a ``robot`` section), with the sensor's latency;
+    from the latency rule when only a ``sensor`` section is; otherwise the defaults.
+
+    Raises:
+        BadInput: no scenario where one is needed; ValueError (exit 2): a bad file, key,
+            value, scenario or robot, the message naming it.
+    """
+    from .config import default_run_config, derive_gains, load_run_config
+    from .scenarios import SCENARIO_NAMES, named_scenario
     config_file = getattr(args, "config", None)
     config = load_run_config(filename=config_file) if config_file else default_run_config()
-    if getattr(args, "scenario", None):
-        config.scenario = named_scenario(args.scenario)
+    keys = top_level_keys(config_file) if config_file else set()
+    name = scenario or getattr(args, "scenario", None)
+    if name:
+        config.scenario = named_scenario(name)
     elif need_scenario and not config_file:
-        from .scenarios import SCENARIO_NAMES
         raise BadInput(f"give a SCENARIO ({', '.join(SCENARIO_NAMES)}) or --config FILE.yaml")
     if getattr(args, "duration", None) is not None:
         config.scenario.duration = args.duration
     if getattr(args, "plant", None):
         config.plant.kind = args.plant
+    if getattr(args, "predict_state", None) is not None:
+        config.predict_state = args.predict_state
+        if args.predict_state and config.sensor is None:
+            raise BadInput("--predict-state needs a sensor: give --config FILE.yaml with a "
+                           "sensor section (sample_period, delay)")
     config.scenario.validate()
-    if getattr(args, "robot", None):
-        apply_robot(config, args.robot)
-        if not (config_file and has_key(config_file, "controller")):
-            # A robot without gains: the gains from the robot (README "Gains from the robot").
-            from .config import robot_params
-            from .scenarios import ControllerConfig
-            sensor = config.sensor
-            latency = {} if sensor is None else dict(sample_period=sensor.sample_period,
-                                                     delay=sensor.delay,
-                                                     predicted=sensor.delay > 0.0)
-            config.controller = ControllerConfig.for_robot(robot_params(config),
-                                                           base=config.controller, **latency)
+    robot = getattr(args, "robot", None)
+    if robot:
+        apply_robot(config, robot)
+    if "controller" not in keys:
+        derive_gains(config, robot_given=bool(robot) or "robot" in keys)
     return config
 
 
-def has_key(config_file, key: str) -> bool:
-    """Whether a (valid, already loaded) YAML config file has a top-level ``key``."""
+def robot_label(args: argparse.Namespace) -> str:
+    """How outputs name the robot of the arguments: ``--robot``'s value, the config file's
+    robot, or the default."""
+    if getattr(args, "robot", None):
+        return str(args.robot)
+    config_file = getattr(args, "config", None)
+    if config_file and "robot" in top_level_keys(config_file):
+        return f"the robot of {config_file}"
+    return "paper (default)"
+
+
+def top_level_keys(config_file) -> set[str]:
+    """The top-level keys of a (valid, already loaded) YAML config file."""
     from pydrake.common.yaml import yaml_load
     document = yaml_load(filename=str(config_file))
-    return isinstance(document, dict) and key in document
+    return set(document) if isinstance(document, dict) else set()
 
 
 def apply_robot(config, argument: str) -> None:

@@ -10,10 +10,10 @@ import sys
 from typing import Any
 
 from .cli_output import DEFAULT_OUT, BadInput, RunFailed, check_output_dir, staged_output
-from .cli_run import apply_robot, optional_function, run_scenario
+from .cli_run import optional_function, robot_label, run_config_from_args, run_scenario
 
 __all__ = ["cmd_diagram", "cmd_demo", "cmd_analyze", "cmd_animate", "write_diagram",
-           "demo_summary", "DEMO_SCENARIOS"]
+           "demo_summary", "config_diagram", "DEMO_SCENARIOS"]
 
 #: The scenarios ``spherobot demo`` runs.
 DEMO_SCENARIOS = ("direction", "circle")
@@ -34,10 +34,22 @@ def write_diagram(stage: pathlib.Path, diagram=None) -> list[str]:
     return []
 
 
+def config_diagram(config):
+    """The closed loop that ``simulate`` runs for a RunConfig (its scenario, robot, gains,
+    sensor and predictor), for Graphviz."""
+    from .config import robot_params
+    from .diagram_export import closed_loop_diagram
+    return closed_loop_diagram(config.scenario, params=robot_params(config),
+                               controller=config.controller, log_period=config.log_period,
+                               sensor=config.sensor, predict_state=config.predict_state)
+
+
 def cmd_diagram(args: argparse.Namespace) -> int:
+    """``spherobot diagram``: the closed loop of the run config (default: the circle)."""
+    config = run_config_from_args(args, need_scenario=False)
     out = args.out if args.out is not None else DEFAULT_OUT / "diagram"
     with staged_output(out) as stage:
-        notes = write_diagram(stage)
+        notes = write_diagram(stage, config_diagram(config))
         written = sorted(p.name for p in stage.iterdir())
     for note in notes:
         print(f"spherobot diagram: {note}", file=sys.stderr)
@@ -46,8 +58,7 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from .config import default_run_config
-    from .diagram_export import closed_loop_diagram
+    """``spherobot demo``: both paper scenarios with the robot and gains of the arguments."""
     from .metrics import circle_metrics, direction_metrics, summary_markdown
     from .plotting import save_figures
     if not (math.isfinite(args.duration_scale) and 0 < args.duration_scale <= 1):
@@ -55,25 +66,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
                        "0 < scale <= 1")
     out = args.out if args.out is not None else DEFAULT_OUT / "demo"
     check_output_dir(out)
-    results, configs = {}, {}
-    for name in DEMO_SCENARIOS:
-        config = default_run_config(name)
-        if args.robot:
-            apply_robot(config, args.robot)
+    configs = {name: run_config_from_args(args, scenario=name) for name in DEMO_SCENARIOS}
+    results = {}
+    for name, config in configs.items():
         config.scenario.duration *= args.duration_scale
-        configs[name], results[name] = config, run_scenario(config)
+        results[name] = run_scenario(config)
     direction = direction_metrics(results["direction"])
     circle = circle_metrics(results["circle"])
     table = summary_markdown(direction, circle)
     with staged_output(out) as stage:
         for name, result in results.items():
             save_figures(result, stage, prefix=f"{name}_")
-        circle_config = configs["circle"]
-        notes = write_diagram(stage, closed_loop_diagram(
-            circle_config.scenario, controller=circle_config.controller))
+        notes = write_diagram(stage, config_diagram(configs["circle"]))
         figures = sorted(p.name for p in stage.iterdir())
         (stage / "summary.md").write_text(
-            demo_summary(table, configs, args.duration_scale, figures), encoding="utf-8")
+            demo_summary(table, configs, args.duration_scale, figures,
+                         robot=robot_label(args)), encoding="utf-8")
     for note in notes:
         print(f"spherobot demo: {note}", file=sys.stderr)
     print(table, end="")
@@ -84,10 +92,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def demo_summary(table: str, configs: dict[str, Any], scale: float,
-                  files: list[str]) -> str:
-    simulator = next(iter(configs.values())).simulator
+                 files: list[str], *, robot: str = "paper (default)") -> str:
+    """``summary.md`` of ``spherobot demo``: the settings, the metrics table, the files."""
+    first = next(iter(configs.values()))
+    simulator = first.simulator
+    pfl, ts = first.controller.pfl, first.controller.task_space
     lines = ["# spherobot demo: the paper's two scenarios, measured", "",
-             "Default robot parameters and controller gains; "
+             f"Robot: {robot}; gains: stage 2 wn2 = {pfl.natural_frequency:.4g} rad/s, "
+             f"stage 1 wn = {ts.natural_frequency:.4g} rad/s, max tilt "
+             f"{ts.max_tilt:.3g} rad; "
              + ", ".join(f"{name} {c.scenario.duration:g} s" for name, c in configs.items())
              + "; " + (f"integrator {simulator.integration_scheme}, accuracy "
                        f"{simulator.accuracy:g}, max step {simulator.max_step_size:g} s."
@@ -101,10 +114,15 @@ def demo_summary(table: str, configs: dict[str, Any], scale: float,
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
+    """``spherobot analyze``: the linear analysis of the arguments' robot and gains."""
     write_analysis_report = optional_function("analysis", "write_analysis_report", "analyze")
+    from .config import robot_params
+    config = run_config_from_args(args, need_scenario=False)
     out = args.out if args.out is not None else DEFAULT_OUT / "analysis"
     with staged_output(out) as stage:
-        report = write_analysis_report(stage)
+        report = write_analysis_report(stage, params=robot_params(config),
+                                       controller=config.controller,
+                                       robot_label=robot_label(args))
         written = sorted(p.name for p in stage.iterdir())
     print(report, end="" if report.endswith("\n") else "\n")
     print(f"wrote {len(written)} files to {out}")
@@ -112,6 +130,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
+    """``spherobot animate``: a Meshcat replay and/or live view."""
     from .scenarios import named_scenario
     named_scenario(args.scenario)  # an unknown name is bad input, whatever the build has
     if args.html is None and not args.live:
@@ -119,11 +138,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
     animate = optional_function("visualization", "animate", "animate")
     config = None
     if args.config or args.robot:
-        from .config import default_run_config, load_run_config
-        config = load_run_config(filename=args.config) if args.config else (
-            default_run_config())
-        if args.robot:
-            apply_robot(config, args.robot)
+        config = run_config_from_args(args)
+
     def show_url(url: str) -> None:
         print(f"Meshcat (live view, loopback only): {url}", flush=True)
 

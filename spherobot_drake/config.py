@@ -16,6 +16,7 @@ from pydrake.common.yaml import yaml_dump_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from .control.gains import second_order_gains
+from .control.state_predictor import resolve_predict_state
 from .integrator_choice import explicit_config
 from .monitor import MonitorConfig
 from .params import RobotParams, params_yaml_schema
@@ -26,7 +27,7 @@ from .validation import require_positive_finite
 from .yaml_loader import ConfigError, load_typed
 
 __all__ = ["RunConfig", "RobotParamsYaml", "load_run_config", "dump_run_config",
-           "default_run_config", "robot_params", "simulate_options"]
+           "default_run_config", "robot_params", "simulate_options", "derive_gains"]
 
 #: The YAML mirror of :class:`RobotParams` (inertias as lists).
 RobotParamsYaml = params_yaml_schema()
@@ -50,6 +51,9 @@ class RunConfig:
             true state).
         plant: which plant (no-slip or contact), the terrain (slope, friction) and the
             contact plant's settings (see :class:`~spherobot_drake.plants.PlantConfig`).
+        predict_state: a state predictor between the sensor and the controllers
+            (``control/state_predictor.py``): true, false, or omitted (None): on exactly
+            when the sensor has a delay. True needs a ``sensor`` section.
     """
 
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
@@ -60,6 +64,7 @@ class RunConfig:
     monitor: MonitorConfig = dataclasses.field(default_factory=MonitorConfig)
     sensor: SensorConfig | None = None
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
+    predict_state: bool | None = None
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:
@@ -80,7 +85,20 @@ def simulate_options(config: RunConfig) -> dict[str, typing.Any]:
     one mapping from a RunConfig to a run, for the CLI and the studies."""
     return {"params": robot_params(config), "controller": config.controller,
             "simulator_config": config.simulator, "log_period": config.log_period,
-            "monitor": config.monitor, "sensor": config.sensor, "plant": config.plant}
+            "monitor": config.monitor, "sensor": config.sensor, "plant": config.plant,
+            "predict_state": config.predict_state}
+
+
+def derive_gains(config: RunConfig, *, robot_given: bool) -> RunConfig:
+    """Set ``config.controller`` to the gains of a run that gives none
+    (:meth:`ControllerConfig.for_run`, the rule ``simulate`` applies to ``controller=None``):
+    with ``robot_given``, from ``config.robot`` (and the sensor's latency); else from the
+    sensor's latency, or the defaults. The predictor setting (``predict_state``) decides
+    whether the latency rule sees the delay. Returns ``config`` (changed in place)."""
+    predicted = resolve_predict_state(config.predict_state, config.sensor)
+    config.controller = ControllerConfig.for_run(robot_params(config) if robot_given else None,
+                                                 sensor=config.sensor, predicted=predicted)
+    return config
 
 
 def dump_run_config(config: RunConfig) -> str:
@@ -133,6 +151,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
         ("monitor", config.monitor.validate),
         ("sensor", lambda: config.sensor is None or config.sensor.validate()),
         ("plant", config.plant.validate),
+        ("", lambda: resolve_predict_state(config.predict_state, config.sensor)),
         ("controller.task_space", lambda: controller.task_space.mode
          and controller.task_space.validate()),
         ("", lambda: _check_choice("controller.stage2", controller.stage2,

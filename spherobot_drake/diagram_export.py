@@ -18,8 +18,10 @@ import subprocess
 from pydrake.systems.framework import Diagram
 
 from .closed_loop import build_closed_loop, make_reference, task_space_mode_for
+from .control.state_predictor import predictor_for
 from .params import RobotParams
 from .scenarios import ControllerConfig, Scenario, named_scenario
+from .sensors import NoisySensor, SensorConfig
 
 __all__ = ["closed_loop_diagram", "graphviz_text", "normalize_graphviz", "render",
            "RENDER_FORMATS"]
@@ -35,15 +37,22 @@ _NUMBERED = re.compile(r"(?<=digraph _)(\d+)|(?<=cluster)(\d+)")
 def closed_loop_diagram(scenario: str | Scenario = "circle", *,
                         params: RobotParams | None = None,
                         controller: ControllerConfig | None = None,
-                        log_period: float = 0.02) -> Diagram:
-    """The diagram that ``simulate`` runs for ``scenario`` (loggers included)."""
+                        log_period: float = 0.02, sensor: SensorConfig | None = None,
+                        predict_state: bool | None = None) -> Diagram:
+    """The diagram that ``simulate`` runs for ``scenario`` (loggers included); with a
+    ``sensor``, its block and (``predict_state``, by default when it has a delay) the state
+    predictor, as ``simulate`` adds them."""
     if isinstance(scenario, str):
         scenario = named_scenario(scenario)
     controller = dataclasses.replace(controller) if controller else ControllerConfig()
     mode = controller.task_space.mode or task_space_mode_for(scenario.reference)
     controller.task_space = dataclasses.replace(controller.task_space, mode=mode)
+    predictor = predictor_for(params if params is not None else RobotParams(), sensor,
+                              model_scale=controller.model_scale, predict_state=predict_state)
     return build_closed_loop(params, reference=make_reference(scenario), controller=controller,
-                             log_period=log_period)
+                             log_period=log_period,
+                             sensor=NoisySensor(sensor) if sensor is not None else None,
+                             state_predictor=predictor)
 
 
 def normalize_graphviz(text: str) -> str:

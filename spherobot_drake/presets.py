@@ -29,7 +29,7 @@ from .params import RobotParams
 from .yaml_loader import package_data
 
 __all__ = ["Preset", "PRESET_NAMES", "load_preset", "presets", "robot_from_argument",
-           "parse_preset", "load_preset_file", "preset_schema"]
+           "parse_preset", "load_preset_file", "preset_schema", "preset_from_argument"]
 
 #: The packaged presets, in the order ``spherobot robots`` lists them.
 PRESET_NAMES = ("paper", "roboball2", "desk_toy", "rt_g")
@@ -129,8 +129,20 @@ def presets() -> list[Preset]:
 
 def robot_from_argument(argument: str) -> RobotParams:
     """``--robot NAME|FILE.yaml``: a preset name, a preset file, or a plain parameter file."""
+    return preset_from_argument(argument).params
+
+
+def preset_from_argument(argument: str) -> Preset:
+    """``--robot NAME|FILE.yaml`` as a :class:`Preset`: a packaged preset, a preset file, or a
+    plain parameter file (its sources: the file for the keys it gives, ``default`` for the
+    rest).
+
+    Raises:
+        ValueError: not a preset name and not a YAML file, a file that cannot be read, or a
+            bad file (the message names the file and the field, with what is allowed).
+    """
     if argument in PRESET_NAMES:
-        return load_preset(argument).params
+        return load_preset(argument)
     path = pathlib.Path(argument)
     if path.suffix.lower() not in (".yaml", ".yml") and not path.exists():
         raise ValueError(f"--robot {argument!r}: not a preset ({', '.join(PRESET_NAMES)}) "
@@ -139,8 +151,14 @@ def robot_from_argument(argument: str) -> RobotParams:
     if text is None:
         raise ValueError(f"--robot {argument!r}: cannot read: no such file")
     if _is_preset_document(text):
-        return load_preset_file(text=text, source=argument).params
-    return RobotParams.from_yaml(filename=str(path))
+        return load_preset_file(text=text, source=argument)
+    params = RobotParams.from_yaml(filename=str(path))
+    from pydrake.common.yaml import yaml_load
+    given = yaml_load(data=text) if text.strip() else None
+    given = set(given) if isinstance(given, dict) else set()
+    return Preset(name=path.stem, title=f"robot file {argument}", description="",
+                  params=params, sources={f.name: argument if f.name in given else "default"
+                                          for f in dataclasses.fields(RobotParams)})
 
 
 def _is_preset_document(text: str) -> bool:

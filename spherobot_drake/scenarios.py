@@ -122,6 +122,25 @@ class ControllerConfig:
         return config
 
     @classmethod
+    def for_run(cls, params=None, *, sensor=None,
+                predicted: bool = False) -> "ControllerConfig":
+        """The gains of a run whose caller gives none (``simulate`` and the CLI both use it).
+
+        A robot given (``params``, a ``RobotParams``): :meth:`for_robot`, with the sensor's
+        sampling period and delay [s] when there is a ``sensor`` (a ``SensorConfig``); only a
+        sensor: :meth:`for_latency` on the defaults; neither: the defaults.
+        ``predicted``: a state predictor compensates the sensor's delay.
+        """
+        latency = {} if sensor is None else dict(
+            sample_period=sensor.validate().sample_period, delay=sensor.delay,
+            predicted=predicted)
+        if params is not None:
+            return cls.for_robot(params, **latency)
+        if sensor is not None:
+            return cls.for_latency(**latency)
+        return cls()
+
+    @classmethod
     def for_robot(cls, params, *, sample_period: float | None = None, delay: float = 0.0,
                   predicted: bool = False, base: "ControllerConfig | None" = None,
                   design_step: float = DEFAULT_DESIGN_STEP) -> "ControllerConfig":

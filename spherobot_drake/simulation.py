@@ -30,7 +30,7 @@ from .closed_loop import (
     task_space_mode_for,
 )
 from .control.actuator_loop import TorqueLimits
-from .control.state_predictor import StatePredictor
+from .control.state_predictor import predictor_for, resolve_predict_state
 from .dynamics import RobotModel, StateIndex
 from .feasibility import Verdict, check_scenario
 from .integrator_choice import (
@@ -247,30 +247,21 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if trajectory is not None and scenario.reference != "trajectory":
         raise ValueError(f"a trajectory was given but Scenario.reference = "
                          f"{scenario.reference!r}; set reference='trajectory'")
-    if predict_state is None:
-        predict_state = sensor is not None and sensor.validate().delay > 0.0
-    if predict_state and sensor is None:
-        raise ValueError("simulate: predict_state=True needs a sensor (SensorConfig)")
-    if controller is None and robot_given:
-        # A robot without gains: gains from the robot (and the sensor's latency, if any).
-        latency = {} if sensor is None else dict(
-            sample_period=sensor.validate().sample_period, delay=sensor.delay,
-            predicted=predict_state)
-        controller = ControllerConfig.for_robot(params, **latency)
-    elif controller is None and sensor is not None:
-        sensor.validate()
-        controller = ControllerConfig.for_latency(sensor.sample_period, sensor.delay,
-                                                  predicted=predict_state)
+    try:
+        predict_state = resolve_predict_state(predict_state, sensor)
+    except ValueError as error:
+        raise ValueError(f"simulate: {error}") from None
+    if controller is None:
+        # No gains: from the robot if one is given, else the latency rule or the defaults.
+        controller = ControllerConfig.for_run(params if robot_given else None, sensor=sensor,
+                                              predicted=predict_state)
     controller = _controller_for(scenario, controller)
     if log_scheme not in LOG_SCHEMES:
         raise ValueError(f"simulate: log_scheme = {log_scheme!r} is unknown; allowed: "
                          f"{', '.join(LOG_SCHEMES)}")
     resampled = log_scheme == "resample" and log_period > 0.0
-    predictor = None
-    if predict_state:
-        model = params if controller.model_scale == 1.0 else params.scaled(
-            controller.model_scale)
-        predictor = StatePredictor(model, sensor.sample_period, sensor.delay)
+    predictor = predictor_for(params, sensor, model_scale=controller.model_scale,
+                              predict_state=predict_state)
     # Looked up on closed_loop at call time: a study or test may substitute it there.
     diagram = closed_loop.build_closed_loop(
         params, reference=make_reference(scenario, trajectory), controller=controller,

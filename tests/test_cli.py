@@ -231,7 +231,8 @@ def test_analyze_and_animate_say_when_they_are_not_in_this_build(monkeypatch, ca
 def test_analyze_and_animate_call_the_library(monkeypatch, capsys, tmp_path):
     analysis = types.ModuleType("spherobot_drake.analysis")
 
-    def write_analysis_report(out_dir: pathlib.Path) -> str:
+    def write_analysis_report(out_dir: pathlib.Path, *, params, controller,
+                              robot_label) -> str:
         (out_dir / "poles.png").write_bytes(PNG_SIGNATURE)
         return "# report\n"
 

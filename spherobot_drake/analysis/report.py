@@ -108,16 +108,21 @@ def _metrics_table(response: StepResponse, unit: str) -> list[str]:
     return lines
 
 
-def write_analysis_report(out_dir: pathlib.Path) -> str:
-    """Run the whole analysis with the default robot and controller; write the figures
-    (``pole_map.png``, ``step_alpha.png``, ``step_velocity.png``) and ``analysis_report.md``
-    into ``out_dir`` (created if missing); return the report text (markdown).
+def write_analysis_report(out_dir: pathlib.Path, *, params: RobotParams | None = None,
+                          controller=None, robot_label: str = "default `RobotParams`") -> str:
+    """Run the whole analysis for ``params`` and ``controller`` (defaults if None; a
+    ``ControllerConfig``, put in velocity mode); write the figures (``pole_map.png``,
+    ``step_alpha.png``, ``step_velocity.png``) and ``analysis_report.md`` into ``out_dir``
+    (created if missing); return the report text (markdown), which names the robot as
+    ``robot_label``.
 
     Takes about 10 s (two nonlinear simulations and a few linearisations).
     """
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    params, controller = RobotParams(), controller_with_mode(None, "velocity")
+    params = params if params is not None else RobotParams()
+    controller = controller_with_mode(controller, "velocity")
+    controller.task_space = dataclasses.replace(controller.task_space, mode="velocity")
     rest = linearize_closed_loop(params, controller, operating_point="rest")
     tilt = linearize_closed_loop(params, controller, operating_point="tilt")
     inner = linearize_actuator_loop(params, controller)
@@ -142,7 +147,7 @@ def write_analysis_report(out_dir: pathlib.Path) -> str:
     _plot_step(out_dir / "step_velocity.png", velocity, "velocity along command [m/s]")
 
     lines = ["# Linear analysis and step responses", "",
-             f"Robot: default `RobotParams`; controller: velocity mode (zeta = "
+             f"Robot: {robot_label}; controller: velocity mode (zeta = "
              f"{ts.damping_ratio:g}, wn = {ts.natural_frequency:g} rad/s, setpoint weight "
              f"b = {ts.velocity_setpoint_weight:g}), PFL zeta2 = {pfl.damping_ratio:g}, "
              f"wn2 = {pfl.natural_frequency:g} rad/s, matched model.", "",

@@ -48,7 +48,26 @@ from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
 from ..validation import check_finite, require_positive_finite
 
-__all__ = ["StatePredictor", "StatePredictor_"]
+__all__ = ["StatePredictor", "StatePredictor_", "resolve_predict_state", "predictor_for"]
+
+
+def resolve_predict_state(predict_state: bool | None, sensor) -> bool:
+    """Whether a run puts a :class:`StatePredictor` between ``sensor`` and the controllers.
+
+    ``predict_state`` None (the default of ``simulate``, of a run config's ``predict_state``
+    and of the CLI without ``--predict-state``/``--no-predict-state``): on exactly when there
+    is a sensor (a ``sensors.SensorConfig``) with a delay > 0 [s]. True without a sensor is a
+    ``ValueError`` (there is nothing to predict from).
+    """
+    if predict_state is None:
+        return sensor is not None and sensor.validate().delay > 0.0
+    if not isinstance(predict_state, bool):
+        raise ValueError(f"predict_state = {predict_state!r} is invalid; allowed: true, false "
+                         "or left out (on when the sensor has a delay)")
+    if predict_state and sensor is None:
+        raise ValueError("predict_state = true needs a sensor (a SensorConfig, the run "
+                         "config's sensor section): the predictor compensates its delay")
+    return predict_state
 
 
 @TemplateSystem.define("StatePredictor_", T_list=SCALAR_TYPES)
@@ -177,3 +196,15 @@ def StatePredictor_(T):
 
 
 StatePredictor = StatePredictor_[None]
+
+
+def predictor_for(params: RobotParams, sensor, *, model_scale: float = 1.0,
+                  predict_state: bool | None = None):
+    """The run's :class:`StatePredictor` (None when :func:`resolve_predict_state` says off):
+    its model is ``params`` with every mass and inertia times ``model_scale`` (the
+    controllers' model, ``ControllerConfig.model_scale``), at the sensor's sample period and
+    delay [s]. ``simulate`` and the diagram export both build it here."""
+    if not resolve_predict_state(predict_state, sensor):
+        return None
+    model = params if model_scale == 1.0 else params.scaled(model_scale)
+    return StatePredictor(model, sensor.sample_period, sensor.delay)

@@ -11,8 +11,9 @@ import argparse
 import pathlib
 
 
-def add_sweep_parser(commands) -> None:
-    """Add the ``sweep`` sub-command to ``spherobot``'s sub-parsers."""
+def add_sweep_parser(commands, add_robot_options=None) -> None:
+    """Add the ``sweep`` sub-command to ``spherobot``'s sub-parsers (with ``--robot`` when
+    ``add_robot_options``, ``cli.add_robot_options``, is given)."""
     from .sweep import DEFAULT_STUDY_OUT, STUDY_NAMES
     sweep = commands.add_parser(
         "sweep", help="a parameter grid or Monte Carlo study on Dask",
@@ -36,7 +37,44 @@ def add_sweep_parser(commands) -> None:
     sweep.add_argument("--no-plots", action="store_true", help="skip the figures")
     sweep.add_argument("--list", action="store_true",
                        help="list the shipped studies and the metrics, and exit")
+    if add_robot_options is not None:
+        add_robot_options(sweep, config=False, predict=False)
     sweep.set_defaults(handler=run_sweep_command)
+
+
+def _study_file(argument: str) -> pathlib.Path:
+    from .sweep import STUDY_NAMES, named_study_path
+    path = pathlib.Path(argument)
+    return named_study_path(argument) if argument in STUDY_NAMES and not path.exists() else path
+
+
+def study_with_robot(study, argument: str, study_file: pathlib.Path | None = None):
+    """``spherobot sweep --robot NAME|FILE.yaml``: ``study`` with its base config's robot
+    replaced by that robot, as ``--robot`` does on every command: when the study's ``base``
+    has no ``controller`` section (read from ``study_file``), the base's gains are derived
+    from the robot (``config.derive_gains``); a ``controller`` section is kept as written.
+    The study's grid, draws and family then apply on top. The fingerprint changes with the
+    robot, so ``--resume`` never mixes the runs of two robots."""
+    import copy
+    import dataclasses
+    import hashlib
+
+    from ..config import derive_gains, validate_run_config
+    from ..presets import robot_from_argument
+    from ..yaml_loader import load_document
+    from .config_keys import set_key
+    params = robot_from_argument(argument)
+    base = copy.deepcopy(study.base)
+    for name, value in dataclasses.asdict(params).items():
+        set_key(base, f"robot.{name}", list(value) if isinstance(value, tuple) else value)
+    document = load_document(filename=study_file)[1] if study_file is not None else None
+    base_document = document.get("base") if isinstance(document, dict) else None
+    if not (isinstance(base_document, dict) and "controller" in base_document):
+        derive_gains(base, robot_given=True)
+    validate_run_config(base, f"--robot {argument}")
+    fingerprint = hashlib.sha256(f"{study.fingerprint} robot {params!r}".encode()
+                                 ).hexdigest()[:16]
+    return dataclasses.replace(study, base=base, fingerprint=fingerprint)
 
 
 def _show_dashboard(link: str) -> None:
@@ -62,6 +100,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is invalid; allowed: an integer >= 1")
     study = resolve_study(args.study)
+    if getattr(args, "robot", None):
+        study = study_with_robot(study, args.robot, _study_file(args.study))
     try:
         import distributed  # noqa: F401
     except ImportError:
