@@ -34,7 +34,7 @@ SENSOR = "sensor: {sample_period: 0.01, delay: 0.01}\n"
 
 def subcommands() -> dict[str, argparse.ArgumentParser]:
     parser = cli.build_parser()
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in parser._actions if a.dest == "command")
     return dict(action.choices)
 
 
