@@ -31,6 +31,10 @@ CONFIG_HEADER = """\
 # spherobot run config: spherobot simulate [SCENARIO] --config FILE.yaml. SI units.
 # Keys left out keep these defaults. controller.task_space.mode '' = the mode that matches
 # scenario.reference (velocity -> velocity, circle -> trajectory, waypoints -> setpoint).
+# angle_mapper.acceleration_limit, keyhole_acceleration_gain: 0 = from the robot.
+# predict_state: true | false (left out: on when the sensor has a delay; needs a sensor).
+# These are the gains this run uses: a controller section given is kept as written; without
+# one the gains come from the robot (--robot or a robot section) and the sensor's latency.
 """
 
 def cmd_simulate(args: argparse.Namespace) -> int:

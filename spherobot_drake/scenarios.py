@@ -96,6 +96,8 @@ class ControllerConfig:
         :func:`~spherobot_drake.control.gains.gains_for_latency` (SIMC: crossover 1/(2θ),
         θ = delay + sample_period/2 [s]) sets the PFL's ωn₂ and the task-space ωn₁ (kept
         5× slower), never above ``base``'s own values; the servo's ωn is capped the same way.
+        The angle mapper's gains are kept (README "Through the keyhole": scaling them down
+        with ωn₂ was measured to cost tracking at every latency).
         ``max_stage2_frequency`` [rad/s] adds another bound on ωn₂ (e.g. from the torque
         limits). ``predicted``: a state predictor compensates the delay (θ = sample_period/2).
         """
@@ -120,6 +122,12 @@ class ControllerConfig:
             config.task_space, natural_frequency=min(config.task_space.natural_frequency,
                                                      stage1.stage1_natural_frequency))
         return config
+
+    @property
+    def stage2_natural_frequency(self) -> float:
+        """ωn₂ [rad/s] of the stage 2 in use (``pfl`` or ``servo``)."""
+        return self.servo.natural_frequency if self.stage2 == "servo" \
+            else self.pfl.natural_frequency
 
     @classmethod
     def for_run(cls, params=None, *, sensor=None,
