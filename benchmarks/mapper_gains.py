@@ -3,9 +3,10 @@
 
 Run: PYTHONPATH=$PWD python benchmarks/mapper_gains.py [--quick] [--family N] [--runs]
 
-Two choices of the mapper's K_e, K_v are compared: fixed at 15 and 200 1/s (the defaults, kept)
-and scaled with the stage-2 natural frequency ωn₂ the gain rule chose (:func:`scaled_gains`:
-0.3 ωn₂ and 4 ωn₂, i.e. the defaults' ratio to the default 50 rad/s kept at every ωn₂).
+The mapper's K_e, K_v of the gain rule (15 and 200 1/s, K_e lowered for some robots by
+``for_robot``'s step 4) are compared with fixed 15 and 200 1/s and with gains scaled with
+the stage-2 natural frequency ωn₂ the gain rule chose (:func:`scaled_gains`: 0.3 ωn₂ and
+4 ωn₂, i.e. the defaults' ratio to the default 50 rad/s kept at every ωn₂).
 
 The default table: a row per (robot, gain source: ``ControllerConfig()`` defaults,
 ``for_latency``, ``for_robot`` with and without a sensor) with the smallest damping ratio of the
@@ -159,18 +160,20 @@ def main(argv=None) -> None:
     robots = {name: RobotParams.preset(name) for name in PRESET_NAMES}
     if not args.quick:
         robots.update({f"family #{i}": family_robot(args.seed, i) for i in range(args.family)})
-    print("| robot | gains | wn2 [rad/s] | K_e, K_v scaled [1/s] | min zeta, fixed 15/200 | "
-          "min zeta, scaled | met (fixed) | met (scaled) |")
+    print("| robot | gains | wn2 [rad/s] | K_e, K_v of the rule [1/s] | min zeta, rule | "
+          "min zeta, fixed 15/200 | K_e, K_v scaled [1/s] | min zeta, scaled |")
     print("|---|---|---|---|---|---|---|---|")
     for name, params in robots.items():
         for source, controller in gain_sources(params, name == "paper").items():
             frequency = controller.stage2_natural_frequency
             scaled = scaled_gains(controller)
+            own = (controller.angle_mapper.error_gain, controller.angle_mapper.rate_gain)
+            own_zeta = smallest_damping(params, controller, own, points)
             fixed_zeta = smallest_damping(params, controller, FIXED, points)
             scaled_zeta = smallest_damping(params, controller, scaled, points)
-            met = ["yes" if zeta >= 0.6 else "NO" for zeta in (fixed_zeta, scaled_zeta)]
-            print(f"| {name} | {source} | {frequency:.3g} | {scaled[0]:.3g}, {scaled[1]:.3g} | "
-                  f"{fixed_zeta:.3f} | {scaled_zeta:.3f} | {met[0]} | {met[1]} |", flush=True)
+            print(f"| {name} | {source} | {frequency:.3g} | {own[0]:.3g}, {own[1]:.3g} | "
+                  f"{own_zeta:.3f} | {fixed_zeta:.3f} | {scaled[0]:.3g}, {scaled[1]:.3g} | "
+                  f"{scaled_zeta:.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """The mapper's pointing gains and stage 2's bandwidth (issue 12 §2; README "Through the
-keyhole"): scaling K_e, K_v with ωn₂ was measured to cost tracking, so every gain rule keeps
-15 and 200 1/s; the linear damping numbers the README quotes for both choices."""
+keyhole"): scaling K_e, K_v with ωn₂ was measured to cost tracking, so no gain rule scales
+them with ωn₂ (K_e only from for_robot's step 4); the linear damping numbers the README quotes."""
 
 from __future__ import annotations
 
@@ -25,16 +25,21 @@ def mapper_gains(params: RobotParams, controller: ControllerConfig) -> tuple[flo
 
 
 @pytest.mark.parametrize("period, delay, predicted", LATENCIES)
-def test_every_gain_rule_keeps_the_mappers_gains(period, delay, predicted):
+def test_no_gain_rule_scales_the_mapper_with_the_stage2_bandwidth(period, delay, predicted):
     assert mapper_gains(RobotParams(), ControllerConfig()) == (15.0, 200.0)
+    latency = ControllerConfig.for_latency(period, delay, predicted=predicted)
+    assert latency.stage2_natural_frequency < 50.0  # the rule lowered ωn₂ ...
+    assert mapper_gains(RobotParams(), latency) == (15.0, 200.0)  # ... not the mapper's
     for name in PRESETS:
         params = RobotParams.preset(name)
-        for controller in (ControllerConfig.for_robot(params),
-                           ControllerConfig.for_latency(period, delay, predicted=predicted),
-                           ControllerConfig.for_robot(params, sample_period=period,
-                                                      delay=delay, predicted=predicted)):
-            assert controller.stage2_natural_frequency < 50.0  # the rule lowered ωn₂ ...
-            assert mapper_gains(params, controller) == (15.0, 200.0)  # ... not the mapper's
+        alone = ControllerConfig.for_robot(params)
+        behind = ControllerConfig.for_robot(params, sample_period=period, delay=delay,
+                                            predicted=predicted)
+        for controller in (alone, behind):
+            error_gain, rate_gain = mapper_gains(params, controller)
+            # K_e only from rule step 4 (the robot's inverse response and torque), <= 15.
+            assert error_gain == controller.angle_mapper.error_gain <= 15.0
+            assert rate_gain == 200.0
 
 
 def test_stage2_natural_frequency_is_the_stage_in_use():
@@ -51,17 +56,20 @@ def smallest_fast_damping(params, controller, gains) -> float:
 
 
 def test_the_damping_the_readme_quotes_for_fixed_and_scaled_gains():
-    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s from the torque bound; the fixed
-    # pointing loop (15 1/s) sits on stage 2 (a fast mode at ζ = 0.17, issue 12's target
-    # missed), 0.3 ωn₂ / 4 ωn₂ would damp it (0.69) at the tracking cost the README measures.
+    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 8.97 1/s (rule
+    # step 4): every fast mode critically damped; the fixed 15/200 gives a mode at ζ = 0.36, and
+    # 0.3 ωn₂ / 4 ωn₂ would damp it too (at the tracking cost the README measures).
     params = RobotParams.preset("roboball2")
     controller = ControllerConfig.for_robot(params)
     frequency = controller.pfl.natural_frequency
     assert frequency == pytest.approx(19.0318, rel=1e-4)
+    own = (controller.angle_mapper.error_gain, controller.angle_mapper.rate_gain)
+    assert own[0] == pytest.approx(8.9742, rel=1e-4)
+    assert smallest_fast_damping(params, controller, own) == pytest.approx(1.0, abs=1e-6)
     assert smallest_fast_damping(params, controller, (15.0, 200.0)) == pytest.approx(
-        0.174, abs=0.005)
+        0.361, abs=0.005)
     assert smallest_fast_damping(params, controller, (0.3 * frequency, 4.0 * frequency)) == \
-        pytest.approx(0.693, abs=0.005)
+        pytest.approx(1.0, abs=1e-6)
     # The paper robot's defaults: every fast mode critically damped.
     assert smallest_fast_damping(RobotParams(), ControllerConfig(), (15.0, 200.0)) == \
         pytest.approx(1.0, abs=1e-6)
