@@ -7,6 +7,11 @@ Run from the repository root::
 
 Prints:
 
+* a machine calibration (fixed workloads that do not depend on this project: a Python loop and
+  one Drake-calls-Python derivative evaluation, CPU time) with the load average, at the start
+  and the end, so that numbers from machines of different speed can be compared: costs per
+  evaluation are also given in units of the calibration's callback, and every run lists its
+  derivative-evaluation count, which does not depend on the machine;
 * the closed-loop real-time factor (simulated s per wall s) of the ``circle`` scenario over
   60 s, and of the plant alone under a fixed torque: median, min and max of several runs;
 * microseconds per evaluation of the dynamics core, of the plant's time derivatives and of
@@ -25,6 +30,8 @@ Wall-clock numbers depend on the load of the machine: compare runs made back to 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import pathlib
 import statistics
 import subprocess
@@ -98,6 +105,78 @@ def spread(values: list[float]) -> str:
             f"max {max(values):7.2f}")
 
 
+# --- machine calibration -------------------------------------------------------------------
+def calibration_us(repeats: int = 7) -> dict[str, float]:
+    """Fixed workloads that do not depend on this project's code, to compare numbers taken on
+    different machines (best of ``repeats``, CPU time of this process, so less sensitive to
+    other processes than wall time):
+
+    * ``"python sum(range(1000)) [µs]"``: the interpreter's speed (what TEAM.md quotes:
+      ``python -m timeit "sum(range(1000))"``);
+    * ``"drake+python callback [µs]"``: one derivative evaluation of a Drake diagram of two
+      trivial Python ``LeafSystem`` s (a 1-state decay reading its own output through a
+      gain block), fixed-step RK3: Drake's framework calling Python.
+
+    Divide a measured CPU time per evaluation by these to get a machine-independent cost.
+    """
+    def best(function, calls):
+        times = []
+        for _ in range(repeats):
+            start = time.process_time()
+            function(calls)
+            times.append((time.process_time() - start) / calls * 1e6)
+        return min(times)
+
+    def python_loop(calls):
+        for _ in range(calls):
+            sum(range(1000))
+
+    class Decay(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            index = self.DeclareContinuousState(1)
+            self.rate = self.DeclareVectorInputPort("rate", 1)
+            self.DeclareStateOutputPort("y", index)
+
+        def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802
+            derivatives.get_mutable_vector().SetFromVector(self.rate.Eval(context))
+
+    class Gain(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.y = self.DeclareVectorInputPort("y", 1)
+            self.DeclareVectorOutputPort("rate", 1, lambda c, o: o.SetFromVector(
+                -self.y.Eval(c)))
+
+    builder = DiagramBuilder()
+    decay, gain = builder.AddSystem(Decay()), builder.AddSystem(Gain())
+    builder.Connect(decay.get_output_port(), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), decay.get_input_port())
+    simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=1e-3,
+                                         use_error_control=False), simulator)
+    simulator.get_mutable_context().SetContinuousState([1.0])
+    simulator.Initialize()
+
+    def callbacks(calls):
+        context = simulator.get_context()
+        simulator.AdvanceTo(context.get_time() + calls / 3 * 1e-3)
+
+    return {"python sum(range(1000)) [µs]": best(python_loop, 2000),
+            "drake+python callback [µs]": best(callbacks, 3000)}
+
+
+def print_calibration() -> dict[str, float]:
+    """Print the machine calibration (:func:`calibration_us`) and the load average."""
+    values = calibration_us()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    print(f"\n# machine calibration (CPU time, best of 7; load average {load[0]:.2f} "
+          f"{load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores)")
+    for label, value in values.items():
+        print(f"{label:40s} {value:8.2f}")
+    return values
+
+
 # --- start-up ---------------------------------------------------------------------------
 def import_time_s(repeats: int) -> list[float]:
     code = ("import time; t = time.perf_counter(); import spherobot_drake; "
@@ -133,19 +212,44 @@ def build_times_s(repeats: int) -> tuple[list[float], list[float]]:
 #: 0.02 s), for the same code at the tighter accuracy (benchmarks/integrator_accuracy.py).
 TIGHTER = {"simulator_config": SimulatorConfig(integration_scheme="runge_kutta3",
                                                max_step_size=0.02, accuracy=1e-3)}
-TARGET_WALL_S = 2.0  # issue 7: the 60 s circle in under 2 s on a 2-core machine
+#: The default integrator and logging of issue 17's "old" column (periodic 50 Hz loggers).
+OLD_DEFAULT = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
+                              accuracy=1e-2)
 
 
 def circle_runs(repeats: int, **options) -> tuple[list[float], dict]:
-    walls, stats = [], {}
+    """Wall seconds of ``repeats`` 60 s circles (``simulate`` with ``options``) and the last
+    run's statistics (CPU seconds of each run under ``"cpu"``)."""
+    walls, cpus, stats = [], [], {}
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = spherobot_drake.simulate("circle", duration=CIRCLE_DURATION, **options)
         walls.append(time.perf_counter() - start)
-        stats = result.statistics
+        cpus.append(time.process_time() - start_cpu)
+        stats = dict(result.statistics)
         if not result.completed:
             raise RuntimeError(f"circle run did not complete: {result.message}")
+    stats["cpu"] = cpus
     return walls, stats
+
+
+def print_circle_rows(label: str, walls: list[float], stats: dict,
+                      calibration: dict[str, float]) -> None:
+    """Wall and CPU time, real-time factors, evaluations and the cost per evaluation in
+    units of the machine calibration's callback (machine-independent)."""
+    cpus = stats["cpu"]
+    evaluations = stats["derivative_evaluations"]
+    per_evaluation = statistics.median(cpus) / evaluations * 1e6
+    unit = calibration["drake+python callback [µs]"]
+    print(f"{label}: {stats['integrator']}, accuracy {stats['accuracy']:g}, max step "
+          f"{stats['max_step_size']:g} s; {evaluations} derivative evaluations, "
+          f"{stats['steps']} steps")
+    print(f"  wall [s]:                   {spread(walls)}")
+    print(f"  CPU [s]:                    {spread(cpus)}")
+    print(f"  real-time factor, wall [x]: {spread([CIRCLE_DURATION / w for w in walls])}")
+    print(f"  real-time factor, CPU [x]:  {spread([CIRCLE_DURATION / c for c in cpus])}")
+    print(f"  CPU per derivative evaluation (all-in): {per_evaluation:.1f} µs = "
+          f"{per_evaluation / unit:.2f} calibration callbacks")
 
 
 def instrumented_circle_run() -> dict:
@@ -451,35 +555,32 @@ def main(argv=None) -> int:
     print(f"integrator: {config.integration_scheme}, accuracy {config.accuracy:g}, "
           f"max step {config.max_step_size:g} s, error control {config.use_error_control}")
 
+    calibration = print_calibration()
+
     print("\n# start-up [s]")
     print(f"import spherobot_drake (fresh interpreter): {spread(import_time_s(runs))}")
     builds, simulators = build_times_s(runs)
     print(f"build_closed_loop (circle) [ms]:           {spread([1e3 * b for b in builds])}")
     print(f"Simulator + config + Initialize [ms]:      {spread([1e3 * s for s in simulators])}")
 
-    print(f"\n# closed loop: circle, {CIRCLE_DURATION:g} s simulated, {runs} runs")
+    print(f"\n# closed loop: circle, {CIRCLE_DURATION:g} s simulated, {runs} runs each, "
+          "old and new logging in this run")
     walls, stats = circle_runs(runs)
-    print(f"wall [s]:              {spread(walls)}")
-    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
-    print(f"simulate() statistics: {stats}")
-    evaluations = stats["derivative_evaluations"]
-    print(f"wall per derivative evaluation (all-in, incl. logging and _collect): "
-          f"{statistics.median(walls) / evaluations * 1e6:.1f} µs")
+    print_circle_rows("default (log_scheme='resample')", walls, stats, calibration)
+    new_wall = statistics.median(walls)
+    walls, stats = circle_runs(runs, log_scheme="periodic", simulator_config=OLD_DEFAULT)
+    print_circle_rows("old default (RK3 1e-2, 0.02 s, periodic 50 Hz loggers)", walls, stats,
+                      calibration)
+    print(f"  old/new wall ratio: {statistics.median(walls) / new_wall:.2f}")
     for key, value in instrumented_circle_run().items():
         print(f"  {key}: {value:g}" if isinstance(value, float) else f"  {key}: {value}")
-    verdict = "met" if statistics.median(walls) < TARGET_WALL_S else "missed"
-    print(f"target: median wall < {TARGET_WALL_S:g} s -> {verdict}")
-    print("\n# the same at the previous default accuracy (RK3, 1e-3, max step 0.02 s)")
+    print("\n# the same at the accuracy before issue 7 (RK3, 1e-3, max step 0.02 s)")
     walls, stats = circle_runs(runs, **TIGHTER)
-    print(f"wall [s]:              {spread(walls)}")
-    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
-    print(f"simulate() statistics: {stats}")
+    print_circle_rows("RK3 1e-3", walls, stats, calibration)
 
     print("\n# the same (default integrator) logging at 10 Hz instead of 50 Hz (log_period 0.1 s)")
     walls, stats = circle_runs(runs, log_period=0.1)
-    print(f"wall [s]:              {spread(walls)}")
-    print(f"real-time factor [x]:  {spread([CIRCLE_DURATION / w for w in walls])}")
-    print(f"simulate() statistics: {stats}")
+    print_circle_rows("10 Hz", walls, stats, calibration)
 
     print(f"\n# plant alone: fixed torque {PLANT_TORQUE} N·m, {PLANT_DURATION:g} s, {runs} runs")
     walls, stats = plant_runs(runs)
@@ -509,6 +610,7 @@ def main(argv=None) -> int:
     print(f"\n# µs per evaluation (median of {repeats} x {calls} calls, distinct states)")
     for label, value in {**core_costs(calls, repeats), **block_costs(calls, repeats)}.items():
         print(f"{label:40s} {value:8.1f}")
+    print_calibration()
     return 0
 
 

@@ -14,16 +14,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.trajectories import Trajectory
 
-from . import closed_loop, signals
+from . import closed_loop
 from .closed_loop import (
-    LOGGED_SIGNALS,
     controller_with_mode,
     make_reference,
     stage2_torque_limits,
@@ -31,8 +29,7 @@ from .closed_loop import (
 )
 from .control.actuator_loop import TorqueLimits
 from .control.state_predictor import predictor_for, resolve_predict_state
-from .dynamics import RobotModel, StateIndex
-from .feasibility import Verdict, check_scenario
+from .feasibility import check_scenario
 from .integrator_choice import (
     IntegratorChoice,
     choose_integrator,
@@ -40,16 +37,19 @@ from .integrator_choice import (
     given_integrator,
 )
 from .monitor import MonitorConfig, RunMonitor
-from .outcome import Outcome, OutcomeConfig, classify_outcome
-from .paper_model import gamma_from_state
+from .outcome import OutcomeConfig, classify_outcome
 from .params import RobotParams
 from .plants import PlantConfig, make_plant, plant_config, plant_time_step
+from .run_result import LOG_SCHEMES, SimulationResult, collect_logs, resample_logs
 from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
 from .validation import NonFiniteSignalError
 
+# SimulationResult, collect_logs, resample_logs and LOG_SCHEMES live in run_result.py and
+# are re-exported here (their import path before the split).
 __all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturation_report",
-           "resolve_scenario", "collect_logs", "integrator_for_run"]
+           "resolve_scenario", "collect_logs", "integrator_for_run", "resample_logs",
+           "LOG_SCHEMES"]
 
 
 def default_simulator_config() -> SimulatorConfig:
@@ -66,91 +66,6 @@ def default_simulator_config() -> SimulatorConfig:
     ``SimulatorConfig`` to ``simulate`` for studies that need it.
     """
     return explicit_config()
-
-
-@dataclasses.dataclass
-class SimulationResult:
-    """Logged signals of a closed-loop run; rows are samples at times ``t``.
-
-    Arrays (SI units, inertial frame unless said otherwise):
-        t (N,) [s]; state (N, 13) the plant state; gamma (N, 7), gamma_dot (N, 7) the paper's
-        coordinates (eq. 1); beta (N, 2) tilt (β1, β2) [rad]; acceleration_desired (N, 2)
-        [m/s²]; alpha_desired (N, 2) [rad]; torque (N, 2) [N·m]; p_ref, v_ref, a_ref (N, 2).
-        torque_demanded (N, 2) [N·m]: stage 2's torque before saturation (None if the block
-        has no ``actuation_demanded`` output).
-        pointing_error (N,) [rad]: the angle mapper's pointing error (angle between the
-        pendulum axis its α_d gives and the desired one; zero in the paper mode; None if the
-        mapper has no such output).
-    ``completed`` is False when the run stopped early or lost tracking; ``message`` then says
-    why. ``outcome``: status and reason (``outcome.py``); ``verdict``: the feasibility check
-    made before the run (``feasibility.py``).
-    ``saturation``: seconds each limit was active (:func:`saturation_report`).
-    ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
-    ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
-    normal force (None on the no-slip plant).
-    ``keyhole_pass_times``: time [s] of closest approach of every keyhole pass, counted by the
-    run monitor at every integrator step (``monitor.KeyholePassCounter``; the logged samples
-    give the same passes through ``metrics.keyhole_passes``).
-    """
-
-    scenario: str
-    t: np.ndarray
-    state: np.ndarray
-    gamma: np.ndarray
-    gamma_dot: np.ndarray
-    beta: np.ndarray
-    acceleration_desired: np.ndarray
-    alpha_desired: np.ndarray
-    torque: np.ndarray
-    p_ref: np.ndarray
-    v_ref: np.ndarray
-    a_ref: np.ndarray
-    torque_demanded: np.ndarray | None = None
-    pointing_error: np.ndarray | None = None
-    completed: bool = True
-    message: str = ""
-    statistics: dict[str, Any] = dataclasses.field(default_factory=dict)
-    saturation: dict[str, float] = dataclasses.field(default_factory=dict)
-    gimbal_lock_time: float | None = None
-    slip_velocity: np.ndarray | None = None
-    normal_force: np.ndarray | None = None
-    keyhole_pass_times: list[float] = dataclasses.field(default_factory=list)
-    outcome: Outcome | None = None
-    verdict: Verdict | None = None
-
-    @property
-    def status(self) -> str:
-        """``"ok"``, ``"tracking lost"``, ``"diverged"`` or ``"stopped"`` (``outcome.py``)."""
-        return self.outcome.status if self.outcome is not None else "ok"
-
-    @property
-    def position(self) -> np.ndarray:
-        """(N, 2) sphere-centre position [m]."""
-        return self.gamma[:, 0:2]
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """(N, 2) sphere-centre velocity [m/s]."""
-        return self.gamma_dot[:, 0:2]
-
-    @property
-    def peak_torque_demanded(self) -> np.ndarray | None:
-        """(2,) largest |τ_D|, |τ_P| [N·m] that stage 2 asked for (before saturation)."""
-        if self.torque_demanded is None or len(self.t) == 0:
-            return None
-        return np.max(np.abs(self.torque_demanded), axis=0)
-
-    @property
-    def slip_speed(self) -> np.ndarray | None:
-        """(N,) |slip velocity| [m/s] (None on the no-slip plant)."""
-        if self.slip_velocity is None:
-            return None
-        return np.linalg.norm(self.slip_velocity, axis=1)
-
-    @property
-    def alpha(self) -> np.ndarray:
-        """(N, 2) actuator angles (α_D, α_P) [rad]."""
-        return self.gamma[:, 5:7]
 
 
 def resolve_scenario(scenario: str | Scenario, duration: float | None = None) -> Scenario:
@@ -182,7 +97,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              trajectory: Trajectory | None = None,
              simulator_config: SimulatorConfig | None = None,
              log_period: float = 0.02,
-             log_scheme: str = "periodic",
+             log_scheme: str = "resample",
              progress: Callable[[float, float], None] | None = None,
              monitor: MonitorConfig | None = None,
              add_systems: Callable[[DiagramBuilder, System], None] | None = None,
@@ -207,12 +122,15 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             in ``result.statistics`` (``"integrator"``, ``"integrator_reason"``, ...).
         log_period: logging period [s]: the spacing of the result's samples (0: every
             integrator step).
-        log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"periodic"``
-            (default): Drake's loggers publish every ``log_period``, each publish ending a
-            step; ``"resample"`` logs every integrator step and interpolates onto the
-            ``log_period`` grid (:func:`resample_logs`), so logging does not cut the
-            integrator's steps (about 24 % fewer evaluations on the circle, README
-            "Performance").
+        log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"resample"``
+            (default) logs every integrator step and interpolates onto the ``log_period``
+            grid (:func:`~spherobot_drake.run_result.resample_logs`), so logging does not
+            cut the integrator's steps (24 % fewer evaluations on the circle, README
+            "Performance"); the last sample is the last grid point at or before the end of
+            the run (a run stopped early ends on the grid point before the stop).
+            ``"periodic"``: Drake's loggers publish every ``log_period``, each publish
+            ending a step, so the samples are the integrator's own states (a run stopped
+            early also keeps the last published sample).
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
             monitor; the library itself never prints).
@@ -364,97 +282,3 @@ def saturation_report(result: SimulationResult, controller: ControllerConfig,
            "tau_D": np.abs(result.torque[:, 0]) >= limits[0] * (1 - 1e-9),
            "tau_P": np.abs(result.torque[:, 1]) >= limits[1] * (1 - 1e-9)}
     return {name: float(weights[mask].sum()) for name, mask in hit.items()}
-
-
-def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, name: str,
-                 completed: bool = True, message: str = "", *,
-                 resample_period: float = 0.0) -> SimulationResult:
-    """The :class:`SimulationResult` of a run of a :func:`~closed_loop.build_closed_loop`
-    diagram: its ``"<signal>_log"`` loggers (:data:`~closed_loop.LOGGED_SIGNALS`) read from
-    ``simulator``'s context, γ and γ̇ computed from the logged state with ``params``, the
-    integrator's statistics; ``completed`` and ``message`` as the run ended. Logs a run that
-    stopped early may leave one sample short are cut to their common samples. With
-    ``resample_period`` > 0 [s] the logs (taken at every step) are resampled onto that grid
-    (:func:`resample_logs`) before γ is computed.
-    """
-    context = simulator.get_context()
-    logs = {}
-    for signal in LOGGED_SIGNALS:
-        if not diagram.HasSubsystemNamed(f"{signal}_log"):
-            continue
-        log = diagram.GetSubsystemByName(f"{signal}_log").FindLog(context)
-        logs[signal] = (log.sample_times(), log.data().T)
-    # Loggers publish in one event, so they hold the same sample times; a run stopped by an
-    # error inside that event can leave some a sample short: keep the common samples.
-    common = min(len(times) for times, _ in logs.values())
-    t = logs["state"][0][:common]
-    aligned = {name: _aligned(log, t, signals.signal(name).size) for name, log in logs.items()}
-    if resample_period > 0.0:
-        t, aligned = resample_logs(t, aligned, resample_period)
-    state = aligned["state"]
-    model = RobotModel(params)
-    gamma = np.empty((len(t), signals.GAMMA.size))
-    gamma_dot = np.empty((len(t), signals.GAMMA_DOT.size))
-    for i, row in enumerate(state):
-        gamma[i], gamma_dot[i] = gamma_from_state(model, row)
-    reference = aligned["reference"]
-    integrator = simulator.get_integrator()
-    statistics = {"steps": integrator.get_num_steps_taken(),
-                  "derivative_evaluations": integrator.get_num_derivative_evaluations(),
-                  "final_time": context.get_time()}
-    return SimulationResult(
-        scenario=name, t=t, state=state, gamma=gamma, gamma_dot=gamma_dot,
-        beta=aligned["beta"], acceleration_desired=aligned["acceleration_desired"],
-        alpha_desired=aligned["alpha_desired"], torque=aligned["torque"],
-        torque_demanded=aligned.get("torque_demanded"),
-        pointing_error=(aligned["pointing_error"][:, 0] if "pointing_error" in aligned
-                        else None), p_ref=reference[:, 0:2],
-        v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
-        message=message, statistics=statistics,
-        slip_velocity=aligned.get("slip_velocity"),
-        normal_force=(aligned["normal_force"][:, 0] if "normal_force" in aligned else None))
-
-
-def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:
-    """A logger's samples at the times ``t`` (all loggers publish together; a run stopped by
-    an error inside a publish event may leave one a sample behind: see :func:`collect_logs`)."""
-    times, data = log
-    return data[:len(t)].reshape(len(t), width)
-
-
-#: ``simulate(log_scheme=...)``: log every step and resample, or Drake's periodic loggers.
-LOG_SCHEMES = ("resample", "periodic")
-
-#: Logged entries that are angles wrapped to (−π, π] (resampled unwrapped): the tilt
-#: direction β2.
-_WRAPPED_ANGLES = {"beta": (1,)}
-
-
-def resample_logs(times: np.ndarray, logs: dict[str, np.ndarray],
-                  period: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Logs taken at the integrator's steps (``times`` [s], rows of each array) linearly
-    interpolated onto ``t_k = t_0 + k period`` up to the last step.
-
-    Linear interpolation between steps of length ``h`` errs by at most ``h² |ẍ| / 8`` per
-    signal (e.g. 2e-5 m of position on the paper's circle at h = 25 ms, far below the
-    integrator's own error budget; README, "Performance"). The plant's quaternion is
-    renormalised after interpolation (``|q| = 1`` in every sample) and wrapped angles (the
-    tilt direction β2) are interpolated unwrapped and wrapped again.
-    """
-    increasing = np.concatenate(([True], np.diff(times) > 0.0))  # drop repeated samples
-    times = times[increasing]
-    count = int(np.floor((times[-1] - times[0]) / period + 1e-9)) + 1
-    grid = times[0] + period * np.arange(count)
-    resampled = {}
-    for name, data in logs.items():
-        data = data[increasing]
-        wrapped = _WRAPPED_ANGLES.get(name, ())
-        columns = []
-        for j in range(data.shape[1]):
-            column = np.unwrap(data[:, j]) if j in wrapped else data[:, j]
-            value = np.interp(grid, times, column)
-            columns.append(np.angle(np.exp(1j * value)) if j in wrapped else value)
-        resampled[name] = np.column_stack(columns)
-    quaternion = resampled["state"][:, StateIndex.QUATERNION]
-    quaternion /= np.linalg.norm(quaternion, axis=1, keepdims=True)
-    return grid, resampled

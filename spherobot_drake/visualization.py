@@ -110,8 +110,10 @@ def _simulate_live(scenario: str | Scenario, duration: float | None, options: di
             builder.AddNamedSystem("slope_frame", SlopeFrame(visualizer.meshcat, terrain,
                                                              1.0 / fps))
 
-    return simulate(resolved, log_period=log_period, add_systems=add_view,
-                    realtime_rate=realtime_rate, **options)
+    # The view's publish events end an integrator step every 1/fps anyway: loggers on the
+    # same period cost no extra step, and resampling every step would only add evaluations.
+    return simulate(resolved, log_period=log_period, log_scheme="periodic",
+                    add_systems=add_view, realtime_rate=realtime_rate, **options)
 
 
 #: Meshcat path under which the contact plant's own ``SceneGraph`` is drawn (world frame:

@@ -55,12 +55,19 @@ def test_circle_tracking_meets_the_targets(circle):
     assert np.sqrt(np.mean(error[window] ** 2)) <= 0.02
     assert np.max(error[window]) <= 0.05
     assert np.max(np.abs(result.alpha[:, 1])) < np.pi / 2 - 0.1
-    # The reference is the paper's: radius 2 m, period 20 s, starting at the origin.
+    # The reference is the paper's: radius 2 m, period 20 s, starting at the origin. The
+    # samples are resampled from the integrator's steps (log_scheme="resample"): linear
+    # interpolation between two points of a circle an angle ω h apart falls inside it by at
+    # most a factor cos(ω h / 2) (h <= the largest step), for p_ref and v_ref alike.
     np.testing.assert_allclose(result.p_ref[0], [0.0, 0.0], atol=1e-12)
+    omega = 2 * np.pi * 0.05
+    chord = 1.0 - np.cos(omega * result.statistics["max_step_size"] / 2)
     centre = np.array([-2.0, 0.0])
-    np.testing.assert_allclose(np.linalg.norm(result.p_ref - centre, axis=1), 2.0, rtol=1e-12)
+    radius = np.linalg.norm(result.p_ref - centre, axis=1)
+    assert np.all(radius <= 2.0 * (1 + 1e-12)) and np.all(radius >= 2.0 * (1 - chord - 1e-12))
     speed = np.linalg.norm(result.v_ref, axis=1)
-    np.testing.assert_allclose(speed, 2.0 * 2 * np.pi * 0.05, rtol=1e-12)
+    assert np.all(speed <= 2.0 * omega * (1 + 1e-12))
+    assert np.all(speed >= 2.0 * omega * (1 - chord - 1e-12))
 
 
 @pytest.mark.slow

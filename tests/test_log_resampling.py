@@ -34,8 +34,8 @@ def test_quaternion_renormalised_and_tilt_direction_unwrapped():
 def test_resampled_run_matches_periodic_logging_with_fewer_steps():
     """Same sample times; the paths agree far inside the 0.5 mm budget; logging no longer
     ends integrator steps."""
-    resampled = simulate("circle", duration=8.0, log_scheme="resample")
-    periodic = simulate("circle", duration=8.0)
+    resampled = simulate("circle", duration=8.0)  # the default scheme
+    periodic = simulate("circle", duration=8.0, log_scheme="periodic")
     np.testing.assert_array_equal(resampled.t, periodic.t)
     gap = np.max(np.linalg.norm(resampled.position - periodic.position, axis=1))
     assert gap < 2e-4

@@ -162,6 +162,11 @@ def test_a_nan_at_any_block_input_stops_simulate_with_the_same_report(where, mon
     result = simulate("direction", duration=1.0, log_period=0.1)
     assert isinstance(result, SimulationResult)
     assert not result.completed
-    assert result.message == expected
+    # The NaN is met at the first evaluation at or after T_BAD: steps are not cut at the log
+    # grid (resampled logging), so that is within one step (the largest allowed) after it.
+    head, tail = expected.split(f"t = {T_BAD:g} s")
+    assert result.message.startswith(head) and result.message.endswith(tail), result.message
+    stop = float(result.message[len(head):-len(tail)].removeprefix("t = ").removesuffix(" s"))
+    assert T_BAD <= stop <= T_BAD + result.statistics["max_step_size"]
     assert 0.2 <= result.t[-1] < T_BAD
     assert np.all(np.isfinite(result.state))

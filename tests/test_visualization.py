@@ -162,8 +162,9 @@ def test_live_view_on_loopback_matches_simulate(tmp_path):
     assert len(urls) == 1 and re.fullmatch(r"http://(localhost|127\.0\.0\.1):\d+/?", urls[0])
     if listening:  # /proc/net/tcp{,6} readable: the server listens on loopback only
         assert set(listening) <= {"127.0.0.1", "::1"}, listening
-    # The live run (view block in the loop) is the same run as simulate's.
-    reference = simulate("circle", duration=1.0, log_period=1.0 / FPS)
+    # The live run (view block in the loop, periodic loggers at the view's period) is the
+    # same run as simulate's with periodic loggers at that period (the same steps).
+    reference = simulate("circle", duration=1.0, log_period=1.0 / FPS, log_scheme="periodic")
     (live,) = results
     np.testing.assert_allclose(live.t, reference.t, atol=1e-12)
     np.testing.assert_allclose(live.state, reference.state, atol=1e-9)

@@ -1,0 +1,78 @@
+"""The one-entry memo in front of the blocks' Drake cache entries (``caching.InputMemo``):
+served again only when every input is bit for bit the same, never on AutoDiffXd."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from spherobot_drake.caching import declare_python_cache_entry
+
+CALLS = {float: 0, AutoDiffXd: 0}
+
+
+@TemplateSystem.define("Doubler_", T_list=[float, AutoDiffXd])
+def Doubler_(T):
+    class Impl(LeafSystem_[T]):
+        def _construct(self, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.u = self.DeclareVectorInputPort("u", 2)
+            self.DeclareContinuousState(1)
+            self.entry = declare_python_cache_entry(self, "doubled", self._calc)
+            self.DeclareVectorOutputPort("y", 2, lambda c, o: o.SetFromVector(
+                self.entry.Eval(c)))
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, converter=converter)
+
+        def _calc(self, context, value):
+            CALLS[T] += 1
+            x = context.get_continuous_state_vector().CopyToVector()
+            value.set_value(2.0 * self.u.Eval(context) + x[0] + context.get_time())
+
+    return Impl
+
+
+def test_memo_serves_identical_inputs_and_recomputes_on_any_change():
+    system = Doubler_[float]()
+    context = system.CreateDefaultContext()
+    port = system.GetInputPort("u")
+    port.FixValue(context, [1.0, 2.0])
+    y = system.GetOutputPort("y")
+    CALLS[float] = 0
+    np.testing.assert_array_equal(y.Eval(context), [2.0, 4.0])
+    # Drake invalidates on these writes although nothing changed: the memo serves the value.
+    context.SetContinuousState([0.0])
+    port.FixValue(context, [1.0, 2.0])
+    context.SetTime(0.0)
+    np.testing.assert_array_equal(y.Eval(context), [2.0, 4.0])
+    assert CALLS[float] == 1
+    # Any change in an input, the state or the time is a new computation.
+    for change, expected in ((lambda: port.FixValue(context, [1.0, 2.5]), [2.0, 5.0]),
+                             (lambda: context.SetContinuousState([0.25]), [2.25, 5.25]),
+                             (lambda: context.SetTime(0.5), [2.75, 5.75])):
+        change()
+        np.testing.assert_array_equal(y.Eval(context), expected)
+    assert CALLS[float] == 4
+    # A second context at the first one's inputs: served, and equal to a fresh computation.
+    other = system.CreateDefaultContext()
+    port.FixValue(other, [1.0, 2.5])
+    other.SetContinuousState([0.25])
+    other.SetTime(0.5)
+    np.testing.assert_array_equal(y.Eval(other), [2.75, 5.75])
+    assert CALLS[float] == 4
+
+
+def test_autodiff_contexts_always_compute_and_keep_their_gradients():
+    system = Doubler_[float]().ToAutoDiffXd()
+    context = system.CreateDefaultContext()
+    port = system.GetInputPort("u")
+    u = np.array([AutoDiffXd(1.0, [1.0, 0.0]), AutoDiffXd(2.0, [0.0, 1.0])])
+    CALLS[AutoDiffXd] = 0
+    for _ in range(2):
+        port.FixValue(context, u)
+        y = system.GetOutputPort("y").Eval(context)
+    assert CALLS[AutoDiffXd] == 2
+    np.testing.assert_array_equal([v.derivatives() for v in y], [[2.0, 0.0], [0.0, 2.0]])
