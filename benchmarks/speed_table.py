@@ -52,6 +52,7 @@ def rk3(accuracy: float, max_step: float) -> SimulatorConfig:
 SETTINGS = {
     "old default": (rk3(1e-2, 0.02), "periodic"),
     "rk3 1e-2, 0.02 s, resampled": (rk3(1e-2, 0.02), "resample"),
+    "rk3 2e-3, 0.02 s, resampled": (rk3(2e-3, 0.02), "resample"),
     "rk3 1e-2, 0.05 s, resampled": (rk3(1e-2, 0.05), "resample"),
     "rk3 3e-2, 0.1 s, resampled": (rk3(3e-2, 0.1), "resample"),
     "rk3 1e-1, 0.1 s, resampled": (rk3(1e-1, 0.1), "resample"),
