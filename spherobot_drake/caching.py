@@ -83,6 +83,7 @@ def declare_python_cache_entry(system, description: str,
     context and invalidates it whenever a prerequisite changes; on a float context the
     :class:`InputMemo` in front of ``calc`` serves the last value again when every input is
     bit for bit the same (after Drake invalidated it without a change). The memo is
+    bypassed on AutoDiffXd and symbolic contexts, which always compute.
     """
     model = AbstractValue.Make(None)
     memo = InputMemo(system, calc)
