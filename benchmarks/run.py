@@ -4,6 +4,7 @@ Run from the repository root::
 
     python benchmarks/run.py            # full: 5 closed-loop runs, ~1 min
     python benchmarks/run.py --quick    # fewer repetitions, ~15 s
+    python benchmarks/run.py --contact  # the calibration and the contact plant's rows only
 
 Prints:
 
@@ -546,6 +547,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     runs, calls, repeats = (2, 200, 3) if args.quick else (5, 500, 5)
     if args.contact:
+        print_calibration()
         print_contact_rows(3 if not args.quick else 1)
         return 0
 
