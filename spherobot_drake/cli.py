@@ -164,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
                                   "self-contained HTML file and/or a live viewer.")
     animate.add_argument("scenario", metavar="SCENARIO", help=names)
     animate.add_argument("--duration", **duration)
-    add_robot_options(animate, predict=False)
+    add_robot_options(animate)
     animate.add_argument("--html", type=pathlib.Path, metavar="FILE",
                          help="write a self-contained HTML animation")
     animate.add_argument("--live", action="store_true", help="serve a live Meshcat viewer")

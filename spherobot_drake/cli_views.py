@@ -137,8 +137,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise BadInput("give --html FILE, --live or both")
     animate = optional_function("visualization", "animate", "animate")
     config = None
-    if args.config or args.robot:
-        config = run_config_from_args(args)
+    if args.config or args.robot or args.predict_state is not None:
+        config = run_config_from_args(args)  # robot, gains, sensor, predictor as `simulate`
 
     def show_url(url: str) -> None:
         print(f"Meshcat (live view, loopback only): {url}", flush=True)

@@ -27,7 +27,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, System
 
 from .closed_loop import make_reference
-from .config import RunConfig, robot_params
+from .config import RunConfig
+from .config import simulate_options as run_simulate_options
 from .dynamics import StateIndex
 from .geometry import BodyPoses, RobotGeometry, body_poses
 from .meshcat_view import (
@@ -69,7 +70,7 @@ def _sample_reference(reference: System, duration: float, samples: int = 400) ->
 
 #: The keyword arguments of ``simulate`` that :func:`animate`'s ``config`` may give.
 SIMULATE_OPTIONS = ("params", "controller", "simulator_config", "trajectory", "monitor",
-                    "plant")
+                    "plant", "sensor", "predict_state", "outcome")
 
 
 def simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, Any]:
@@ -83,9 +84,10 @@ def simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, 
             raise ValueError(f"config has unknown keys {sorted(unknown)}; allowed: "
                              f"{', '.join(SIMULATE_OPTIONS)}")
         return {name: value for name, value in config.items() if value is not None}
-    options = {"params": robot_params(config), "controller": config.controller,
-               "simulator_config": config.simulator, "monitor": config.monitor,
-               "plant": config.plant}
+    # The run's own mapping (config.simulate_options), so an animation runs what
+    # ``spherobot simulate`` runs; the log period is the animation's frame period.
+    options = run_simulate_options(config)
+    options.pop("log_period")
     return {name: value for name, value in options.items() if value is not None}
 
 
@@ -180,9 +182,10 @@ def animate(scenario: str | Scenario, *, duration: float | None = None,
             function returns unless ``meshcat`` is given.
         config: extra ``simulate`` options: None, a mapping of ``simulate``'s keyword
             arguments (:data:`SIMULATE_OPTIONS`: ``params``, ``controller``,
-            ``simulator_config``, ``trajectory``, ``monitor``, ``plant``), or a
-            :class:`RunConfig` (its robot, controller, simulator, monitor and plant;
-            its ``scenario`` is ignored, pass a
+            ``simulator_config``, ``trajectory``, ``monitor``, ``plant``, ``sensor``,
+            ``predict_state``, ``outcome``), or a :class:`RunConfig` (its robot,
+            controller, simulator, monitor, plant, sensor and predict_state, as
+            ``spherobot simulate`` runs them; its ``scenario`` is ignored, pass a
             Scenario as ``scenario``, and so is ``log_period``: the log runs at ``fps``).
         fps: frames per second of the recording and of the live view [1/s].
         on_url: called with the live view's URL (live only).

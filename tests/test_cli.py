@@ -255,6 +255,16 @@ def test_analyze_and_animate_call_the_library(monkeypatch, capsys, tmp_path):
     assert html.read_text() == "<html></html>" and calls == [("direction", 2.0, False, None)]
     assert [p.name for p in html.parent.iterdir()] == ["anim.html"]
     assert cli.main(["animate", "direction"]) == 2  # neither --html nor --live
+    # A config's sensor and the predictor flag reach the animated run.
+    config = tmp_path / "sensed.yaml"
+    config.write_text("sensor:\n  sample_period: 0.01\n  delay: 0.01\n")
+    calls.clear()
+    assert cli.main(["animate", "circle", "--config", str(config), "--no-predict-state",
+                     "--html", str(tmp_path / "s.html")]) == 0
+    (_, _, _, sensed), = calls
+    assert sensed.sensor.delay == 0.01 and sensed.predict_state is False
+    assert cli.main(["animate", "circle", "--predict-state", "--html",
+                     str(tmp_path / "p.html")]) == 2  # a predictor needs a sensor
     assert "# report" in capsys.readouterr().out
 
 

@@ -19,7 +19,9 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import RobotParams, simulate
 from spherobot_drake.config import RobotParamsYaml, RunConfig
+from spherobot_drake.config import simulate_options as run_simulate_options
 from spherobot_drake.dynamics import STATE_SIZE, RobotModel, StateIndex
+from spherobot_drake.sensors import SensorConfig
 from spherobot_drake.visualization import (
     ROOT_PATH,
     MeshcatRobotVisualizer,
@@ -238,6 +240,26 @@ def test_run_config_objects_give_simulate_options():
     # One form each: simulate's own keywords, or a RunConfig (no third, "robot as a mapping").
     with pytest.raises(ValueError, match=r"unknown keys \['robot'\]"):
         simulate_options({"robot": {"radius": 0.25}})
+
+
+def test_animation_runs_the_config_sensor_and_predictor(tmp_path):
+    # A RunConfig's sensor and state predictor reach the animated run, as in `simulate`:
+    # the replay shows the run `spherobot simulate` makes with the same config.
+    _meshcat_or_skip()
+    sensor = SensorConfig(sample_period=0.01, delay=0.01)
+    config = RunConfig(sensor=sensor, predict_state=True)
+    options = simulate_options(config)
+    assert options["sensor"] is sensor and options["predict_state"] is True
+    results = []
+    animate("circle", duration=0.5, html=tmp_path / "s.html", fps=FPS, config=config,
+            on_result=results.append)
+    (animated,) = results
+    expected = simulate("circle", duration=0.5,
+                        **(run_simulate_options(config) | {"log_period": 1.0 / FPS}))
+    np.testing.assert_allclose(animated.state, expected.state, atol=1e-12)
+    # The delayed, sampled state drives a different run from the true-state one.
+    true_state = simulate("circle", duration=0.5, log_period=1.0 / FPS)
+    assert np.max(np.abs(animated.state - true_state.state)) > 1e-4
 
 
 CHROMIUM = find_chromium()
