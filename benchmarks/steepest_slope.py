@@ -2,15 +2,19 @@
 
 Run from the repository root::
 
-    python benchmarks/steepest_slope.py           # every robot, bisection to 0.2 deg
-    python benchmarks/steepest_slope.py --quick   # paper robot and one preset
+    python benchmarks/steepest_slope.py             # every robot, bisection to 0.2 deg
+    python benchmarks/steepest_slope.py --quick     # paper robot and one preset
+    python benchmarks/steepest_slope.py --family 5  # and 5 robots of the random family
 
-For each robot (the presets, an asymmetric robot, and a weak-motor robot whose slope is set by
-its torque) the no-slip plant is given a velocity command of 0.1 m/s straight uphill from rest;
+For each robot (the presets, an asymmetric robot, a weak-motor robot whose slope is set by
+its torque, and robots of the issue-13 random family, ``studies.families.random_robot_params``
+with seed 13) the no-slip plant is given a velocity command of 0.1 m/s straight uphill from rest;
 the steepest slope it climbs (moving uphill at half the command or more after 12 s) is found by
 bisection and printed next to ``feasibility.steepest_slope`` (the check's figure, the same
 function ``robot_envelope`` uses) with the same controller tilt limit and motors. The controller
-is the one derived from the robot (``ControllerConfig.for_robot``) with the stated max tilt.
+is the one derived from the robot (``ControllerConfig.for_robot``) with the stated max tilt;
+its stage 2 (PFL) has the slope in its model (``closed_loop.build_closed_loop`` gives it the
+plant's terrain), so it holds the commanded tilt on the slope.
 The last column is the old figure ``asin(m_P d sin β / (M r))`` (the tilt taken from the
 vertical) for comparison.
 """
@@ -23,6 +27,8 @@ import math
 import sys
 import time
 
+import numpy as np
+
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control.tilt import peak_acceleration_tilt
 from spherobot_drake.dynamics import RobotModel
@@ -33,6 +39,7 @@ from spherobot_drake.plants import PlantConfig
 from spherobot_drake.presets import load_preset
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 from spherobot_drake.simulation import simulate
+from spherobot_drake.studies.families import random_robot_params
 from spherobot_drake.terrain import Terrain
 
 #: Downhill along the ground's −y: the climb starts rolling about the shell's x axis (the
@@ -128,40 +135,38 @@ def old_figure(params: RobotParams, max_tilt: float) -> float:
                          / (params.total_mass * params.radius)))
 
 
-def stiff_stage2(params: RobotParams, max_tilt: float) -> ControllerConfig:
-    """The robot's gains with stage 2 (PFL) at 50 rad/s, the paper robot's: it holds the
-    commanded tilt on a slope more closely (its model is of flat ground, so a slope leaves a
-    steady tilt error of about the gravity mismatch over ``S ωn₂²``)."""
-    controller = controller_for(params, max_tilt)
-    controller.pfl = dataclasses.replace(controller.pfl, natural_frequency=50.0)
-    return controller
-
-
-def robots(quick: bool) -> list[tuple[str, RobotParams, float, ControllerConfig | None]]:
+def robots(quick: bool, family: int = 0,
+           ) -> list[tuple[str, RobotParams, float, ControllerConfig | None]]:
     """``(name, params, controller max tilt, controller)`` rows of the benchmark (None: the
-    robot's own gains, :func:`controller_for`)."""
+    robot's own gains, :func:`controller_for`); ``family``: how many robots of the random
+    family (seed 13) to add."""
     rows = [("paper", RobotParams(), 0.5, None),
             ("desk_toy", load_preset("desk_toy").params, 0.5, None)]
-    if quick:
-        return rows
-    rt_g = load_preset("rt_g").params
-    return rows + [("paper", RobotParams(), 1.0, None),
-                   ("roboball2", load_preset("roboball2").params, 0.5, None),
-                   ("rt_g", rt_g, 0.5, None),
-                   ("rt_g, stage 2 at 50 rad/s", rt_g, 0.5, stiff_stage2(rt_g, 0.5)),
-                   ("asymmetric", ASYMMETRIC, 0.5, None),
-                   ("weak motors (1.3 N*m)", WEAK_MOTORS, 0.5, None)]
+    if not quick:
+        rows += [("paper", RobotParams(), 1.0, None),
+                 ("roboball2", load_preset("roboball2").params, 0.5, None),
+                 ("rt_g", load_preset("rt_g").params, 0.5, None),
+                 ("asymmetric", ASYMMETRIC, 0.5, None),
+                 ("weak motors (1.3 N*m)", WEAK_MOTORS, 0.5, None)]
+    rng = np.random.default_rng(13)
+    for index in range(family):
+        params = random_robot_params(rng)
+        rows.append((f"family #{index} (r {params.radius:.2f} m, {params.total_mass:.1f} kg)",
+                     params, 0.5, None))
+    return rows
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two robots only")
+    parser.add_argument("--family", type=int, default=0, metavar="N",
+                        help="add N robots of the random family (seed 13)")
     args = parser.parse_args(argv)
     print("robot | max tilt [rad] | climbed [deg] | check [deg] | climbed/check - 1 | "
           "tilt held there [rad] | balance at the held tilt [deg] | climbed/balance - 1 | "
           "old figure [deg] | wall [s]")
     worst = {}
-    for name, params, max_tilt, controller in robots(args.quick):
+    for name, params, max_tilt, controller in robots(args.quick, args.family):
         start = time.perf_counter()
         slope, tilt = steepest_climb(params, max_tilt=max_tilt, controller=controller)
         figure, old = check_figure(params, max_tilt), old_figure(params, max_tilt)

@@ -35,6 +35,7 @@ from .references import (
     WaypointReference,
 )
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario
+from .terrain import Terrain
 
 # simulate, SimulationResult, default_simulator_config, saturation_report, resolve_scenario
 # and collect_logs are still importable from here (see the end of the module).
@@ -91,12 +92,14 @@ def stage2_torque_limits(params: RobotParams, controller: ControllerConfig) -> n
     return effective_torque_limits(params.torque_limits, told)
 
 
-def make_actuator_controller(params: RobotParams, controller: ControllerConfig) -> System:
-    """Stage 2: the PFL block (own model = params scaled by ``model_scale``) or the servo."""
+def make_actuator_controller(params: RobotParams, controller: ControllerConfig,
+                             terrain: Terrain | None = None) -> System:
+    """Stage 2: the PFL block (own model = params scaled by ``model_scale``, on ``terrain``:
+    flat if None) or the servo (no model)."""
     if controller.stage2 == "pfl":
         model_params = params if controller.model_scale == 1.0 else params.scaled(
             controller.model_scale)
-        return PflController(model_params, controller.pfl)
+        return PflController(model_params, controller.pfl, terrain)
     if controller.stage2 == "servo":
         limits = stage2_torque_limits(params, controller)
         return ServoController(dataclasses.replace(
@@ -121,7 +124,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       add_systems: Callable[[DiagramBuilder, System], None] | None = None,
                       sensor: System | None = None,
                       state_predictor: System | None = None,
-                      plant: System | None = None) -> Diagram:
+                      plant: System | None = None,
+                      terrain: Terrain | None = None) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -146,6 +150,9 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             ``state_predictor``.
         plant: the plant (default: ``SphericalRobotPlant(params)``); any system with its
             ports, e.g. ``plants.make_plant(params, "contact")``.
+        terrain: the ground the default stage 2's model assumes (PFL: its gravity on a
+            slope, ``terrain.py``). None: the plant's own ``terrain`` (both plants have
+            one), flat ground for a plant without one.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -156,12 +163,13 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", plant if plant is not None
                                    else SphericalRobotPlant(params))
+    terrain = terrain if terrain is not None else getattr(plant, "terrain", None)
     blocks = {
         "reference": reference,
         "task_space": task_space or TaskSpaceController(controller.task_space, params),
         "angle_mapper": angle_mapper or make_angle_mapper(params, controller),
-        "actuator_controller": actuator_controller or make_actuator_controller(params,
-                                                                               controller),
+        "actuator_controller": actuator_controller or make_actuator_controller(
+            params, controller, terrain),
     }
     for name, system in blocks.items():
         builder.AddNamedSystem(name, system)

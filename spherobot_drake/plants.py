@@ -20,7 +20,7 @@ from .plant import SphericalRobotPlant
 from .terrain import Terrain
 
 __all__ = ["PlantConfig", "PLANT_KINDS", "make_plant", "plant_config", "plant_time_step",
-           "describe_steps"]
+           "describe_steps", "samples_on_updates"]
 
 #: The plants: ``no_slip`` (exact rolling, numpy core) and ``contact`` (Drake's contact engine).
 PLANT_KINDS = ("no_slip", "contact")
@@ -79,6 +79,18 @@ def plant_time_step(plant: System) -> float:
     """The plant's discrete time step [s]: the contact plant's ``time_step``, 0 for the
     no-slip plant (continuous: integrated by the simulator's integrator)."""
     return float(plant.config.time_step) if isinstance(plant, ContactRobotPlant) else 0.0
+
+
+def samples_on_updates(plant: System, period: float) -> bool:
+    """Whether ``period`` [s] is a whole number (>= 1) of a discrete plant's time steps (False
+    for a continuous plant). Then samples every ``period`` fall on the plant's updates,
+    where the integrator's steps end anyway, so periodic logging cuts no step: ``simulate``
+    logs such a run periodically instead of logging every 1 ms update and resampling."""
+    step = plant_time_step(plant)
+    if step <= 0.0 or period < step:
+        return False
+    ratio = period / step
+    return abs(ratio - round(ratio)) <= 1e-9 * ratio
 
 
 def describe_steps(statistics: dict) -> str:

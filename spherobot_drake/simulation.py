@@ -39,7 +39,13 @@ from .integrator_choice import (
 from .monitor import MonitorConfig, RunMonitor
 from .outcome import OutcomeConfig, classify_outcome
 from .params import RobotParams
-from .plants import PlantConfig, make_plant, plant_config, plant_time_step
+from .plants import (
+    PlantConfig,
+    make_plant,
+    plant_config,
+    plant_time_step,
+    samples_on_updates,
+)
 from .run_result import LOG_SCHEMES, SimulationResult, collect_logs, resample_logs
 from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
@@ -130,7 +136,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             the run (a run stopped early ends on the grid point before the stop).
             ``"periodic"``: Drake's loggers publish every ``log_period``, each publish
             ending a step, so the samples are the integrator's own states (a run stopped
-            early also keeps the last published sample).
+            early also keeps the last published sample). A discrete plant (the contact
+            plant) whose time step divides ``log_period`` is logged periodically under
+            either scheme: its integrator steps end at the plant's updates anyway, so the
+            samples are the same states and the logged outputs are evaluated only at the
+            samples, not at every update (``plants.samples_on_updates``;
+            ``statistics["log_scheme"]`` says which was used).
         progress: if given, called after every integrator step as ``progress(t, duration)``
             (simulated time and total [s]), e.g. to drive a progress bar (a Drake simulator
             monitor; the library itself never prints).
@@ -177,16 +188,18 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if log_scheme not in LOG_SCHEMES:
         raise ValueError(f"simulate: log_scheme = {log_scheme!r} is unknown; allowed: "
                          f"{', '.join(LOG_SCHEMES)}")
-    resampled = log_scheme == "resample" and log_period > 0.0
+    plant_system = make_plant(params, plant, TorqueLimits(*params.torque_limits))
+    resampled = (log_scheme == "resample" and log_period > 0.0
+                 and not samples_on_updates(plant_system, log_period))
+    # The controllers' model is on the plant's ground (stage 2: build_closed_loop).
     predictor = predictor_for(params, sensor, model_scale=controller.model_scale,
-                              predict_state=predict_state)
+                              predict_state=predict_state, terrain=plant_system.terrain)
     # Looked up on closed_loop at call time: a study or test may substitute it there.
     diagram = closed_loop.build_closed_loop(
         params, reference=make_reference(scenario, trajectory), controller=controller,
         log_period=0.0 if resampled else log_period, add_systems=add_systems,
         sensor=NoisySensor(sensor) if sensor is not None else None,
-        state_predictor=predictor,
-        plant=make_plant(params, plant, TorqueLimits(*params.torque_limits)))
+        state_predictor=predictor, plant=plant_system)
     simulator = Simulator(diagram)
     choice = (given_integrator(simulator_config) if simulator_config is not None
               else integrator_for_run(params, scenario, trajectory, controller, plant))
@@ -211,6 +224,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message,
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
+    result.statistics["log_scheme"] = "resample" if resampled else "periodic"
     # A discrete plant's steps (MultibodyPlant's step is an unrestricted update in drake
     # 1.51), not counting initialisation events.
     result.statistics["plant_time_step"] = plant_time_step(plant)

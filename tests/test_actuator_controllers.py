@@ -14,6 +14,8 @@ from spherobot_drake.control.servo import ServoConfig, ServoController
 from spherobot_drake.dynamics import RobotModel, velocity_derivatives
 from spherobot_drake.paper_model import state_from_gamma
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import load_preset
+from spherobot_drake.terrain import Terrain
 
 UNLIMITED = PflConfig()  # limits: the robot's, made huge by unlimited() below
 
@@ -31,13 +33,16 @@ def evaluate(block, state, alpha_desired, alpha_rate_desired, port="actuation"):
     return block.GetOutputPort(port).Eval(context)
 
 
-def matched_pfl_samples(params: RobotParams, count: int = 100, seed: int = 21):
+def matched_pfl_samples(params: RobotParams, count: int = 100, seed: int = 21,
+                        terrain: Terrain | None = None, block_terrain: Terrain | None = None):
     """The PFL block with the plant's own model (motors unlimited) at ``count`` random states
     and targets: a list of ``(state, alpha_desired, alpha_rate_desired, u, alpha_ddot)``, ``u``
     the block's commanded ``α̈`` and ``alpha_ddot`` the core's under the block's torque
-    [rad/s²] (also run by ``benchmarks/physics_checks.py``)."""
-    model = RobotModel(params)
-    block = PflController(unlimited(params), UNLIMITED)
+    [rad/s²] (also run by ``benchmarks/physics_checks.py``). ``terrain``: the plant's ground
+    (flat if None); ``block_terrain``: the block's (default: the plant's)."""
+    model = RobotModel(params, terrain)
+    block = PflController(unlimited(params), UNLIMITED,
+                          block_terrain if block_terrain is not None else terrain)
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(count):
@@ -66,6 +71,52 @@ def test_pfl_with_matched_model_gives_alpha_ddot_equal_u(params):
                                    + kd * (alpha_rate_d - state[11:13]), rtol=1e-14)
     worst = pfl_miss(samples)
     assert worst < 1e-8, worst
+
+
+#: Slopes [rad] and downhill directions [rad] for the terrain-aware PFL tests.
+SLOPES = (Terrain(slope=0.3, downhill_direction=0.7), Terrain(slope=0.9, downhill_direction=-2.4))
+
+
+@pytest.mark.parametrize("terrain", SLOPES, ids=["17deg", "52deg"])
+@pytest.mark.parametrize("name", ["paper", "odd", "rt_g", "desk_toy"])
+def test_pfl_on_a_slope_with_the_slopes_model_gives_alpha_ddot_equal_u(name, terrain):
+    """On a slope the block's model has the slope's gravity (``−g up_G``): α̈ = u exactly
+    for any robot; the flat-ground model misses by the gravity mismatch, which is large."""
+    params = {"paper": RobotParams(), "odd": ODD}.get(name) or load_preset(name).params
+    samples = matched_pfl_samples(params, count=30, seed=5, terrain=terrain)
+    assert pfl_miss(samples) < 1e-8
+    flat = matched_pfl_samples(params, count=30, seed=5, terrain=terrain,
+                               block_terrain=Terrain())
+    # The flat model's α̈ error is its gravity-torque error through the inverse mass matrix:
+    # for these robots and slopes more than 1 rad/s² at some sample (absolute, as u is large).
+    assert max(np.max(np.abs(alpha_ddot - u)) for *_, u, alpha_ddot in flat) > 1.0
+
+
+def test_the_closed_loop_gives_stage_2_and_the_predictor_the_plants_ground():
+    from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
+    from spherobot_drake.control.state_predictor import predictor_for
+    from spherobot_drake.plants import PlantConfig, make_plant
+    from spherobot_drake.scenarios import named_scenario
+    from spherobot_drake.sensors import SensorConfig
+
+    terrain, controller = SLOPES[0], controller_with_mode(None, "velocity")
+    for kind in ("no_slip", "contact"):
+        plant = make_plant(RobotParams(), PlantConfig(kind=kind, terrain=terrain))
+        diagram = build_closed_loop(RobotParams(), reference=make_reference(
+            named_scenario("direction")), controller=controller, plant=plant, with_loggers=False)
+        block = diagram.GetSubsystemByName("actuator_controller")
+        assert block.terrain.key() == terrain.key()
+        assert block.model.gravity_vector == pytest.approx(9.81 * terrain.up_in_ground(),
+                                                           abs=1e-15)
+        assert block.ToAutoDiffXd().terrain.key() == terrain.key()
+    flat = build_closed_loop(RobotParams(), reference=make_reference(
+        named_scenario("direction")), controller=controller,
+        plant=make_plant(RobotParams(), PlantConfig(terrain=terrain)), terrain=Terrain(),
+        with_loggers=False)
+    assert flat.GetSubsystemByName("actuator_controller").terrain.is_flat
+    predictor = predictor_for(RobotParams(), SensorConfig(delay=0.01), terrain=terrain)
+    assert predictor.model.terrain.key() == terrain.key()
+    assert predictor.ToAutoDiffXd().terrain.key() == terrain.key()
 
 
 def test_pfl_with_a_mismatched_model_is_not_exact():

@@ -24,7 +24,13 @@ from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
-from spherobot_drake.plants import PlantConfig, describe_steps, make_plant, plant_config
+from spherobot_drake.plants import (
+    PlantConfig,
+    describe_steps,
+    make_plant,
+    plant_config,
+    samples_on_updates,
+)
 from spherobot_drake.references import CircleReference
 from spherobot_drake.scenarios import ControllerConfig
 from spherobot_drake.simulation import simulate
@@ -256,3 +262,22 @@ def test_statistics_count_the_discrete_updates():
     assert no_slip.statistics["plant_time_step"] == 0.0
     assert no_slip.statistics["steps"] > 0 and no_slip.statistics["plant_updates"] == 0
     assert describe_steps(no_slip.statistics) == f"{no_slip.statistics['steps']} steps"
+
+
+def test_a_discrete_plant_is_logged_at_its_updates():
+    """The contact plant's samples are its own updates (periodic logging, nothing to
+    resample) when its time step divides the log period; otherwise they are resampled."""
+    contact = ContactRobotPlant(config=ContactPlantConfig(time_step=2e-3))
+    assert samples_on_updates(contact, 0.02) and samples_on_updates(contact, 2e-3)
+    assert not samples_on_updates(contact, 0.005) and not samples_on_updates(contact, 1e-3)
+    assert not samples_on_updates(SphericalRobotPlant(), 0.02)
+    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=2e-3))
+    on_updates = simulate("direction", duration=0.1, plant=plant, log_period=0.02)
+    assert on_updates.statistics["log_scheme"] == "periodic"
+    np.testing.assert_allclose(on_updates.t, np.arange(6) * 0.02, atol=1e-12)
+    periodic = simulate("direction", duration=0.1, plant=plant, log_period=0.02,
+                        log_scheme="periodic")
+    np.testing.assert_array_equal(on_updates.state, periodic.state)
+    between = simulate("direction", duration=0.1, plant=plant, log_period=0.005)
+    assert between.statistics["log_scheme"] == "resample" and len(between.t) == 21
+    assert simulate("direction", duration=0.1).statistics["log_scheme"] == "resample"

@@ -5,6 +5,12 @@ force from the unactuated equations; here the split is done on the constraint-re
 dynamics ``M ν̇ = f + [0; τ]`` of ``dynamics.py`` (MODEL.md, "Controller, stage 2"), so with
 a matched model ``α̈ = u`` holds exactly and the α loop has exactly the designed poles
 ``s = −ζ₂ ωn₂ ± j ωn₂ sqrt(1 − ζ₂²)``.
+
+The model includes the ground the robot is on (``terrain.py``): on a slope ``s`` gravity is
+``−g up_G`` in the ground frame, and holding the pendulum at tilt β from the ground's normal
+costs ``m_P g d sin(β + s)``, not the flat ground's ``m_P g d sin β``. A block whose model
+assumes flat ground on a slope cancels the wrong gravity and leaves a steady tilt error of
+about ``m_P g d (sin(β + s) − sin β) / (S ωn₂²)``.
 """
 
 import dataclasses
@@ -15,6 +21,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from ..dynamics import pfl_torque, shared_model
 from ..params import RobotParams
 from ..scalar_types import SCALAR_TYPES
+from ..terrain import Terrain
 from .actuator_loop import (
     TorqueLimits,
     declare_actuation_outputs,
@@ -56,9 +63,10 @@ def PflController_(T):
 
         ``u = α̈_d + Kp2 (α_d − α) + Kd2 (α̇_d − α̇)`` (eq. 33 plus the feed-forward of the
         desired acceleration, which the paper's constant-α_d law lacks), then the torques
-        that give ``α̈ = u`` for the block's own model (``params``, which may differ from the
-        plant's to study mismatch): ``τ = M21 ω̇_S + M22 u − f2`` with
-        ``ω̇_S = M11⁻¹ (f1 − M12 u)``, clipped to the torque limits.
+        that give ``α̈ = u`` for the block's own model (``params`` on ``terrain``, which may
+        differ from the plant's to study mismatch): ``τ = M21 ω̇_S + M22 u − f2`` with
+        ``ω̇_S = M11⁻¹ (f1 − M12 u)``, clipped to the torque limits. ``terrain``: the ground
+        the model assumes (its slope and downhill direction; flat if None).
 
         Ports:
             input ``alpha_desired`` (2): (α_D,d, α_P,d) [rad], on the actuators' branch.
@@ -72,11 +80,14 @@ def PflController_(T):
         """
 
         def _construct(self, params: RobotParams | None = None,
-                       config: PflConfig | None = None, converter=None) -> None:
+                       config: PflConfig | None = None, terrain: Terrain | None = None,
+                       converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
             self.config = config if config is not None else PflConfig()
-            self.model = shared_model(self.params)  # shares M, f with a matched plant
+            self.terrain = (terrain if terrain is not None else Terrain()).validate()
+            # Shares M, f with a matched plant (same parameters and slope).
+            self.model = shared_model(self.params, self.terrain)
             self.kp, self.kd = self.config.gains()
             self.limits = effective_torque_limits(self.params.torque_limits,
                                                   self.config.torque_limits)
@@ -88,7 +99,8 @@ def PflController_(T):
             self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
 
         def _construct_copy(self, other, converter=None) -> None:
-            Impl._construct(self, other.params, other.config, converter=converter)
+            Impl._construct(self, other.params, other.config, other.terrain,
+                            converter=converter)
 
         def _calc_command(self, context, output) -> None:
             output.SetFromVector(pd_command(self, context)[0])

@@ -46,6 +46,7 @@ from ..dynamics import STATE_SIZE, shared_model, state_derivatives
 from ..params import RobotParams
 from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
+from ..terrain import Terrain
 from ..validation import check_finite, require_positive_finite
 
 __all__ = ["StatePredictor", "StatePredictor_", "resolve_predict_state", "predictor_for"]
@@ -82,6 +83,7 @@ def StatePredictor_(T):
                 plant's).
             sample_period: the sensor's sample period T [s], > 0.
             delay: the sensor's delay [s], a whole number n >= 0 of sample periods.
+            terrain: the ground the model assumes (``terrain.py``; flat if None).
 
         Ports:
             input ``measured_state`` (13): the sensor's output (plant-state layout).
@@ -94,7 +96,8 @@ def StatePredictor_(T):
         """
 
         def _construct(self, params: RobotParams | None = None, sample_period: float = 0.01,
-                       delay: float = 0.0, converter=None) -> None:
+                       delay: float = 0.0, terrain: Terrain | None = None,
+                       converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
             self.sample_period = require_positive_finite("sample_period", sample_period)
@@ -104,7 +107,8 @@ def StatePredictor_(T):
                 raise ValueError(f"delay = {delay!r} is invalid; allowed: a whole number of "
                                  f"sample periods ({self.sample_period} s)")
             self.delay_steps = int(round(steps))
-            self.model = shared_model(self.params)
+            self.terrain = (terrain if terrain is not None else Terrain()).validate()
+            self.model = shared_model(self.params, self.terrain)
             # Samples kept: j = k − n − 1, ..., k − 1 (the measurement's and every later one).
             self._slots = self.delay_steps + 1
             size = STATE_SIZE * self._slots
@@ -125,7 +129,7 @@ def StatePredictor_(T):
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.params, other.sample_period, other.delay,
-                            converter=converter)
+                            other.terrain, converter=converter)
 
         def _discrete(self, context) -> np.ndarray:
             return context.get_discrete_state(self._discrete_index).CopyToVector()
@@ -199,12 +203,13 @@ StatePredictor = StatePredictor_[None]
 
 
 def predictor_for(params: RobotParams, sensor, *, model_scale: float = 1.0,
-                  predict_state: bool | None = None):
+                  predict_state: bool | None = None, terrain: Terrain | None = None):
     """The run's :class:`StatePredictor` (None when :func:`resolve_predict_state` says off):
     its model is ``params`` with every mass and inertia times ``model_scale`` (the
     controllers' model, ``ControllerConfig.model_scale``), at the sensor's sample period and
-    delay [s]. ``simulate`` and the diagram export both build it here."""
+    delay [s], on ``terrain`` (the plant's ground; flat if None). ``simulate`` and the
+    diagram export both build it here."""
     if not resolve_predict_state(predict_state, sensor):
         return None
     model = params if model_scale == 1.0 else params.scaled(model_scale)
-    return StatePredictor(model, sensor.sample_period, sensor.delay)
+    return StatePredictor(model, sensor.sample_period, sensor.delay, terrain)
