@@ -93,12 +93,13 @@ def test_set_point_is_held_on_a_five_degree_slope(params):
     assert abs(rows["no_slip"]["offset"] - rows["contact"]["offset"]) < 5e-3
 
 
-@pytest.mark.parametrize("robot", ["paper", "desk_toy"])
+@pytest.mark.parametrize("robot", ["paper", "desk_toy", "rt_g"])
 def test_steepest_slope_climbed_is_the_checks_figure_within_ten_percent(robot):
     """The no-slip plant under the robot's own gains climbs at 0.1 m/s 10 % below the
     feasibility check's steepest slope and not 10 % above it (``benchmarks/steepest_slope.py``
-    bisects: paper −4.7 %, desk toy −7.6 %); the old figure (tilt from the vertical) is below
-    what the robot climbs."""
+    bisects: every robot within 3 %, README); the old figure (tilt from the vertical) is below
+    what the robot climbs. rt_g's slow stage 2 (8.3 rad/s) climbs it only because stage 2's
+    model has the slope (with a flat-ground model it stopped 16.8 % short)."""
     params = RobotParams() if robot == "paper" else load_preset(robot).params
     figure = robot_envelope(params, 0.5).max_slope  # the check's own figure
     assert slopes.check_figure(params, 0.5) == figure
