@@ -2,24 +2,29 @@
 
 Drake keeps one value per cache entry and context and recomputes it whenever a prerequisite
 *may* have changed: the integrator marks the state changed when it writes it, even with the
-same numbers. So when the loggers evaluate the loop at the end of an integrator step and the
-next step evaluates its derivatives at that same state, every block computes twice
-(``benchmarks/run.py``, "re-evaluation after publishes"). A :class:`InputMemo` remembers the
-last value computed by a float system together with everything it may depend on (time, the
-context's continuous and discrete state, numeric parameters and every input port's value),
-bit for bit, and serves it again when all of them are the same.
+same numbers (an error-controlled step starts that way). So when the loggers evaluate the loop
+at the end of an integrator step and the next step evaluates its derivatives at that same
+state, every block computes twice (``benchmarks/run.py``, "re-evaluation after publishes"). A
+:class:`InputMemo` remembers the last value computed by a float system together with
+everything it may depend on (time, the context's continuous and discrete state, numeric
+parameters and every input port's value), bit for bit, and serves it again when all of them
+are the same.
+
+The memo evaluates every input port once per computation; with ``pass_inputs=True`` it hands
+those values to the calc, so a block does not evaluate its ports a second time.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, ValueProducer
 
 __all__ = ["declare_python_cache_entry", "InputMemo"]
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 class InputMemo:
@@ -31,49 +36,93 @@ class InputMemo:
     here). It is one entry per system, shared by its contexts: a context whose inputs differ
     only misses. The value is shared with the memo: the calc must return a new object each
     time and its users must not modify it (as for any Drake cache value).
+
+    With ``pass_inputs`` the calc is called as ``calc(context, abstract_value, inputs)``,
+    ``inputs`` the values of the system's input ports by port index (``None`` for a port
+    without a value), on every scalar type.
     """
 
-    def __init__(self, system, calc: Callable[[Any, AbstractValue], None]) -> None:
+    def __init__(self, system, calc: Callable[..., None], pass_inputs: bool = False) -> None:
         self.system = system
         self.calc = calc
-        self.ports = [system.get_input_port(i) for i in range(system.num_input_ports())]
+        self.pass_inputs = pass_inputs
         self.last: tuple | None = None
+        # What a context of the system holds, resolved at the first call (after the
+        # system has declared all its ports and state).
+        self.ports: tuple | None = None
+        self._comparable = True
+        self._continuous = False
+        self._discrete_groups: range = range(0)
+        self._parameter_groups: range = range(0)
 
-    def key(self, context) -> tuple | None:
-        """``(time, continuous state, discrete state, parameters, inputs)`` as bytes, or
-        None when the context is not a float context the memo can compare."""
-        time = context.get_time()
-        if type(time) is not float or context.num_abstract_states() or \
-                context.num_abstract_parameters():
-            return None
-        parts = [time, context.get_continuous_state_vector().CopyToVector().tobytes()]
-        for group in range(context.num_discrete_state_groups()):
-            parts.append(context.get_discrete_state(group).value().tobytes())
-        for group in range(context.num_numeric_parameter_groups()):
-            parts.append(context.get_numeric_parameter(group).value().tobytes())
+    def _resolve(self, context) -> None:
+        system = self.system
+        self.ports = tuple(system.get_input_port(i) for i in range(system.num_input_ports()))
+        self._comparable = not (context.num_abstract_states()
+                                or context.num_abstract_parameters())
+        self._continuous = context.num_continuous_states() > 0
+        self._discrete_groups = range(context.num_discrete_state_groups())
+        self._parameter_groups = range(context.num_numeric_parameter_groups())
+
+    def inputs(self, context) -> tuple:
+        """The value of every input port of the system (by port index; None without a
+        value)."""
+        if self.ports is None:
+            self._resolve(context)
+        values = []
         for port in self.ports:
-            if not port.HasValue(context):
+            try:
+                values.append(port.Eval(context))
+            except RuntimeError:
+                if port.HasValue(context):
+                    raise  # an error upstream, not a missing value
+                values.append(None)
+        return tuple(values)
+
+    def key(self, context, inputs: tuple | None = None) -> tuple | None:
+        """``(time, continuous state, discrete state, parameters, inputs)`` as bytes, or
+        None when the context is not a float context the memo can compare. ``inputs``: the
+        values of :meth:`inputs` (evaluated here if not given)."""
+        if self.ports is None:
+            self._resolve(context)
+        time = context.get_time()
+        if type(time) is not float or not self._comparable:
+            return None
+        if inputs is None:
+            inputs = self.inputs(context)
+        parts = [time]
+        if self._continuous:
+            parts.append(context.get_continuous_state_vector().CopyToVector().tobytes())
+        for group in self._discrete_groups:
+            parts.append(context.get_discrete_state(group).value().tobytes())
+        for group in self._parameter_groups:
+            parts.append(context.get_numeric_parameter(group).value().tobytes())
+        for value in inputs:
+            if value is None:
                 parts.append(None)
-                continue
-            value = port.Eval(context)
-            if type(value) is not np.ndarray or value.dtype != np.float64:
+            elif type(value) is np.ndarray and value.dtype == _FLOAT64:
+                parts.append(value.tobytes())
+            else:
                 return None
-            parts.append(value.tobytes())
         return tuple(parts)
 
     def __call__(self, context, value: AbstractValue) -> None:
-        key = self.key(context)
+        inputs = self.inputs(context)
+        key = self.key(context, inputs)
         last = self.last
         if key is not None and last is not None and last[0] == key:
             value.set_value(last[1])
             return
-        self.calc(context, value)
+        if self.pass_inputs:
+            self.calc(context, value, inputs)
+        else:
+            self.calc(context, value)
         if key is not None:
             self.last = (key, value.get_value())
 
 
-def declare_python_cache_entry(system, description: str,
-                               calc: Callable[[Any, AbstractValue], None]) -> CacheEntry:
+def declare_python_cache_entry(system, description: str, calc: Callable[..., None], *,
+                               pass_inputs: bool = False) -> CacheEntry:
     """Declare on ``system`` a Drake cache entry holding any Python object, computed by
     ``calc(context, abstract_value)`` (which calls ``abstract_value.set_value(...)`` with a
     new object) from the system's inputs, state, parameters and time;
@@ -84,9 +133,13 @@ def declare_python_cache_entry(system, description: str,
     :class:`InputMemo` in front of ``calc`` serves the last value again when every input is
     bit for bit the same (after Drake invalidated it without a change). The memo is
     bypassed on AutoDiffXd and symbolic contexts, which always compute.
+
+    ``pass_inputs``: call ``calc(context, abstract_value, inputs)`` with the input ports'
+    values by port index (None for a port without a value), which the memo has evaluated
+    anyway: the calc reads its inputs from there instead of evaluating the ports again.
     """
     model = AbstractValue.Make(None)
-    memo = InputMemo(system, calc)
+    memo = InputMemo(system, calc, pass_inputs)
     return system.DeclareCacheEntry(description, ValueProducer(allocate=model.Clone,
                                                                calc=memo),
                                     {system.all_sources_ticket()})

@@ -76,3 +76,28 @@ def test_autodiff_contexts_always_compute_and_keep_their_gradients():
         y = system.GetOutputPort("y").Eval(context)
     assert CALLS[AutoDiffXd] == 2
     np.testing.assert_array_equal([v.derivatives() for v in y], [[2.0, 0.0], [0.0, 2.0]])
+
+
+def test_pass_inputs_hands_the_calc_every_port_value_by_index():
+    from pydrake.systems.framework import LeafSystem
+
+    seen = []
+
+    class Reader(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.a = self.DeclareVectorInputPort("a", 2)
+            self.b = self.DeclareVectorInputPort("b", 1)  # left without a value
+            entry = declare_python_cache_entry(
+                self, "read", lambda c, v, inputs: (seen.append(inputs), v.set_value(1.0)),
+                pass_inputs=True)
+            self.DeclareVectorOutputPort("y", 1, lambda c, o: o.SetFromVector(
+                [entry.Eval(c)]))
+
+    system = Reader()
+    context = system.CreateDefaultContext()
+    system.a.FixValue(context, [3.0, 4.0])
+    system.GetOutputPort("y").Eval(context)
+    (a, b), = seen
+    np.testing.assert_array_equal(a, [3.0, 4.0])
+    assert b is None

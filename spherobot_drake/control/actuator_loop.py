@@ -59,11 +59,15 @@ def check_finite_inputs(name: str, values, time: float, labels=None) -> None:
 
 
 def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
-    """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
-    ``actuation_demanded`` (2, before the clip) [N·m] on ``system``; ``demanded`` runs once
-    per context (a Drake cache entry) however many of the two are evaluated."""
+    """Declare outputs ``actuation`` (2, ``demanded(context, inputs)`` clipped to
+    ``±limits``) and ``actuation_demanded`` (2, before the clip) [N·m] on ``system``;
+    ``demanded`` runs once per context (a Drake cache entry) however many of the two are
+    evaluated, and gets the values of the system's input ports (``inputs``, by port index,
+    for :func:`pd_command`)."""
     torque = declare_python_cache_entry(
-        system, "torque demanded", lambda context, value: value.set_value(demanded(context)))
+        system, "torque demanded",
+        lambda context, value, inputs: value.set_value(demanded(context, inputs)),
+        pass_inputs=True)
     system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
@@ -73,16 +77,39 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
         lambda context, output: output.SetFromVector(torque.Eval(context)))
 
 
-def pd_command(system, context):
+def _port_indices(system, feedforward) -> tuple[int, ...]:
+    """Port indices of ``α_d``, ``α̇_d``, the state and ``α̈_d`` (-1 if absent), looked up
+    once per system."""
+    indices = system.__dict__.get("_actuator_loop_port_indices")
+    if indices is None:
+        ports = (system.alpha_desired_port, system.alpha_rate_port, system.state_port)
+        indices = tuple(int(port.get_index()) for port in ports) + (
+            int(feedforward.get_index()) if feedforward is not None else -1,)
+        system._actuator_loop_port_indices = indices
+    return indices
+
+
+def pd_command(system, context, inputs: tuple | None = None):
     """``(Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d], state)`` (eq. 33) from the ports of
     :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``.
 
     If ``system.alpha_acceleration_port`` exists and is connected (or fixed), its value
     ``α̈_d`` [rad/s²] is added: ``u = α̈_d + Kd ė + Kp e``, so that ``α̈ = u`` gives the error
-    dynamics ``ë + Kd ė + Kp e = 0`` exactly (not merely for a constant ``α_d``)."""
-    alpha_desired = system.alpha_desired_port.Eval(context)
-    alpha_rate = system.alpha_rate_port.Eval(context)
-    state = system.state_port.Eval(context)
+    dynamics ``ë + Kd ė + Kp e = 0`` exactly (not merely for a constant ``α_d``).
+
+    ``inputs``: the input ports' values by port index (None for a port without a value), as
+    ``caching`` passes them; None: the ports are evaluated here."""
+    feedforward = getattr(system, "alpha_acceleration_port", None)
+    if inputs is None:
+        alpha_desired = system.alpha_desired_port.Eval(context)
+        alpha_rate = system.alpha_rate_port.Eval(context)
+        state = system.state_port.Eval(context)
+        acceleration = (feedforward.Eval(context) if feedforward is not None
+                        and feedforward.HasValue(context) else None)
+    else:
+        indices = _port_indices(system, feedforward)
+        alpha_desired, alpha_rate, state = (inputs[i] for i in indices[:3])
+        acceleration = inputs[indices[3]] if feedforward is not None else None
     time = context.get_time()
     check_finite_inputs("alpha_desired", alpha_desired, time, ALPHA_DESIRED.labels)
     check_finite_inputs("alpha_rate_desired", alpha_rate, time, ALPHA_RATE_DESIRED.labels)
@@ -95,8 +122,7 @@ def pd_command(system, context):
     kp, kd = system.kp, system.kd
     command_D = kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot)
     command_P = kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)
-    feedforward = getattr(system, "alpha_acceleration_port", None)
-    if feedforward is not None and feedforward.HasValue(context):
-        accel_D, accel_P = feedforward.Eval(context).tolist()
+    if acceleration is not None:
+        accel_D, accel_P = acceleration.tolist()
         command_D, command_P = command_D + accel_D, command_P + accel_P
     return np.array([command_D, command_P]), state

@@ -212,7 +212,10 @@ def PendulumAngleMapper_(T):
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             # The outputs share one computation, which Drake caches per context.
             self.mapping_cache = declare_python_cache_entry(self, "actuator angles and rates",
-                                                            self._calc_mapping)
+                                                            self._calc_mapping,
+                                                            pass_inputs=True)
+            self._port_indices = (int(self.tilt_port.get_index()),
+                                  int(self.state_port.get_index()))
             if self.mode == "robust":
                 self.DeclareContinuousState(4)
                 state_only = {self.all_state_ticket()}
@@ -231,16 +234,16 @@ def PendulumAngleMapper_(T):
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, config=other.config, converter=converter)
 
-        def _inputs(self, context):
-            tilt = self.tilt_port.Eval(context)
-            state = self.state_port.Eval(context)
+        def _inputs(self, context, inputs):
+            """``(tilt, state)`` as lists from the input values (``caching`` passes them)."""
+            tilt, state = (inputs[i] for i in self._port_indices)
             time = value_of(context.get_time())
             check_finite("tilt_vector input", values_of(tilt), time, signals.TILT_VECTOR.labels)
             check_finite("state input", values_of(state), time, signals.STATE.labels)
             return tilt.tolist(), state.tolist()
 
-        def _calc_mapping(self, context, value) -> None:
-            tilt, x = self._inputs(context)
+        def _calc_mapping(self, context, value, inputs) -> None:
+            tilt, x = self._inputs(context, inputs)
             R_IS = rotation_rows(x[StateIndex.QUATERNION])
             z_d = _axis_from_tilt(*tilt)
             if self.mode == "paper":

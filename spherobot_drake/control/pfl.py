@@ -105,8 +105,8 @@ def PflController_(T):
         def _calc_command(self, context, output) -> None:
             output.SetFromVector(pd_command(self, context)[0])
 
-        def _demanded(self, context):
-            u, state = pd_command(self, context)
+        def _demanded(self, context, inputs):
+            u, state = pd_command(self, context, inputs)
             return pfl_torque(self.model, state, u)
 
     return Impl

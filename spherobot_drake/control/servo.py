@@ -67,8 +67,8 @@ def ServoController_(T):
             self.limits = (self.config.torque_limits or TorqueLimits()).as_array()
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
-            declare_actuation_outputs(self, lambda context: pd_command(self, context)[0],
-                                      self.limits)
+            declare_actuation_outputs(
+                self, lambda context, inputs: pd_command(self, context, inputs)[0], self.limits)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, converter=converter)

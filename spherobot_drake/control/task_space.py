@@ -209,7 +209,10 @@ def TaskSpaceController_(T):
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             # The outputs and the integrator share one evaluation of the law per context.
-            self.law_cache = declare_python_cache_entry(self, "control law", self._calc_law)
+            self.law_cache = declare_python_cache_entry(self, "control law", self._calc_law,
+                                                        pass_inputs=True)
+            self._port_indices = (int(self.reference_port.get_index()),
+                                  int(self.state_port.get_index()))
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
             self.DeclareVectorOutputPort("tilt_vector", 2, self._calc_tilt_vector)
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
@@ -218,35 +221,36 @@ def TaskSpaceController_(T):
             Impl._construct(self, other.config, other.params, converter=converter)
 
         # --- control law ---------------------------------------------------------------
-        def _inputs(self, context):
-            reference = self.reference_port.Eval(context)
-            state = self.state_port.Eval(context)
+        def _inputs(self, context, inputs):
+            """``(reference, state)`` from the input values (``caching`` passes them)."""
+            reference, state = (inputs[i] for i in self._port_indices)
             time = value_of(context.get_time())
             check_finite("reference input", values_of(reference), time,
                          signals.REFERENCE.labels)
             check_finite("state input", values_of(state), time, signals.STATE.labels)
             return reference, state
 
-        def _calc_law(self, context, value) -> None:
-            accel, error, velocity = self._law_acceleration(context)
-            guard = self._guard(context)
+        def _calc_law(self, context, value, inputs) -> None:
+            reference, state = self._inputs(context, inputs)
+            accel, error, velocity = self._law_acceleration(context, reference, state)
+            guard = self._guard(state)
             if guard is not None:
                 accel = accel + guard
             tilt, saturated = self._tilt(accel)
             value.set_value(_LawValues(accel, error, velocity, guard, tilt, saturated))
 
-        def _guard(self, context):
+        def _guard(self, state):
             """The gimbal guard's acceleration [m/s²], or None when it is disabled."""
             c = self.config
             if c.gimbal_guard_gain == 0.0:
                 return None
-            quaternion = self.state_port.Eval(context)[StateIndex.QUATERNION]
+            quaternion = state[StateIndex.QUATERNION]
             return gimbal_guard_acceleration(quaternion, c.gimbal_guard_gain,
                                              c.gimbal_guard_margin, c.gimbal_guard_width)
 
-        def _law_acceleration(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def _law_acceleration(self, context, reference, state
+                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None."""
-            reference, state = self._inputs(context)
             position = state[StateIndex.X:StateIndex.Y + 1]
             velocity = planar_velocity(self.model, state[StateIndex.OMEGA])
             if self.mode == "trajectory":
