@@ -58,16 +58,24 @@ def check_finite_inputs(name: str, values, time: float, labels=None) -> None:
     check_finite(f"{name} input", values, time, labels)
 
 
-def declare_actuation_outputs(system, demanded, limits: np.ndarray) -> None:
-    """Declare outputs ``actuation`` (2, ``demanded(context, inputs)`` clipped to
-    ``±limits``) and ``actuation_demanded`` (2, before the clip) [N·m] on ``system``;
-    ``demanded`` runs once per context (a Drake cache entry) however many of the two are
-    evaluated, and gets the values of the system's input ports (``inputs``, by port index,
-    for :func:`pd_command`)."""
-    torque = declare_python_cache_entry(
-        system, "torque demanded",
-        lambda context, value, inputs: value.set_value(demanded(context, inputs)),
-        pass_inputs=True)
+def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
+                              pass_inputs: bool = False) -> None:
+    """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
+    ``actuation_demanded`` (2, before the clip) [N·m] on ``system``; ``demanded`` runs once
+    per context (a Drake cache entry) however many of the two are evaluated.
+
+    ``pass_inputs``: call ``demanded(context, inputs)`` with the values of the system's input
+    ports (by port index, as ``caching.declare_python_cache_entry`` passes them; for
+    :func:`pd_command`)."""
+    if pass_inputs:
+        torque = declare_python_cache_entry(
+            system, "torque demanded",
+            lambda context, value, inputs: value.set_value(demanded(context, inputs)),
+            pass_inputs=True)
+    else:
+        torque = declare_python_cache_entry(
+            system, "torque demanded",
+            lambda context, value: value.set_value(demanded(context)))
     system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
