@@ -27,6 +27,7 @@ from .control.pointing import AngleMapperConfig
 from .control.robot_gains import (
     DEFAULT_DESIGN_STEP,
     inverse_response_gains,
+    nominal_outer_gains,
     torque_limited_stage2_frequency,
 )
 from .control.servo import ServoConfig
@@ -160,12 +161,24 @@ class ControllerConfig:
         (``delay`` [s], ``predicted``), stage 1 five times slower; then stage 1 and the
         mapper's ``K_e`` bounded by the robot's inverse response
         (``robot_gains.inverse_response_gains``: gain margin 2 on the shell's reaction to
-        the pendulum); none above ``base``'s values (defaults if None). The servo's gains
+        the pendulum); none above ``base``'s values. Without a ``base``, the defaults with
+        stage 1's ωn₁ and the mapper's K_e transported to the robot's time scale
+        (``robot_gains.nominal_outer_gains``: times ``sqrt((g/9.81)(0.2 m/r))``, rule step 0;
+        the paper robot keeps 2 rad/s and 15 1/s). The servo's gains
         use the robot's actuator inertia. This is what ``simulate`` and the CLI use when a
         robot is given without gains.
         """
         bound = torque_limited_stage2_frequency(params, design_step=design_step)
         config = dataclasses.replace(base) if base is not None else cls()
+        if base is None:
+            # Rule step 0 (robot_gains): the nominal outer gains at the robot's time scale.
+            stage1, error_gain = nominal_outer_gains(
+                params, config.task_space.natural_frequency, config.angle_mapper.error_gain,
+                config.angle_mapper.rate_gain)
+            config.task_space = dataclasses.replace(config.task_space,
+                                                    natural_frequency=stage1)
+            config.angle_mapper = dataclasses.replace(config.angle_mapper,
+                                                      error_gain=error_gain)
         config.task_space = dataclasses.replace(
             config.task_space, max_tilt=min(config.task_space.max_tilt, bound.max_tilt))
         config.servo = dataclasses.replace(config.servo, nominal_inertia=bound.actuator_inertia)

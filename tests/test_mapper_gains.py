@@ -1,6 +1,7 @@
 """The mapper's pointing gains and stage 2's bandwidth (issue 12 §2; README "Through the
 keyhole"): scaling K_e, K_v with ωn₂ was measured to cost tracking, so no gain rule scales
-them with ωn₂ (K_e only from for_robot's step 4); the linear damping numbers the README quotes."""
+them with ωn₂ (K_e only from for_robot's steps 0 and 4); the linear damping numbers the README
+quotes."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 from spherobot_drake.analysis.linearization import linearize_closed_loop
 from spherobot_drake.analysis.report import fast_mode_damping
 from spherobot_drake.closed_loop import controller_with_mode, make_angle_mapper
+from spherobot_drake.control.robot_gains import similarity_scale
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig
 
@@ -37,8 +39,10 @@ def test_no_gain_rule_scales_the_mapper_with_the_stage2_bandwidth(period, delay,
                                             predicted=predicted)
         for controller in (alone, behind):
             error_gain, rate_gain = mapper_gains(params, controller)
-            # K_e only from rule step 4 (the robot's inverse response and torque), <= 15.
-            assert error_gain == controller.angle_mapper.error_gain <= 15.0
+            # K_e only from rule steps 0 and 4 (the robot's time scale, inverse response and
+            # torque), <= 15 s with s = sqrt((g/9.81)(0.2/r)) (robot_gains.similarity_scale).
+            assert error_gain == controller.angle_mapper.error_gain <= 15.0 * (
+                similarity_scale(params) + 1e-12)
             assert rate_gain == 200.0
 
 
@@ -56,18 +60,19 @@ def smallest_fast_damping(params, controller, gains) -> float:
 
 
 def test_the_damping_the_readme_quotes_for_fixed_and_scaled_gains():
-    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 8.97 1/s (rule
-    # step 4): every fast mode critically damped; the fixed 15/200 gives a mode at ζ = 0.36, and
+    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 10.15 1/s
+    # (rule steps 0 and 4): every fast mode critically damped; the fixed 15/200 gives a mode at
+    # ζ = 0.55 (with step 0's ωn₁ = 1.59; 0.36 at the former 1.79), and
     # 0.3 ωn₂ / 4 ωn₂ would damp it too (at the tracking cost the README measures).
     params = RobotParams.preset("roboball2")
     controller = ControllerConfig.for_robot(params)
     frequency = controller.pfl.natural_frequency
     assert frequency == pytest.approx(19.0318, rel=1e-4)
     own = (controller.angle_mapper.error_gain, controller.angle_mapper.rate_gain)
-    assert own[0] == pytest.approx(8.9742, rel=1e-4)
+    assert own[0] == pytest.approx(10.1472, rel=1e-4)
     assert smallest_fast_damping(params, controller, own) == pytest.approx(1.0, abs=1e-6)
     assert smallest_fast_damping(params, controller, (15.0, 200.0)) == pytest.approx(
-        0.361, abs=0.005)
+        0.552, abs=0.005)
     assert smallest_fast_damping(params, controller, (0.3 * frequency, 4.0 * frequency)) == \
         pytest.approx(1.0, abs=1e-6)
     # The paper robot's defaults: every fast mode critically damped.

@@ -198,3 +198,132 @@ def test_a_large_robot_tracks_with_the_rule_and_not_with_the_old_gains():
     assert np.max(bad.pointing_error[bad.t > 1.0]) > 0.3
     error = np.linalg.norm(good.position - good.p_ref, axis=1)
     assert np.max(error[good.t > 4.0]) < 0.03
+
+
+# Rule step 0: the nominal outer gains at the robot's time scale (Froude similarity).
+
+
+def _scaled_paper_robot(length: float, gravity: float = 9.81) -> RobotParams:
+    """The paper robot scaled by ``length`` in every length, masses by λ³, inertias by λ⁵,
+    torques by λ⁴ (viscous friction τ·t by λ^4.5, rates by λ^−½): dynamically similar under
+    gravity 9.81 (Froude), its time scale sqrt(λ) times the paper robot's."""
+    p, lam = RobotParams(), length
+    time = math.sqrt(lam * 9.81 / gravity)
+    torque = lam ** 4 * gravity / 9.81
+    return dataclasses.replace(
+        p, radius=lam * p.radius, pendulum_offset=lam * p.pendulum_offset, gravity=gravity,
+        shell_mass=lam ** 3 * p.shell_mass, spar_mass=lam ** 3 * p.spar_mass,
+        pendulum_mass=lam ** 3 * p.pendulum_mass,
+        shell_inertia=tuple(lam ** 5 * i for i in p.shell_inertia),
+        spar_inertia=tuple(lam ** 5 * i for i in p.spar_inertia),
+        pendulum_inertia=tuple(lam ** 5 * i for i in p.pendulum_inertia),
+        spar_torque_limit=torque * p.spar_torque_limit,
+        pendulum_torque_limit=torque * p.pendulum_torque_limit,
+        spar_viscous=torque * time * p.spar_viscous,
+        pendulum_viscous=torque * time * p.pendulum_viscous)
+
+
+@pytest.mark.parametrize(("length", "gravity"), [(0.25, 9.81), (0.5, 9.81), (1.6, 9.81),
+                                                 (2.5, 9.81), (1.0, 3.71), (0.5, 1.62)])
+def test_the_rule_is_covariant_under_dynamic_similarity(length, gravity):
+    """A robot similar to the paper robot gets the paper robot's gains times
+    s = sqrt((g/9.81)(0.2/r)): every step of the rule (0: nominal, 2: torque, 4: inverse
+    response and the mapper's torque bound) scales with the time scale sqrt(r/g): the same
+    loop plateau (the rule's quantity). The mapper's rate gain K_v = 200 1/s is not
+    transported (an inner filter, kept >= 4 K_e), so the exact gain margin moves a little
+    (1.97 at λ = 0.25, 2.06 for the paper robot)."""
+    from spherobot_drake.control.robot_gains import (
+        inverse_response_zero,
+        similarity_scale,
+        stage1_loop_margin,
+    )
+    paper = ControllerConfig.for_robot(RobotParams())
+    params = _scaled_paper_robot(length, gravity)
+    scale = similarity_scale(params)
+    assert scale == pytest.approx(math.sqrt(gravity / 9.81 / length), rel=1e-14)
+    config = ControllerConfig.for_robot(params)
+    assert config.task_space.natural_frequency == pytest.approx(2.0 * scale, rel=1e-12)
+    assert config.angle_mapper.error_gain == pytest.approx(15.0 * scale, rel=1e-12)
+    assert config.pfl.natural_frequency == pytest.approx(
+        paper.pfl.natural_frequency * scale, rel=1e-12)  # 22.77 s (below the 50 cap)
+    assert config.task_space.max_tilt == pytest.approx(paper.task_space.max_tilt, rel=1e-12)
+    assert inverse_response_zero(params) == pytest.approx(
+        inverse_response_zero(RobotParams()) * scale, rel=1e-12)
+    margin, reference = stage1_loop_margin(params, config), stage1_loop_margin(
+        RobotParams(), paper)
+    assert margin.plateau == pytest.approx(reference.plateau, rel=1e-12)
+    assert margin.stable and 1.9 < margin.gain_margin < 2.2
+    assert reference.gain_margin == pytest.approx(2.06, abs=0.01)
+
+
+def test_step_0_gives_the_presets_their_time_scale():
+    """Numbers: paper s = 1 (2 rad/s, 15 1/s, unchanged); desk toy r = 0.05 m, s = 2: ωn1 =
+    4, K_e = 30 (the inverse-response bound z²/(2·4·2) = 32.3 and the torque bound 44.6 are
+    above); RoboBall-II r = 0.3175 m, s = 0.794: ωn1 = 1.587, K_e from the inverse response
+    z²/(2ζωn1·2) = 10.15; RT-G r = 0.4 m, s = 0.707: ωn1 = 1.414, K_e from the torque
+    (sqrt(2A/Δ) = 10.44 < 15 s = 10.61)."""
+    from spherobot_drake.control.robot_gains import (
+        inverse_response_zero,
+        torque_limited_error_gain,
+    )
+    paper = ControllerConfig.for_robot(RobotParams.preset("paper"))
+    assert (paper.task_space.natural_frequency, paper.angle_mapper.error_gain) == (2.0, 15.0)
+    toy = ControllerConfig.for_robot(RobotParams.preset("desk_toy"))
+    assert toy.task_space.natural_frequency == pytest.approx(4.0, rel=1e-12)
+    assert toy.angle_mapper.error_gain == pytest.approx(30.0, rel=1e-12)
+    ball = RobotParams.preset("roboball2")
+    config = ControllerConfig.for_robot(ball)
+    assert config.task_space.natural_frequency == pytest.approx(2.0 * math.sqrt(0.2 / 0.3175))
+    assert config.angle_mapper.error_gain == pytest.approx(
+        inverse_response_zero(ball) ** 2 / (4.0 * config.task_space.natural_frequency))
+    assert config.angle_mapper.error_gain == pytest.approx(10.15, abs=0.01)
+    rtg = RobotParams.preset("rt_g")
+    config = ControllerConfig.for_robot(rtg)
+    assert config.task_space.natural_frequency == pytest.approx(math.sqrt(2.0))
+    assert config.angle_mapper.error_gain == pytest.approx(
+        torque_limited_error_gain(rtg, config))
+    assert config.angle_mapper.error_gain == pytest.approx(10.44, abs=0.01)
+    # A user's base keeps its own values as the caps (no transport).
+    given = ControllerConfig.for_robot(RobotParams.preset("desk_toy"), base=ControllerConfig())
+    assert given.task_space.natural_frequency == 2.0 and given.angle_mapper.error_gain == 15.0
+
+
+def test_the_family_keeps_every_bound_of_the_rule():
+    """50 robots of the seeded family (the benchmark's): every derived (ωn1, K_e) is within
+    step 0's transported nominal, K_v/4, the cascade separations (ωn1 <= ωn2/5, K_e/5) and the
+    inverse-response bound; every stage-1 loop is stable, the smallest exact gain margin 1.86
+    (the rule keeps 2 on the plateau, which overstates the exact margin a little when K_e
+    nears K_v/5); every fast closed-loop mode at rest (Drake ``Linearize``) has ζ >= 0.6, the
+    smallest 0.877 (the transported K_e close to ωn2 on a small robot)."""
+    from spherobot_drake.analysis.linearization import linearize_closed_loop
+    from spherobot_drake.analysis.report import fast_mode_damping
+    from spherobot_drake.control.robot_gains import (
+        inverse_response_zero,
+        similarity_scale,
+        stage1_loop_margin,
+    )
+    from spherobot_drake.studies.families import random_robot_params
+    rng = np.random.default_rng(13)
+    margins, scales, dampings = [], [], []
+    for _ in range(50):
+        params = random_robot_params(rng)
+        config = ControllerConfig.for_robot(params)
+        s = similarity_scale(params)
+        omega1, k_e = config.task_space.natural_frequency, config.angle_mapper.error_gain
+        zero = inverse_response_zero(params)
+        assert omega1 <= 2.0 * s * (1 + 1e-12) and k_e <= 15.0 * s * (1 + 1e-12)
+        assert k_e <= 0.25 * config.angle_mapper.rate_gain
+        assert omega1 <= min(config.pfl.natural_frequency, k_e) / 5.0 * (1 + 1e-12)
+        assert omega1 <= zero / math.sqrt(20.0) * (1 + 1e-12)
+        assert 2.0 * omega1 * k_e / zero ** 2 <= 0.5 * (1 + 1e-12)
+        margin = stage1_loop_margin(params, config)
+        assert margin.stable
+        margins.append(margin.gain_margin)
+        scales.append(s)
+        # Issue 12's target on the derived gains: fast modes (> 5 rad/s) at rest, ζ >= 0.6.
+        dampings.append(fast_mode_damping(linearize_closed_loop(params, config))[1])
+        assert dampings[-1] >= 0.6
+    assert min(margins) == pytest.approx(1.862, abs=1e-3)  # plateau 0.5: exact a bit lower
+    assert min(dampings) == pytest.approx(0.877, abs=2e-3)  # robot 3: K_e 20.9, ωn2 21.2
+    assert min(scales) == pytest.approx(0.642, abs=1e-3) and max(scales) == pytest.approx(
+        1.698, abs=1e-3)  # radius 0.485 ... 0.069 m

@@ -3,6 +3,28 @@ and latency"); the latency half is ``gains.gains_for_latency``.
 
 Rule (documented in the README, "Gains from the robot"):
 
+0. **Nominal outer-loop gains by dynamic similarity** (:func:`similarity_scale`,
+   :func:`nominal_outer_gains`). The nominal stage-1 bandwidth ωn₁ = 2 rad/s and the
+   mapper's pointing gain K_e = 15 1/s are the paper robot's (r₀ = 0.2 m, g₀ = 9.81 m/s²).
+   Both loops act through the robot's gravity-and-rolling dynamics: the 1-D relation
+   (eq. 13–16), the inverse-response zero ``z² = m_P g d / (m_P r d − I_O)`` (step 4) and the
+   rolling rate ``v / r`` at which the mechanism's posture, and with it every disturbance it
+   causes, repeats. A robot scaled by λ in every length (masses by λ³, inertias by λ⁵,
+   torques by λ⁴) under gravity g obeys the same equations in the time ``t sqrt(g / r)``
+   (Froude similarity), so the paper's gains transported to it are the paper's times::
+
+       s = sqrt((g / g₀) (r₀ / r)),    ωn₁,nominal = 2 s,    K_e,nominal = min(15 s, K_v / 4),
+
+   (``K_v >= 4 K_e`` keeps the pointing loop critically damped or overdamped,
+   ``pointing.AngleMapperConfig``). Steps 2–4 scale the same way (torque ∝ λ⁴, inertia ∝
+   λ⁵: ωn₂,torque ∝ λ^−½; z ∝ λ^−½), so the whole rule is covariant: a similar robot gets
+   the paper robot's gains times s, exactly (tests/test_robot_gains.py). Stage 2 keeps its
+   nominal 50 rad/s: with PFL the actuated angles obey α̈ = u, a double integrator with no
+   time scale of the robot's; its bounds are the torque (step 2) and the latency (step 3).
+   Measured: the desk toy (r = 0.05 m, s = 2: ωn₁ = 4, K_e = 30) on its direction step,
+   the mechanism's ripple at the rolling rate (2 rad/s) was 2.1 % of the command with the
+   untransported ωn₁ = 2, K_e = 15, 0.38 % with the transported gains (fast modes ζ >= 0.77,
+   ``Linearize``). The paper robot (s = 1) keeps ωn₁ = 2 and K_e = 15.
 1. **Maximum tilt from the holding torque.** Holding the pendulum at tilt β costs
    ``m_P g d sin β`` (``feasibility.holding_torque``). The tilt limit is the largest β whose
    holding torque is ``holding_fraction`` (default ½) of the weaker motor's limit, no more than
@@ -20,8 +42,9 @@ Rule (documented in the README, "Gains from the robot"):
    the targets allow (time at a torque limit ≤ 1 % after the first 5 s).
 3. **Latency and stage 1.** ``ControllerConfig.for_latency`` (the latency engineer's rule:
    crossover ``1/(2θ)``, stage 1 five times slower than stage 2, neither above the nominal
-   50 and 2 rad/s) with ``ωn₂,torque`` as an extra bound on ωn₂. Without a latency, the same
-   bounds with θ = 0: ``ωn₂ = min(50, ωn₂,torque)``, ``ωn₁ = min(2, ωn₂ / 5)``.
+   50 rad/s and step 0's ωn₁) with ``ωn₂,torque`` as an extra bound on ωn₂. Without a
+   latency, the same bounds with θ = 0: ``ωn₂ = min(50, ωn₂,torque)``,
+   ``ωn₁ = min(ωn₁,nominal, ωn₂ / 5)``.
 4. **Stage 1 and the tilt loop against the inverse response** (:func:`inverse_response_zero`,
    :func:`inverse_response_gains`). Moving the pendulum relative to the shell rolls the
    shell the other way first. In one dimension (pendulum at inertial tilt β, robot at x,
@@ -68,7 +91,8 @@ import numpy as np
 
 from ..params import RobotParams
 
-__all__ = ["RobotGains", "torque_limited_stage2_frequency", "actuator_inertia_at_rest",
+__all__ = ["RobotGains", "REFERENCE_RADIUS", "REFERENCE_GRAVITY", "similarity_scale",
+           "nominal_outer_gains", "torque_limited_stage2_frequency", "actuator_inertia_at_rest",
            "DEFAULT_DESIGN_STEP", "DEFAULT_MAX_TILT_CAP", "INVERSE_RESPONSE_GAIN_MARGIN",
            "TILT_LOOP_SEPARATION", "pendulum_side_inertia", "inverse_response_zero",
            "tilt_loop_bandwidth", "inverse_response_loop_gain", "inverse_response_gains",
@@ -81,6 +105,26 @@ DEFAULT_MAX_TILT_CAP = 0.5
 INVERSE_RESPONSE_GAIN_MARGIN = 2.0
 #: Ratio ω_t / ωn₁ [-] the rule keeps between the tilt loop and stage 1 (cascade, 3–10×).
 TILT_LOOP_SEPARATION = 5.0
+
+
+#: The reference design of step 0 (the paper robot): radius r₀ [m] and gravity g₀ [m/s²].
+REFERENCE_RADIUS = 0.2
+REFERENCE_GRAVITY = 9.81
+
+
+def similarity_scale(params: RobotParams) -> float:
+    """Step 0's ``s = sqrt((g / g₀) (r₀ / r))`` [-]: the factor by which a robot's time scale
+    ``sqrt(r / g)`` is shorter than the paper robot's (r₀ = 0.2 m, g₀ = 9.81 m/s²)."""
+    return math.sqrt((params.gravity / REFERENCE_GRAVITY) * (REFERENCE_RADIUS / params.radius))
+
+
+def nominal_outer_gains(params: RobotParams, stage1_frequency: float, error_gain: float,
+                        rate_gain: float) -> tuple[float, float]:
+    """Step 0: ``(ωn₁, K_e)`` [rad/s, 1/s], the reference design's ``stage1_frequency`` and
+    ``error_gain`` (the paper robot's 2 rad/s and 15 1/s) times :func:`similarity_scale`,
+    ``K_e`` no more than ``rate_gain / 4`` (K_v >= 4 K_e, ``pointing.AngleMapperConfig``)."""
+    scale = similarity_scale(params)
+    return stage1_frequency * scale, min(error_gain * scale, 0.25 * rate_gain)
 
 
 def actuator_inertia_at_rest(params: RobotParams) -> np.ndarray:
