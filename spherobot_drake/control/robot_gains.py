@@ -23,7 +23,7 @@ Rule (documented in the README, "Gains from the robot"):
    time scale of the robot's; its bounds are the torque (step 2) and the latency (step 3).
    Measured: the desk toy (r = 0.05 m, s = 2: ωn₁ = 4, K_e = 30) on its direction step,
    the mechanism's ripple at the rolling rate (2 rad/s) was 2.1 % of the command with the
-   untransported ωn₁ = 2, K_e = 15, 0.38 % with the transported gains (fast modes ζ >= 0.77,
+   untransported ωn₁ = 2, K_e = 15, 0.38 % with the transported gains (fast modes ζ >= 0.766,
    ``Linearize``). The paper robot (s = 1) keeps ωn₁ = 2 and K_e = 15.
 1. **Maximum tilt from the holding torque.** Holding the pendulum at tilt β costs
    ``m_P g d sin β`` (``feasibility.holding_torque``). The tilt limit is the largest β whose
