@@ -163,8 +163,8 @@ class ControllerConfig:
         (``robot_gains.inverse_response_gains``: gain margin 2 on the shell's reaction to
         the pendulum); none above ``base``'s values. Without a ``base``, the defaults with
         stage 1's ωn₁ and the mapper's K_e transported to the robot's time scale
-        (``robot_gains.nominal_outer_gains``: times ``sqrt((g/9.81)(0.2 m/r))``, rule step 0;
-        the paper robot keeps 2 rad/s and 15 1/s). The servo's gains
+        (``robot_gains.nominal_outer_gains``: times ``max(1, sqrt((g/9.81)(0.2 m/r)))``, rule
+        step 0; the paper robot keeps 2 rad/s and 15 1/s). The servo's gains
         use the robot's actuator inertia. This is what ``simulate`` and the CLI use when a
         robot is given without gains.
         """

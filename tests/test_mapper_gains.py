@@ -40,9 +40,9 @@ def test_no_gain_rule_scales_the_mapper_with_the_stage2_bandwidth(period, delay,
         for controller in (alone, behind):
             error_gain, rate_gain = mapper_gains(params, controller)
             # K_e only from rule steps 0 and 4 (the robot's time scale, inverse response and
-            # torque), <= 15 s with s = sqrt((g/9.81)(0.2/r)) (robot_gains.similarity_scale).
-            assert error_gain == controller.angle_mapper.error_gain <= 15.0 * (
-                similarity_scale(params) + 1e-12)
+            # torque), <= 15 max(1, s), s = sqrt((g/9.81)(0.2/r)) (robot_gains.similarity_scale).
+            assert error_gain == controller.angle_mapper.error_gain <= 15.0 * max(
+                1.0, similarity_scale(params)) * (1 + 1e-12)
             assert rate_gain == 200.0
 
 
@@ -60,19 +60,19 @@ def smallest_fast_damping(params, controller, gains) -> float:
 
 
 def test_the_damping_the_readme_quotes_for_fixed_and_scaled_gains():
-    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 10.15 1/s
-    # (rule steps 0 and 4): every fast mode critically damped; the fixed 15/200 gives a mode at
-    # ζ = 0.55 (with step 0's ωn₁ = 1.59; 0.36 at the former 1.79), and
+    # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 8.97 1/s
+    # (rule step 4): every fast mode critically damped; the fixed 15/200 gives a mode at
+    # ζ = 0.36, and
     # 0.3 ωn₂ / 4 ωn₂ would damp it too (at the tracking cost the README measures).
     params = RobotParams.preset("roboball2")
     controller = ControllerConfig.for_robot(params)
     frequency = controller.pfl.natural_frequency
     assert frequency == pytest.approx(19.0318, rel=1e-4)
     own = (controller.angle_mapper.error_gain, controller.angle_mapper.rate_gain)
-    assert own[0] == pytest.approx(10.1472, rel=1e-4)
+    assert own[0] == pytest.approx(8.9742, rel=1e-4)
     assert smallest_fast_damping(params, controller, own) == pytest.approx(1.0, abs=1e-6)
     assert smallest_fast_damping(params, controller, (15.0, 200.0)) == pytest.approx(
-        0.552, abs=0.005)
+        0.361, abs=0.005)
     assert smallest_fast_damping(params, controller, (0.3 * frequency, 4.0 * frequency)) == \
         pytest.approx(1.0, abs=1e-6)
     # The paper robot's defaults: every fast mode critically damped.

@@ -223,15 +223,15 @@ def _scaled_paper_robot(length: float, gravity: float = 9.81) -> RobotParams:
         pendulum_viscous=torque * time * p.pendulum_viscous)
 
 
-@pytest.mark.parametrize(("length", "gravity"), [(0.25, 9.81), (0.5, 9.81), (1.6, 9.81),
-                                                 (2.5, 9.81), (1.0, 3.71), (0.5, 1.62)])
-def test_the_rule_is_covariant_under_dynamic_similarity(length, gravity):
-    """A robot similar to the paper robot gets the paper robot's gains times
-    s = sqrt((g/9.81)(0.2/r)): every step of the rule (0: nominal, 2: torque, 4: inverse
-    response and the mapper's torque bound) scales with the time scale sqrt(r/g): the same
-    loop plateau (the rule's quantity). The mapper's rate gain K_v = 200 1/s is not
-    transported (an inner filter, kept >= 4 K_e), so the exact gain margin moves a little
-    (1.97 at λ = 0.25, 2.06 for the paper robot)."""
+@pytest.mark.parametrize(("length", "gravity"), [(0.25, 9.81), (0.5, 9.81), (0.8, 9.81),
+                                                 (1.0, 19.62), (0.5, 19.62)])
+def test_the_rule_is_covariant_under_dynamic_similarity_for_faster_robots(length, gravity):
+    """A robot similar to the paper robot with a shorter time scale (s >= 1) gets the paper
+    robot's gains times s = sqrt((g/9.81)(0.2/r)): every step of the rule (0: nominal, 2:
+    torque, 4: inverse response and the mapper's torque bound) scales with sqrt(g/r), so the
+    stage-1 loop has the paper robot's plateau (the rule's quantity). The mapper's rate gain
+    K_v = 200 1/s is not transported (an inner filter, kept >= 4 K_e), so the exact gain
+    margin moves a little (1.97 at λ = 0.25, 2.06 for the paper robot)."""
     from spherobot_drake.control.robot_gains import (
         inverse_response_zero,
         similarity_scale,
@@ -256,12 +256,37 @@ def test_the_rule_is_covariant_under_dynamic_similarity(length, gravity):
     assert reference.gain_margin == pytest.approx(2.06, abs=0.01)
 
 
+@pytest.mark.parametrize(("length", "gravity"), [(2.5, 9.81), (1.6, 9.81), (1.0, 3.71)])
+def test_a_slower_similar_robot_keeps_the_paper_target_within_its_own_bounds(length, gravity):
+    """s < 1 (larger, or on Mars): step 0 does not lower the paper's 2 rad/s / 15 1/s; steps
+    2–4 bound them by the robot's own physics, which scale with s: ωn1 = min(2, 2.544 s)
+    (the inverse-response bound z/sqrt(20), z = 11.37 s), K_e = min(15, 28.80 s (torque),
+    z²/(4 ωn1))."""
+    from spherobot_drake.control.robot_gains import (
+        inverse_response_zero,
+        similarity_scale,
+        torque_limited_error_gain,
+    )
+    params = _scaled_paper_robot(length, gravity)
+    scale = similarity_scale(params)
+    assert scale < 1.0
+    config = ControllerConfig.for_robot(params)
+    zero = inverse_response_zero(params)
+    assert zero == pytest.approx(11.3738 * scale, rel=1e-4)
+    omega1 = min(2.0, zero / math.sqrt(20.0))
+    assert config.task_space.natural_frequency == pytest.approx(omega1, rel=1e-12)
+    torque = torque_limited_error_gain(params, config)
+    assert torque == pytest.approx(28.80 * scale, rel=1e-3)
+    assert config.angle_mapper.error_gain == pytest.approx(
+        min(15.0, torque, zero ** 2 / (4.0 * omega1)), rel=1e-12)
+
+
 def test_step_0_gives_the_presets_their_time_scale():
     """Numbers: paper s = 1 (2 rad/s, 15 1/s, unchanged); desk toy r = 0.05 m, s = 2: ωn1 =
     4, K_e = 30 (the inverse-response bound z²/(2·4·2) = 32.3 and the torque bound 44.6 are
-    above); RoboBall-II r = 0.3175 m, s = 0.794: ωn1 = 1.587, K_e from the inverse response
-    z²/(2ζωn1·2) = 10.15; RT-G r = 0.4 m, s = 0.707: ωn1 = 1.414, K_e from the torque
-    (sqrt(2A/Δ) = 10.44 < 15 s = 10.61)."""
+    above); RoboBall-II r = 0.3175 m, s = 0.79 < 1: the paper's targets, bounded by step 4:
+    ωn1 = z/sqrt(20) = 1.795, K_e = z²/(4 ωn1) = 8.97; RT-G r = 0.4 m, s = 0.71: ωn1 =
+    ωn2/5 = 1.65, K_e from the torque (sqrt(2A/Δ) = 10.44)."""
     from spherobot_drake.control.robot_gains import (
         inverse_response_zero,
         torque_limited_error_gain,
@@ -273,13 +298,16 @@ def test_step_0_gives_the_presets_their_time_scale():
     assert toy.angle_mapper.error_gain == pytest.approx(30.0, rel=1e-12)
     ball = RobotParams.preset("roboball2")
     config = ControllerConfig.for_robot(ball)
-    assert config.task_space.natural_frequency == pytest.approx(2.0 * math.sqrt(0.2 / 0.3175))
+    zero = inverse_response_zero(ball)
+    assert config.task_space.natural_frequency == pytest.approx(zero / math.sqrt(20.0))
+    assert config.task_space.natural_frequency == pytest.approx(1.795, abs=1e-3)
     assert config.angle_mapper.error_gain == pytest.approx(
-        inverse_response_zero(ball) ** 2 / (4.0 * config.task_space.natural_frequency))
-    assert config.angle_mapper.error_gain == pytest.approx(10.15, abs=0.01)
+        zero ** 2 / (4.0 * config.task_space.natural_frequency))
+    assert config.angle_mapper.error_gain == pytest.approx(8.974, abs=1e-3)
     rtg = RobotParams.preset("rt_g")
     config = ControllerConfig.for_robot(rtg)
-    assert config.task_space.natural_frequency == pytest.approx(math.sqrt(2.0))
+    assert config.task_space.natural_frequency == pytest.approx(config.pfl.natural_frequency / 5)
+    assert config.task_space.natural_frequency == pytest.approx(1.650, abs=1e-3)
     assert config.angle_mapper.error_gain == pytest.approx(
         torque_limited_error_gain(rtg, config))
     assert config.angle_mapper.error_gain == pytest.approx(10.44, abs=0.01)
@@ -311,7 +339,8 @@ def test_the_family_keeps_every_bound_of_the_rule():
         s = similarity_scale(params)
         omega1, k_e = config.task_space.natural_frequency, config.angle_mapper.error_gain
         zero = inverse_response_zero(params)
-        assert omega1 <= 2.0 * s * (1 + 1e-12) and k_e <= 15.0 * s * (1 + 1e-12)
+        target = max(1.0, s)  # step 0: the paper's gains, carried only to faster robots
+        assert omega1 <= 2.0 * target * (1 + 1e-12) and k_e <= 15.0 * target * (1 + 1e-12)
         assert k_e <= 0.25 * config.angle_mapper.rate_gain
         assert omega1 <= min(config.pfl.natural_frequency, k_e) / 5.0 * (1 + 1e-12)
         assert omega1 <= zero / math.sqrt(20.0) * (1 + 1e-12)

@@ -3,7 +3,7 @@ and latency"); the latency half is ``gains.gains_for_latency``.
 
 Rule (documented in the README, "Gains from the robot"):
 
-0. **Nominal outer-loop gains by dynamic similarity** (:func:`similarity_scale`,
+0. **Nominal outer-loop gains at the robot's time scale** (:func:`similarity_scale`,
    :func:`nominal_outer_gains`). The nominal stage-1 bandwidth ωn₁ = 2 rad/s and the
    mapper's pointing gain K_e = 15 1/s are the paper robot's (r₀ = 0.2 m, g₀ = 9.81 m/s²).
    Both loops act through the robot's gravity-and-rolling dynamics: the 1-D relation
@@ -11,19 +11,26 @@ Rule (documented in the README, "Gains from the robot"):
    rolling rate ``v / r`` at which the mechanism's posture, and with it every disturbance it
    causes, repeats. A robot scaled by λ in every length (masses by λ³, inertias by λ⁵,
    torques by λ⁴) under gravity g obeys the same equations in the time ``t sqrt(g / r)``
-   (Froude similarity), so the paper's gains transported to it are the paper's times::
+   (Froude similarity); its time scale is ``1/s`` of the paper robot's, with
+   ``s = sqrt((g / g₀) (r₀ / r))``. The nominal gains are the paper's carried to a *faster*
+   robot, never lowered::
 
-       s = sqrt((g / g₀) (r₀ / r)),    ωn₁,nominal = 2 s,    K_e,nominal = min(15 s, K_v / 4),
+       ωn₁,nominal = 2 max(1, s),    K_e,nominal = min(15 max(1, s), K_v / 4)
 
    (``K_v >= 4 K_e`` keeps the pointing loop critically damped or overdamped,
-   ``pointing.AngleMapperConfig``). Steps 2–4 scale the same way (torque ∝ λ⁴, inertia ∝
-   λ⁵: ωn₂,torque ∝ λ^−½; z ∝ λ^−½), so the whole rule is covariant: a similar robot gets
-   the paper robot's gains times s, exactly (tests/test_robot_gains.py). Stage 2 keeps its
-   nominal 50 rad/s: with PFL the actuated angles obey α̈ = u, a double integrator with no
-   time scale of the robot's; its bounds are the torque (step 2) and the latency (step 3).
-   Measured: the desk toy (r = 0.05 m, s = 2: ωn₁ = 4, K_e = 30) on its direction step,
-   the mechanism's ripple at the rolling rate (2 rad/s) was 2.1 % of the command with the
-   untransported ωn₁ = 2, K_e = 15, 0.38 % with the transported gains (fast modes ζ >= 0.766,
+   ``pointing.AngleMapperConfig``). Why one-sided: the nominal values are targets (a higher
+   stage-1 bandwidth rejects the mechanism's disturbances better against the issue's
+   absolute targets, 1 % of the speed, 2 cm); the limits are steps 2–4, which already come
+   from each robot's physics and scale the same way (ωn₂,torque ∝ λ^−½, z ∝ λ^−½: for s >= 1
+   the whole rule is covariant, a similar robot gets the paper robot's gains times s,
+   tests/test_robot_gains.py). On a slower robot the paper's 2 rad/s stays the target and
+   steps 2–4 lower it where its physics requires (RoboBall-II: z bound 1.79 rad/s; lowered to
+   2 s = 1.59 by pure similarity its direction step was measured at 1.19 % of the command
+   against 1 %, 0.79 % at 1.79). Stage 2 keeps its nominal 50 rad/s: with PFL the actuated
+   angles obey α̈ = u, a double integrator with no time scale of the robot's; its bounds are
+   the torque (step 2) and the latency (step 3). Measured: the desk toy (r = 0.05 m, s = 2:
+   ωn₁ = 4, K_e = 30) on its direction step, the ripple at the rolling rate (2 rad/s) was
+   2.1 % of the command with ωn₁ = 2, K_e = 15, 0.38 % with step 0 (fast modes ζ >= 0.766,
    ``Linearize``). The paper robot (s = 1) keeps ωn₁ = 2 and K_e = 15.
 1. **Maximum tilt from the holding torque.** Holding the pendulum at tilt β costs
    ``m_P g d sin β`` (``feasibility.holding_torque``). The tilt limit is the largest β whose
@@ -121,9 +128,10 @@ def similarity_scale(params: RobotParams) -> float:
 def nominal_outer_gains(params: RobotParams, stage1_frequency: float, error_gain: float,
                         rate_gain: float) -> tuple[float, float]:
     """Step 0: ``(ωn₁, K_e)`` [rad/s, 1/s], the reference design's ``stage1_frequency`` and
-    ``error_gain`` (the paper robot's 2 rad/s and 15 1/s) times :func:`similarity_scale`,
-    ``K_e`` no more than ``rate_gain / 4`` (K_v >= 4 K_e, ``pointing.AngleMapperConfig``)."""
-    scale = similarity_scale(params)
+    ``error_gain`` (the paper robot's 2 rad/s and 15 1/s) times ``max(1, s)``, ``s`` the
+    :func:`similarity_scale`; ``K_e`` no more than ``rate_gain / 4`` (K_v >= 4 K_e,
+    ``pointing.AngleMapperConfig``)."""
+    scale = max(1.0, similarity_scale(params))
     return stage1_frequency * scale, min(error_gain * scale, 0.25 * rate_gain)
 
 
