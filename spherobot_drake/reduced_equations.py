@@ -40,44 +40,13 @@ __all__ = ["reduced_equations", "joint_friction_scalar", "ActuatorReduction",
            "actuator_reduction"]
 
 
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _combine(ka, a, kb, b):
-    """``ka a + kb b`` for 3-vectors."""
-    return (ka * a[0] + kb * b[0], ka * a[1] + kb * b[1], ka * a[2] + kb * b[2])
-
-
-def _add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def _scale(k, a):
-    return (k * a[0], k * a[1], k * a[2])
-
-
-def _inertia_sum(bodies) -> tuple:
-    """``Σ_B Σ_k I_Bk c_k c_kᵀ`` as its six entries (xx, yy, zz, xy, xz, yz), for ``bodies``
-    given as (principal moments, unit axes in I) pairs."""
-    xx = yy = zz = xy = xz = yz = 0.0
-    for moments, axes in bodies:
-        for moment, (cx, cy, cz) in zip(moments, axes):
-            mx, my = moment * cx, moment * cy
-            xx, yy, zz = xx + mx * cx, yy + my * cy, zz + moment * cz * cz
-            xy, xz, yz = xy + mx * cy, xz + mx * cz, yz + my * cz
-    return xx, yy, zz, xy, xz, yz
-
-
-def _body_load(moments, axes, omega, bias=None):
-    """``h = I b + ω × (I ω)`` [N·m] in I, via the body's principal axes (Euler's equations):
-    in body components ``h_x = I_x b_x + (I_z − I_y) ω_y ω_z`` and cyclically."""
-    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = axes
-    w0, w1, w2 = omega
+def _body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
+    """``h = I b + ω × (I ω)`` [N·m] in I, via the body's principal axes ``X, Y, Z`` (in I)
+    (Euler's equations): in body components ``h_x = I_x b_x + (I_z − I_y) ω_y ω_z`` and
+    cyclically."""
+    x0, x1, x2 = X
+    y0, y1, y2 = Y
+    z0, z1, z2 = Z
     wx, wy, wz = x0 * w0 + x1 * w1 + x2 * w2, y0 * w0 + y1 * w1 + y2 * w2, \
         z0 * w0 + z1 * w1 + z2 * w2
     Ix, Iy, Iz = moments
@@ -98,78 +67,121 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     scalars (``dynamics.StateIndex`` order). Returns ``M`` as 5 rows of 5 [kg·m², kg·m for
     mixed entries] and ``f`` as 5 entries [N·m]: gravity, Coriolis/centripetal and joint
     friction generalised forces (eq. 7 with ``f = −(d + g)``).
+
+    Written on scalar components (no 3-vector helpers): this runs at every derivative
+    evaluation, and in CPython a call or a tuple per 3-vector operation costs more than the
+    arithmetic. Vectors are named by their components ``<name>0..2`` (frame I).
     """
     _, _, qw, qx, qy, qz, alpha_D, alpha_P, wx, wy, wz, rate_D, rate_P = state
     ops = scalar_math(alpha_D)
-    # The columns of R_IS (quaternion normalised) are the shell's axes in I.
-    shell_x, shell_y, shell_z = zip(*rotation_rows((qw, qx, qy, qz)))
-    # R_ID = R_IS Rx(αD), R_IP = R_ID Ry(αP) (eq. 2).
+    # The columns of R_IS (quaternion normalised) are the shell's axes in I: row i of R_IS
+    # is (sx_i, sy_i, sz_i).
+    (sx0, sy0, sz0), (sx1, sy1, sz1), (sx2, sy2, sz2) = rotation_rows((qw, qx, qy, qz))
+    # R_ID = R_IS Rx(αD), R_IP = R_ID Ry(αP) (eq. 2): spar axes (sx, dy, dz), pendulum axes
+    # (px, dy, pz).
     cD, sD, cP, sP = ops.cos(alpha_D), ops.sin(alpha_D), ops.cos(alpha_P), ops.sin(alpha_P)
-    spar_y = _combine(cD, shell_y, sD, shell_z)
-    spar_z = _combine(-sD, shell_y, cD, shell_z)
-    pendulum_x = _combine(cP, shell_x, -sP, spar_z)
-    pendulum_z = _combine(sP, shell_x, cP, spar_z)
-    a1, a2 = shell_x, spar_y
-    shell_axes = (shell_x, shell_y, shell_z)
-    spar_axes = (shell_x, spar_y, spar_z)
-    pendulum_axes = (pendulum_x, spar_y, pendulum_z)
+    nsD, nsP = -sD, -sP
+    dy0, dy1, dy2 = cD * sy0 + sD * sz0, cD * sy1 + sD * sz1, cD * sy2 + sD * sz2
+    dz0, dz1, dz2 = nsD * sy0 + cD * sz0, nsD * sy1 + cD * sz1, nsD * sy2 + cD * sz2
+    px0, px1, px2 = cP * sx0 + nsP * dz0, cP * sx1 + nsP * dz1, cP * sx2 + nsP * dz2
+    pz0, pz1, pz2 = sP * sx0 + cP * dz0, sP * sx1 + cP * dz1, sP * sx2 + cP * dz2
+    # Joint axes a1 = sx (spar), a2 = dy (pendulum).
     IS, ID, IP = model.shell_inertia_moments, model.spar_inertia_moments, \
         model.pendulum_inertia_moments
+    IS0, IS1, IS2 = IS
+    ID0, ID1, ID2 = ID
+    IP0, IP1, IP2 = IP
     d, r, mP, m0 = model.pendulum_offset, model.radius, model.pendulum_mass, model.centre_mass
 
-    rho = _scale(-d, pendulum_z)
-    u = (rho[0], rho[1], rho[2] + r)
-    a1_rho, a2_rho = _cross(a1, rho), _cross(a2, rho)
+    nd = -d
+    rho0, rho1, rho2 = nd * pz0, nd * pz1, nd * pz2          # ρ = −d z_P
+    u0, u1, u2 = rho0, rho1, rho2 + r                         # u = ρ + r e_z
+    e0, e1, e2 = sx1 * rho2 - sx2 * rho1, sx2 * rho0 - sx0 * rho2, sx0 * rho1 - sx1 * rho0
+    g0, g1, g2 = dy1 * rho2 - dy2 * rho1, dy2 * rho0 - dy0 * rho2, dy0 * rho1 - dy1 * rho0
+    # e = a1 × ρ, g = a2 × ρ.
 
     # --- mass matrix ---------------------------------------------------------------------
-    inertia = _inertia_sum(((IS, shell_axes), (ID, spar_axes), (IP, pendulum_axes)))
-    uu = _dot(u, u)
-    m_xx = inertia[0] + m0 * r * r + mP * (uu - u[0] * u[0])
-    m_yy = inertia[1] + m0 * r * r + mP * (uu - u[1] * u[1])
-    m_zz = inertia[2] + mP * (uu - u[2] * u[2])
-    m_xy = inertia[3] - mP * u[0] * u[1]
-    m_xz = inertia[4] - mP * u[0] * u[2]
-    m_yz = inertia[5] - mP * u[1] * u[2]
-    # (I_D + I_P) a1 with I_D a1 = I_Dx a1 and a1 = cP x_P + sP z_P.
-    pend_a1 = _combine(IP[0] * cP, pendulum_x, IP[2] * sP, pendulum_z)
-    m_wD = _add(_combine(ID[0], a1, 1.0, pend_a1), _scale(mP, _cross(u, a1_rho)))
-    m_wP = _combine(IP[1], a2, mP, _cross(u, a2_rho))
-    m_DD = ID[0] + IP[0] * cP * cP + IP[2] * sP * sP + mP * _dot(a1_rho, a1_rho)
-    m_DP = mP * _dot(a1_rho, a2_rho)
-    m_PP = IP[1] + mP * _dot(a2_rho, a2_rho)
-    M = [[m_xx, m_xy, m_xz, m_wD[0], m_wP[0]],
-         [m_xy, m_yy, m_yz, m_wD[1], m_wP[1]],
-         [m_xz, m_yz, m_zz, m_wD[2], m_wP[2]],
-         [m_wD[0], m_wD[1], m_wD[2], m_DD, m_DP],
-         [m_wP[0], m_wP[1], m_wP[2], m_DP, m_PP]]
+    # Σ_B Σ_k I_Bk c_k c_kᵀ over the axes c_k of the shell, spar and pendulum.
+    xx = (0.0 + IS0 * sx0 * sx0 + IS1 * sy0 * sy0 + IS2 * sz0 * sz0 + ID0 * sx0 * sx0
+          + ID1 * dy0 * dy0 + ID2 * dz0 * dz0 + IP0 * px0 * px0 + IP1 * dy0 * dy0
+          + IP2 * pz0 * pz0)
+    yy = (0.0 + IS0 * sx1 * sx1 + IS1 * sy1 * sy1 + IS2 * sz1 * sz1 + ID0 * sx1 * sx1
+          + ID1 * dy1 * dy1 + ID2 * dz1 * dz1 + IP0 * px1 * px1 + IP1 * dy1 * dy1
+          + IP2 * pz1 * pz1)
+    zz = (0.0 + IS0 * sx2 * sx2 + IS1 * sy2 * sy2 + IS2 * sz2 * sz2 + ID0 * sx2 * sx2
+          + ID1 * dy2 * dy2 + ID2 * dz2 * dz2 + IP0 * px2 * px2 + IP1 * dy2 * dy2
+          + IP2 * pz2 * pz2)
+    xy = (0.0 + IS0 * sx0 * sx1 + IS1 * sy0 * sy1 + IS2 * sz0 * sz1 + ID0 * sx0 * sx1
+          + ID1 * dy0 * dy1 + ID2 * dz0 * dz1 + IP0 * px0 * px1 + IP1 * dy0 * dy1
+          + IP2 * pz0 * pz1)
+    xz = (0.0 + IS0 * sx0 * sx2 + IS1 * sy0 * sy2 + IS2 * sz0 * sz2 + ID0 * sx0 * sx2
+          + ID1 * dy0 * dy2 + ID2 * dz0 * dz2 + IP0 * px0 * px2 + IP1 * dy0 * dy2
+          + IP2 * pz0 * pz2)
+    yz = (0.0 + IS0 * sx1 * sx2 + IS1 * sy1 * sy2 + IS2 * sz1 * sz2 + ID0 * sx1 * sx2
+          + ID1 * dy1 * dy2 + ID2 * dz1 * dz2 + IP0 * px1 * px2 + IP1 * dy1 * dy2
+          + IP2 * pz1 * pz2)
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    m_xx = xx + m0 * r * r + mP * (uu - u0 * u0)
+    m_yy = yy + m0 * r * r + mP * (uu - u1 * u1)
+    m_zz = zz + mP * (uu - u2 * u2)
+    m_xy = xy - mP * u0 * u1
+    m_xz = xz - mP * u0 * u2
+    m_yz = yz - mP * u1 * u2
+    # (I_D + I_P) a1 with I_D a1 = I_Dx a1 and a1 = cP x_P + sP z_P; then m_P u × (a_i × ρ).
+    kx, kz = IP0 * cP, IP2 * sP
+    wD0 = ID0 * sx0 + (kx * px0 + kz * pz0) + mP * (u1 * e2 - u2 * e1)
+    wD1 = ID0 * sx1 + (kx * px1 + kz * pz1) + mP * (u2 * e0 - u0 * e2)
+    wD2 = ID0 * sx2 + (kx * px2 + kz * pz2) + mP * (u0 * e1 - u1 * e0)
+    wP0 = IP1 * dy0 + mP * (u1 * g2 - u2 * g1)
+    wP1 = IP1 * dy1 + mP * (u2 * g0 - u0 * g2)
+    wP2 = IP1 * dy2 + mP * (u0 * g1 - u1 * g0)
+    m_DD = ID0 + IP0 * cP * cP + IP2 * sP * sP + mP * (e0 * e0 + e1 * e1 + e2 * e2)
+    m_DP = mP * (e0 * g0 + e1 * g1 + e2 * g2)
+    m_PP = IP1 + mP * (g0 * g0 + g1 * g1 + g2 * g2)
+    M = [[m_xx, m_xy, m_xz, wD0, wP0],
+         [m_xy, m_yy, m_yz, wD1, wP1],
+         [m_xz, m_yz, m_zz, wD2, wP2],
+         [wD0, wD1, wD2, m_DD, m_DP],
+         [wP0, wP1, wP2, m_DP, m_PP]]
 
     # --- generalised forces --------------------------------------------------------------
-    omega_S = (wx, wy, wz)
-    omega_D = _combine(1.0, omega_S, rate_D, a1)
-    omega_P = _combine(1.0, omega_D, rate_P, a2)
-    bias_D = _scale(rate_D, _cross(omega_S, a1))
-    bias_P = _combine(1.0, bias_D, rate_P, _cross(omega_D, a2))
-    h_S = _body_load(IS, shell_axes, omega_S)
-    h_D = _body_load(ID, spar_axes, omega_D, bias_D)
-    h_P = _body_load(IP, pendulum_axes, omega_P, bias_P)
+    # ω_D = ω_S + α̇_D a1, ω_P = ω_D + α̇_P a2; b_D = α̇_D ω_S × a1, b_P = b_D + α̇_P ω_D × a2.
+    oD0, oD1, oD2 = wx + rate_D * sx0, wy + rate_D * sx1, wz + rate_D * sx2
+    oP0, oP1, oP2 = oD0 + rate_P * dy0, oD1 + rate_P * dy1, oD2 + rate_P * dy2
+    bD0 = rate_D * (wy * sx2 - wz * sx1)
+    bD1 = rate_D * (wz * sx0 - wx * sx2)
+    bD2 = rate_D * (wx * sx1 - wy * sx0)
+    bP0 = bD0 + rate_P * (oD1 * dy2 - oD2 * dy1)
+    bP1 = bD1 + rate_P * (oD2 * dy0 - oD0 * dy2)
+    bP2 = bD2 + rate_P * (oD0 * dy1 - oD1 * dy0)
+    sx, sy, sz = (sx0, sx1, sx2), (sy0, sy1, sy2), (sz0, sz1, sz2)
+    dy, dz = (dy0, dy1, dy2), (dz0, dz1, dz2)
+    hS0, hS1, hS2 = _body_load(IS, sx, sy, sz, wx, wy, wz)
+    hD0, hD1, hD2 = _body_load(ID, sx, dy, dz, oD0, oD1, oD2, (bD0, bD1, bD2))
+    hP0, hP1, hP2 = _body_load(IP, (px0, px1, px2), dy, (pz0, pz1, pz2), oP0, oP1, oP2,
+                               (bP0, bP1, bP2))
     # Pendulum centre of mass: a = J_v ν̇ + b_v, b_v = b_P × ρ + ω_P × (ω_P × ρ).
-    bias_v = _add(_cross(bias_P, rho), _cross(omega_P, _cross(omega_P, rho)))
+    c0, c1, c2 = oP1 * rho2 - oP2 * rho1, oP2 * rho0 - oP0 * rho2, oP0 * rho1 - oP1 * rho0
+    bv0 = (bP1 * rho2 - bP2 * rho1) + (oP1 * c2 - oP2 * c1)
+    bv1 = (bP2 * rho0 - bP0 * rho2) + (oP2 * c0 - oP0 * c2)
+    bv2 = (bP0 * rho1 - bP1 * rho0) + (oP0 * c1 - oP1 * c0)
     if model.is_tilted:
         # Gravity tilted against the ground normal (terrain.py): g up_G instead of g e_z, and
         # the shell and spar's weight, applied at O, gets a lever r e_z about the contact point.
         gx, gy, gz = model.gravity_components
-        load = (mP * (bias_v[0] + gx), mP * (bias_v[1] + gy), mP * (bias_v[2] + gz))
-        u_load = _cross(u, load)
-        u_load = (u_load[0] - m0 * r * gy, u_load[1] + m0 * r * gx, u_load[2])
+        L0, L1, L2 = mP * (bv0 + gx), mP * (bv1 + gy), mP * (bv2 + gz)
+        uL0 = (u1 * L2 - u2 * L1) - m0 * r * gy
+        uL1 = (u2 * L0 - u0 * L2) + m0 * r * gx
+        uL2 = u0 * L1 - u1 * L0
     else:
-        load = (mP * bias_v[0], mP * bias_v[1], mP * (bias_v[2] + model.gravity))
-        u_load = _cross(u, load)
-    h_DP = _add(h_D, h_P)
+        L0, L1, L2 = mP * bv0, mP * bv1, mP * (bv2 + model.gravity)
+        uL0, uL1, uL2 = u1 * L2 - u2 * L1, u2 * L0 - u0 * L2, u0 * L1 - u1 * L0
+    # L = m_P (b_v + g up), u × L its moment about the contact point.
+    hDP0, hDP1, hDP2 = hD0 + hP0, hD1 + hP1, hD2 + hP2
     friction_D, friction_P = joint_friction_scalar(model, rate_D, rate_P, ops)
-    f = [-(h_S[0] + h_DP[0]) - u_load[0], -(h_S[1] + h_DP[1]) - u_load[1],
-         -(h_S[2] + h_DP[2]) - u_load[2],
-         -_dot(a1, h_DP) - _dot(a1_rho, load) - friction_D,
-         -_dot(a2, h_P) - _dot(a2_rho, load) - friction_P]
+    f = [-(hS0 + hDP0) - uL0, -(hS1 + hDP1) - uL1, -(hS2 + hDP2) - uL2,
+         -(sx0 * hDP0 + sx1 * hDP1 + sx2 * hDP2) - (e0 * L0 + e1 * L1 + e2 * L2) - friction_D,
+         -(dy0 * hP0 + dy1 * hP1 + dy2 * hP2) - (g0 * L0 + g1 * L1 + g2 * L2) - friction_P]
     return M, f
 
 
