@@ -18,14 +18,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import CacheEntry, ValueProducer
+from pydrake.systems.framework import CacheEntry, PortDataType, ValueProducer
 
 __all__ = ["declare_python_cache_entry", "InputMemo"]
-
-_FLOAT64 = np.dtype(np.float64)
-
 
 class InputMemo:
     """``calc(context, abstract_value)`` of a cache entry with a one-entry memo keyed on the
@@ -51,24 +47,34 @@ class InputMemo:
         # system has declared all its ports and state).
         self.ports: tuple | None = None
         self._comparable = True
-        self._continuous = False
-        self._discrete_groups: range = range(0)
-        self._parameter_groups: range = range(0)
+        self._state = 0
+        self._groups = (0, 0)
 
     def _resolve(self, context) -> None:
         system = self.system
         self.ports = tuple(system.get_input_port(i) for i in range(system.num_input_ports()))
+        # Vector ports of a float context hold float64 arrays: their bytes are the key.
+        # Abstract ports or state hold Python objects, which the memo cannot compare.
         self._comparable = not (context.num_abstract_states()
-                                or context.num_abstract_parameters())
-        self._continuous = context.num_continuous_states() > 0
-        self._discrete_groups = range(context.num_discrete_state_groups())
-        self._parameter_groups = range(context.num_numeric_parameter_groups())
+                                or context.num_abstract_parameters()
+                                or any(port.get_data_type() != PortDataType.kVectorValued
+                                       for port in self.ports))
+        # A leaf context's continuous state is a BasicVector: its value() is a view, read
+        # without a copy (float contexts only); 0: no continuous state.
+        self._state = 0 if context.num_continuous_states() == 0 else (
+            2 if hasattr(context.get_continuous_state_vector(), "value") else 1)
+        self._groups = (context.num_discrete_state_groups(),
+                        context.num_numeric_parameter_groups())
 
     def inputs(self, context) -> tuple:
         """The value of every input port of the system (by port index; None without a
         value)."""
         if self.ports is None:
             self._resolve(context)
+        try:
+            return tuple([port.Eval(context) for port in self.ports])
+        except RuntimeError:
+            pass
         values = []
         for port in self.ports:
             try:
@@ -90,21 +96,20 @@ class InputMemo:
             return None
         if inputs is None:
             inputs = self.inputs(context)
-        parts = [time]
-        if self._continuous:
-            parts.append(context.get_continuous_state_vector().CopyToVector().tobytes())
-        for group in self._discrete_groups:
-            parts.append(context.get_discrete_state(group).value().tobytes())
-        for group in self._parameter_groups:
-            parts.append(context.get_numeric_parameter(group).value().tobytes())
-        for value in inputs:
-            if value is None:
-                parts.append(None)
-            elif type(value) is np.ndarray and value.dtype == _FLOAT64:
-                parts.append(value.tobytes())
-            else:
-                return None
-        return tuple(parts)
+        if self._state:
+            vector = context.get_continuous_state_vector()
+            state = vector.value() if self._state == 2 else vector.CopyToVector()
+            key = [time, state.tobytes()]
+        else:
+            key = [time]
+        discrete, parameters = self._groups
+        if discrete or parameters:
+            key += [context.get_discrete_state(group).value().tobytes()
+                    for group in range(discrete)]
+            key += [context.get_numeric_parameter(group).value().tobytes()
+                    for group in range(parameters)]
+        key += [None if value is None else value.tobytes() for value in inputs]
+        return tuple(key)
 
     def __call__(self, context, value: AbstractValue) -> None:
         inputs = self.inputs(context)

@@ -124,8 +124,8 @@ def SphericalRobotPlant_(T):
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
             state = context.get_continuous_state_vector().CopyToVector()
             torque = self.actuation_port.Eval(context)
-            check_finite("plant state", state, context.get_time(), STATE_NAMES)
-            check_finite("actuation", torque, context.get_time(), ACTUATION.labels)
+            check_finite("plant state", state, context, STATE_NAMES)
+            check_finite("actuation", torque, context, ACTUATION.labels)
             torque = _motor_torque(torque, self.params.torque_limits)
             derivatives.get_mutable_vector().SetFromVector(
                 state_derivatives(self.model, state, torque))

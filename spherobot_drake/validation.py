@@ -60,7 +60,7 @@ def non_finite_entries(values: np.ndarray, labels: Sequence[str] | None = None) 
     return ", ".join((labels[i] if labels else f"[{i}]") + f" = {values[i]}" for i in bad)
 
 
-def check_finite(name: str, values: np.ndarray, time: float,
+def check_finite(name: str, values: np.ndarray, time: Any,
                  labels: Sequence[str] | None = None) -> None:
     """Raise :class:`NonFiniteSignalError` if a float vector holds NaN or ±inf.
 
@@ -68,12 +68,22 @@ def check_finite(name: str, values: np.ndarray, time: float,
         name: what the vector is (``"actuation"``, ``"reference input"``, ...).
         values: the vector; object arrays (AutoDiffXd) are not checked: pass
             ``scalar.values_of(...)`` to check their values.
-        time: the context's time [s], for the message.
+        time: the context's time [s], for the message; or the context itself, whose time
+            is then read only for the message (a block's check costs no call into Drake).
         labels: the entries' names with units (``signals.<SIGNAL>.labels``).
     """
+    try:  # the loop's float vectors: one sum, finite unless an entry is not (or it overflows)
+        if math.isfinite(sum(values.tolist())):
+            return
+    except Exception:  # noqa: BLE001 (a list, or AutoDiffXd/symbolic entries: checked below)
+        pass
     values = np.asarray(values)
     if values.dtype == object or all_finite(values):
         return
+    if hasattr(time, "get_time"):
+        time = time.get_time()
+    if hasattr(time, "value"):  # an AutoDiffXd time
+        time = time.value()
     raise NonFiniteSignalError(f"non-finite {name} at t = {time:.6g} s: "
                                f"{non_finite_entries(values, labels)}")
 

@@ -52,9 +52,10 @@ def saturate_torque(torque, limits: np.ndarray):
     return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
 
 
-def check_finite_inputs(name: str, values, time: float, labels=None) -> None:
+def check_finite_inputs(name: str, values, time, labels=None) -> None:
     """Raise ``validation.NonFiniteSignalError`` naming the input port ``name`` (and the
-    entries, ``labels``) if a float input holds NaN or ±inf."""
+    entries, ``labels``) if a float input holds NaN or ±inf (``time``: the time [s] or the
+    context, as for ``validation.check_finite``)."""
     check_finite(f"{name} input", values, time, labels)
 
 
@@ -118,10 +119,9 @@ def pd_command(system, context, inputs: tuple | None = None):
         indices = _port_indices(system, feedforward)
         alpha_desired, alpha_rate, state = (inputs[i] for i in indices[:3])
         acceleration = inputs[indices[3]] if feedforward is not None else None
-    time = context.get_time()
-    check_finite_inputs("alpha_desired", alpha_desired, time, ALPHA_DESIRED.labels)
-    check_finite_inputs("alpha_rate_desired", alpha_rate, time, ALPHA_RATE_DESIRED.labels)
-    check_finite_inputs("state", state, time, STATE.labels)
+    check_finite_inputs("alpha_desired", alpha_desired, context, ALPHA_DESIRED.labels)
+    check_finite_inputs("alpha_rate_desired", alpha_rate, context, ALPHA_RATE_DESIRED.labels)
+    check_finite_inputs("state", state, context, STATE.labels)
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
     x = state.tolist()

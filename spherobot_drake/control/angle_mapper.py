@@ -237,9 +237,9 @@ def PendulumAngleMapper_(T):
         def _inputs(self, context, inputs):
             """``(tilt, state)`` as lists from the input values (``caching`` passes them)."""
             tilt, state = (inputs[i] for i in self._port_indices)
-            time = value_of(context.get_time())
-            check_finite("tilt_vector input", values_of(tilt), time, signals.TILT_VECTOR.labels)
-            check_finite("state input", values_of(state), time, signals.STATE.labels)
+            check_finite("tilt_vector input", values_of(tilt), context,
+                         signals.TILT_VECTOR.labels)
+            check_finite("state input", values_of(state), context, signals.STATE.labels)
             return tilt.tolist(), state.tolist()
 
         def _calc_mapping(self, context, value, inputs) -> None:

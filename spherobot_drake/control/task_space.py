@@ -224,10 +224,9 @@ def TaskSpaceController_(T):
         def _inputs(self, context, inputs):
             """``(reference, state)`` from the input values (``caching`` passes them)."""
             reference, state = (inputs[i] for i in self._port_indices)
-            time = value_of(context.get_time())
-            check_finite("reference input", values_of(reference), time,
+            check_finite("reference input", values_of(reference), context,
                          signals.REFERENCE.labels)
-            check_finite("state input", values_of(state), time, signals.STATE.labels)
+            check_finite("state input", values_of(state), context, signals.STATE.labels)
             return reference, state
 
         def _calc_law(self, context, value, inputs) -> None:
