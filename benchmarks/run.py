@@ -23,7 +23,8 @@ Prints:
   simulator statistics (steps, derivative evaluations, step sizes);
 * the framework floor: the same diagram with blocks that compute nothing;
 * the contact plant's real-time factor on the circle (1 and 2 ms steps), by wall clock and by
-  this process's CPU time (the machine is shared), and the plant alone per step.
+  this process's CPU time (the machine is shared), the plant alone per step, and the same run
+  with the controllers' states continuous (before they were sampled at the plant's step).
 
 Wall-clock numbers depend on the load of the machine: compare runs made back to back.
 """
@@ -294,17 +295,21 @@ CONTACT_DURATION = 20.0
 
 
 def contact_circle_runs(repeats: int, time_step: float = 1e-3,
-                        simulator_config: SimulatorConfig | None = None,
+                        simulator_config: SimulatorConfig | None = None, *,
+                        sample_controllers: bool = True, log_period: float = 0.02,
                         ) -> tuple[list[float], list[float], object]:
     """Wall and CPU seconds of the circle on the contact plant (point contact, SAP), and the
-    last run's result. ``simulator_config``: the controllers' integrator (default: the run's
-    own choice, explicit RK3)."""
-    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=time_step))
+    last run's result. ``simulator_config``: the integrator (default: the run's own choice);
+    ``sample_controllers``: ``ContactPlantConfig.sample_controllers``; ``log_period`` [s]
+    (0: a sample at every update)."""
+    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(
+        time_step=time_step, sample_controllers=sample_controllers))
     walls, cpus, result = [], [], None
     for _ in range(repeats):
         start, start_cpu = time.perf_counter(), time.process_time()
         result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant,
-                                          simulator_config=simulator_config)
+                                          simulator_config=simulator_config,
+                                          log_period=log_period)
         walls.append(time.perf_counter() - start)
         cpus.append(time.process_time() - start_cpu)
         if not result.completed:
@@ -489,54 +494,55 @@ def block_costs(calls: int, repeats: int) -> dict[str, float]:
     return results
 
 
-#: The controllers' integrator alternatives on the contact plant (fixed step = the plant's).
-CONTACT_INTEGRATORS = ("runge_kutta2", "explicit_euler")
-
-
 def print_contact_rows(runs: int) -> None:
     """The contact plant's rows (also alone: ``python benchmarks/run.py --contact``).
 
-    Per 1 ms step the loop does one ``MultibodyPlant`` (SAP) step, the stage-2 actuation
-    sampled once at the update, and the controllers' continuous states (the angle mapper's)
-    integrated by the run's explicit RK3 between updates: 3 derivative evaluations per step,
-    each evaluating stage 1 and the mapper. The rows give the real-time factors, the CPU per
-    plant step, the plant alone's share of it, and what other integrators for the
-    controllers would save and change (not adopted: they change the path)."""
+    Per plant step the loop does one ``MultibodyPlant`` (SAP) step and one evaluation of the
+    controllers: their own states (stage 1's integral, the angle mapper's) are sampled at the
+    plant's step (``ContactPlantConfig.sample_controllers``, the default;
+    ``control/sampled_state.py``), so the integrator has no state to carry. Before
+    (``sample_controllers=False``) the run's explicit RK3 integrated them between the updates:
+    3 derivative evaluations per step, each evaluating stage 1 and the mapper, and the log
+    took a sample at every update (the resampled logging's every step). The rows give the
+    real-time factors, the CPU per plant update, the plant alone's share of it, and the
+    before/after ratio and path difference of the same run."""
     print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
           f"contact, SAP, {runs} runs")
-    reference = None
-    per_step = {}
+    per_step, results, cpu = {}, {}, {}
     for step in (1e-3, 2e-3):
         walls, cpus, result = contact_circle_runs(runs, step)
         stats = result.statistics
         updates = stats["plant_updates"]
         per_step[step] = statistics.median(cpus) / updates * 1e6
-        if step == 1e-3:
-            reference = result
-        print(f"time step {1e3 * step:g} ms: wall [s] {spread(walls)}")
+        results[step], cpu[step] = result, statistics.median(cpus)
+        print(f"time step {1e3 * step:g} ms (controllers sampled at the plant's step): wall "
+              f"[s] {spread(walls)}")
         print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
         print(f"  real-time factor, CPU time of this process [x]: "
               f"{spread([CONTACT_DURATION / c for c in cpus])}")
         print(f"  {updates} plant updates, {stats['steps']} integrator steps, "
-              f"{stats['derivative_evaluations']} derivative evaluations "
-              f"({stats['derivative_evaluations'] / updates:g} per plant update); CPU per "
-              f"plant update {per_step[step]:.0f} µs")
+              f"{stats['derivative_evaluations']} derivative evaluations; CPU per plant "
+              f"update {per_step[step]:.0f} µs; log {stats['log_scheme']}")
     alone = contact_plant_alone_us(runs)
     share = 100 * statistics.median(alone) / per_step[1e-3]
     print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(alone)}; its share of the "
           f"closed loop's CPU per 1 ms step: {share:.0f} %")
-    print("controllers' integrator at 1 ms (fixed step = the plant's), against the default "
-          "RK3 of the same run:")
-    for scheme in CONTACT_INTEGRATORS:
-        config = SimulatorConfig(integration_scheme=scheme, max_step_size=1e-3,
-                                 use_error_control=False)
-        walls, cpus, result = contact_circle_runs(runs, 1e-3, config)
-        count = min(len(result.t), len(reference.t))
-        gap = np.linalg.norm(result.position[:count] - reference.position[:count], axis=1)
-        factors = spread([CONTACT_DURATION / c for c in cpus])
-        print(f"  {scheme}: real-time factor, CPU [x] {factors}"
-              f"; {result.statistics['derivative_evaluations']} derivative evaluations; "
-              f"largest distance from the RK3 path {gap.max() * 1e6:.1f} µm")
+    print("before, at 1 ms: controllers' states continuous (sample_controllers=False, RK3 "
+          "between the updates), against the default of the same run:")
+    for label, log_period in (("logged every 20 ms", 0.02),
+                              ("logged at every update (as the resampled log did)", 0.0)):
+        walls, cpus, result = contact_circle_runs(runs, 1e-3, sample_controllers=False,
+                                                  log_period=log_period)
+        stats = result.statistics
+        line = (f"  {label}: real-time factor, CPU [x] "
+                f"{spread([CONTACT_DURATION / c for c in cpus])}; "
+                f"{stats['derivative_evaluations'] / stats['plant_updates']:g} derivative "
+                f"evaluations per update; CPU before/after "
+                f"{statistics.median(cpus) / cpu[1e-3]:.2f}")
+        if log_period > 0.0:
+            gap = np.linalg.norm(result.position - results[1e-3].position, axis=1)
+            line += f"; largest distance from the default's path {gap.max() * 1e6:.1f} µm"
+        print(line)
 
 
 def main(argv=None) -> int:

@@ -28,6 +28,7 @@ from .control.servo import ServoController
 from .control.task_space import TaskSpaceController
 from .params import RobotParams
 from .plant import SphericalRobotPlant
+from .plants import controller_sample_period as plant_sample_period
 from .references import (
     CircleReference,
     ConstantVelocityReference,
@@ -108,12 +109,15 @@ def make_actuator_controller(params: RobotParams, controller: ControllerConfig,
                      f"{', '.join(STAGE2_KINDS)}")
 
 
-def make_angle_mapper(params: RobotParams, controller: ControllerConfig) -> System:
+def make_angle_mapper(params: RobotParams, controller: ControllerConfig,
+                      sample_period: float = 0.0) -> System:
     """The β → α stage of ``controller.angle_mapper`` for this robot (an automatic
-    acceleration limit comes from ``params``, stage 2's torque limits and the largest tilt)."""
+    acceleration limit comes from ``params``, stage 2's torque limits and the largest tilt);
+    ``sample_period`` [s]: 0 for a continuous state, > 0 sampled with a discrete plant."""
     return PendulumAngleMapper(config=controller.angle_mapper, params=params,
                                torque_limits=stage2_torque_limits(params, controller).tolist(),
-                               max_tilt=controller.task_space.max_tilt)
+                               max_tilt=controller.task_space.max_tilt,
+                               sample_period=sample_period)
 
 
 def build_closed_loop(params: RobotParams | None = None, *, reference: System,
@@ -125,7 +129,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       sensor: System | None = None,
                       state_predictor: System | None = None,
                       plant: System | None = None,
-                      terrain: Terrain | None = None) -> Diagram:
+                      terrain: Terrain | None = None,
+                      controller_sample_period: float | None = None) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -153,6 +158,12 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         terrain: the ground the default stage 2's model assumes (PFL: its gravity on a
             slope, ``terrain.py``). None: the plant's own ``terrain`` (both plants have
             one), flat ground for a plant without one.
+        controller_sample_period: the default task-space and mapper blocks' states [s]: 0
+            continuous (integrated by the simulator), > 0 sampled every that long
+            (``control/sampled_state.py``). None: the plant's
+            (``plants.controller_sample_period``: 0 for the no-slip plant, the contact
+            plant's time step unless its ``sample_controllers`` is off), so a discrete
+            plant's loop is a controller sampled at the plant's rate.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
@@ -164,10 +175,12 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     plant = builder.AddNamedSystem("plant", plant if plant is not None
                                    else SphericalRobotPlant(params))
     terrain = terrain if terrain is not None else getattr(plant, "terrain", None)
+    period = (plant_sample_period(plant) if controller_sample_period is None
+              else controller_sample_period)
     blocks = {
         "reference": reference,
-        "task_space": task_space or TaskSpaceController(controller.task_space, params),
-        "angle_mapper": angle_mapper or make_angle_mapper(params, controller),
+        "task_space": task_space or TaskSpaceController(controller.task_space, params, period),
+        "angle_mapper": angle_mapper or make_angle_mapper(params, controller, period),
         "actuator_controller": actuator_controller or make_actuator_controller(
             params, controller, terrain),
     }

@@ -84,6 +84,10 @@ class ContactPlantConfig:
             for the default robot).
         hydroelastic_modulus: the shell's hydroelastic modulus [Pa], > 0.
         relaxation_time: SAP's dissipation time scale [s], >= 0.
+        sample_controllers: True (default): the controller blocks' own states (stage 1's
+            integral, the mapper's ``(α_d, α̇_d)``) are sampled at the plant's step, one
+            evaluation of the loop per update (``control/sampled_state.py``); False: they
+            are continuous, integrated by the simulator's integrator between the updates.
     """
 
     time_step: float = 1e-3
@@ -91,6 +95,7 @@ class ContactPlantConfig:
     point_stiffness: float = 1.0e5
     hydroelastic_modulus: float = 5.0e7
     relaxation_time: float = 0.01
+    sample_controllers: bool = True
 
     def validate(self) -> "ContactPlantConfig":
         """Raise ``ValueError`` naming a bad field and its allowed range; return ``self``."""
@@ -106,6 +111,9 @@ class ContactPlantConfig:
                                 self.hydroelastic_modulus)
         require_positive_finite("ContactPlantConfig.relaxation_time", self.relaxation_time,
                                 allow_zero=True)
+        if not isinstance(self.sample_controllers, bool):
+            raise ValueError(f"ContactPlantConfig.sample_controllers = "
+                             f"{self.sample_controllers!r} is invalid; allowed: true or false")
         return self
 
     def contact_properties(self, friction: float) -> ContactProperties:

@@ -20,7 +20,7 @@ from .plant import SphericalRobotPlant
 from .terrain import Terrain
 
 __all__ = ["PlantConfig", "PLANT_KINDS", "make_plant", "plant_config", "plant_time_step",
-           "describe_steps", "samples_on_updates"]
+           "describe_steps", "samples_on_updates", "controller_sample_period"]
 
 #: The plants: ``no_slip`` (exact rolling, numpy core) and ``contact`` (Drake's contact engine).
 PLANT_KINDS = ("no_slip", "contact")
@@ -79,6 +79,15 @@ def plant_time_step(plant: System) -> float:
     """The plant's discrete time step [s]: the contact plant's ``time_step``, 0 for the
     no-slip plant (continuous: integrated by the simulator's integrator)."""
     return float(plant.config.time_step) if isinstance(plant, ContactRobotPlant) else 0.0
+
+
+def controller_sample_period(plant: System) -> float:
+    """The period [s] at which the controller blocks' states are sampled in ``plant``'s loop:
+    the contact plant's time step when its ``sample_controllers`` is on (the default), else
+    0 (continuous states, integrated by the simulator; always for the no-slip plant)."""
+    if isinstance(plant, ContactRobotPlant) and plant.config.sample_controllers:
+        return float(plant.config.time_step)
+    return 0.0
 
 
 def samples_on_updates(plant: System, period: float) -> bool:

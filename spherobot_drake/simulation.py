@@ -266,11 +266,15 @@ def integrator_for_run(params: RobotParams, scenario: Scenario,
     without loggers and sensors) at its initial state, after the initialisation events.
     ``controller`` must have its task-space mode set (``closed_loop.controller_with_mode``).
     The contact plant steps itself (discrete, ``time_step``): its loop keeps the explicit
-    default."""
+    default (for a sensor's predictor, or the controllers when ``sample_controllers`` is
+    off)."""
     config = plant_config(plant)
     if config.kind == "contact":
+        carried = ("the continuous states left (the controllers' are sampled at the "
+                   "plant's step)" if config.contact.sample_controllers
+                   else "the controllers' continuous states")
         return IntegratorChoice(explicit_config(), math.nan, math.nan,
-                                "explicit RK3 for the controllers: the contact plant is "
+                                f"explicit RK3 for {carried}: the contact plant is "
                                 f"discrete (time step {config.contact.time_step:g} s)")
     diagram = closed_loop.build_closed_loop(
         params, reference=make_reference(scenario, trajectory), controller=controller,

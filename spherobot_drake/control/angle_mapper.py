@@ -31,6 +31,7 @@ from ..scalar import scalar_math, value_of, values_of
 from ..scalar_types import SCALAR_TYPES
 from ..validation import check_finite
 from .pointing import AngleMapperConfig, pointing_law, resolved_config
+from .sampled_state import ControllerState
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
            "pendulum_axis_from_tilt_vector", "PendulumAngleMapper",
@@ -189,6 +190,10 @@ def PendulumAngleMapper_(T):
             gimbal_lock_guard: shortcut for ``config.gimbal_lock_guard`` (paper mode).
             params: the robot (default ``RobotParams()``); torque_limits: (τ_D, τ_P) limits
                 [N·m] (default 5, 5); max_tilt: stage 1's largest tilt [rad] (default 0.5).
+            sample_period: 0 (default): ``(α_d, α̇_d)`` is a continuous state; > 0 [s]: a
+                discrete state sampled with a discrete plant (``sampled_state.py``: forward
+                Euler at each plant update; the rate and acceleration bounds then hold to
+                first order in the period).
 
         A non-finite input raises ``validation.NonFiniteSignalError``.
         """
@@ -197,7 +202,7 @@ def PendulumAngleMapper_(T):
                        config: AngleMapperConfig | None = None, mode: str | None = None,
                        params: RobotParams | None = None,
                        torque_limits: Sequence[float] = (5.0, 5.0), max_tilt: float = 0.5,
-                       converter=None) -> None:
+                       sample_period: float = 0.0, converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             config = dataclasses.replace(config) if config is not None else AngleMapperConfig()
             if gimbal_lock_guard is not None:
@@ -216,8 +221,9 @@ def PendulumAngleMapper_(T):
                                                             pass_inputs=True)
             self._port_indices = (int(self.tilt_port.get_index()),
                                   int(self.state_port.get_index()))
+            self.sample_period = sample_period
             if self.mode == "robust":
-                self.DeclareContinuousState(4)
+                self.controller_state = ControllerState(self, 4, self._rates, sample_period)
                 state_only = {self.all_state_ticket()}
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_state_alpha,
                                              prerequisites_of_calc=state_only)
@@ -232,7 +238,8 @@ def PendulumAngleMapper_(T):
             self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
 
         def _construct_copy(self, other, converter=None) -> None:
-            Impl._construct(self, config=other.config, converter=converter)
+            Impl._construct(self, config=other.config, sample_period=other.sample_period,
+                            converter=converter)
 
         def _inputs(self, context, inputs):
             """``(tilt, state)`` as lists from the input values (``caching`` passes them)."""
@@ -250,7 +257,7 @@ def PendulumAngleMapper_(T):
                 value.set_value(_angles_for_axis(R_IS, x[StateIndex.OMEGA], z_d,
                                                  x[StateIndex.ALPHA], self.gimbal_lock_guard))
                 return
-            xc = context.get_continuous_state_vector().CopyToVector().tolist()
+            xc = self.controller_state.value(context).tolist()
             value.set_value(pointing_law(R_IS, x[StateIndex.OMEGA], z_d, xc[0:2], xc[2:4],
                                          self.config))
 
@@ -258,13 +265,13 @@ def PendulumAngleMapper_(T):
             x = self.state_port.Eval(context).tolist()
             limit = self.config.rate_limit
             rates = [min(max(rate, -limit), limit) for rate in x[StateIndex.ALPHA_DOT]]
-            state.get_mutable_continuous_state().SetFromVector(x[StateIndex.ALPHA] + rates)
+            self.controller_state.set(state, x[StateIndex.ALPHA] + rates)
 
         def _calc_state_alpha(self, context, output) -> None:
-            output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[0:2])
+            output.SetFromVector(self.controller_state.value(context)[0:2])
 
         def _calc_state_rate(self, context, output) -> None:
-            output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[2:4])
+            output.SetFromVector(self.controller_state.value(context)[2:4])
 
         def _calc_alpha(self, context, output) -> None:
             output.SetFromVector(self.mapping_cache.Eval(context)[0])
@@ -284,13 +291,16 @@ def PendulumAngleMapper_(T):
                 return
             output.SetFromVector(np.array([self.mapping_cache.Eval(context).pointing_error]))
 
-        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            if self.mode == "paper":
-                return
-            xc = context.get_continuous_state_vector().CopyToVector()
+        def _rates(self, context) -> np.ndarray:
+            """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode)."""
+            xc = self.controller_state.value(context)
             law = self.mapping_cache.Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.array([xc[2], xc[3], *law.alpha_acceleration]))
+            return np.array([xc[2], xc[3], *law.alpha_acceleration])
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            if self.mode == "paper" or self.controller_state.sampled:
+                return
+            derivatives.get_mutable_vector().SetFromVector(self._rates(context))
 
     return Impl
 

@@ -22,6 +22,7 @@ from ..scalar_types import SCALAR_TYPES
 from ..validation import check_finite, require_positive_finite
 from .gains import second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
+from .sampled_state import ControllerState
 from .tilt import planar_magnitude, tilt_from_vector, tilt_vector_for_acceleration
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
@@ -186,11 +187,14 @@ def TaskSpaceController_(T):
             Both outputs are direct feedthrough of both inputs.
 
         Continuous state: ``ξ`` (2) in velocity mode, plus ``z`` (2) when Kd > 0; none in the
-        other modes. A non-finite input raises ``validation.NonFiniteSignalError``.
+        other modes. With ``sample_period`` > 0 [s] the same state is discrete, sampled with
+        a discrete plant (``sampled_state.py``: forward Euler at each plant update). A
+        non-finite input raises ``validation.NonFiniteSignalError``.
         """
 
         def _construct(self, config: TaskSpaceConfig | None = None,
-                       params: RobotParams | None = None, converter=None) -> None:
+                       params: RobotParams | None = None, sample_period: float = 0.0,
+                       converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.config = (config if config is not None else TaskSpaceConfig()).validate()
             self.params = params if params is not None else RobotParams()
@@ -204,8 +208,9 @@ def TaskSpaceController_(T):
             self.velocity_kd = c.velocity_derivative_gain
             self.has_filter = c.mode == "velocity" and self.velocity_kd > 0.0
             state_size = (2 + 2 * self.has_filter) if c.mode == "velocity" else 0
-            if state_size:
-                self.DeclareContinuousState(state_size)
+            self.sample_period = sample_period
+            self.controller_state = (ControllerState(self, state_size, self._rates,
+                                                     sample_period) if state_size else None)
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             # The outputs and the integrator share one evaluation of the law per context.
@@ -218,7 +223,8 @@ def TaskSpaceController_(T):
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
 
         def _construct_copy(self, other, converter=None) -> None:
-            Impl._construct(self, other.config, other.params, converter=converter)
+            Impl._construct(self, other.config, other.params, other.sample_period,
+                            converter=converter)
 
         # --- control law ---------------------------------------------------------------
         def _inputs(self, context, inputs):
@@ -258,7 +264,7 @@ def TaskSpaceController_(T):
             if self.mode == "setpoint":
                 return setpoint_acceleration(reference[0:2], position, velocity, self.kp,
                                              self.kd, self.config.max_speed), None, velocity
-            xc = context.get_continuous_state_vector().CopyToVector()
+            xc = self.controller_state.value(context)
             error = reference[2:4] - velocity
             weighted_error = self.config.velocity_setpoint_weight * reference[2:4] - velocity
             accel = reference[4:6] + self.kp * weighted_error + self.ki * xc[0:2]
@@ -283,8 +289,13 @@ def TaskSpaceController_(T):
             output.SetFromVector(self.law_cache.Eval(context).acceleration)
 
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            if self.mode != "velocity":
+            if self.mode != "velocity" or self.controller_state.sampled:
                 return
+            derivatives.get_mutable_vector().SetFromVector(self._rates(context))
+
+        def _rates(self, context):
+            """``(ξ̇, ż)`` (velocity mode): the velocity error (held by the anti-windup)
+            and the derivative filter's rate."""
             law = self.law_cache.Eval(context)
             accel, error, guard = law.acceleration, law.error, law.guard
             # Anti-windup: hold the integral while the tilt limit or the gimbal guard stops
@@ -294,19 +305,17 @@ def TaskSpaceController_(T):
                 integral_rate = 0.0 * error
             else:
                 integral_rate = error
-            if self.has_filter:
-                xc = context.get_continuous_state_vector().CopyToVector()
-                tau = self.config.derivative_filter_time_constant
-                rates = np.concatenate([integral_rate, (law.velocity - xc[2:4]) / tau])
-            else:
-                rates = integral_rate
-            derivatives.get_mutable_vector().SetFromVector(rates)
+            if not self.has_filter:
+                return integral_rate
+            xc = self.controller_state.value(context)
+            tau = self.config.derivative_filter_time_constant
+            return np.concatenate([integral_rate, (law.velocity - xc[2:4]) / tau])
 
         def integral_state(self, context) -> np.ndarray:
             """The integral ``ξ = ∫ e dt`` [m] (velocity mode), a copy."""
             if self.mode != "velocity":
                 raise ValueError(f"integral_state: mode = {self.mode!r} has no integrator")
-            return context.get_continuous_state_vector().CopyToVector()[0:2]
+            return self.controller_state.value(context)[0:2]
 
     return Impl
 

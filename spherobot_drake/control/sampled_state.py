@@ -1,0 +1,63 @@
+"""A controller block's own state: integrated continuously, or sampled with a discrete plant.
+
+A block whose state ``z`` obeys ``ż = rates(context)`` declares it here once:
+
+* ``sample_period = 0`` (default): a continuous state; the block's ``DoCalcTimeDerivatives``
+  returns ``rates(context)`` and the simulator's integrator carries it (the no-slip plant's
+  loop; linearisation and scalar conversion see the continuous system).
+* ``sample_period = h > 0``: a discrete state, advanced every ``h`` [s] by forward Euler
+  ``z ← z + h rates(context)`` in a periodic **unrestricted** update at offset 0 — the event
+  kind of ``MultibodyPlant``'s own step (drake 1.51). Drake computes all unrestricted updates
+  of one instant from the same context, so at each update the plant's actuation and every
+  block's new state come from one evaluation of the loop: a discrete-time controller sampled
+  at the plant's rate (as the robot's computer would run it), ``u_k = g(x_k, z_k)``,
+  ``z_{k+1} = z_k + h f(x_k, z_k)``, instead of an integrator evaluating the blocks several
+  times per plant step between the plant's updates.
+
+The rates function is the block's own (one implementation for both forms).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..validation import require_positive_finite
+
+__all__ = ["ControllerState"]
+
+
+class ControllerState:
+    """The state ``z`` (``size`` entries) of ``system`` (a ``LeafSystem_[T]`` being
+    constructed), continuous or sampled every ``sample_period`` [s] (see the module)."""
+
+    def __init__(self, system, size: int, rates: Callable, sample_period: float = 0.0) -> None:
+        self.sample_period = require_positive_finite("sample_period", sample_period,
+                                                     allow_zero=True)
+        self.rates = rates
+        self.sampled = self.sample_period > 0.0
+        if self.sampled:
+            self.index = system.DeclareDiscreteState(size)
+            system.DeclarePeriodicUnrestrictedUpdateEvent(self.sample_period, 0.0,
+                                                          self._update)
+        else:
+            self.index = None
+            system.DeclareContinuousState(size)
+
+    def value(self, context) -> np.ndarray:
+        """``z`` in ``context`` (a copy)."""
+        if self.sampled:
+            return context.get_discrete_state(self.index).CopyToVector()
+        return context.get_continuous_state_vector().CopyToVector()
+
+    def set(self, state, values) -> None:
+        """Write ``values`` as ``z`` into a ``State`` (e.g. in an initialisation event)."""
+        if self.sampled:
+            state.get_mutable_discrete_state(self.index).SetFromVector(values)
+        else:
+            state.get_mutable_continuous_state().SetFromVector(values)
+
+    def _update(self, context, state) -> None:
+        self.set(state, self.value(context) + self.sample_period * np.asarray(
+            self.rates(context)))

@@ -1,0 +1,121 @@
+"""Controller states sampled with a discrete plant (``control/sampled_state.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
+from spherobot_drake.contact_plant import ContactPlantConfig
+from spherobot_drake.control import pointing
+from spherobot_drake.control.angle_mapper import PendulumAngleMapper
+from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
+from spherobot_drake.params import RobotParams
+from spherobot_drake.plants import PlantConfig, make_plant
+from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
+from spherobot_drake.scenarios import named_scenario
+from spherobot_drake.simulation import simulate
+
+PERIOD = 2e-3
+
+
+def _state(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    state = np.zeros(13)
+    state[0:2] = rng.uniform(-1, 1, 2)
+    state[2:6] = quaternion_from_rotation(rotation_from_euler_xyz(*rng.uniform(-1, 1, 3)))
+    state[6:8] = rng.uniform(-1, 1, 2)
+    state[8:13] = rng.uniform(-2, 2, 5)
+    return state
+
+
+def _one_sample(continuous, sampled, inputs: dict, z0) -> tuple[np.ndarray, np.ndarray]:
+    """``(z after one sample of the sampled block, z0 + h ż of the continuous block)`` at the
+    same fixed inputs and state ``z0``."""
+    expected_context = continuous.CreateDefaultContext()
+    for name, value in inputs.items():
+        continuous.GetInputPort(name).FixValue(expected_context, value)
+    expected_context.SetContinuousState(z0)
+    rates = continuous.EvalTimeDerivatives(expected_context).CopyToVector()
+    simulator = Simulator(sampled)
+    context = simulator.get_mutable_context()
+    for name, value in inputs.items():
+        sampled.GetInputPort(name).FixValue(context, value)
+    simulator.Initialize()
+    context.SetDiscreteState(0, z0)
+    simulator.AdvanceTo(0.5 * PERIOD)  # the update at t = 0 only
+    return context.get_discrete_state(0).CopyToVector(), z0 + PERIOD * rates
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_sample_is_one_forward_euler_step_of_the_blocks_own_rates(seed):
+    state, rng = _state(seed), np.random.default_rng(seed)
+    mapper_inputs = {"tilt_vector": rng.uniform(-0.4, 0.4, 2), "state": state}
+    z0 = np.r_[state[6:8] + rng.normal(scale=0.1, size=2), rng.normal(size=2)]
+    options = dict(params=RobotParams(), torque_limits=(5.0, 5.0), max_tilt=0.5)
+    after, expected = _one_sample(PendulumAngleMapper(**options),
+                                  PendulumAngleMapper(**options, sample_period=PERIOD),
+                                  mapper_inputs, z0)
+    np.testing.assert_allclose(after, expected, rtol=0, atol=1e-14)
+    assert np.max(np.abs(after - z0)) > 1e-4  # the update did something
+    config = TaskSpaceConfig(mode="velocity", velocity_derivative_gain=0.05)
+    task_inputs = {"reference": np.r_[0.0, 0.0, rng.normal(size=4)], "state": state}
+    z0 = rng.normal(scale=0.1, size=4)
+    after, expected = _one_sample(TaskSpaceController(config), TaskSpaceController(
+        config, sample_period=PERIOD), task_inputs, z0)
+    np.testing.assert_allclose(after, expected, rtol=0, atol=1e-14)
+    sampled = TaskSpaceController(config, sample_period=PERIOD)
+    assert sampled.num_continuous_states() == 0
+    assert sampled.ToAutoDiffXd().sample_period == PERIOD
+
+
+def test_the_contact_plants_loop_samples_its_controllers_at_the_plants_step():
+    controller = controller_with_mode(None, "velocity")
+    reference = make_reference(named_scenario("direction"))
+    contact = build_closed_loop(RobotParams(), reference=reference, controller=controller,
+                                plant=make_plant(RobotParams(), PlantConfig(
+                                    kind="contact",
+                                    contact=ContactPlantConfig(time_step=PERIOD))),
+                                with_loggers=False)
+    for name in ("task_space", "angle_mapper"):
+        block = contact.GetSubsystemByName(name)
+        assert block.controller_state.sampled and block.sample_period == PERIOD
+    assert contact.CreateDefaultContext().num_continuous_states() == 0
+    no_slip = build_closed_loop(RobotParams(), reference=make_reference(
+        named_scenario("direction")), controller=controller, with_loggers=False)
+    assert not no_slip.GetSubsystemByName("angle_mapper").controller_state.sampled
+    assert no_slip.GetSubsystemByName("angle_mapper").num_continuous_states() == 4
+    unsampled = build_closed_loop(RobotParams(), reference=make_reference(
+        named_scenario("direction")), controller=controller, with_loggers=False,
+        plant=make_plant(RobotParams(), PlantConfig(kind="contact", contact=ContactPlantConfig(
+            sample_controllers=False))))
+    assert unsampled.CreateDefaultContext().num_continuous_states() == 6
+    with pytest.raises(ValueError, match="sample_controllers"):
+        ContactPlantConfig(sample_controllers="yes").validate()
+
+
+def test_one_evaluation_of_the_controllers_per_plant_update(monkeypatch):
+    """Stage 1 + mapper are evaluated once per plant update (plus the log samples), not at
+    every stage of an integrator between the updates; the loop still tracks."""
+    calls = []
+    law = pointing.pointing_law
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return law(*args, **kwargs)
+
+    monkeypatch.setattr("spherobot_drake.control.angle_mapper.pointing_law", counted)
+    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=PERIOD))
+    result = simulate("circle", duration=0.2, plant=plant, log_period=0.02)
+    updates = result.statistics["plant_updates"]
+    assert updates == 100 and result.statistics["derivative_evaluations"] == 0
+    assert updates <= len(calls) <= updates + len(result.t) + 2
+    calls.clear()
+    before = simulate("circle", duration=0.2, log_period=0.02, plant=PlantConfig(
+        kind="contact", contact=ContactPlantConfig(time_step=PERIOD, sample_controllers=False)))
+    assert len(calls) >= 3 * updates  # RK3 between the updates
+    # The two loops differ by the controllers' discretisation only (2 ms here; measured
+    # 68 µm after 0.2 s of the start, where the demand changes fastest).
+    gap = np.max(np.abs(result.position - before.position))
+    assert 1e-6 < gap < 1e-4
