@@ -26,7 +26,7 @@ Rule (documented in the README, "Gains from the robot"):
    tests/test_robot_gains.py). On a slower robot the paper's 2 rad/s stays the target and
    steps 2–4 lower it where its physics requires (RoboBall-II: z bound 1.79 rad/s; lowered to
    2 s = 1.59 by pure similarity its direction step was measured at 1.19 % of the command
-   against 1 %, 0.79 % at 1.79). Stage 2 keeps its nominal 50 rad/s: with PFL the actuated
+   against 1 %, 0.99 % at 1.79). Stage 2 keeps its nominal 50 rad/s: with PFL the actuated
    angles obey α̈ = u, a double integrator with no time scale of the robot's; its bounds are
    the torque (step 2) and the latency (step 3). Measured: the desk toy (r = 0.05 m, s = 2:
    ωn₁ = 4, K_e = 30) on its direction step, the ripple at the rolling rate (2 rad/s) was
