@@ -16,6 +16,7 @@ benchmarks/physics_checks.py --write-readme``.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import pathlib
 import re
@@ -28,7 +29,9 @@ ROUND_OFF = 1e-11
 _NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.])")
 
 
+@functools.cache
 def _script(name: str = "physics_checks"):
+    """The benchmark script ``name``, loaded once per process (its runs' caches are shared)."""
     spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
@@ -104,13 +107,15 @@ def test_every_marked_readme_value_is_known_to_the_script():
 
 
 @pytest.mark.slow
-def test_marked_readme_values_are_the_scripts():
+@pytest.mark.parametrize("name", sorted(_script("readme_values").VALUES))
+def test_marked_readme_values_are_the_scripts(name):
+    # One test per value: each is a run or two, and pytest -n spreads them over the workers.
     values = _script("readme_values")
     marked = values.readme_values((ROOT / "README.md").read_text())
-    for name, computed in values.computed_values().items():
-        assert marked[name] == computed, (f"README {name}: {marked[name]!r}, script: "
-                                          f"{computed!r}; run PYTHONPATH=$PWD python "
-                                          "benchmarks/readme_values.py --write-readme")
+    computed = values.VALUES[name]()
+    assert marked[name] == computed, (f"README {name}: {marked[name]!r}, script: "
+                                      f"{computed!r}; run PYTHONPATH=$PWD python "
+                                      "benchmarks/readme_values.py --write-readme")
 
 
 def test_readme_results_table_is_the_committed_demo_summary():

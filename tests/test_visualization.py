@@ -270,7 +270,7 @@ def test_headless_chromium_screenshot_is_not_blank(html, tmp_path):
     # 1.5 s of virtual time: the replay is mid-play (each played frame costs real CPU time
     # under SwiftShader), the robot is in view, and no network is reachable from the browser.
     png = screenshot_html(html, tmp_path / "shot.png", width=640, height=480,
-                          virtual_time_ms=1500, chromium=CHROMIUM, timeout=25.0)
+                          virtual_time_ms=1500, chromium=CHROMIUM, timeout=60.0)
     image = matplotlib.image.imread(png)[..., :3]
     assert image.shape[:2] == (480, 640)
     colours = np.unique((image * 255).round().astype(np.uint8).reshape(-1, 3), axis=0)
