@@ -237,6 +237,37 @@ def family_rows(count: int, seed: int = 13, duration: float = 30.0,
     return rows
 
 
+def family_direction_rows(count: int, seed: int = 13, only: frozenset[int] | None = None,
+                          untransported: bool = False) -> list[dict]:
+    """The direction step (20 s, sized as for the presets by :func:`scenarios_for`) of robots
+    ``0 .. count − 1`` of the seeded family (or only those in ``only``). ``untransported``:
+    the gains without rule step 0 (``for_robot`` with the defaults as ``base``: ωn₁ <= 2 rad/s,
+    K_e <= 15 1/s whatever the robot's time scale), for comparison."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    print("\n| # | radius [m] | wn1 [rad/s] | K_e [1/s] | speed [m/s] | status | v RMS [m/s] | "
+          "target | at limit | met |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for index in range(count):
+        params = random_robot_params(rng)
+        if only is not None and index not in only:
+            continue
+        base = ControllerConfig() if untransported else None
+        controller = ControllerConfig.for_robot(params, base=base)
+        kind, scenario, _ = scenarios_for(params, controller, quick=True)[0]
+        result = simulate(scenario, params=params, controller=controller)
+        m = measure(result, params, controller, kind)
+        rows.append(m)
+        print(f"| {index} | {params.radius:.3f} | {controller.task_space.natural_frequency:.3g} | "
+              f"{controller.angle_mapper.error_gain:.3g} | {np.hypot(*scenario.velocity):.3g} | "
+              f"{result.status} | {m['tracking']:.3g} | {m['target']:.3g} | "
+              f"{100 * m['torque_share']:.2f} % | {'yes' if m['met'] else 'NO'} |", flush=True)
+    share = max((r["tracking"] / r["target"] for r in rows), default=math.nan)
+    print(f"\nfamily direction steps: {sum(r['met'] for r in rows)} of {len(rows)} meet every "
+          f"target; largest v RMS / target {share:.2f}")
+    return rows
+
+
 def family_margins(count: int, seed: int = 13) -> None:
     """No simulation: the stage-1 loop of every family robot against its inverse response
     (``robot_gains.stage1_loop_margin``) with the derived gains and with the gains before rule
@@ -310,9 +341,17 @@ def main() -> None:
                         help="run only these robots of the family (e.g. the earlier misses)")
     parser.add_argument("--margins", action="store_true",
                         help="only the family's stage-1 loop margins (no simulation)")
+    parser.add_argument("--direction", action="store_true",
+                        help="only the family's direction steps (with --robots: those)")
+    parser.add_argument("--untransported", action="store_true",
+                        help="with --direction: the gains without rule step 0, to compare")
     args = parser.parse_args()
     if args.margins:
         family_margins(args.family)
+        return
+    if args.direction:
+        only = frozenset(int(i) for i in args.robots.split(",")) if args.robots else None
+        family_direction_rows(args.family, only=only, untransported=args.untransported)
         return
     if args.summary_from:
         summary_from_logs(args.summary_from)
