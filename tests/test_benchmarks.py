@@ -81,3 +81,22 @@ def test_check_targets_passes_at_the_default_integrator(capsys):
 
     assert _load("check_targets").main([], simulate=the_tests_runs) == 0
     assert "ALL TARGETS MET" in capsys.readouterr().out
+
+
+def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monkeypatch):
+    from spherobot_drake.control.task_space import TaskSpaceController
+
+    cost = _load("evaluation_cost")
+    calls = []
+    law = TaskSpaceController._calc_law
+    monkeypatch.setattr(TaskSpaceController, "_calc_law",
+                        lambda self, *args: (calls.append(1), law(self, *args)))
+    diagram, context, states = cost.circle_loop_and_states(count=3)
+    assert len(states) == 3
+    calls.clear()
+    cost.evaluate(diagram, context, states, "fresh", 3)
+    assert len(calls) == 3
+    # The step's second evaluation, at the state Drake marked changed, is served.
+    cost.evaluate(diagram, context, states, "step", 3)
+    assert len(calls) == 6
+    assert cost.cpu_us("fresh", count=3, repeats=1) > 0.0
