@@ -84,13 +84,13 @@ def test_check_targets_passes_at_the_default_integrator(capsys):
 
 
 def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monkeypatch):
-    from spherobot_drake.control.task_space import TaskSpaceController
+    from spherobot_drake.control import task_space
 
     cost = _load("evaluation_cost")
     calls = []
-    law = TaskSpaceController._calc_law
-    monkeypatch.setattr(TaskSpaceController, "_calc_law",
-                        lambda self, *args: (calls.append(1), law(self, *args)))
+    tilt = task_space.tilt_vector_for_acceleration  # once per computation of the law
+    monkeypatch.setattr(task_space, "tilt_vector_for_acceleration",
+                        lambda *args: (calls.append(1), tilt(*args))[1])
     diagram, context, states = cost.circle_loop_and_states(count=3)
     assert len(states) == 3
     calls.clear()
