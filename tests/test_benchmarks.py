@@ -9,6 +9,7 @@ import pathlib
 import numpy as np
 import pytest
 from pydrake.systems.analysis import SimulatorConfig
+from xdist_groups import SHARED_RUNS
 
 from spherobot_drake.simulation import default_simulator_config, simulate
 
@@ -63,6 +64,7 @@ def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser()
 
 
 @pytest.mark.slow
+@SHARED_RUNS
 def test_check_targets_passes_at_the_default_integrator(capsys):
     """The script's check on the runs test_closed_loop makes: ``simulate`` without a config
     picks ``default_simulator_config()`` for the paper robot (asserted), so they are the

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from achieved_levels import assert_at_achieved_level, cached_run
 from pydrake.trajectories import PiecewisePolynomial
+from xdist_groups import SHARED_RUNS
 
 from spherobot_drake import (
     ControllerConfig,
@@ -19,6 +20,8 @@ from spherobot_drake import (
 )
 from spherobot_drake.closed_loop import make_reference
 from spherobot_drake.control.task_space import TaskSpaceConfig
+
+pytestmark = SHARED_RUNS  # cached_run's runs, made once per worker
 
 SPEED = 0.15
 

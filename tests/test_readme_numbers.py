@@ -23,6 +23,7 @@ import re
 import sys
 
 import pytest
+from xdist_groups import PAPER_MAPPER_CIRCLE, SHARED_RUNS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ROUND_OFF = 1e-11
@@ -106,8 +107,16 @@ def test_every_marked_readme_value_is_known_to_the_script():
     assert set(marked) == set(values.VALUES), (set(marked), set(values.VALUES))
 
 
+#: Values made from the same runs share a worker (``pytest -n auto --dist loadgroup``): the
+#: tests' cached runs, and readme_values' cached 60 s circle with the paper's mapper.
+_VALUE_GROUPS = {"sensor_noise_rms": SHARED_RUNS,
+                 "gimbal_guard_on_the_circle": PAPER_MAPPER_CIRCLE,
+                 "alpha_p_drift_on_the_circle": PAPER_MAPPER_CIRCLE}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(_script("readme_values").VALUES))
+@pytest.mark.parametrize("name", [pytest.param(name, marks=_VALUE_GROUPS.get(name, ()))
+                                  for name in sorted(_script("readme_values").VALUES)])
 def test_marked_readme_values_are_the_scripts(name):
     # One test per value: each is a run or two, and pytest -n spreads them over the workers.
     values = _script("readme_values")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from achieved_levels import assert_at_achieved_level, cached_run
 from pydrake.systems.framework import LeafSystem
+from xdist_groups import SHARED_RUNS
 
 from spherobot_drake import (
     CircleSpec,
@@ -21,6 +22,8 @@ from spherobot_drake.control.gimbal_guard import gimbal_guard_acceleration, spar
 from spherobot_drake.monitor import MonitorConfig, gimbal_distance
 from spherobot_drake.rotations import quaternion_from_rotation, rot_y
 from spherobot_drake.sensors import SensorConfig
+
+pytestmark = SHARED_RUNS  # cached_run's runs, made once per worker
 
 GUARDED = ControllerConfig(task_space=TaskSpaceConfig(mode="", gimbal_guard_gain=0.5))
 
