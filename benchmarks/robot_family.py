@@ -194,20 +194,28 @@ def preset_rows(quick: bool, only: str = "") -> list[dict]:
     return rows
 
 
+def family_robots(count: int, seed: int = 13, first: int = 0,
+                  only: frozenset[int] | None = None):
+    """``(index, params)`` of robots ``first .. count − 1`` of the seeded family (or only
+    those in ``only``). Every robot is drawn from 0 on, so a chunk or a subset gives the same
+    robots as the whole family."""
+    rng = np.random.default_rng(seed)
+    for index in range(count):
+        params = random_robot_params(rng)
+        if index >= first and (only is None or index in only):
+            yield index, params
+
+
 def family_rows(count: int, seed: int = 13, duration: float = 30.0,
                 first: int = 0, only: frozenset[int] | None = None) -> list[dict]:
     """Rows of robots ``first .. count − 1`` of the seeded family (or only those in ``only``;
     the generator draws every robot from 0 on, so a chunk gives the same robots as the whole
     run)."""
-    rng = np.random.default_rng(seed)
     rows = []
     print("\n| # | radius [m] | pendulum share | offset/r | limit [N*m] | circle | verdict | "
           "status | RMS after 10 s [m] | target | at limit | agree | targets |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for index in range(count):
-        params = random_robot_params(rng)
-        if index < first or (only is not None and index not in only):
-            continue
+    for index, params in family_robots(count, seed, first, only):
         controller = ControllerConfig.for_robot(params)
         envelope = robot_envelope(params, controller.task_space.max_tilt)
         a_min = envelope.weakest_acceleration
@@ -243,15 +251,11 @@ def family_direction_rows(count: int, seed: int = 13, only: frozenset[int] | Non
     ``0 .. count − 1`` of the seeded family (or only those in ``only``). ``untransported``:
     the gains without rule step 0 (``for_robot`` with the defaults as ``base``: ωn₁ <= 2 rad/s,
     K_e <= 15 1/s whatever the robot's time scale), for comparison."""
-    rng = np.random.default_rng(seed)
     rows = []
     print("\n| # | radius [m] | wn1 [rad/s] | K_e [1/s] | speed [m/s] | status | v RMS [m/s] | "
           "target | at limit | met |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for index in range(count):
-        params = random_robot_params(rng)
-        if only is not None and index not in only:
-            continue
+    for index, params in family_robots(count, seed, only=only):
         base = ControllerConfig() if untransported else None
         controller = ControllerConfig.for_robot(params, base=base)
         kind, scenario, _ = scenarios_for(params, controller, quick=True)[0]
@@ -275,13 +279,11 @@ def family_margins(count: int, seed: int = 13) -> None:
     import dataclasses
 
     from spherobot_drake.control.robot_gains import stage1_loop_margin
-    rng = np.random.default_rng(seed)
     print("\n| # | radius [m] | zero z [rad/s] | before: wn1, K_e | stable | gain margin | "
           "derived: wn1, K_e | stable | gain margin |")
     print("|---|---|---|---|---|---|---|---|---|")
     margins = []
-    for index in range(count):
-        params = random_robot_params(rng)
+    for index, params in family_robots(count, seed):
         new = ControllerConfig.for_robot(params)
         old = dataclasses.replace(
             new, task_space=dataclasses.replace(
