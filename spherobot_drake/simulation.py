@@ -54,8 +54,8 @@ from .validation import NonFiniteSignalError
 # SimulationResult, collect_logs, resample_logs and LOG_SCHEMES live in run_result.py and
 # are re-exported here (their import path before the split).
 __all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturation_report",
-           "resolve_scenario", "collect_logs", "integrator_for_run", "resample_logs",
-           "LOG_SCHEMES"]
+           "resolve_scenario", "collect_logs", "integrator_for_run", "loop_simulator",
+           "resample_logs", "LOG_SCHEMES"]
 
 
 def default_simulator_config() -> SimulatorConfig:
@@ -276,16 +276,28 @@ def integrator_for_run(params: RobotParams, scenario: Scenario,
         return IntegratorChoice(explicit_config(), math.nan, math.nan,
                                 f"explicit RK3 for {carried}: the contact plant is "
                                 f"discrete (time step {config.contact.time_step:g} s)")
-    diagram = closed_loop.build_closed_loop(
-        params, reference=make_reference(scenario, trajectory), controller=controller,
-        with_loggers=False,
-        plant=make_plant(params, config, TorqueLimits(*params.torque_limits)))
-    simulator = Simulator(diagram)
-    plant_system = _set_initial_state(diagram, simulator.get_mutable_context(), scenario)
+    diagram, simulator, plant_system = loop_simulator(params, scenario, trajectory,
+                                                      controller, config)
     simulator.Initialize()
     context = simulator.get_context()
     plant_state = plant_system.GetMyContextFromRoot(context).get_continuous_state_vector()
     return choose_integrator(diagram, context, params, plant_state.CopyToVector())
+
+
+def loop_simulator(params: RobotParams, scenario: Scenario, trajectory: Trajectory | None,
+                   controller: ControllerConfig, plant: str | PlantConfig | None = None
+                   ) -> tuple[Diagram, Simulator, System]:
+    """``(diagram, simulator, plant)``: a run's loop without loggers and sensors in a
+    ``Simulator`` (Drake's default integrator, not initialised) at the scenario's initial
+    state. ``controller`` must have its task-space mode set
+    (``closed_loop.controller_with_mode``)."""
+    diagram = closed_loop.build_closed_loop(
+        params, reference=make_reference(scenario, trajectory), controller=controller,
+        with_loggers=False,
+        plant=make_plant(params, plant_config(plant), TorqueLimits(*params.torque_limits)))
+    simulator = Simulator(diagram)
+    return diagram, simulator, _set_initial_state(diagram, simulator.get_mutable_context(),
+                                                  scenario)
 
 
 def saturation_report(result: SimulationResult, controller: ControllerConfig,

@@ -1,0 +1,75 @@
+"""What sets the integrator's step (issue 17, integrator_diagnosis.py): Drake's RK3 step
+replayed by hand, the state whose error sets the step, the loop's rate along a run."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig
+
+from spherobot_drake.closed_loop import controller_with_mode
+from spherobot_drake.integrator_choice import RK3_STABILITY_LIMIT
+from spherobot_drake.integrator_diagnosis import (
+    limiting_shares,
+    rates_along,
+    record_steps,
+    replay_errors,
+    state_labels,
+)
+from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import named_scenario
+from spherobot_drake.simulation import default_simulator_config, loop_simulator
+
+ACTUATOR_RATES = ("alpha_D_dot [rad/s]", "alpha_P_dot [rad/s]", "angle_mapper[2]",
+                  "angle_mapper[3]")
+
+
+@pytest.fixture(scope="module")
+def circle_steps():
+    """The paper's circle, 3 s, at the default RK3 setting: diagram, config, record, a
+    scratch context, the replayed errors and the replay's mismatch."""
+    scenario = named_scenario("circle")
+    diagram, simulator, _ = loop_simulator(RobotParams(), scenario, None,
+                                           controller_with_mode(None, "trajectory"))
+    config = default_simulator_config()
+    ApplySimulatorConfig(config, simulator)
+    simulator.Initialize()
+    record = record_steps(simulator, 3.0)
+    scratch = diagram.CreateDefaultContext()
+    scratch.SetTimeStateAndParametersFrom(simulator.get_context())
+    errors, mismatch = replay_errors(diagram, scratch, record)
+    return diagram, config, record, scratch, errors, mismatch, simulator
+
+
+def test_replay_is_drakes_step_and_its_error_control(circle_steps):
+    """The hand step ends where Drake's did, and Drake accepted exactly the steps whose
+    largest error entry is within the accuracy, many of them close to it."""
+    diagram, config, record, _, errors, mismatch, simulator = circle_steps
+    assert len(record.steps) == simulator.get_integrator().get_num_steps_taken()
+    assert mismatch < 1e-11
+    largest = errors.max(axis=1)
+    assert largest.max() <= config.accuracy * (1 + 1e-9)
+    assert np.mean(largest > 0.5 * config.accuracy) > 0.3
+    assert len(state_labels(diagram)) == record.states.shape[1] == 17
+
+
+def test_circle_steps_are_set_by_the_actuator_rates(circle_steps):
+    """Below the max step, every step is set by an actuator rate (the plant's α̇ or the
+    mapper's α̇_d, rad/s); positions and the quaternion err two orders of magnitude less."""
+    diagram, config, record, _, errors, _, _ = circle_steps
+    labels = state_labels(diagram)
+    free = record.steps < 0.999 * config.max_step_size
+    assert free.sum() > 40
+    shares = limiting_shares(errors[free], labels)
+    assert sum(shares.get(label, 0.0) for label in ACTUATOR_RATES) > 0.95
+    pose = [labels.index(label) for label in ("x [m]", "y [m]", "qw", "qx", "qy", "qz")]
+    assert errors[:, pose].max() < 1e-2 * config.accuracy
+
+
+def test_the_running_loop_is_twice_as_fast_as_at_the_start(circle_steps):
+    """At the start the mapper's acceleration limit is active (its gradient is zero), so the
+    linearisation sees stage 2's 50 1/s; once rolling, the mapper's K_v poles are at about
+    98 1/s, which bounds RK3's stable step to about 25.6 ms, near the 20 ms max step."""
+    diagram, _, record, scratch, _, _, _ = circle_steps
+    times, rates = rates_along(diagram, scratch, record, 4)
+    assert times[0] == 0.0 and rates[0] == pytest.approx(50.0, rel=1e-6)
+    assert rates[-1] == pytest.approx(97.5, abs=1.5)
+    assert RK3_STABILITY_LIMIT / rates[-1] == pytest.approx(0.0257, abs=5e-4)
