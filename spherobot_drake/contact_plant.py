@@ -22,7 +22,14 @@ Ports (the no-slip plant's, plus two):
         shell's material point at the contact point (zero when rolling without slip).
     output ``normal_force`` (1) [N]: the ground's normal force on the shell (0 in the air).
     output ``query``: SceneGraph's query object (for ``MeshcatVisualizer``).
-All outputs depend on the discrete state only (Drake's sampled output ports).
+The ``MultibodyPlant``'s step is a periodic discrete update (its output ports are live, not
+sampled: ``use_sampled_output_ports=False``), the event kind of the controllers' sampled states
+(``control/sampled_state.py``): plant and controllers advance together from one evaluation
+of the loop. ``state``, ``gamma`` and ``gamma_dot`` depend on the discrete state only (no
+direct feedthrough). ``slip_velocity`` and ``normal_force`` come from the contact results of
+the step that starts at the present state, under the present actuation (direct feedthrough
+from ``actuation``): Drake caches that solve, and the next update uses the same one, so
+logging them costs no extra contact solve.
 """
 
 # No `from __future__ import annotations`: yaml_load_typed needs real field types.
@@ -218,6 +225,7 @@ class ContactRobotPlant(Diagram):
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
             time_step=self.config.time_step, discrete_contact_approximation="sap",
+            use_sampled_output_ports=False,
             contact_model="hydroelastic_with_fallback" if hydroelastic else "point"), builder)
         plant.set_name("multibody_plant")
         scene_graph.set_name("scene_graph")

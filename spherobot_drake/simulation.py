@@ -212,7 +212,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     initial_updates = 0
     try:
         simulator.Initialize()
-        initial_updates = simulator.get_num_unrestricted_updates()
+        initial_updates = simulator.get_num_discrete_updates()
         run_monitor.restart_clock()
         status = simulator.AdvanceTo(scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
@@ -231,7 +231,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     result.statistics["discrete_updates"] = simulator.get_num_discrete_updates()
     result.statistics["unrestricted_updates"] = simulator.get_num_unrestricted_updates()
     result.statistics["plant_updates"] = (
-        simulator.get_num_unrestricted_updates() - initial_updates
+        simulator.get_num_discrete_updates() - initial_updates
         if result.statistics["plant_time_step"] > 0.0 else 0)
     result.gimbal_lock_time = run_monitor.gimbal_lock_time
     result.keyhole_pass_times = list(run_monitor.keyhole.times)

@@ -70,8 +70,13 @@ def test_ports_match_the_no_slip_plant():
         assert contact.GetOutputPort(name).size() == no_slip.GetOutputPort(name).size()
     assert contact.GetOutputPort("slip_velocity").size() == 2
     assert contact.GetOutputPort("normal_force").size() == 1
-    # No output reads the actuation directly: the loop has no algebraic loop.
-    assert not contact.HasAnyDirectFeedthrough()
+    # The state outputs do not read the actuation: the loop has no algebraic loop. Slip and
+    # normal force are the contact results of the step under the present actuation.
+    actuation = contact.GetInputPort("actuation").get_index()
+    for name, feedthrough in (("state", False), ("gamma", False), ("gamma_dot", False),
+                              ("slip_velocity", True), ("normal_force", True)):
+        output = contact.GetOutputPort(name).get_index()
+        assert contact.HasDirectFeedthrough(actuation, output) is feedthrough, name
 
 
 @pytest.mark.parametrize("terrain", [Terrain(), Terrain(slope=0.2, downhill_direction=2.5)],

@@ -6,13 +6,18 @@ A block whose state ``z`` obeys ``ż = rates(context)`` declares it here once:
   returns ``rates(context)`` and the simulator's integrator carries it (the no-slip plant's
   loop; linearisation and scalar conversion see the continuous system).
 * ``sample_period = h > 0``: a discrete state, advanced every ``h`` [s] by forward Euler
-  ``z ← z + h rates(context)`` in a periodic **unrestricted** update at offset 0 — the event
-  kind of ``MultibodyPlant``'s own step (drake 1.51). Drake computes all unrestricted updates
-  of one instant from the same context, so at each update the plant's actuation and every
-  block's new state come from one evaluation of the loop: a discrete-time controller sampled
-  at the plant's rate (as the robot's computer would run it), ``u_k = g(x_k, z_k)``,
-  ``z_{k+1} = z_k + h f(x_k, z_k)``, instead of an integrator evaluating the blocks several
-  times per plant step between the plant's updates.
+  ``z ← z + h rates(context)`` in a periodic **discrete** update at offset 0 — the event kind
+  of the contact plant's ``MultibodyPlant`` step (``contact_plant.py``, drake 1.51). Drake
+  computes all discrete updates of one instant from the same context, so at each update the
+  plant's actuation and every block's new state come from one evaluation of the loop: a
+  discrete-time controller sampled at the plant's rate (as the robot's computer would run
+  it), ``u_k = g(x_k, z_k)``, ``z_{k+1} = z_k + h f(x_k, z_k)``, instead of an integrator
+  evaluating the blocks several times per plant step between the plant's updates.
+  Drake runs an instant's unrestricted updates first, then its discrete updates from the
+  context the unrestricted ones left: were the plant's step unrestricted, the blocks would
+  see ``x_{k+1}``; both are discrete updates here. (Discrete, not unrestricted, also spares
+  the simulator a copy of the whole diagram's state and a new search for witness functions
+  at every update.)
 
 The rates function is the block's own (one implementation for both forms).
 """
@@ -39,8 +44,8 @@ class ControllerState:
         self.sampled = self.sample_period > 0.0
         if self.sampled:
             self.index = system.DeclareDiscreteState(size)
-            system.DeclarePeriodicUnrestrictedUpdateEvent(self.sample_period, 0.0,
-                                                          self._update)
+            system.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0,
+                                                      self._update)
         else:
             self.index = None
             system.DeclareContinuousState(size)
@@ -58,6 +63,6 @@ class ControllerState:
         else:
             state.get_mutable_continuous_state().SetFromVector(values)
 
-    def _update(self, context, state) -> None:
-        self.set(state, self.value(context) + self.sample_period * np.asarray(
-            self.rates(context)))
+    def _update(self, context, discrete_state) -> None:
+        discrete_state.get_mutable_vector(self.index).SetFromVector(
+            self.value(context) + self.sample_period * np.asarray(self.rates(context)))
