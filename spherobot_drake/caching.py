@@ -1,46 +1,56 @@
-"""Drake cache entries that hold Python objects, for outputs that share one computation.
+"""A one-entry memo for a block's shared computation, and Drake cache entries holding Python
+objects.
 
-Drake keeps one value per cache entry and context and recomputes it whenever a prerequisite
-*may* have changed: the integrator marks the state changed when it writes it, even with the
-same numbers (an error-controlled step starts that way). So when the loggers evaluate the loop
-at the end of an integrator step and the next step evaluates its derivatives at that same
-state, every block computes twice (``benchmarks/run.py``, "re-evaluation after publishes"). A
-:class:`InputMemo` remembers the last value computed by a float system together with
-everything it may depend on (time, the context's continuous and discrete state, numeric
-parameters and every input port's value), bit for bit, and serves it again when all of them
-are the same.
+Drake keeps one value per cache entry (and output port) and context and recomputes it whenever
+a prerequisite *may* have changed: the integrator marks the state changed when it writes it,
+even with the same numbers (an error-controlled step starts that way). So when the loggers
+evaluate the loop at the end of an integrator step and the next step evaluates its derivatives
+at that same state, every block computes twice (``benchmarks/run.py``, "re-evaluation after
+publishes"). An :class:`InputMemo` remembers the last value computed by a float system
+together with everything it may depend on (time, the context's continuous and discrete state,
+numeric parameters and every input port's value), bit for bit, and serves it again when all of
+them are the same.
+
+A block's outputs that share one computation (a control law) each call the memo's
+:meth:`InputMemo.Eval`: the first output evaluated at new inputs computes, the others are
+served. That costs Drake no cache entry of its own: each Python cache entry in front of the
+outputs was one more Drake-calls-Python callback per derivative evaluation
+(``benchmarks/evaluation_cost.py``). :func:`declare_python_cache_entry` puts the same memo
+behind a Drake cache entry, for a value that must be cached per context on every scalar type.
 
 The memo evaluates every input port once per computation; with ``pass_inputs=True`` it hands
-those values to the calc, so a block does not evaluate its ports a second time.
+those values to the computation, so a block does not evaluate its ports a second time.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, PortDataType, ValueProducer
 
 __all__ = ["declare_python_cache_entry", "InputMemo"]
 
+
 class InputMemo:
-    """``calc(context, abstract_value)`` of a cache entry with a one-entry memo keyed on the
-    exact inputs of the system's context (:meth:`key`).
+    """``compute(context)`` (a new object each time) with a one-entry memo keyed on the exact
+    inputs of the system's context (:meth:`key`); :meth:`Eval` returns the value.
 
     The memo is used only on float contexts (AutoDiffXd and symbolic contexts always
     compute) without abstract state or abstract parameters (their values cannot be compared
     here). It is one entry per system, shared by its contexts: a context whose inputs differ
-    only misses. The value is shared with the memo: the calc must return a new object each
+    only misses. The value is shared with the memo: ``compute`` must return a new object each
     time and its users must not modify it (as for any Drake cache value).
 
-    With ``pass_inputs`` the calc is called as ``calc(context, abstract_value, inputs)``,
-    ``inputs`` the values of the system's input ports by port index (``None`` for a port
-    without a value), on every scalar type.
+    With ``pass_inputs`` it is called as ``compute(context, inputs)``, ``inputs`` the values
+    of the system's input ports by port index (``None`` for a port without a value), on every
+    scalar type.
     """
 
-    def __init__(self, system, calc: Callable[..., None], pass_inputs: bool = False) -> None:
+    def __init__(self, system, compute: Callable[..., Any], pass_inputs: bool = False) -> None:
         self.system = system
-        self.calc = calc
+        self.compute = compute
         self.pass_inputs = pass_inputs
         self.last: tuple | None = None
         # What a context of the system holds, resolved at the first call (after the
@@ -111,19 +121,32 @@ class InputMemo:
         key += [None if value is None else value.tobytes() for value in inputs]
         return tuple(key)
 
-    def __call__(self, context, value: AbstractValue) -> None:
+    def Eval(self, context) -> Any:  # noqa: N802 (as Drake's CacheEntry.Eval)
+        """The value of ``compute`` at ``context``: the memo's when every input is the same
+        as at the last computation (float contexts), else computed (and remembered)."""
         inputs = self.inputs(context)
         key = self.key(context, inputs)
         last = self.last
         if key is not None and last is not None and last[0] == key:
-            value.set_value(last[1])
-            return
-        if self.pass_inputs:
-            self.calc(context, value, inputs)
-        else:
-            self.calc(context, value)
+            return last[1]
+        value = self.compute(context, inputs) if self.pass_inputs else self.compute(context)
         if key is not None:
-            self.last = (key, value.get_value())
+            self.last = (key, value)
+        return value
+
+    def __call__(self, context, value: AbstractValue) -> None:
+        """A Drake ``ValueProducer`` calc: ``value.set_value(self.Eval(context))``."""
+        value.set_value(self.Eval(context))
+
+
+class _Slot:
+    """What a cache entry's ``calc(context, abstract_value)`` writes to through
+    ``set_value`` (:func:`declare_python_cache_entry`)."""
+
+    __slots__ = ("value",)
+
+    def set_value(self, value: Any) -> None:
+        self.value = value
 
 
 def declare_python_cache_entry(system, description: str, calc: Callable[..., None], *,
@@ -143,8 +166,13 @@ def declare_python_cache_entry(system, description: str, calc: Callable[..., Non
     values by port index (None for a port without a value), which the memo has evaluated
     anyway: the calc reads its inputs from there instead of evaluating the ports again.
     """
+    def compute(context, *inputs):
+        slot = _Slot()
+        calc(context, slot, *inputs)
+        return slot.value
+
     model = AbstractValue.Make(None)
-    memo = InputMemo(system, calc, pass_inputs)
+    memo = InputMemo(system, compute, pass_inputs)
     return system.DeclareCacheEntry(description, ValueProducer(allocate=model.Clone,
                                                                calc=memo),
                                     {system.all_sources_ticket()})

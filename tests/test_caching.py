@@ -101,3 +101,51 @@ def test_pass_inputs_hands_the_calc_every_port_value_by_index():
     (a, b), = seen
     np.testing.assert_array_equal(a, [3.0, 4.0])
     assert b is None
+
+
+SHARED_CALLS = []
+
+
+@TemplateSystem.define("Shared_", T_list=[float, AutoDiffXd])
+def Shared_(T):
+    from spherobot_drake.caching import InputMemo
+
+    class Impl(LeafSystem_[T]):
+        def _construct(self, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.u = self.DeclareVectorInputPort("u", 2)
+            self.memo = InputMemo(self, lambda c, inputs: (SHARED_CALLS.append(T),
+                                                            3.0 * inputs[0])[1],
+                                  pass_inputs=True)
+            self.DeclareVectorOutputPort("a", 2, lambda c, o: o.SetFromVector(
+                self.memo.Eval(c)))
+            self.DeclareVectorOutputPort("b", 2, lambda c, o: o.SetFromVector(
+                -self.memo.Eval(c)))
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, converter=converter)
+
+    return Impl
+
+
+def test_outputs_sharing_one_memo_compute_once_per_distinct_inputs():
+    """A block's outputs that call one ``InputMemo`` (no Drake cache entry in between)."""
+    system = Shared_[float]()
+    context = system.CreateDefaultContext()
+    system.u.FixValue(context, [1.0, 2.0])
+    SHARED_CALLS.clear()
+    a, b = (system.GetOutputPort(n).Eval(context) for n in ("a", "b"))
+    assert a.tolist() == [3.0, 6.0] and b.tolist() == [-3.0, -6.0] and len(SHARED_CALLS) == 1
+    system.u.FixValue(context, [1.0, 2.5])
+    assert system.GetOutputPort("b").Eval(context).tolist() == [-3.0, -7.5]
+    assert system.GetOutputPort("a").Eval(context).tolist() == [3.0, 7.5]
+    assert len(SHARED_CALLS) == 2
+    # AutoDiffXd: no memo, every output computes.
+    ad = system.ToAutoDiffXd()
+    ad_context = ad.CreateDefaultContext()
+    ad.get_input_port().FixValue(ad_context, np.array([AutoDiffXd(1.0, [1.0]),
+                                                       AutoDiffXd(2.0, [0.0])]))
+    SHARED_CALLS.clear()
+    y = ad.GetOutputPort("b").Eval(ad_context)
+    ad.GetOutputPort("a").Eval(ad_context)
+    assert len(SHARED_CALLS) == 2 and y[0].derivatives().tolist() == [-3.0]

@@ -4,10 +4,11 @@ import dataclasses
 
 import numpy as np
 
-from ..caching import declare_python_cache_entry
+from ..caching import InputMemo
 from ..dynamics import StateIndex
 from ..signals import ALPHA_DESIRED, ALPHA_RATE_DESIRED, STATE
-from ..validation import check_finite, require_positive_finite
+from ..validation import require_positive_finite
+from .port_values import finite_scalars
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
            "pd_command", "saturate_torque", "effective_torque_limits"]
@@ -49,34 +50,21 @@ def saturate_torque(torque, limits: np.ndarray):
     if torque.dtype == object:
         return np.clip(torque, -limits, limits)
     (tau_D, tau_P), (limit_D, limit_P) = torque.tolist(), limits.tolist()
+    if -limit_D <= tau_D <= limit_D and -limit_P <= tau_P <= limit_P:
+        return torque  # within the limits: the torque itself (callers copy, never modify)
     return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
 
 
-def check_finite_inputs(name: str, values, time, labels=None) -> None:
-    """Raise ``validation.NonFiniteSignalError`` naming the input port ``name`` (and the
-    entries, ``labels``) if a float input holds NaN or ±inf (``time``: the time [s] or the
-    context, as for ``validation.check_finite``)."""
-    check_finite(f"{name} input", values, time, labels)
-
-
 def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
-                              pass_inputs: bool = False) -> None:
+                              pass_inputs: bool = False) -> InputMemo:
     """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
     ``actuation_demanded`` (2, before the clip) [N·m] on ``system``; ``demanded`` runs once
-    per context (a Drake cache entry) however many of the two are evaluated.
+    per distinct inputs however many of the two are evaluated (a ``caching.InputMemo``, which
+    is returned; AutoDiffXd contexts compute for each output).
 
     ``pass_inputs``: call ``demanded(context, inputs)`` with the values of the system's input
-    ports (by port index, as ``caching.declare_python_cache_entry`` passes them; for
-    :func:`pd_command`)."""
-    if pass_inputs:
-        torque = declare_python_cache_entry(
-            system, "torque demanded",
-            lambda context, value, inputs: value.set_value(demanded(context, inputs)),
-            pass_inputs=True)
-    else:
-        torque = declare_python_cache_entry(
-            system, "torque demanded",
-            lambda context, value: value.set_value(demanded(context)))
+    ports (by port index, as ``caching.InputMemo`` passes them; for :func:`pd_command`)."""
+    torque = InputMemo(system, demanded, pass_inputs)
     system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
@@ -84,6 +72,7 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
     system.DeclareVectorOutputPort(
         "actuation_demanded", 2,
         lambda context, output: output.SetFromVector(torque.Eval(context)))
+    return torque
 
 
 def _port_indices(system, feedforward) -> tuple[int, ...]:
@@ -98,9 +87,10 @@ def _port_indices(system, feedforward) -> tuple[int, ...]:
     return indices
 
 
-def pd_command(system, context, inputs: tuple | None = None):
-    """``(Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d], state)`` (eq. 33) from the ports of
-    :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``.
+def pd_command(system, context, inputs: tuple | None = None) -> tuple[tuple, np.ndarray]:
+    """``(u, state)``: ``u = Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d]`` [rad/s²] (eq. 33) as a
+    pair of scalars ``(u_D, u_P)``, from the ports of :func:`declare_actuator_loop_ports`
+    and the gains ``system.kp``, ``system.kd``; ``state`` the state input's value.
 
     If ``system.alpha_acceleration_port`` exists and is connected (or fixed), its value
     ``α̈_d`` [rad/s²] is added: ``u = α̈_d + Kd ė + Kp e``, so that ``α̈ = u`` gives the error
@@ -119,12 +109,12 @@ def pd_command(system, context, inputs: tuple | None = None):
         indices = _port_indices(system, feedforward)
         alpha_desired, alpha_rate, state = (inputs[i] for i in indices[:3])
         acceleration = inputs[indices[3]] if feedforward is not None else None
-    check_finite_inputs("alpha_desired", alpha_desired, context, ALPHA_DESIRED.labels)
-    check_finite_inputs("alpha_rate_desired", alpha_rate, context, ALPHA_RATE_DESIRED.labels)
-    check_finite_inputs("state", state, context, STATE.labels)
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
-    (desired_D, desired_P), (rate_D, rate_P) = alpha_desired.tolist(), alpha_rate.tolist()
-    x = state.tolist()
+    desired_D, desired_P = finite_scalars("alpha_desired input", alpha_desired, context,
+                                          ALPHA_DESIRED.labels)
+    rate_D, rate_P = finite_scalars("alpha_rate_desired input", alpha_rate, context,
+                                    ALPHA_RATE_DESIRED.labels)
+    x = finite_scalars("state input", state, context, STATE.labels)
     alpha_D, alpha_P = x[StateIndex.ALPHA]
     alpha_D_dot, alpha_P_dot = x[StateIndex.ALPHA_DOT]
     kp, kd = system.kp, system.kd
@@ -133,4 +123,4 @@ def pd_command(system, context, inputs: tuple | None = None):
     if acceleration is not None:
         accel_D, accel_P = acceleration.tolist()
         command_D, command_P = command_D + accel_D, command_P + accel_P
-    return np.array([command_D, command_P]), state
+    return (command_D, command_P), state

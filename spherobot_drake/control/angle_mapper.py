@@ -23,14 +23,14 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
-from ..caching import declare_python_cache_entry
+from ..caching import InputMemo
 from ..dynamics import STATE_SIZE, StateIndex
 from ..params import RobotParams
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
-from ..scalar import scalar_math, value_of, values_of
+from ..scalar import scalar_math, value_of
 from ..scalar_types import SCALAR_TYPES
-from ..validation import check_finite
 from .pointing import AngleMapperConfig, pointing_law, resolved_config
+from .port_values import finite_scalars, scalars
 from .sampled_state import ControllerState
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
@@ -102,13 +102,8 @@ def actuator_angles_for_axis(R_IS: np.ndarray, omega_S: np.ndarray, z_d: np.ndar
         by ``guard`` (see ``GIMBAL_LOCK_GUARD``). At the gimbal lock itself (``ρ < 1e-12``)
         αD is undefined and ``αD,d`` holds the present αD.
     """
-    return _angles_for_axis(_scalars(R_IS), _scalars(omega_S), _scalars(z_d),
-                            _scalars(alpha_now), guard)
-
-
-def _scalars(array: Any):
-    """Nested Python scalars (lists) of an array; other sequences as they are."""
-    return array.tolist() if isinstance(array, np.ndarray) else array
+    return _angles_for_axis(scalars(R_IS), scalars(omega_S), scalars(z_d),
+                            scalars(alpha_now), guard)
 
 
 def _angles_for_axis(R_IS, omega_S, z_d, alpha_now, guard: float):
@@ -215,10 +210,8 @@ def PendulumAngleMapper_(T):
             self.gimbal_lock_guard = self.config.gimbal_lock_guard
             self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-            # The outputs share one computation, which Drake caches per context.
-            self.mapping_cache = declare_python_cache_entry(self, "actuator angles and rates",
-                                                            self._calc_mapping,
-                                                            pass_inputs=True)
+            # The outputs share one computation per distinct inputs (float contexts).
+            self.mapping_cache = InputMemo(self, self._calc_mapping, pass_inputs=True)
             self._port_indices = (int(self.tilt_port.get_index()),
                                   int(self.state_port.get_index()))
             self.sample_period = sample_period
@@ -233,8 +226,8 @@ def PendulumAngleMapper_(T):
             else:
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
-            self.DeclareVectorOutputPort("alpha_acceleration_desired", 2,
-                                         self._calc_alpha_acceleration)
+            self.acceleration_port = self.DeclareVectorOutputPort(
+                "alpha_acceleration_desired", 2, self._calc_alpha_acceleration)
             self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
 
         def _construct_copy(self, other, converter=None) -> None:
@@ -242,24 +235,22 @@ def PendulumAngleMapper_(T):
                             converter=converter)
 
         def _inputs(self, context, inputs):
-            """``(tilt, state)`` as lists from the input values (``caching`` passes them)."""
+            """``(tilt, state)`` as lists from the input values (``caching`` passes them),
+            checked finite."""
             tilt, state = (inputs[i] for i in self._port_indices)
-            check_finite("tilt_vector input", values_of(tilt), context,
-                         signals.TILT_VECTOR.labels)
-            check_finite("state input", values_of(state), context, signals.STATE.labels)
-            return tilt.tolist(), state.tolist()
+            return (finite_scalars("tilt_vector input", tilt, context,
+                                   signals.TILT_VECTOR.labels),
+                    finite_scalars("state input", state, context, signals.STATE.labels))
 
-        def _calc_mapping(self, context, value, inputs) -> None:
+        def _calc_mapping(self, context, inputs):
             tilt, x = self._inputs(context, inputs)
             R_IS = rotation_rows(x[StateIndex.QUATERNION])
             z_d = _axis_from_tilt(*tilt)
             if self.mode == "paper":
-                value.set_value(_angles_for_axis(R_IS, x[StateIndex.OMEGA], z_d,
-                                                 x[StateIndex.ALPHA], self.gimbal_lock_guard))
-                return
+                return _angles_for_axis(R_IS, x[StateIndex.OMEGA], z_d, x[StateIndex.ALPHA],
+                                        self.gimbal_lock_guard)
             xc = self.controller_state.value(context).tolist()
-            value.set_value(pointing_law(R_IS, x[StateIndex.OMEGA], z_d, xc[0:2], xc[2:4],
-                                         self.config))
+            return pointing_law(R_IS, x[StateIndex.OMEGA], z_d, xc[0:2], xc[2:4], self.config)
 
         def _initialise(self, context, state) -> None:
             x = self.state_port.Eval(context).tolist()
@@ -294,8 +285,10 @@ def PendulumAngleMapper_(T):
         def _rates(self, context) -> np.ndarray:
             """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode)."""
             xc = self.controller_state.value(context)
-            law = self.mapping_cache.Eval(context)
-            return np.array([xc[2], xc[3], *law.alpha_acceleration])
+            # α̈_d from the output port, which Drake caches per context (no recomputation
+            # and no memo look-up: the stage-2 block has evaluated it already).
+            acceleration = self.acceleration_port.Eval(context)
+            return np.array([xc[2], xc[3], acceleration[0], acceleration[1]])
 
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
             if self.mode == "paper" or self.controller_state.sampled:

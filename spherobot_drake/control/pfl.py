@@ -15,6 +15,7 @@ about ``m_P g d (sin(β + s) − sin β) / (S ωn₂²)``.
 
 import dataclasses
 
+import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -103,7 +104,7 @@ def PflController_(T):
                             converter=converter)
 
         def _calc_command(self, context, output) -> None:
-            output.SetFromVector(pd_command(self, context)[0])
+            output.SetFromVector(np.array(pd_command(self, context)[0]))
 
         def _demanded(self, context, inputs):
             u, state = pd_command(self, context, inputs)

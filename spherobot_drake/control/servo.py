@@ -6,6 +6,7 @@ without knowledge of the dynamic parameters", e.g. the internal loop of a servo 
 
 import dataclasses
 
+import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -68,8 +69,8 @@ def ServoController_(T):
             self.alpha_desired_port, self.alpha_rate_port, self.state_port = (
                 declare_actuator_loop_ports(self))
             declare_actuation_outputs(
-                self, lambda context, inputs: pd_command(self, context, inputs)[0], self.limits,
-                pass_inputs=True)
+                self, lambda context, inputs: np.array(pd_command(self, context, inputs)[0]),
+                self.limits, pass_inputs=True)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, converter=converter)

@@ -14,14 +14,15 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
-from ..caching import declare_python_cache_entry
+from ..caching import InputMemo
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
 from ..params import RobotParams
-from ..scalar import value_of, values_of
+from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
-from ..validation import check_finite, require_positive_finite
+from ..validation import require_positive_finite
 from .gains import second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
+from .port_values import finite_scalars, scalars
 from .sampled_state import ControllerState
 from .tilt import planar_magnitude, tilt_from_vector, tilt_vector_for_acceleration
 
@@ -127,10 +128,10 @@ def trajectory_acceleration(reference: np.ndarray, position: np.ndarray, velocit
                             kp: float, kd: float) -> np.ndarray:
     """Eq. 19: ``a_d = a_ref + Kd (v_ref − v) + Kp (p_ref − p)`` [m/s²], inertial frame.
 
-    ``reference = [p_ref (2), v_ref (2), a_ref (2)]``.
+    ``reference = [p_ref (2), v_ref (2), a_ref (2)]``; arrays or sequences of scalars.
     """
-    px, py, vx, vy, ax, ay = np.asarray(reference).tolist()  # Python scalars: fast
-    (x, y), (u, v) = np.asarray(position).tolist(), np.asarray(velocity).tolist()
+    px, py, vx, vy, ax, ay = scalars(reference)  # Python scalars: fast
+    (x, y), (u, v) = scalars(position), scalars(velocity)
     return np.array([ax + kd * (vx - u) + kp * (px - x), ay + kd * (vy - v) + kp * (py - y)])
 
 
@@ -213,9 +214,9 @@ def TaskSpaceController_(T):
                                                      sample_period) if state_size else None)
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-            # The outputs and the integrator share one evaluation of the law per context.
-            self.law_cache = declare_python_cache_entry(self, "control law", self._calc_law,
-                                                        pass_inputs=True)
+            # The outputs and the integrator share one evaluation of the law per distinct
+            # inputs (float contexts).
+            self.law_cache = InputMemo(self, self._calc_law, pass_inputs=True)
             self._port_indices = (int(self.reference_port.get_index()),
                                   int(self.state_port.get_index()))
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
@@ -228,21 +229,21 @@ def TaskSpaceController_(T):
 
         # --- control law ---------------------------------------------------------------
         def _inputs(self, context, inputs):
-            """``(reference, state)`` from the input values (``caching`` passes them)."""
+            """``(reference, state)`` as lists of scalars from the input values (``caching``
+            passes them), checked finite."""
             reference, state = (inputs[i] for i in self._port_indices)
-            check_finite("reference input", values_of(reference), context,
-                         signals.REFERENCE.labels)
-            check_finite("state input", values_of(state), context, signals.STATE.labels)
-            return reference, state
+            return (finite_scalars("reference input", reference, context,
+                                   signals.REFERENCE.labels),
+                    finite_scalars("state input", state, context, signals.STATE.labels))
 
-        def _calc_law(self, context, value, inputs) -> None:
+        def _calc_law(self, context, inputs) -> _LawValues:
             reference, state = self._inputs(context, inputs)
             accel, error, velocity = self._law_acceleration(context, reference, state)
             guard = self._guard(state)
             if guard is not None:
                 accel = accel + guard
             tilt, saturated = self._tilt(accel)
-            value.set_value(_LawValues(accel, error, velocity, guard, tilt, saturated))
+            return _LawValues(accel, error, velocity, guard, tilt, saturated)
 
         def _guard(self, state):
             """The gimbal guard's acceleration [m/s²], or None when it is disabled."""
@@ -255,12 +256,14 @@ def TaskSpaceController_(T):
 
         def _law_acceleration(self, context, reference, state
                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None."""
+            """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None.
+            ``reference`` and ``state`` are lists of scalars."""
             position = state[StateIndex.X:StateIndex.Y + 1]
             velocity = planar_velocity(self.model, state[StateIndex.OMEGA])
             if self.mode == "trajectory":
                 return trajectory_acceleration(reference, position, velocity, self.kp,
                                                self.kd), None, velocity
+            reference, position = np.array(reference), np.array(position)
             if self.mode == "setpoint":
                 return setpoint_acceleration(reference[0:2], position, velocity, self.kp,
                                              self.kd, self.config.max_speed), None, velocity

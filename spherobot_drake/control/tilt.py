@@ -14,6 +14,7 @@ Every function accepts floats and Drake ``AutoDiffXd`` scalars (elementary funct
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -102,8 +103,9 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
     """
     r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
     inertia = params.shell_inertia[0] + params.total_mass * r * r
-    a_value = value_of(accel)
-    require_finite("accel", a_value)
+    a_value = accel if type(accel) is float else value_of(accel)
+    if not math.isfinite(a_value):
+        require_finite("accel", a_value)
     if a_value <= 0.0:
         return TiltSolution(0.0 * accel, False)
     ops = scalar_math(accel)
@@ -126,11 +128,15 @@ def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
     function of ``a_d`` through zero (``t ≈ a_d / k`` there, ``k = tilt_slope``), so Drake's
     AutoDiff ``Linearize`` sees the outer loop at rest. Returned in ``TiltSolution.beta1``.
     """
-    magnitude = planar_magnitude(accel[0], accel[1])
+    # On Python scalars (numpy's per-call cost dominates on a 2-vector); same operations.
+    a_x, a_y = accel.tolist() if type(accel) is np.ndarray else accel
+    magnitude = planar_magnitude(a_x, a_y)
     if value_of(magnitude) < 1e-12:
-        return TiltSolution(np.asarray(accel) / tilt_slope(params), False)
+        slope = tilt_slope(params)
+        return TiltSolution(np.array([a_x / slope, a_y / slope]), False)
     solution = tilt_for_acceleration(params, magnitude, max_tilt)
-    return TiltSolution(np.asarray(accel) * (solution.beta1 / magnitude), solution.saturated)
+    scale = solution.beta1 / magnitude
+    return TiltSolution(np.array([a_x * scale, a_y * scale]), solution.saturated)
 
 
 def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
