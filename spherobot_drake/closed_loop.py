@@ -5,9 +5,11 @@ Block diagram (subsystem names in quotes)::
     "reference" --reference--> "task_space" --tilt--> "angle_mapper" --alpha_desired,
         alpha_rate_desired--> "actuator_controller" --actuation--> "plant" --state--> (all)
 
-``"actuator_controller"`` is the PFL block (eq. 29–33) or, if asked, the PD servo. Loggers
-(``LogVectorOutput``) are named ``"<signal>_log"``. Running the diagram (``simulate``,
-``SimulationResult``) is ``simulation.py``.
+``"actuator_controller"`` is the PFL block (eq. 29–33) or, if asked, the PD servo. With the
+robust angle mapper, ``alpha_desired`` and ``alpha_rate_desired`` come from its state output
+``angle_mapper_state`` through a ``Demultiplexer`` named ``"angle_mapper_state_split"`` (no
+Python call). Loggers (``LogVectorOutput``) are named ``"<signal>_log"``. Running the diagram
+(``simulate``, ``SimulationResult``) is ``simulation.py``.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput
 from pydrake.trajectories import Trajectory
 
 from . import signals
@@ -221,7 +223,10 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
     port, the plant's or a sensor's) to every block with a ``state`` input, reference →
     task space → mapper (``tilt_vector``) → stage 2 (``alpha_desired``,
     ``alpha_rate_desired`` and, where both blocks have it, ``alpha_acceleration_desired``)
-    → plant (``actuation``).
+    → plant (``actuation``). A mapper with a state output ``angle_mapper_state``
+    (``(α_d, α̇_d)``, the robust mode) feeds the first two through a ``Demultiplexer``
+    (subsystem ``"angle_mapper_state_split"``): Drake copies the state, where the mapper's
+    Python outputs of the same values would cost a callback each per evaluation.
 
     With ``reference=None`` the task-space block's ``reference`` input is left open (for the
     caller to export, as ``analysis.linearization.make_analysis_closed_loop`` does)."""
@@ -234,7 +239,17 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
                         task_space.GetInputPort("reference"))
     builder.Connect(task_space.GetOutputPort("tilt_vector"),
                     angle_mapper.GetInputPort("tilt_vector"))
-    for port in ("alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"):
+    ports = ["alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"]
+    mapper_state = signals.ANGLE_MAPPER_STATE
+    if angle_mapper.HasOutputPort(mapper_state.name) and all(
+            actuator_controller.HasInputPort(port) for port in ports[:2]):
+        split = builder.AddNamedSystem("angle_mapper_state_split",
+                                       Demultiplexer(mapper_state.size, 2))
+        builder.Connect(angle_mapper.GetOutputPort(mapper_state.name), split.get_input_port())
+        for i, port in enumerate(ports[:2]):
+            builder.Connect(split.get_output_port(i), actuator_controller.GetInputPort(port))
+        ports = ports[2:]
+    for port in ports:
         if angle_mapper.HasOutputPort(port) and actuator_controller.HasInputPort(port):
             builder.Connect(angle_mapper.GetOutputPort(port),
                             actuator_controller.GetInputPort(port))

@@ -257,3 +257,54 @@ def test_cross3_consistency_of_rate_formula():
     _, rate = actuator_angles_for_tilt(random_rotation(RNG), 2.0 * z_d, 0.3, 0.5, np.zeros(2))
     assert np.max(np.abs(cross3(2.0 * z_d, z_d))) < 1e-15
     np.testing.assert_allclose(rate, 0.0, atol=1e-14)
+
+
+@pytest.mark.parametrize("sample_period", [0.0, 1e-3])
+def test_state_output_is_alpha_desired_and_rate_and_stage_2_reads_it_through_a_split(
+        sample_period):
+    """The robust mapper's ``angle_mapper_state`` (Drake's state port) equals its
+    ``alpha_desired`` and ``alpha_rate_desired`` outputs; in the loop stage 2 is fed from it
+    (``closed_loop.connect_loop``), the paper mode's outputs directly."""
+    from spherobot_drake.closed_loop import connect_loop
+    from spherobot_drake.control.pfl import PflController
+    from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
+    from spherobot_drake.plant import SphericalRobotPlant
+    from spherobot_drake.references import CircleReference
+
+    mapper = PendulumAngleMapper(sample_period=sample_period)
+    context = mapper.CreateDefaultContext()
+    values = np.array([0.3, -1.2, 4.0, -0.5])
+    if sample_period:
+        context.SetDiscreteState(values)
+    else:
+        context.SetContinuousState(values)
+    np.testing.assert_array_equal(mapper.GetOutputPort("angle_mapper_state").Eval(context),
+                                  values)
+    np.testing.assert_array_equal(mapper.GetOutputPort("alpha_desired").Eval(context),
+                                  values[:2])
+    np.testing.assert_array_equal(mapper.GetOutputPort("alpha_rate_desired").Eval(context),
+                                  values[2:])
+    assert not PendulumAngleMapper(mode="paper").HasOutputPort("angle_mapper_state")
+    for mode, split in (("robust", True), ("paper", False)):
+        builder = DiagramBuilder()
+        plant = builder.AddNamedSystem("plant", SphericalRobotPlant())
+        blocks = {"reference": CircleReference(),
+                  "task_space": TaskSpaceController(TaskSpaceConfig(mode="trajectory")),
+                  "angle_mapper": PendulumAngleMapper(mode=mode),
+                  "actuator_controller": PflController()}
+        for name, system in blocks.items():
+            builder.AddNamedSystem(name, system)
+        connect_loop(builder, plant, plant.GetOutputPort("state"), **blocks)
+        diagram = builder.Build()
+        assert diagram.HasSubsystemNamed("angle_mapper_state_split") == split
+        root = diagram.CreateDefaultContext()
+        if split:
+            diagram.GetMutableSubsystemContext(blocks["angle_mapper"], root) \
+                .SetContinuousState(values)
+        stage2 = blocks["actuator_controller"]
+        stage2_context = stage2.GetMyContextFromRoot(root)
+        mapper_context = blocks["angle_mapper"].GetMyContextFromRoot(root)
+        for port in ("alpha_desired", "alpha_rate_desired"):
+            np.testing.assert_array_equal(
+                stage2.GetInputPort(port).Eval(stage2_context),
+                blocks["angle_mapper"].GetOutputPort(port).Eval(mapper_context))

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import ContinuousStateIndex, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
@@ -176,6 +176,9 @@ def PendulumAngleMapper_(T):
             output ``alpha_desired`` (2): ``(αD,d, αP,d)`` [rad] (continuous-rotation joints).
             output ``alpha_rate_desired`` (2): ``(α̇D,d, α̇P,d)`` [rad/s].
             output ``alpha_acceleration_desired`` (2): ``(α̈D,d, α̈P,d)`` [rad/s²].
+            output ``angle_mapper_state`` (4, robust mode only): the state ``(α_d, α̇_d)``
+                [rad, rad/s] (``signals.ANGLE_MAPPER_STATE``), Drake's own state port: no
+                Python call (``closed_loop.connect_loop`` feeds stage 2 from it).
             output ``pointing_error`` (1): angle [rad] between ``n(α_d)`` and ``n_d``.
 
         Args:
@@ -223,6 +226,11 @@ def PendulumAngleMapper_(T):
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_state_rate,
                                              prerequisites_of_calc=state_only)
                 self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
+                # The whole state (α_d, α̇_d) from Drake itself (no Python callback).
+                self.DeclareStateOutputPort(
+                    signals.ANGLE_MAPPER_STATE.name,
+                    self.controller_state.index if self.controller_state.sampled
+                    else ContinuousStateIndex(0))
             else:
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
