@@ -52,7 +52,7 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlantConfig,
 )
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
 
 from .control.actuator_loop import TorqueLimits
 from .dynamics import STATE_SIZE, RobotModel
@@ -131,7 +131,11 @@ class ContactPlantConfig:
 
 
 class _StateOutputs(LeafSystem):
-    """Drake's ``[q; v]`` and contact results -> the project's outputs (module docstring)."""
+    """Drake's ``[q; v]`` and contact results -> the project's outputs (module docstring).
+
+    ``state`` is computed once per plant update (every block and the run monitor read it);
+    ``gamma`` and ``gamma_dot`` share one ``gamma_from_state`` of it, ``slip_velocity`` and
+    ``normal_force`` one reading of the contact results (cache entries)."""
 
     def __init__(self, robot: RobotMultibody, model: RobotModel) -> None:
         super().__init__()
@@ -142,35 +146,44 @@ class _StateOutputs(LeafSystem):
             "contact_results", AbstractValue.Make(ContactResults()))
         on_state = {self.input_port_ticket(self.state_in.get_index())}
         on_both = on_state | {self.input_port_ticket(self.contact_in.get_index())}
-        self.DeclareVectorOutputPort("state", STATE_SIZE, self._calc_state,
-                                     prerequisites_of_calc=on_state)
+        self.state_out = self.DeclareVectorOutputPort("state", STATE_SIZE, self._calc_state,
+                                                      prerequisites_of_calc=on_state)
+        self.gamma_cache = self.DeclareCacheEntry(
+            "(gamma, gamma_dot)", ValueProducer(allocate=AbstractValue.Make(None).Clone,
+                                                calc=self._calc_gammas), on_state)
+        self.contact_cache = self.DeclareCacheEntry(
+            "(contact point, normal force)", ValueProducer(
+                allocate=AbstractValue.Make(None).Clone, calc=self._calc_contact), on_both)
         self.DeclareVectorOutputPort("gamma", 7, self._calc_gamma,
-                                     prerequisites_of_calc=on_state)
+                                     prerequisites_of_calc={self.gamma_cache.ticket()})
         self.DeclareVectorOutputPort("gamma_dot", 7, self._calc_gamma_dot,
-                                     prerequisites_of_calc=on_state)
+                                     prerequisites_of_calc={self.gamma_cache.ticket()})
         self.DeclareVectorOutputPort("slip_velocity", 2, self._calc_slip,
-                                     prerequisites_of_calc=on_both)
+                                     prerequisites_of_calc={self.contact_cache.ticket()})
         self.DeclareVectorOutputPort("normal_force", 1, self._calc_normal_force,
-                                     prerequisites_of_calc=on_both)
-
-    def project(self, context) -> np.ndarray:
-        state = self.robot.state_from_multibody(self.state_in.Eval(context))
-        check_finite("contact plant state", state, context.get_time(), STATE.labels)
-        return state
+                                     prerequisites_of_calc={self.contact_cache.ticket()})
 
     def _calc_state(self, context, output) -> None:
-        output.SetFromVector(self.project(context))
+        state = self.robot.state_from_multibody(self.state_in.Eval(context))
+        check_finite("contact plant state", state, context, STATE.labels)
+        output.SetFromVector(state)
+
+    def _calc_gammas(self, context, value) -> None:
+        value.set_value(gamma_from_state(self.model, self.state_out.Eval(context)))
 
     def _calc_gamma(self, context, output) -> None:
-        output.SetFromVector(gamma_from_state(self.model, self.project(context))[0])
+        output.SetFromVector(self.gamma_cache.Eval(context)[0])
 
     def _calc_gamma_dot(self, context, output) -> None:
-        output.SetFromVector(gamma_from_state(self.model, self.project(context))[1])
+        output.SetFromVector(self.gamma_cache.Eval(context)[1])
 
     def contact(self, context) -> tuple[np.ndarray, float]:
         """``(contact point in W [m], normal force [N])``; the lowest point of the sphere and
         0 when nothing touches. Several contacts (hydroelastic patches, pairs) are combined:
         forces summed, points weighted by their normal force."""
+        return self.contact_cache.Eval(context)
+
+    def _calc_contact(self, context, value) -> None:
         results = self.contact_in.Eval(context)
         normal = self.robot.normal_W
         points, forces = [], []
@@ -184,16 +197,16 @@ class _StateOutputs(LeafSystem):
             forces.append(abs(float(normal @ info.F_Ac_W().translational())))
         total = float(sum(forces))
         if total > 0.0:
-            point = sum(f * p for f, p in zip(forces, points)) / total
-            return point, total
+            value.set_value((sum(f * p for f, p in zip(forces, points)) / total, total))
+            return
         x = self.state_in.Eval(context)
         q0 = self.robot.q_start
-        return x[q0 + 4:q0 + 7] - self.robot.radius * normal, 0.0
+        value.set_value((x[q0 + 4:q0 + 7] - self.robot.radius * normal, 0.0))
 
     def _calc_slip(self, context, output) -> None:
-        x = self.state_in.Eval(context)
         point, _ = self.contact(context)
-        output.SetFromVector(self.robot.material_point_velocity(x, point)[:2])
+        output.SetFromVector(
+            self.robot.material_point_velocity(self.state_in.Eval(context), point)[:2])
 
     def _calc_normal_force(self, context, output) -> None:
         output.SetFromVector([self.contact(context)[1]])

@@ -63,6 +63,8 @@ class RobotMultibody:
         self.joint_q = [self.spar_joint.position_start(), self.pendulum_joint.position_start()]
         self.joint_v = [nq + self.spar_joint.velocity_start(),
                         nq + self.pendulum_joint.velocity_start()]
+        self._flat = self.terrain.is_flat
+        self._shell_v = nq + self.v_start  # ω_WS in [q; v]
 
     @classmethod
     def from_instance(cls, plant, instance, radius: float,
@@ -108,18 +110,20 @@ class RobotMultibody:
     # --- Drake -> project state -------------------------------------------------------------
     def state_from_multibody(self, x: np.ndarray) -> np.ndarray:
         """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``."""
-        q0, v0 = self.q_start, self.plant.num_positions() + self.v_start
+        q0, v0 = self.q_start, self._shell_v
         values = x.tolist()  # Python floats: faster than numpy on 3- and 4-vectors
-        w, qx, qy, qz = values[q0:q0 + 4]
+        w, qx, qy, qz, cx, cy, cz = values[q0:q0 + 7]
         # Drake's discrete update lets |q| drift (it uses q/|q| for the pose): report q/|q|.
         scale = 1.0 / math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
-        quaternion = [w * scale, qx * scale, qy * scale, qz * scale]
-        centre, omega = values[q0 + 4:q0 + 7], values[v0:v0 + 3]
-        if not self.terrain.is_flat:
-            quaternion = quaternion_product(self.q_GW, quaternion).tolist()
-            centre = (self.R_WG.T @ centre).tolist()
-            omega = (self.R_WG.T @ omega).tolist()
         (iD, iP), (jD, jP) = self.joint_q, self.joint_v
+        if self._flat:
+            return np.array([cx, cy, w * scale, qx * scale, qy * scale, qz * scale,
+                             values[iD], values[iP], values[v0], values[v0 + 1],
+                             values[v0 + 2], values[jD], values[jP]])
+        quaternion = quaternion_product(self.q_GW, [w * scale, qx * scale, qy * scale,
+                                                    qz * scale]).tolist()
+        centre = (self.R_WG.T @ [cx, cy, cz]).tolist()
+        omega = (self.R_WG.T @ values[v0:v0 + 3]).tolist()
         return np.array([centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
                          values[jD], values[jP]])
 

@@ -64,5 +64,6 @@ class ControllerState:
             state.get_mutable_continuous_state().SetFromVector(values)
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self.index).SetFromVector(
-            self.value(context) + self.sample_period * np.asarray(self.rates(context)))
+        rates = np.asarray(self.rates(context))
+        discrete_state.set_value(self.index, context.get_discrete_state(self.index).value()
+                                 + self.sample_period * rates)
