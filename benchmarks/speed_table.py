@@ -106,6 +106,22 @@ def deviations(result, reference, metrics_of) -> tuple[float, float, str]:
     return path, worst, name
 
 
+def max_step(stats) -> str:
+    """The max step [s]: fixed, or at the start → at the end when it followed the loop's
+    rate (``integrator_choice.advance_watching_rate``)."""
+    final = stats.get("max_step_size_final")
+    start = f"{stats['max_step_size']:.3g}"
+    return f"{start} s" if final is None else f"{start} → {final:.3g} s"
+
+
+def running_rate(stats) -> str:
+    """The loop's fastest rate [1/s] at the start and, if measured, at the run's last
+    re-measurement."""
+    start = max(stats["closed_loop_rate"], stats["friction_rate"])
+    rates = stats.get("rate_watch", {}).get("rates", [])
+    return f"{start:.0f}" if not rates else f"{start:.0f} → {rates[-1]:.0f}"
+
+
 def table(names, settings, repeats) -> None:
     header = ("| setting | integrator | accuracy | max step | logging | evaluations | steps | "
               "CPU [s] | wall [s] | x real time (CPU) | path vs reference | worst metric | "
@@ -129,7 +145,7 @@ def table(names, settings, repeats) -> None:
             ok = path <= PATH_BOUND and worst <= METRIC_BOUND
             logging = "50 Hz" if log_scheme == "periodic" else "every step, resampled 50 Hz"
             print(f"| {label} | {stats['integrator']} | {stats['accuracy']:g} | "
-                  f"{stats['max_step_size']:g} s | {logging} | "
+                  f"{max_step(stats)} | {logging} | "
                   f"{stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
                   f"{wall:.2f} | {duration / cpu:.0f} | {path * 1e6:.0f} µm | "
                   f"{worst * 100:.2f} % ({metric}) | {'met' if ok else 'MISSED'} |",
@@ -140,17 +156,17 @@ def preset_rows(duration: float = 60.0) -> None:
     """Every preset's circle with the integrator chosen for it and resampled logging: CPU
     time and real-time factor (issue 17: each >= 20x)."""
     print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot, resampled logging")
-    print("| preset | integrator | fastest rate [1/s] | evaluations | steps | CPU [s] | "
-          "wall [s] | x real time (CPU) | x real time (wall) | outcome |")
-    print("|" + "---|" * 10)
+    print("| preset | integrator | fastest rate [1/s] | max step | evaluations | steps | "
+          "CPU [s] | wall [s] | x real time (CPU) | x real time (wall) | outcome |")
+    print("|" + "---|" * 11)
     for name in PRESET_NAMES:
         params = RobotParams.preset(name)
         c, w = time.process_time(), time.perf_counter()
         result = simulate("circle", duration=duration, params=params, log_scheme="resample")
         cpu, wall = time.process_time() - c, time.perf_counter() - w
         stats = result.statistics
-        rate = max(stats["closed_loop_rate"], stats["friction_rate"])
-        print(f"| {name} | {stats['integrator']} | {rate:.0f} | "
+        print(f"| {name} | {stats['integrator']} | {running_rate(stats)} | "
+              f"{max_step(stats)} | "
               f"{stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
               f"{wall:.2f} | {duration / cpu:.0f} | {duration / wall:.0f} | "
               f"{result.outcome.status} |", flush=True)

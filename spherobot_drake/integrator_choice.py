@@ -24,8 +24,25 @@ initial state:
   torque saturates (or the controller's model is wrong): tiny inertias with ordinary friction
   make the robot stiff then.
 
+**The max step follows the loop's rate during the run** (:class:`RateWatch`). RK3's step on
+this loop is set by stability, not by the path: the error estimate that limits it is an
+actuator rate's (``integrator_diagnosis.py``), and error control alone lets the step hover at
+the stability bound ``2.51/|λ|``, where the fast modes are barely damped (RK3's amplification
+at ``h|λ| = 2`` is −0.33). The fast modes' forced response then carries an error of order
+``h³`` into the slow motion: the direction run's velocity ripple (0.80 mm/s) measured 4.0 %
+off at 20 ms steps and 1.7 % at 15 ms, and only half that with the mapper's K_v halved
+(benchmarks/speed_table.py, README "Performance"). So the max step is a fixed share
+:data:`STEP_FRACTION` of the bound at the loop's fastest rate, at most :data:`MAX_STEP`
+(:func:`stable_max_step`); the same share for every robot, since under similarity the loop's
+modes and the step scale together. The rate at the start is not the rate while rolling (the
+paper circle: 50 1/s at rest, where the mapper's acceleration limit is active and hides its
+K_v modes, 98 1/s while rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate`
+linearises the running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the
+integrator's max step from the latest rate.
+
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
-``"integrator_reason"``, ...). A caller that passes a ``SimulatorConfig`` gets that config.
+``"integrator_reason"``, ``"rate_watch"``, ...). A caller that passes a ``SimulatorConfig``
+gets that config, unchanged during the run.
 """
 
 from __future__ import annotations
@@ -34,6 +51,7 @@ import dataclasses
 import math
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import InputPortSelection, OutputPortSelection
 from pydrake.systems.primitives import FirstOrderTaylorApproximation
@@ -42,9 +60,10 @@ from .dynamics import RobotModel
 from .params import RobotParams
 from .reduced_equations import actuator_reduction, reduced_equations
 
-__all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "explicit_config",
-           "stiff_config", "integrator_for_rate", "friction_rate", "closed_loop_rate",
-           "choose_integrator", "given_integrator"]
+__all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "STEP_FRACTION", "MAX_STEP",
+           "REMEASURE_PERIOD", "explicit_config", "stable_max_step", "stiff_config",
+           "integrator_for_rate", "friction_rate", "closed_loop_rate", "choose_integrator",
+           "given_integrator", "RateWatch", "advance_watching_rate"]
 
 #: ``h |λ|`` at the end of RK3's stability interval on the negative real axis [-].
 RK3_STABILITY_LIMIT = 2.51
@@ -54,10 +73,31 @@ RK3_STABILITY_LIMIT = 2.51
 STIFF_RATE = 800.0
 
 
-def explicit_config() -> SimulatorConfig:
-    """Error-controlled RK3, accuracy 1e-2, max step 0.02 s (README, "Performance")."""
-    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
-                           accuracy=1e-2, use_error_control=True)
+#: Share of RK3's stability bound ``2.51/|λ|`` used as the max step [-] (module docstring):
+#: the paper robot's direction ripple within 1.4 % of the reference at 0.55 (13.7 ms).
+STEP_FRACTION = 0.55
+
+#: Largest max step of the explicit integrator [s] (slow loops; the fixed max step before).
+MAX_STEP = 0.02
+
+#: Simulated time between two measurements of the loop's rate in a run [s].
+REMEASURE_PERIOD = 3.0
+
+
+def stable_max_step(rate: float) -> float:
+    """``min(MAX_STEP, STEP_FRACTION · 2.51 / rate)`` [s] for the loop's fastest rate
+    ``rate`` [1/s]; :data:`MAX_STEP` if the rate is unknown (NaN) or zero."""
+    if not rate > 0.0:
+        return MAX_STEP
+    return min(MAX_STEP, STEP_FRACTION * RK3_STABILITY_LIMIT / rate)
+
+
+def explicit_config(rate: float = math.nan) -> SimulatorConfig:
+    """Error-controlled RK3, accuracy 1e-2, max step :func:`stable_max_step` of ``rate``
+    [1/s] (0.02 s without a rate; README, "Performance")."""
+    return SimulatorConfig(integration_scheme="runge_kutta3",
+                           max_step_size=stable_max_step(rate), accuracy=1e-2,
+                           use_error_control=True)
 
 
 def stiff_config() -> SimulatorConfig:
@@ -104,13 +144,15 @@ def given_integrator(config: SimulatorConfig) -> IntegratorChoice:
 
 
 def integrator_for_rate(rate: float) -> tuple[SimulatorConfig, str]:
-    """RK3 (:func:`explicit_config`) for ``rate <= STIFF_RATE`` [1/s], else radau3, with the
-    reason. A rate that could not be measured (NaN) keeps RK3."""
+    """RK3 (:func:`explicit_config` of ``rate``) for ``rate <= STIFF_RATE`` [1/s], else
+    radau3, with the reason. A rate that could not be measured (NaN) keeps RK3."""
     if not rate > STIFF_RATE:
         bound = RK3_STABILITY_LIMIT / rate if rate > 0.0 else math.inf
-        return explicit_config(), (f"explicit RK3: fastest rate {rate:.4g} 1/s <= "
-                                   f"{STIFF_RATE:g} 1/s (RK3 stable for steps up to "
-                                   f"{bound:.3g} s)")
+        config = explicit_config(rate)
+        return config, (f"explicit RK3: fastest rate {rate:.4g} 1/s <= {STIFF_RATE:g} 1/s "
+                        f"(RK3 stable for steps up to {bound:.3g} s; max step "
+                        f"{config.max_step_size:.3g} s, re-measured every "
+                        f"{REMEASURE_PERIOD:g} s)")
     return stiff_config(), (f"implicit radau3: fastest rate {rate:.4g} 1/s > {STIFF_RATE:g} "
                             f"1/s would hold RK3 to steps of {RK3_STABILITY_LIMIT / rate:.3g} s")
 
@@ -160,3 +202,59 @@ def choose_integrator(diagram, context, params: RobotParams,
     rate = friction if math.isnan(loop) else max(loop, friction)
     config, reason = integrator_for_rate(rate)
     return IntegratorChoice(config, loop, friction, reason + note)
+
+
+class RateWatch:
+    """The fastest ``|λ|`` of a diagram's continuous dynamics at a context, through a copy of
+    the diagram converted to ``AutoDiffXd`` once (the same matrix as
+    :func:`closed_loop_rate`, without converting the diagram at every call)."""
+
+    def __init__(self, diagram) -> None:
+        self.diagram = diagram.ToAutoDiffXd()
+        self.context = self.diagram.CreateDefaultContext()
+
+    def __call__(self, context) -> float:
+        self.context.SetTimeStateAndParametersFrom(context)
+        state = context.get_continuous_state_vector().CopyToVector()
+        self.context.SetContinuousState(InitializeAutoDiff(state).ravel())
+        A = ExtractGradient(self.diagram.EvalTimeDerivatives(self.context).CopyToVector())
+        if A.shape != (state.size, state.size):  # no entry depends on the state
+            return 0.0 if state.size == 0 or not A.size else math.nan
+        return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+
+
+def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float):
+    """``simulator.AdvanceTo(end_time)``; for the explicit RK3 chosen here (not a caller's
+    config, nor radau3), in pieces of :data:`REMEASURE_PERIOD`, after each of which the loop's
+    fastest rate is measured (:class:`RateWatch`) and the integrator's max step set to
+    :func:`stable_max_step` of it. Returns ``(status, watch)``: the last ``AdvanceTo``'s
+    status (a monitor's termination ends the run as without pieces) and a dict for
+    ``SimulationResult.statistics["rate_watch"]`` (``"times"`` [s], ``"rates"`` [1/s],
+    ``"max_steps"`` [s]; ``"note"`` if the loop cannot be linearised: a sensor's or a discrete
+    plant's state, or a block without ``AutoDiffXd``)."""
+    watch = {"times": [], "rates": [], "max_steps": [], "note": ""}
+    adaptive = (choice.reason.startswith("explicit RK3") and not math.isnan(
+        choice.closed_loop_rate))
+    context = simulator.get_context()
+    rate_of = None
+    if adaptive:
+        try:
+            rate_of = RateWatch(diagram)
+        except RuntimeError as error:
+            watch["note"] = f"not linearised ({str(error).splitlines()[0][:120]})"
+    else:
+        watch["note"] = "max step fixed (" + ("given by the caller" if choice.reason ==
+                                              "given by the caller" else choice.reason) + ")"
+    if rate_of is None:
+        return simulator.AdvanceTo(end_time), watch
+    while True:
+        target = min(end_time, context.get_time() + REMEASURE_PERIOD)
+        status = simulator.AdvanceTo(target)
+        if (status.reason() != status.ReturnReason.kReachedBoundaryTime
+                or target >= end_time):
+            return status, watch
+        rate = rate_of(context)
+        step = stable_max_step(rate)
+        simulator.get_mutable_integrator().set_maximum_step_size(step)
+        for key, value in (("times", target), ("rates", rate), ("max_steps", step)):
+            watch[key].append(value)

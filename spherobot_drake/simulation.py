@@ -32,6 +32,7 @@ from .control.state_predictor import predictor_for, resolve_predict_state
 from .feasibility import check_scenario
 from .integrator_choice import (
     IntegratorChoice,
+    advance_watching_rate,
     choose_integrator,
     explicit_config,
     given_integrator,
@@ -59,17 +60,19 @@ __all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturati
 
 
 def default_simulator_config() -> SimulatorConfig:
-    """The explicit integrator :func:`simulate` uses for a robot that is not stiff:
-    error-controlled RK3, accuracy 1e-2, max step 0.02 s
-    (``integrator_choice.explicit_config``; a stiff robot gets ``radau3``, see
+    """The explicit integrator before any rate is measured: error-controlled RK3, accuracy
+    1e-2, max step 0.02 s (``integrator_choice.explicit_config``). :func:`simulate` starts
+    from it with the max step of the loop's fastest rate at the start, and re-measures that
+    rate during the run (``integrator_choice.advance_watching_rate``: 0.55 of RK3's stability
+    bound, about 14 ms on the paper robot); a stiff robot gets ``radau3`` (see
     :mod:`~spherobot_drake.integrator_choice`).
 
-    Chosen by ``benchmarks/integrator_accuracy.py`` (README, "Performance"): against an RK5
-    run at accuracy 1e-8 the 60 s circle's path stays within 1e-5 m (its tracking error is
-    1.8 mm RMS) and the direction run's velocity within 2e-4 m/s, at about half the
-    derivative evaluations of accuracy 1e-3; every tracking target is met. Runs that sit on
-    the torque and tilt limits are less accurate (millimetres); pass a tighter
-    ``SimulatorConfig`` to ``simulate`` for studies that need it.
+    Accuracy 1e-2 was chosen by ``benchmarks/integrator_accuracy.py``, the max step by
+    ``benchmarks/step_limit.py`` and ``benchmarks/speed_table.py`` (README, "Performance"):
+    against an RK5 run at accuracy 1e-8 the 60 s circle's path stays within 0.05 mm and every
+    metric of the circle and direction runs within 2 %. Runs that sit on the torque and tilt
+    limits are less accurate (millimetres); pass a tighter ``SimulatorConfig`` to
+    ``simulate`` for studies that need it.
     """
     return explicit_config()
 
@@ -210,11 +213,13 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     simulator.set_monitor(run_monitor)
     completed, message = True, ""
     initial_updates = 0
+    rate_watch = {}
     try:
         simulator.Initialize()
         initial_updates = simulator.get_num_discrete_updates()
         run_monitor.restart_clock()
-        status = simulator.AdvanceTo(scenario.duration)
+        status, rate_watch = advance_watching_rate(simulator, diagram, choice,
+                                                   scenario.duration)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             completed, message = False, run_monitor.reason or status.FormatMessage()
     except RuntimeError as error:  # a NonFiniteSignalError, or Drake's wrapping of one
@@ -224,6 +229,9 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message,
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
+    result.statistics["rate_watch"] = rate_watch
+    if rate_watch.get("max_steps"):
+        result.statistics["max_step_size_final"] = rate_watch["max_steps"][-1]
     result.statistics["log_scheme"] = "resample" if resampled else "periodic"
     # A discrete plant's steps (MultibodyPlant's step is an unrestricted update in drake
     # 1.51), not counting initialisation events.

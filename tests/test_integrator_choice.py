@@ -15,10 +15,16 @@ from spherobot_drake.closed_loop import (
 from spherobot_drake.config import load_run_config
 from spherobot_drake.dynamics import RobotModel, StateIndex, mass_matrix_and_forces
 from spherobot_drake.integrator_choice import (
+    MAX_STEP,
+    REMEASURE_PERIOD,
     RK3_STABILITY_LIMIT,
+    STEP_FRACTION,
     STIFF_RATE,
+    RateWatch,
+    closed_loop_rate,
     friction_rate,
     integrator_for_rate,
+    stable_max_step,
 )
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -145,9 +151,13 @@ def test_statistics_name_the_integrator():
     result = simulate("direction", duration=0.5)
     stats = result.statistics
     assert stats["integrator"] == "runge_kutta3"
-    assert stats["accuracy"] == 1e-2 and stats["max_step_size"] == 0.02
+    # The direction run starts unsaturated: its loop's mapper modes are there at rest.
+    assert stats["closed_loop_rate"] == pytest.approx(99.9, abs=0.5)
+    assert stats["accuracy"] == 1e-2
+    assert stats["max_step_size"] == stable_max_step(stats["closed_loop_rate"])
     assert stats["closed_loop_rate"] > 0.0 and stats["friction_rate"] > 0.0
     assert stats["integrator_reason"].startswith("explicit RK3")
+    assert stats["rate_watch"]["times"] == []      # shorter than one re-measuring period
     given = simulate("direction", duration=0.5, simulator_config=SimulatorConfig(
         integration_scheme="runge_kutta5", max_step_size=0.01, accuracy=1e-4))
     assert given.statistics["integrator"] == "runge_kutta5"
@@ -172,3 +182,60 @@ def test_run_config_simulator_is_chosen_unless_given():
     assert partial.integration_scheme == "runge_kutta5"
     assert (partial.accuracy, partial.max_step_size) == (default.accuracy,
                                                          default.max_step_size)
+
+
+def test_stable_max_step_is_a_share_of_rk3s_bound():
+    assert stable_max_step(100.0) == pytest.approx(STEP_FRACTION * 2.51 / 100.0, rel=1e-15)
+    assert stable_max_step(100.0) == pytest.approx(0.0138, abs=1e-4)
+    assert stable_max_step(50.0) == MAX_STEP == 0.02        # slow loops: the cap
+    assert stable_max_step(math.nan) == stable_max_step(0.0) == MAX_STEP
+    assert integrator_for_rate(100.0)[0].max_step_size == stable_max_step(100.0)
+
+
+def test_rate_watch_is_the_taylor_linearisation():
+    scenario = named_scenario("circle")
+    diagram = build_closed_loop(PAPER, reference=make_reference(scenario),
+                                controller=controller_with_mode(None, "trajectory"),
+                                with_loggers=False)
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(default_simulator_config(), simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(1.5)
+    context = simulator.get_context()
+    assert RateWatch(diagram)(context) == pytest.approx(closed_loop_rate(diagram, context),
+                                                        rel=1e-12)
+
+
+def test_circle_max_step_follows_the_running_loop():
+    """At rest the mapper's acceleration limit hides its K_v modes (50 1/s, the cap 0.02 s);
+    rolling, the loop's fastest rate is about 98 1/s, and the max step follows it."""
+    result = simulate("circle", duration=2 * REMEASURE_PERIOD + 0.5)
+    stats = result.statistics
+    assert stats["closed_loop_rate"] == pytest.approx(50.0, rel=1e-6)
+    assert stats["max_step_size"] == MAX_STEP
+    watch = stats["rate_watch"]
+    assert watch["times"] == [REMEASURE_PERIOD, 2 * REMEASURE_PERIOD]
+    np.testing.assert_allclose(watch["rates"], 98.0, atol=2.0)
+    np.testing.assert_allclose(watch["max_steps"], [stable_max_step(r) for r in watch["rates"]],
+                               rtol=1e-15)
+    assert stats["max_step_size_final"] == watch["max_steps"][-1]
+
+
+@pytest.mark.slow
+def test_direction_ripple_within_two_percent_of_the_reference():
+    """Issue 17's bound on the direction run at the chosen integrator: every target metric
+    within 2 % of an RK5 accuracy-1e-8 run's, the path within 0.5 mm. The ripple
+    (steady_max_error, 0.80 mm/s) is the tightest: 4.0 % off at the former fixed 20 ms max
+    step, 1.3 % at the rate's 13.7 ms."""
+    from spherobot_drake.metrics import direction_metrics
+    result = simulate("direction", duration=20.0)
+    reference = simulate("direction", duration=20.0, log_scheme="periodic",
+                         simulator_config=SimulatorConfig(integration_scheme="runge_kutta5",
+                                                          max_step_size=0.005, accuracy=1e-8))
+    np.testing.assert_array_equal(result.t, reference.t)
+    assert np.max(np.linalg.norm(result.position - reference.position, axis=1)) < 5e-4
+    ours, theirs = direction_metrics(result), direction_metrics(reference)
+    assert theirs.steady_max_error == pytest.approx(8.03e-4, abs=1e-6)
+    assert ours.steady_max_error == pytest.approx(theirs.steady_max_error, rel=0.02)
+    for ours_v, theirs_v in zip(ours.velocity_at_check, theirs.velocity_at_check):
+        assert ours_v == pytest.approx(theirs_v, rel=0.02)
