@@ -2,8 +2,10 @@
 
 Run: python benchmarks/check_targets.py [--scheme runge_kutta3 --accuracy 1e-3 --max-step 0.02]
 
-Without options it uses ``simulation.default_simulator_config()``. Prints the measured values
-next to the limits and exits non-zero if a target is missed.
+Without options each run uses the integrator ``simulate`` chooses for it (``integrator_choice``:
+RK3, its max step following the loop's rate); with options, ``default_simulator_config()``
+changed by them. Prints the measured values next to the limits and exits non-zero if a target
+is missed.
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.simulation import default_simulator_config
 
 
-def check(config: SimulatorConfig, simulate: Callable | None = None) -> bool:
-    """Run both scenarios at ``config``, print each target metric against its limit (the
-    library's :mod:`spherobot_drake.metrics`, as ``spherobot demo``), return all met.
+def check(config: SimulatorConfig | None, simulate: Callable | None = None) -> bool:
+    """Run both scenarios at ``config`` (None: the run's own choice), print each target
+    metric against its limit (the library's :mod:`spherobot_drake.metrics`, as ``spherobot
+    demo``), return all met.
 
     ``simulate``: called as ``simulate(name, duration=..., simulator_config=config)``;
     default ``spherobot_drake.simulate`` (a test hands in runs it already has)."""
@@ -60,17 +63,21 @@ def main(argv=None, *, simulate: Callable | None = None) -> int:
     parser.add_argument("--max-step", type=float)
     parser.add_argument("--fixed-step", action="store_true")
     args = parser.parse_args(argv)
-    config = default_simulator_config()
-    if args.scheme:
-        config.integration_scheme = args.scheme
-    if args.accuracy:
-        config.accuracy = args.accuracy
-    if args.max_step:
-        config.max_step_size = args.max_step
-    if args.fixed_step:
-        config.use_error_control = False
-    print(f"integrator {config.integration_scheme}, accuracy {config.accuracy}, max step "
-          f"{config.max_step_size} s, error control {config.use_error_control}")
+    config = None
+    if args.scheme or args.accuracy or args.max_step or args.fixed_step:
+        config = default_simulator_config()
+        if args.scheme:
+            config.integration_scheme = args.scheme
+        if args.accuracy:
+            config.accuracy = args.accuracy
+        if args.max_step:
+            config.max_step_size = args.max_step
+        if args.fixed_step:
+            config.use_error_control = False
+        print(f"integrator {config.integration_scheme}, accuracy {config.accuracy}, max step "
+              f"{config.max_step_size} s, error control {config.use_error_control}")
+    else:
+        print("integrator: each run's own choice (simulate without a SimulatorConfig)")
     ok = check(config, simulate)
     print("ALL TARGETS MET" if ok else "TARGETS MISSED")
     return 0 if ok else 1

@@ -66,18 +66,17 @@ def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser()
 @pytest.mark.slow
 @SHARED_RUNS
 def test_check_targets_passes_at_the_default_integrator(capsys):
-    """The script's check on the runs test_closed_loop makes: ``simulate`` without a config
-    picks ``default_simulator_config()`` for the paper robot (asserted), so they are the
-    runs the script would make."""
+    """The script's check on the runs test_closed_loop makes: without options the script,
+    like those runs, passes no config, so ``simulate`` chooses (explicit RK3 for the paper
+    robot, asserted); they are the runs the script would make."""
     from achieved_levels import cached_run
 
     def the_tests_runs(name, *, duration, simulator_config):
+        assert simulator_config is None
         result = cached_run(name)
         used = result.statistics
-        assert (used["integrator"], used["accuracy"], used["max_step_size"],
-                used["error_control"]) == (
-            simulator_config.integration_scheme, simulator_config.accuracy,
-            simulator_config.max_step_size, simulator_config.use_error_control)
+        assert used["integrator"] == "runge_kutta3" and used["error_control"]
+        assert used["integrator_reason"].startswith("explicit RK3")
         assert result.completed and result.t[-1] == pytest.approx(duration)
         return result
 
