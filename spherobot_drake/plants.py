@@ -104,13 +104,18 @@ def samples_on_updates(plant: System, period: float) -> bool:
 
 def describe_steps(statistics: dict) -> str:
     """How a run advanced, from ``SimulationResult.statistics``: ``"N steps"`` of the
-    integrator for a continuous plant; for a discrete one (``plant_time_step`` > 0) also its
-    updates: ``"N updates of the 1 ms contact plant, M integrator steps"`` (the integrator
-    then only carries the controllers' continuous states between the plant's updates;
-    ``plant_updates`` counts the plant's steps after initialisation)."""
+    integrator for a continuous plant. For a discrete one (``plant_time_step`` > 0) its
+    updates (``plant_updates``, the plant's steps after initialisation):
+    ``"N updates of the 1 ms contact plant, controllers sampled at its step"`` when the
+    integrator had nothing to carry (the default), else ``"N updates of the 1 ms contact
+    plant, M integrator steps between them"`` (continuous states left: the controllers'
+    with ``sample_controllers`` off, a state predictor's)."""
     steps = statistics.get("steps", "?")
     step = statistics.get("plant_time_step", 0.0)
     if step > 0.0:
-        return (f"{statistics.get('plant_updates', '?')} updates of the "
-                f"{1e3 * step:g} ms contact plant, {steps} integrator steps")
+        updates = (f"{statistics.get('plant_updates', '?')} updates of the "
+                   f"{1e3 * step:g} ms contact plant")
+        if steps == 0:
+            return f"{updates}, controllers sampled at its step"
+        return f"{updates}, {steps} integrator steps between them"
     return f"{steps} steps"

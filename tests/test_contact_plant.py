@@ -253,7 +253,8 @@ def test_command_line_plant_option(tmp_path, capsys):
     assert header[-3:] == ["slip_x [m/s]", "slip_y [m/s]", "f_normal [N]"]
     assert "kind: contact" in (out / "circle_config.yaml").read_text(encoding="utf-8")
     # The summary counts the discrete plant's updates (its integrator takes no steps).
-    assert "(300 updates of the 1 ms contact plant, " in capsys.readouterr().out
+    assert ("(300 updates of the 1 ms contact plant, controllers sampled at its step)"
+            in capsys.readouterr().out)
 
 
 def test_statistics_count_the_discrete_updates():
@@ -261,8 +262,15 @@ def test_statistics_count_the_discrete_updates():
         kind="contact", contact=ContactPlantConfig(time_step=2e-3)))
     stats = contact.statistics
     assert stats["plant_updates"] == 25 and stats["plant_time_step"] == 2e-3
-    assert describe_steps(stats) == (f"25 updates of the 2 ms contact plant, "
-                                     f"{stats['steps']} integrator steps")
+    assert stats["steps"] == 0  # the controllers are sampled: nothing left to integrate
+    assert describe_steps(stats) == ("25 updates of the 2 ms contact plant, controllers "
+                                     "sampled at its step")
+    unsampled = simulate("direction", duration=0.05, plant=PlantConfig(
+        kind="contact", contact=ContactPlantConfig(time_step=2e-3, sample_controllers=False)))
+    assert unsampled.statistics["steps"] >= 25
+    assert describe_steps(unsampled.statistics) == (
+        f"25 updates of the 2 ms contact plant, {unsampled.statistics['steps']} integrator "
+        "steps between them")
     no_slip = simulate("direction", duration=0.05)
     assert no_slip.statistics["plant_time_step"] == 0.0
     assert no_slip.statistics["steps"] > 0 and no_slip.statistics["plant_updates"] == 0
