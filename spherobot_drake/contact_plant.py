@@ -195,6 +195,9 @@ class _StateOutputs(LeafSystem):
             info = results.hydroelastic_contact_info(i)
             points.append(info.contact_surface().centroid())
             forces.append(abs(float(normal @ info.F_Ac_W().translational())))
+        if len(forces) == 1 and forces[0] > 0.0:  # one contact (point contact on the ground)
+            value.set_value((points[0], forces[0]))
+            return
         total = float(sum(forces))
         if total > 0.0:
             value.set_value((sum(f * p for f, p in zip(forces, points)) / total, total))

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from .dynamics import STATE_SIZE, StateIndex
-from .rotations import quaternion_from_rotation
+from .rotations import cross3, quaternion_from_rotation
 from .terrain import Terrain
 
 __all__ = ["RobotMultibody", "quaternion_product"]
@@ -127,13 +127,17 @@ class RobotMultibody:
         return np.array([centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
                          values[jD], values[jP]])
 
-    def material_point_velocity(self, x: np.ndarray, point_W: np.ndarray) -> np.ndarray:
+    def material_point_velocity(self, x: np.ndarray, point_W) -> np.ndarray:
         """Velocity in G [m/s] of the shell's material point at ``point_W`` (world frame):
         ``v_O + ω × (p − p_O)``. At the contact point its in-plane part is the slip velocity."""
-        nq = self.plant.num_positions()
-        q0, v0 = self.q_start, nq + self.v_start
-        omega, v_centre = x[v0:v0 + 3], x[v0 + 3:v0 + 6]
-        velocity = v_centre + np.cross(omega, np.asarray(point_W) - x[q0 + 4:q0 + 7])
+        q0, v0 = self.q_start, self._shell_v
+        values = x.tolist()  # Python floats: faster than numpy on 3-vectors
+        px, py, pz = point_W.tolist() if isinstance(point_W, np.ndarray) else point_W
+        cx, cy, cz = values[q0 + 4:q0 + 7]
+        w_cross_r = cross3(values[v0:v0 + 3], (px - cx, py - cy, pz - cz)).tolist()
+        velocity = [v + w for v, w in zip(values[v0 + 3:v0 + 6], w_cross_r)]
+        if self._flat:
+            return np.array(velocity)
         return self.R_WG.T @ velocity
 
     def height(self, x: np.ndarray) -> float:
