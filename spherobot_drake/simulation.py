@@ -42,6 +42,7 @@ from .outcome import OutcomeConfig, classify_outcome
 from .params import RobotParams
 from .plants import (
     PlantConfig,
+    controller_sample_period,
     make_plant,
     plant_config,
     plant_time_step,
@@ -195,8 +196,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     resampled = (log_scheme == "resample" and log_period > 0.0
                  and not samples_on_updates(plant_system, log_period))
     # The controllers' model is on the plant's ground (stage 2: build_closed_loop).
+    # A discrete plant samples the predictor's model state with the controllers' states.
     predictor = predictor_for(params, sensor, model_scale=controller.model_scale,
-                              predict_state=predict_state, terrain=plant_system.terrain)
+                              predict_state=predict_state, terrain=plant_system.terrain,
+                              update_period=controller_sample_period(plant_system))
     # Looked up on closed_loop at call time: a study or test may substitute it there.
     diagram = closed_loop.build_closed_loop(
         params, reference=make_reference(scenario, trajectory), controller=controller,

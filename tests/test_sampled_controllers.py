@@ -10,11 +10,13 @@ from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode,
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control import pointing
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
+from spherobot_drake.control.state_predictor import StatePredictor
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plants import PlantConfig, make_plant
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import named_scenario
+from spherobot_drake.sensors import SensorConfig
 from spherobot_drake.simulation import simulate
 
 PERIOD = 2e-3
@@ -119,3 +121,38 @@ def test_one_evaluation_of_the_controllers_per_plant_update(monkeypatch):
     # 68 µm after 0.2 s of the start, where the demand changes fastest).
     gap = np.max(np.abs(result.position - before.position))
     assert 1e-6 < gap < 1e-4
+
+
+def test_the_state_predictor_is_sampled_with_a_discrete_plant():
+    """With a delayed sensor on the contact plant, the predictor's model state is sampled
+    too (forward Euler of its own ż = f(x̂, τ)): nothing is left for the integrator."""
+    params, torque = RobotParams(), np.array([0.3, -0.2])
+    continuous = StatePredictor(params, 0.01, 0.02)
+    sampled = StatePredictor(params, 0.01, 0.02, update_period=PERIOD)
+    assert continuous.num_continuous_states() == 13 and sampled.num_continuous_states() == 0
+    assert sampled.ToAutoDiffXd().update_period == PERIOD
+    z0, measured = _state(4), _state(5)
+    started = np.zeros(sampled.CreateDefaultContext().get_discrete_state(1).size())
+    started[0] = 1.0  # after its first sample, no correction yet: x̂ = z
+    expected_context = continuous.CreateDefaultContext()
+    continuous.GetInputPort("measured_state").FixValue(expected_context, measured)
+    continuous.GetInputPort("actuation").FixValue(expected_context, torque)
+    expected_context.SetContinuousState(z0)
+    expected_context.SetDiscreteState(0, started)
+    rates = continuous.EvalTimeDerivatives(expected_context).CopyToVector()
+    simulator = Simulator(sampled)
+    context = simulator.get_mutable_context()
+    sampled.GetInputPort("measured_state").FixValue(context, measured)
+    sampled.GetInputPort("actuation").FixValue(context, torque)
+    simulator.Initialize()
+    context.SetDiscreteState(0, z0)
+    context.SetDiscreteState(1, started)
+    simulator.AdvanceTo(0.5 * PERIOD)  # the updates at t = 0 only
+    np.testing.assert_allclose(context.get_discrete_state(0).CopyToVector(),
+                               z0 + PERIOD * rates, rtol=0, atol=1e-14)
+    assert np.max(np.abs(rates)) > 1.0  # the model moved
+    result = simulate("circle", duration=0.1, plant=PlantConfig(
+        kind="contact", contact=ContactPlantConfig(time_step=PERIOD)),
+        sensor=SensorConfig(sample_period=0.01, delay=0.02))
+    assert result.completed and result.statistics["plant_updates"] == 50
+    assert result.statistics["steps"] == 0 and result.statistics["derivative_evaluations"] == 0

@@ -30,7 +30,9 @@ zero and ``x̂`` equals the plant state up to the integrator's error. With measu
 
 Implementation: ``x̂ = z + K`` with ``z`` (13) continuous and the accumulated correction
 ``K`` (13) discrete, so a sample updates discrete state only; the estimates ``x̂(jT)`` and
-corrections ``δ_j`` of the last ``n + 1`` samples are kept.
+corrections ``δ_j`` of the last ``n + 1`` samples are kept. With a discrete plant ``z`` is
+sampled at the plant's step instead (``update_period`` > 0: forward Euler of the same
+``ż = f(x̂, τ)``, ``control/sampled_state.py``), like the controllers' own states.
 
 Until its first sample (the update at the first sample instant, t = 0 in a simulation from
 rest) the block passes the measurement through.
@@ -48,6 +50,7 @@ from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
 from ..terrain import Terrain
 from ..validation import check_finite, require_positive_finite
+from .sampled_state import ControllerState
 
 __all__ = ["StatePredictor", "StatePredictor_", "resolve_predict_state", "predictor_for"]
 
@@ -84,6 +87,8 @@ def StatePredictor_(T):
             sample_period: the sensor's sample period T [s], > 0.
             delay: the sensor's delay [s], a whole number n >= 0 of sample periods.
             terrain: the ground the model assumes (``terrain.py``; flat if None).
+            update_period: 0 (default): ``z`` continuous; > 0 [s]: ``z`` sampled every that
+                long (a discrete plant's step, ``plants.controller_sample_period``).
 
         Ports:
             input ``measured_state`` (13): the sensor's output (plant-state layout).
@@ -91,13 +96,14 @@ def StatePredictor_(T):
             output ``predicted_state`` (13): x̂, the estimate of the present plant state.
             No direct feedthrough after the first sample (the output is state only).
 
-        State: continuous ``z`` (13); discrete ``[started, K (13), x̂ and δ at the last
-        n + 1 sample instants (13 each), oldest first]``.
+        State: ``z`` (13; continuous, or discrete with ``update_period``); discrete
+        ``[started, K (13), x̂ and δ at the last n + 1 sample instants (13 each), oldest
+        first]``.
         """
 
         def _construct(self, params: RobotParams | None = None, sample_period: float = 0.01,
                        delay: float = 0.0, terrain: Terrain | None = None,
-                       converter=None) -> None:
+                       update_period: float = 0.0, converter=None) -> None:
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = params if params is not None else RobotParams()
             self.sample_period = require_positive_finite("sample_period", sample_period)
@@ -115,8 +121,8 @@ def StatePredictor_(T):
             self._offset = slice(1, 1 + STATE_SIZE)
             self._estimates = slice(1 + STATE_SIZE, 1 + STATE_SIZE + size)
             self._corrections = slice(1 + STATE_SIZE + size, 1 + STATE_SIZE + 2 * size)
-            self.DeclareContinuousState(BasicVector_[T](np.zeros(STATE_SIZE)), 0, 0,
-                                        STATE_SIZE)
+            self.update_period = update_period
+            self.model_state = ControllerState(self, STATE_SIZE, self._rates, update_period)
             self._discrete_index = self.DeclareDiscreteState(
                 BasicVector_[T](np.zeros(1 + STATE_SIZE + 2 * size)))
             self.measured_port = self.DeclareVectorInputPort("measured_state", STATE_SIZE)
@@ -129,14 +135,13 @@ def StatePredictor_(T):
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.params, other.sample_period, other.delay,
-                            other.terrain, converter=converter)
+                            other.terrain, other.update_period, converter=converter)
 
         def _discrete(self, context) -> np.ndarray:
             return context.get_discrete_state(self._discrete_index).CopyToVector()
 
         def _prediction(self, context, discrete: np.ndarray) -> np.ndarray:
-            z = context.get_continuous_state_vector().CopyToVector()
-            return z + discrete[self._offset]
+            return self.model_state.value(context) + discrete[self._offset]
 
         def _calc_prediction(self, context, output) -> None:
             discrete = self._discrete(context)
@@ -145,15 +150,17 @@ def StatePredictor_(T):
             else:
                 output.SetFromVector(self._prediction(context, discrete))
 
-        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+        def _rates(self, context):
+            """``ż = f(x̂, τ)`` (0 before the first sample)."""
             discrete = self._discrete(context)
             if value_of(discrete[0]) == 0.0:
-                derivatives.get_mutable_vector().SetFromVector(
-                    np.zeros(STATE_SIZE, dtype=discrete.dtype))
-                return
+                return np.zeros(STATE_SIZE, dtype=discrete.dtype)
             torque = self.actuation_port.Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(
-                state_derivatives(self.model, self._prediction(context, discrete), torque))
+            return state_derivatives(self.model, self._prediction(context, discrete), torque)
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            if not self.model_state.sampled:
+                derivatives.get_mutable_vector().SetFromVector(self._rates(context))
 
         def _propagate(self, state, torque, rates, deviation, duration):
             """A state deviation ``δ`` carried ``duration`` [s] forward by the model around
@@ -174,7 +181,7 @@ def StatePredictor_(T):
             if value_of(values[0]) == 0.0:
                 # First sample: the state before it is taken as constant (at rest), so every
                 # earlier estimate is the measurement, and x̂ = m from now on.
-                offset = measured - context.get_continuous_state_vector().CopyToVector()
+                offset = measured - self.model_state.value(context)
                 estimates = np.tile(measured, slots)
                 corrections = np.zeros(size * slots, dtype=values.dtype)
             else:
@@ -203,13 +210,15 @@ StatePredictor = StatePredictor_[None]
 
 
 def predictor_for(params: RobotParams, sensor, *, model_scale: float = 1.0,
-                  predict_state: bool | None = None, terrain: Terrain | None = None):
+                  predict_state: bool | None = None, terrain: Terrain | None = None,
+                  update_period: float = 0.0):
     """The run's :class:`StatePredictor` (None when :func:`resolve_predict_state` says off):
     its model is ``params`` with every mass and inertia times ``model_scale`` (the
     controllers' model, ``ControllerConfig.model_scale``), at the sensor's sample period and
-    delay [s], on ``terrain`` (the plant's ground; flat if None). ``simulate`` and the
-    diagram export both build it here."""
+    delay [s], on ``terrain`` (the plant's ground; flat if None), its model's state sampled
+    every ``update_period`` [s] (0: continuous). ``simulate`` and the diagram export both
+    build it here."""
     if not resolve_predict_state(predict_state, sensor):
         return None
     model = params if model_scale == 1.0 else params.scaled(model_scale)
-    return StatePredictor(model, sensor.sample_period, sensor.delay, terrain)
+    return StatePredictor(model, sensor.sample_period, sensor.delay, terrain, update_period)
