@@ -46,32 +46,50 @@ class InputMemo:
     With ``pass_inputs`` it is called as ``compute(context, inputs)``, ``inputs`` the values
     of the system's input ports by port index (``None`` for a port without a value), on every
     scalar type.
+
+    ``uses_time=False``: ``compute`` reads no time from the context (its value is a function
+    of the inputs, state and parameters alone), so the key leaves the time out: the memo
+    then also serves a later time with the same inputs, and costs one call into Drake less.
+    ``state_port``: an output port of the system that outputs its whole continuous state
+    (``DeclareStateOutputPort``), through which the key reads the state: Drake's cached copy
+    in one call, instead of two on the context.
     """
 
-    def __init__(self, system, compute: Callable[..., Any], pass_inputs: bool = False) -> None:
+    def __init__(self, system, compute: Callable[..., Any], pass_inputs: bool = False, *,
+                 uses_time: bool = True, state_port=None) -> None:
         self.system = system
         self.compute = compute
         self.pass_inputs = pass_inputs
+        self.uses_time = uses_time
+        self.state_port = state_port
         self.last: tuple | None = None
         # What a context of the system holds, resolved at the first call (after the
         # system has declared all its ports and state).
         self.ports: tuple | None = None
-        self._comparable = True
+        self._evaluators: tuple = ()
+        self._memo = False
         self._state = 0
         self._groups = (0, 0)
+        #: The continuous state that :meth:`key` read through ``state_port`` (a copy), or
+        #: None: a computation may read the state from here instead of the context (one
+        #: call into Drake less); set during a computation only.
+        self.state = None
 
     def _resolve(self, context) -> None:
         system = self.system
         self.ports = tuple(system.get_input_port(i) for i in range(system.num_input_ports()))
+        self._evaluators = tuple(port.Eval for port in self.ports)
         # Vector ports of a float context hold float64 arrays: their bytes are the key.
-        # Abstract ports or state hold Python objects, which the memo cannot compare.
-        self._comparable = not (context.num_abstract_states()
-                                or context.num_abstract_parameters()
-                                or any(port.get_data_type() != PortDataType.kVectorValued
-                                       for port in self.ports))
+        # Abstract ports or state hold Python objects, which the memo cannot compare. A
+        # system's contexts all have its scalar type: float, or no memo.
+        self._memo = type(context.get_time()) is float and not (
+            context.num_abstract_states() or context.num_abstract_parameters()
+            or any(port.get_data_type() != PortDataType.kVectorValued
+                   for port in self.ports))
         # A leaf context's continuous state is a BasicVector: its value() is a view, read
-        # without a copy (float contexts only); 0: no continuous state.
+        # without a copy (float contexts only); 3: through state_port; 0: no continuous state.
         self._state = 0 if context.num_continuous_states() == 0 else (
+            3 if self.state_port is not None else
             2 if hasattr(context.get_continuous_state_vector(), "value") else 1)
         self._groups = (context.num_discrete_state_groups(),
                         context.num_numeric_parameter_groups())
@@ -82,7 +100,7 @@ class InputMemo:
         if self.ports is None:
             self._resolve(context)
         try:
-            return tuple([port.Eval(context) for port in self.ports])
+            return tuple([evaluate(context) for evaluate in self._evaluators])
         except RuntimeError:
             pass
         values = []
@@ -96,22 +114,30 @@ class InputMemo:
         return tuple(values)
 
     def key(self, context, inputs: tuple | None = None) -> tuple | None:
-        """``(time, continuous state, discrete state, parameters, inputs)`` as bytes, or
-        None when the context is not a float context the memo can compare. ``inputs``: the
-        values of :meth:`inputs` (evaluated here if not given)."""
+        """``(time, continuous state, discrete state, parameters, inputs)`` as bytes (no
+        time if not ``uses_time``), or None when the context is not a float context the memo
+        can compare. ``inputs``: the values of :meth:`inputs` (evaluated here if not
+        given)."""
         if self.ports is None:
             self._resolve(context)
-        time = context.get_time()
-        if type(time) is not float or not self._comparable:
+        self.state = None
+        if not self._memo:
             return None
         if inputs is None:
             inputs = self.inputs(context)
-        if self._state:
+        return self._key(context, inputs)
+
+    def _key(self, context, inputs: tuple) -> tuple:
+        key = [context.get_time()] if self.uses_time else []
+        if self._state == 3:
+            self.state = self.state_port.Eval(context)  # a copy, owned by the array
+            key.append(self.state.tobytes())
+        elif self._state:
+            # A view into the context's state, for its bytes only: a view must not outlive
+            # this call (the context may be gone by the next one).
             vector = context.get_continuous_state_vector()
-            state = vector.value() if self._state == 2 else vector.CopyToVector()
-            key = [time, state.tobytes()]
-        else:
-            key = [time]
+            key.append((vector.value() if self._state == 2 else vector.CopyToVector())
+                       .tobytes())
         discrete, parameters = self._groups
         if discrete or parameters:
             key += [context.get_discrete_state(group).value().tobytes()
@@ -125,11 +151,18 @@ class InputMemo:
         """The value of ``compute`` at ``context``: the memo's when every input is the same
         as at the last computation (float contexts), else computed (and remembered)."""
         inputs = self.inputs(context)
-        key = self.key(context, inputs)
-        last = self.last
-        if key is not None and last is not None and last[0] == key:
-            return last[1]
-        value = self.compute(context, inputs) if self.pass_inputs else self.compute(context)
+        if self._memo:
+            key = self._key(context, inputs)
+            last = self.last
+            if last is not None and last[0] == key:
+                return last[1]
+        else:
+            key = self.state = None
+        try:
+            value = (self.compute(context, inputs) if self.pass_inputs
+                     else self.compute(context))
+        finally:
+            self.state = None
         if key is not None:
             self.last = (key, value)
         return value

@@ -122,13 +122,14 @@ def SphericalRobotPlant_(T):
 
         # --- dynamics ------------------------------------------------------------------
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            state = context.get_continuous_state_vector().CopyToVector()
+            # The state from the state output port: Drake's copy, cached per context (the
+            # controllers have read it), is one call into Drake cheaper than the context's.
+            state = self.state_port.Eval(context)
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context, STATE_NAMES)
             check_finite("actuation", torque, context, ACTUATION.labels)
             torque = _motor_torque(torque, self.params.torque_limits)
-            derivatives.get_mutable_vector().SetFromVector(
-                state_derivatives(self.model, state, torque))
+            derivatives.SetFromVector(state_derivatives(self.model, state, torque))
 
     return Impl
 

@@ -149,3 +149,72 @@ def test_outputs_sharing_one_memo_compute_once_per_distinct_inputs():
     y = ad.GetOutputPort("b").Eval(ad_context)
     ad.GetOutputPort("a").Eval(ad_context)
     assert len(SHARED_CALLS) == 2 and y[0].derivatives().tolist() == [-3.0]
+
+
+def test_a_time_free_memo_serves_a_later_time_and_a_state_port_keys_the_state():
+    """``uses_time=False``: same inputs and state at another time are served; the state read
+    through ``state_port`` (Drake's state output) is in the key and handed to the compute."""
+    from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
+
+    from spherobot_drake.caching import InputMemo
+
+    seen = []
+
+    class TimeFree(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.u = self.DeclareVectorInputPort("u", 1)
+            self.DeclareContinuousState(2)
+            port = self.DeclareStateOutputPort("x", ContinuousStateIndex(0))
+            self.memo = InputMemo(self, self._compute, pass_inputs=True, uses_time=False,
+                                  state_port=port)
+            self.DeclareVectorOutputPort("y", 1, lambda c, o: o.SetFromVector(
+                [self.memo.Eval(c)]))
+
+        def _compute(self, context, inputs):
+            state = self.memo.state
+            seen.append(state.tolist())
+            return inputs[0][0] + state[0] - state[1]
+
+    system = TimeFree()
+    context = system.CreateDefaultContext()
+    system.u.FixValue(context, [1.0])
+    context.SetContinuousState([0.5, 0.25])
+    y = system.GetOutputPort("y")
+    assert y.Eval(context)[0] == 1.25 and seen == [[0.5, 0.25]]
+    context.SetTime(3.0)
+    assert y.Eval(context)[0] == 1.25 and len(seen) == 1   # another time: served
+    context.SetContinuousState([0.5, 0.5])
+    assert y.Eval(context)[0] == 1.0 and seen[-1] == [0.5, 0.5]  # another state: computed
+    system.u.FixValue(context, [2.0])
+    assert y.Eval(context)[0] == 2.0 and len(seen) == 3
+
+
+def test_the_memo_keeps_no_view_into_a_context_after_evaluating():
+    """The state read for the key is handed to the computation only through ``state_port``
+    (a copy) and dropped afterwards; without the port the key reads a view of the context's
+    state, which must not outlive the call (the context may be freed by the next one)."""
+    from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
+
+    from spherobot_drake.caching import InputMemo
+
+    class Stateful(LeafSystem):
+        def __init__(self, with_port):
+            super().__init__()
+            self.DeclareContinuousState(2)
+            port = (self.DeclareStateOutputPort("x", ContinuousStateIndex(0)) if with_port
+                    else None)
+            self.seen = []
+            self.memo = InputMemo(self, lambda c: (self.seen.append(self.memo.state),
+                                                   1.0)[1], state_port=port)
+
+    for with_port in (True, False):
+        system = Stateful(with_port)
+        context = system.CreateDefaultContext()
+        context.SetContinuousState([0.5, 0.25])
+        assert system.memo.Eval(context) == 1.0 and system.memo.state is None
+        (state,) = system.seen
+        if with_port:
+            assert state.tolist() == [0.5, 0.25] and state.flags.owndata
+        else:
+            assert state is None

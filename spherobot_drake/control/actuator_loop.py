@@ -56,15 +56,17 @@ def saturate_torque(torque, limits: np.ndarray):
 
 
 def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
-                              pass_inputs: bool = False) -> InputMemo:
+                              pass_inputs: bool = False, uses_time: bool = True) -> InputMemo:
     """Declare outputs ``actuation`` (2, ``demanded(context)`` clipped to ``±limits``) and
     ``actuation_demanded`` (2, before the clip) [N·m] on ``system``; ``demanded`` runs once
     per distinct inputs however many of the two are evaluated (a ``caching.InputMemo``, which
     is returned; AutoDiffXd contexts compute for each output).
 
     ``pass_inputs``: call ``demanded(context, inputs)`` with the values of the system's input
-    ports (by port index, as ``caching.InputMemo`` passes them; for :func:`pd_command`)."""
-    torque = InputMemo(system, demanded, pass_inputs)
+    ports (by port index, as ``caching.InputMemo`` passes them; for :func:`pd_command`).
+    ``uses_time=False``: ``demanded`` reads no time (:func:`pd_command` does not), so the
+    memo's key leaves it out."""
+    torque = InputMemo(system, demanded, pass_inputs, uses_time=uses_time)
     system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),

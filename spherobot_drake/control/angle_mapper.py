@@ -213,8 +213,6 @@ def PendulumAngleMapper_(T):
             self.gimbal_lock_guard = self.config.gimbal_lock_guard
             self.tilt_port = self.DeclareVectorInputPort("tilt_vector", 2)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
-            # The outputs share one computation per distinct inputs (float contexts).
-            self.mapping_cache = InputMemo(self, self._calc_mapping, pass_inputs=True)
             self._port_indices = (int(self.tilt_port.get_index()),
                                   int(self.state_port.get_index()))
             self.sample_period = sample_period
@@ -227,13 +225,19 @@ def PendulumAngleMapper_(T):
                                              prerequisites_of_calc=state_only)
                 self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
                 # The whole state (α_d, α̇_d) from Drake itself (no Python callback).
-                self.DeclareStateOutputPort(
+                self.state_output = self.DeclareStateOutputPort(
                     signals.ANGLE_MAPPER_STATE.name,
                     self.controller_state.index if self.controller_state.sampled
                     else ContinuousStateIndex(0))
             else:
+                self.state_output = None
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
+            # The outputs share one computation per distinct inputs and state (float
+            # contexts; the law reads no time), its key reading the state through Drake's
+            # state port.
+            self.mapping_cache = InputMemo(self, self._calc_mapping, pass_inputs=True,
+                                           uses_time=False, state_port=self.state_output)
             self.acceleration_port = self.DeclareVectorOutputPort(
                 "alpha_acceleration_desired", 2, self._calc_alpha_acceleration)
             self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
@@ -257,7 +261,8 @@ def PendulumAngleMapper_(T):
             if self.mode == "paper":
                 return _angles_for_axis(R_IS, x[StateIndex.OMEGA], z_d, x[StateIndex.ALPHA],
                                         self.gimbal_lock_guard)
-            xc = self.controller_state.value(context).tolist()
+            xc = self.mapping_cache.state  # the state the memo has read (float contexts)
+            xc = (xc if xc is not None else self.controller_state.value(context)).tolist()
             return pointing_law(R_IS, x[StateIndex.OMEGA], z_d, xc[0:2], xc[2:4], self.config)
 
         def _initialise(self, context, state) -> None:
@@ -292,16 +297,17 @@ def PendulumAngleMapper_(T):
 
         def _rates(self, context) -> np.ndarray:
             """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode)."""
-            xc = self.controller_state.value(context)
-            # α̈_d from the output port, which Drake caches per context (no recomputation
-            # and no memo look-up: the stage-2 block has evaluated it already).
-            acceleration = self.acceleration_port.Eval(context)
-            return np.array([xc[2], xc[3], acceleration[0], acceleration[1]])
+            # Both from output ports, which Drake caches per context (no recomputation and
+            # no memo look-up: stage 2 has evaluated them already).
+            rates = self.state_output.Eval(context)  # (α_d, α̇_d): a copy
+            rates[0:2] = rates[2:4]
+            rates[2:4] = self.acceleration_port.Eval(context)
+            return rates
 
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
             if self.mode == "paper" or self.controller_state.sampled:
                 return
-            derivatives.get_mutable_vector().SetFromVector(self._rates(context))
+            derivatives.SetFromVector(self._rates(context))
 
     return Impl
 

@@ -96,7 +96,8 @@ def PflController_(T):
                 declare_actuator_loop_ports(self))
             self.alpha_acceleration_port = self.DeclareVectorInputPort(
                 "alpha_acceleration_desired", 2)
-            declare_actuation_outputs(self, self._demanded, self.limits, pass_inputs=True)
+            declare_actuation_outputs(self, self._demanded, self.limits, pass_inputs=True,
+                                      uses_time=False)  # eq. 33 and the model: no time
             self.DeclareVectorOutputPort("alpha_acceleration_command", 2, self._calc_command)
 
         def _construct_copy(self, other, converter=None) -> None:

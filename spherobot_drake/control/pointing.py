@@ -68,7 +68,7 @@ Guarantees (for the state started inside the limits, e.g. from the plant's α̇)
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -222,8 +222,7 @@ def keyhole_acceleration_gain_for(params: RobotParams) -> float:
     return max(1.0, _spar_axis_inertia(model, 0.0) / _spar_axis_inertia(model, 0.5 * math.pi))
 
 
-@dataclasses.dataclass
-class PointingLaw:
+class PointingLaw(NamedTuple):
     """One evaluation of :func:`pointing_law` (Python scalars, float or AutoDiffXd).
 
     Fields: alpha_acceleration (α̈_D,d, α̈_P,d) [rad/s²]; alpha_rate_reference α̇_ref [rad/s];
@@ -276,8 +275,11 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     if a_limit <= 0.0 or config.keyhole_acceleration_gain < 1.0:
         raise ValueError("pointing_law needs a config with its automatic limits resolved "
                          "(pointing.resolved_config)")
-    sigma = abs(value_of(cP))
-    damping, sigma0 = sweep_damping(math.sqrt(value_of(d0 * d0 + d1 * d1 + d2 * d2)), config)
+    # Values for the branches: `type(x) is float` first (the float path), no call.
+    sigma = abs(cP if type(cP) is float else value_of(cP))
+    sweep_squared = d0 * d0 + d1 * d1 + d2 * d2
+    damping, sigma0 = sweep_damping(math.sqrt(
+        sweep_squared if type(sweep_squared) is float else value_of(sweep_squared)), config)
     if sigma < sigma0:
         ratio = cP / sigma0
         taper = 1.0 - ratio * ratio
@@ -294,9 +296,12 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     rate_now_D, rate_now_P = alpha_rate_desired
     accel = (_clip(kv * (rate_D - rate_now_D), a_limit_D),
              _clip(kv * (rate_P - rate_now_P), a_limit))
-    cross = math.sqrt(value_of((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
-                             + (m0 * n1 - m1 * n0) ** 2))
-    error = math.atan2(cross, value_of(m0 * n0 + m1 * n1 + m2 * n2))
+    cross_squared = ((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
+                     + (m0 * n1 - m1 * n0) ** 2)
+    dot = m0 * n0 + m1 * n1 + m2 * n2
+    if type(dot) is not float:
+        cross_squared, dot = value_of(cross_squared), value_of(dot)
+    error = math.atan2(math.sqrt(cross_squared), dot)
     return PointingLaw(accel, (rate_D, rate_P), error, sigma)
 
 
@@ -317,7 +322,7 @@ def sweep_damping(sweep_rate: float, config: AngleMapperConfig) -> tuple[float, 
 
 
 def _clip(x: Any, limit: float) -> Any:
-    value = value_of(x)
+    value = x if type(x) is float else value_of(x)
     if value > limit:
         return 0.0 * x + limit
     if value < -limit:

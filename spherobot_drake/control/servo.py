@@ -70,7 +70,7 @@ def ServoController_(T):
                 declare_actuator_loop_ports(self))
             declare_actuation_outputs(
                 self, lambda context, inputs: np.array(pd_command(self, context, inputs)[0]),
-                self.limits, pass_inputs=True)
+                self.limits, pass_inputs=True, uses_time=False)  # eq. 33: no time
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, converter=converter)

@@ -215,8 +215,9 @@ def TaskSpaceController_(T):
             self.reference_port = self.DeclareVectorInputPort("reference", 6)
             self.state_port = self.DeclareVectorInputPort("state", STATE_SIZE)
             # The outputs and the integrator share one evaluation of the law per distinct
-            # inputs (float contexts).
-            self.law_cache = InputMemo(self, self._calc_law, pass_inputs=True)
+            # inputs (float contexts); the law reads inputs and state, no time.
+            self.law_cache = InputMemo(self, self._calc_law, pass_inputs=True,
+                                       uses_time=False)
             self._port_indices = (int(self.reference_port.get_index()),
                                   int(self.state_port.get_index()))
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)

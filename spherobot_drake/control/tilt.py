@@ -110,10 +110,10 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
         return TiltSolution(0.0 * accel, False)
     ops = scalar_math(accel)
     argument = accel * inertia / (r * m * d * ops.sqrt(g * g + accel * accel))
-    if value_of(argument) >= 1.0:
+    if (argument if type(argument) is float else value_of(argument)) >= 1.0:
         return TiltSolution(0.0 * accel + min(max_tilt, peak_acceleration_tilt(params)), True)
     beta1 = ops.asin(argument) - ops.atan2(accel, g)
-    if value_of(beta1) > max_tilt:
+    if (beta1 if type(beta1) is float else value_of(beta1)) > max_tilt:
         return TiltSolution(0.0 * accel + max_tilt, True)
     return TiltSolution(beta1, False)
 
@@ -131,7 +131,7 @@ def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
     # On Python scalars (numpy's per-call cost dominates on a 2-vector); same operations.
     a_x, a_y = accel.tolist() if type(accel) is np.ndarray else accel
     magnitude = planar_magnitude(a_x, a_y)
-    if value_of(magnitude) < 1e-12:
+    if (magnitude if type(magnitude) is float else value_of(magnitude)) < 1e-12:
         slope = tilt_slope(params)
         return TiltSolution(np.array([a_x / slope, a_y / slope]), False)
     solution = tilt_for_acceleration(params, magnitude, max_tilt)
@@ -171,6 +171,8 @@ def tilt_direction(u_d: Any, v_d: Any) -> Any:
 
 def planar_magnitude(u: Any, v: Any) -> Any:
     """``sqrt(u² + v²)``, with value 0 and zero derivatives at the origin (AutoDiff-safe)."""
+    if type(u) is float and type(v) is float:  # the float path: no calls
+        return 0.0 * u if u == 0.0 and v == 0.0 else math.sqrt(u * u + v * v)
     if value_of(u) == 0.0 and value_of(v) == 0.0:
         return 0.0 * u
     return scalar_math(u).sqrt(u * u + v * v)
