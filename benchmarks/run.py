@@ -47,7 +47,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 import spherobot_drake
 from spherobot_drake import dynamics
-from spherobot_drake.caching import declare_python_cache_entry
+from spherobot_drake.caching import InputMemo
 from spherobot_drake.closed_loop import (
     build_closed_loop,
     connect_loop,
@@ -334,9 +334,14 @@ def contact_plant_alone_us(repeats: int) -> list[float]:
 
 # --- framework floor ----------------------------------------------------------------------
 def empty_blocks_diagram():
-    """The closed loop's topology (plant, circle reference, task space, mapper with a cache
-    entry, stage 2 with a cache entry) with blocks that read their inputs and return zeros:
-    what Drake's framework and the Python callbacks cost with no computation at all."""
+    """The closed loop's topology with blocks that read their inputs and return zeros: what
+    Drake's framework and the Python callbacks cost with no computation at all.
+
+    As in ``closed_loop.build_closed_loop``: plant (state port), circle reference, task
+    space (one output through an ``InputMemo``, an empty derivative), mapper (state (α_d,
+    α̇_d) with Drake's state port, fed to stage 2 through the ``Demultiplexer`` that
+    ``connect_loop`` adds; α̈_d through an ``InputMemo``; derivatives from its output
+    ports), stage 2 (``actuation`` through an ``InputMemo``)."""
     zeros2, rates = np.zeros(2), np.full(dynamics.STATE_SIZE, 1e-3)
 
     class Plant(LeafSystem):
@@ -344,32 +349,41 @@ def empty_blocks_diagram():
             super().__init__()
             index = self.DeclareContinuousState(dynamics.STATE_SIZE)
             self.actuation = self.DeclareVectorInputPort("actuation", 2)
-            self.DeclareStateOutputPort("state", index)
+            self.state = self.DeclareStateOutputPort("state", index)
 
         def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802
-            context.get_continuous_state_vector().CopyToVector()
+            self.state.Eval(context)
             self.actuation.Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(rates)
+            derivatives.SetFromVector(rates)
 
     class Reader(LeafSystem):
-        def __init__(self, inputs, outputs):
+        def __init__(self, inputs, outputs, state_size=0):
             super().__init__()
-            self.ports = [self.DeclareVectorInputPort(name, size) for name, size in inputs]
-            cache = declare_python_cache_entry(
-                self, "zeros", lambda c, v: ([p.Eval(c) for p in self.ports],
-                                             v.set_value(zeros2)))
-            for name in outputs:
-                self.DeclareVectorOutputPort(
-                    name, 2, lambda c, o: o.SetFromVector(cache.Eval(c)))
+            for name, size in inputs:
+                self.DeclareVectorInputPort(name, size)
+            self.state_port = None
+            if state_size:
+                index = self.DeclareContinuousState(state_size)
+                self.state_port = self.DeclareStateOutputPort("angle_mapper_state", index)
+            memo = InputMemo(self, lambda c, inputs: zeros2, pass_inputs=True,
+                             uses_time=False, state_port=self.state_port)
+            self.output_ports = [self.DeclareVectorOutputPort(
+                name, 2, lambda c, o: o.SetFromVector(memo.Eval(c))) for name in outputs]
+
+        def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802
+            if self.state_port is not None:
+                self.state_port.Eval(context)
+                derivatives.SetFromVector(np.r_[zeros2, self.output_ports[0].Eval(context)])
 
     builder = DiagramBuilder()
     plant = builder.AddSystem(Plant())
     reference = builder.AddSystem(CircleReference())
     task = builder.AddSystem(Reader([("reference", 6), ("state", 13)], ["tilt_vector"]))
     mapper = builder.AddSystem(Reader([("tilt_vector", 2), ("state", 13)],
-                                      ["alpha_desired", "alpha_rate_desired"]))
+                                      ["alpha_acceleration_desired"], state_size=4))
     stage2 = builder.AddSystem(Reader([("alpha_desired", 2), ("alpha_rate_desired", 2),
-                                       ("state", 13)], ["actuation"]))
+                                       ("alpha_acceleration_desired", 2), ("state", 13)],
+                                      ["actuation"]))
     connect_loop(builder, plant, plant.GetOutputPort("state"), reference=reference,
                  task_space=task, angle_mapper=mapper, actuator_controller=stage2)
     return builder.Build()

@@ -76,6 +76,7 @@ def SphericalRobotPlant_(T):
             self.terrain = terrain if terrain is not None else Terrain()
             # Shares M, f with a matched PFL block; a slope tilts gravity (terrain.py).
             self.model = shared_model(self.params, self.terrain)
+            self._torque_limits = self.params.torque_limits  # (τ_D, τ_P) limits [N·m]
             # Default: at rest at the origin, shell upright, pendulum hanging down.
             default = np.zeros(STATE_SIZE)
             default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
@@ -128,7 +129,7 @@ def SphericalRobotPlant_(T):
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context, STATE_NAMES)
             check_finite("actuation", torque, context, ACTUATION.labels)
-            torque = _motor_torque(torque, self.params.torque_limits)
+            torque = _motor_torque(torque, self._torque_limits)
             derivatives.SetFromVector(state_derivatives(self.model, state, torque))
 
     return Impl

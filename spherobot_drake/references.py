@@ -104,6 +104,10 @@ def CircleReference_(T):
             self.frequency = require_positive_finite("CircleReference.frequency", frequency)
             self.centre = require_finite_vector("CircleReference.centre", centre, 2, flatten=True)
             self.phase = require_finite("CircleReference.phase", phase)
+            omega = 2.0 * np.pi * self.frequency
+            # c_x, c_y [m], R ω [m/s], R ω² [m/s²]: -R ω s = -(R ω) s exactly, and so on.
+            self._constants = (float(self.centre[0]), float(self.centre[1]),
+                               self.radius * omega, self.radius * omega * omega)
             self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc,
                                          prerequisites_of_calc={self.time_ticket()})
 
@@ -117,10 +121,12 @@ def CircleReference_(T):
             ops = scalar_math(angle)
             c, s = ops.cos(angle), ops.sin(angle)
             R = self.radius
+            # The same products as written out, their constant factors once (Python floats).
+            centre_x, centre_y, speed, acceleration = self._constants
             output.SetFromVector(np.array([
-                self.centre[0] + R * c, self.centre[1] + R * s,
-                -R * omega * s, R * omega * c,
-                -R * omega * omega * c, -R * omega * omega * s]))
+                centre_x + R * c, centre_y + R * s,
+                -speed * s, speed * c,
+                -acceleration * c, -acceleration * s]))
 
     return Impl
 

@@ -29,8 +29,11 @@ def test_run_helpers_measure_every_block_and_the_framework_floor():
     assert len(costs) == 7 and all(np.isfinite(v) for v in costs.values())
     floor = run.framework_floor_us(1)
     assert len(floor) == 1 and floor[0] > 0.0
-    # The empty-block diagram has the closed loop's five blocks and wiring.
-    assert len(run.empty_blocks_diagram().GetSystems()) == 5
+    # The empty-block diagram has the closed loop's five blocks and wiring (and the split of
+    # the mapper's state to stage 2).
+    empty = run.empty_blocks_diagram()
+    assert len(empty.GetSystems()) == 6
+    assert empty.GetSystems()[-1].get_name() == "angle_mapper_state_split"
     plain, logged = run.publish_reevaluation_counts(None), run.publish_reevaluation_counts(0.1)
     assert plain["publishes"] == 0 and plain["outputs"] == plain["derivatives"]
     assert logged["outputs"] == logged["derivatives"] + logged["publishes"] > 0

@@ -272,10 +272,10 @@ def PendulumAngleMapper_(T):
             self.controller_state.set(state, x[StateIndex.ALPHA] + rates)
 
         def _calc_state_alpha(self, context, output) -> None:
-            output.SetFromVector(self.controller_state.value(context)[0:2])
+            output.SetFromVector(self.state_output.Eval(context)[0:2])
 
         def _calc_state_rate(self, context, output) -> None:
-            output.SetFromVector(self.controller_state.value(context)[2:4])
+            output.SetFromVector(self.state_output.Eval(context)[2:4])
 
         def _calc_alpha(self, context, output) -> None:
             output.SetFromVector(self.mapping_cache.Eval(context)[0])

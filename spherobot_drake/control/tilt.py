@@ -146,8 +146,8 @@ def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
 
 def tilt_from_vector(vector: Any) -> np.ndarray:
     """``(β1, β2)`` [rad] of a tilt vector (inverse of :func:`tilt_vector`)."""
-    return np.array([planar_magnitude(vector[0], vector[1]),
-                     tilt_direction(vector[0], vector[1])])
+    t_x, t_y = vector.tolist() if type(vector) is np.ndarray else (vector[0], vector[1])
+    return np.array([planar_magnitude(t_x, t_y), tilt_direction(t_x, t_y)])
 
 
 def tilt_direction(u_d: Any, v_d: Any) -> Any:
