@@ -22,9 +22,9 @@ Prints:
 * the integrator and accuracy used (``simulation.default_simulator_config()``) and Drake's
   simulator statistics (steps, derivative evaluations, step sizes);
 * the framework floor: the same diagram with blocks that compute nothing;
-* the contact plant's real-time factor on the circle (1 and 2 ms steps), by wall clock and by
-  this process's CPU time (the machine is shared), the plant alone per step, and the same run
-  with the controllers' states continuous (before they were sampled at the plant's step).
+* the contact plant's rows (``benchmarks/contact_speed.py``): its real-time factor on the
+  circle (1 and 2 ms steps), the plant alone per step, and the same run with the
+  controllers' states continuous (before they were sampled at the plant's step).
 
 Wall-clock numbers depend on the load of the machine: compare runs made back to back.
 """
@@ -54,13 +54,11 @@ from spherobot_drake.closed_loop import (
     make_reference,
     task_space_mode_for,
 )
-from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.control.pfl import PflController
 from spherobot_drake.control.task_space import TaskSpaceConfig, TaskSpaceController
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
-from spherobot_drake.plants import PlantConfig
 from spherobot_drake.references import CircleReference
 from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
@@ -290,48 +288,6 @@ def plant_runs(repeats: int) -> tuple[list[float], dict]:
     return walls, stats
 
 
-# --- the contact plant (issue 14) ---------------------------------------------------------
-CONTACT_DURATION = 20.0
-
-
-def contact_circle_runs(repeats: int, time_step: float = 1e-3,
-                        simulator_config: SimulatorConfig | None = None, *,
-                        sample_controllers: bool = True, log_period: float = 0.02,
-                        ) -> tuple[list[float], list[float], object]:
-    """Wall and CPU seconds of the circle on the contact plant (point contact, SAP), and the
-    last run's result. ``simulator_config``: the integrator (default: the run's own choice);
-    ``sample_controllers``: ``ContactPlantConfig.sample_controllers``; ``log_period`` [s]
-    (0: a sample at every update)."""
-    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(
-        time_step=time_step, sample_controllers=sample_controllers))
-    walls, cpus, result = [], [], None
-    for _ in range(repeats):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant,
-                                          simulator_config=simulator_config,
-                                          log_period=log_period)
-        walls.append(time.perf_counter() - start)
-        cpus.append(time.process_time() - start_cpu)
-        if not result.completed:
-            raise RuntimeError(f"contact circle run did not complete: {result.message}")
-    return walls, cpus, result
-
-
-def contact_plant_alone_us(repeats: int) -> list[float]:
-    """µs per 1 ms step of the contact plant alone under a fixed torque (CPU time)."""
-    values = []
-    for _ in range(repeats):
-        plant = ContactRobotPlant()
-        simulator = Simulator(plant)
-        plant.GetInputPort("actuation").FixValue(simulator.get_mutable_context(),
-                                                 np.array(PLANT_TORQUE))
-        simulator.Initialize()
-        start = time.process_time()
-        simulator.AdvanceTo(2.0)
-        values.append((time.process_time() - start) / 2000 * 1e6)
-    return values
-
-
 # --- framework floor ----------------------------------------------------------------------
 def empty_blocks_diagram():
     """The closed loop's topology with blocks that read their inputs and return zeros: what
@@ -508,57 +464,6 @@ def block_costs(calls: int, repeats: int) -> dict[str, float]:
     return results
 
 
-def print_contact_rows(runs: int) -> None:
-    """The contact plant's rows (also alone: ``python benchmarks/run.py --contact``).
-
-    Per plant step the loop does one ``MultibodyPlant`` (SAP) step and one evaluation of the
-    controllers: their own states (stage 1's integral, the angle mapper's) are sampled at the
-    plant's step (``ContactPlantConfig.sample_controllers``, the default;
-    ``control/sampled_state.py``), so the integrator has no state to carry. Before
-    (``sample_controllers=False``) the run's explicit RK3 integrated them between the updates:
-    3 derivative evaluations per step, each evaluating stage 1 and the mapper, and the log
-    took a sample at every update (the resampled logging's every step). The rows give the
-    real-time factors, the CPU per plant update, the plant alone's share of it, and the
-    before/after ratio and path difference of the same run."""
-    print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
-          f"contact, SAP, {runs} runs")
-    per_step, results, cpu = {}, {}, {}
-    for step in (1e-3, 2e-3):
-        walls, cpus, result = contact_circle_runs(runs, step)
-        stats = result.statistics
-        updates = stats["plant_updates"]
-        per_step[step] = statistics.median(cpus) / updates * 1e6
-        results[step], cpu[step] = result, statistics.median(cpus)
-        print(f"time step {1e3 * step:g} ms (controllers sampled at the plant's step): wall "
-              f"[s] {spread(walls)}")
-        print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
-        print(f"  real-time factor, CPU time of this process [x]: "
-              f"{spread([CONTACT_DURATION / c for c in cpus])}")
-        print(f"  {updates} plant updates, {stats['steps']} integrator steps, "
-              f"{stats['derivative_evaluations']} derivative evaluations; CPU per plant "
-              f"update {per_step[step]:.0f} µs; log {stats['log_scheme']}")
-    alone = contact_plant_alone_us(runs)
-    share = 100 * statistics.median(alone) / per_step[1e-3]
-    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(alone)}; its share of the "
-          f"closed loop's CPU per 1 ms step: {share:.0f} %")
-    print("before, at 1 ms: controllers' states continuous (sample_controllers=False, RK3 "
-          "between the updates), against the default of the same run:")
-    for label, log_period in (("logged every 20 ms", 0.02),
-                              ("logged at every update (as the resampled log did)", 0.0)):
-        walls, cpus, result = contact_circle_runs(runs, 1e-3, sample_controllers=False,
-                                                  log_period=log_period)
-        stats = result.statistics
-        line = (f"  {label}: real-time factor, CPU [x] "
-                f"{spread([CONTACT_DURATION / c for c in cpus])}; "
-                f"{stats['derivative_evaluations'] / stats['plant_updates']:g} derivative "
-                f"evaluations per update; CPU before/after "
-                f"{statistics.median(cpus) / cpu[1e-3]:.2f}")
-        if log_period > 0.0:
-            gap = np.linalg.norm(result.position - results[1e-3].position, axis=1)
-            line += f"; largest distance from the default's path {gap.max() * 1e6:.1f} µm"
-        print(line)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -566,10 +471,9 @@ def main(argv=None) -> int:
                         help="only the contact plant's rows")
     args = parser.parse_args(argv)
     runs, calls, repeats = (2, 200, 3) if args.quick else (5, 500, 5)
+    import contact_speed  # benchmarks/contact_speed.py (it imports this module's helpers)
     if args.contact:
-        print_calibration()
-        print_contact_rows(3 if not args.quick else 1)
-        return 0
+        return contact_speed.main(["--quick"] if args.quick else [])
 
     config = default_simulator_config()
     print(f"spherobot_drake {spherobot_drake.__version__}, Python {sys.version.split()[0]}, "
@@ -612,7 +516,7 @@ def main(argv=None) -> int:
           f"{statistics.median(walls) / stats['derivative_evaluations'] * 1e6:.1f} µs per "
           "derivative evaluation")
 
-    print_contact_rows(runs)
+    contact_speed.print_contact_rows(runs)
 
     print("\n# re-evaluation after publishes (one-state toy system, 10 s)")
     for period in (None, 0.1):

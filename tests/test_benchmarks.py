@@ -40,12 +40,12 @@ def test_run_helpers_measure_every_block_and_the_framework_floor():
 
 
 def test_run_measures_the_contact_plant(monkeypatch):
-    run = _load("run")
-    monkeypatch.setattr(run, "CONTACT_DURATION", 0.2)
-    walls, cpus, result = run.contact_circle_runs(1)
+    contact = _load("contact_speed")
+    monkeypatch.setattr(contact, "CONTACT_DURATION", 0.2)
+    walls, cpus, result = contact.contact_circle_runs(1)
     assert len(walls) == len(cpus) == 1 and walls[0] > 0.0 and cpus[0] > 0.0
     assert result.statistics["plant_updates"] == 200  # 0.2 s at 1 ms
-    assert run.contact_plant_alone_us(1)[0] > 0.0
+    assert contact.contact_plant_alone_us(1)[0] > 0.0
 
 
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():

@@ -1,0 +1,184 @@
+"""The contact plant's speed (issue 14): the circle's real-time factor at 1 and 2 ms steps.
+
+Run from the repository root::
+
+    python benchmarks/contact_speed.py                  # 3 runs each (also: run.py --contact)
+    python benchmarks/contact_speed.py --quick          # 1 run each
+    python benchmarks/contact_speed.py --instructions   # also callgrind's count (~5 min)
+
+Prints the machine calibration (``run.py``'s), then for the paper's circle (20 s, point contact,
+SAP) the real-time factor by wall clock and by this process's CPU time (the machine is
+shared: CPU time moves ±40 % with the load, see the load average printed with the
+calibration), the CPU per plant update, the contact plant alone per step, and the same run
+with the controllers' states continuous (the loop before they were sampled). With
+``--instructions``: the instructions per 1 ms update of the whole run (``simulate``, loggers
+and monitor included) counted by valgrind's callgrind, which does not depend on the load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator, SimulatorConfig
+
+import spherobot_drake
+from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
+from spherobot_drake.plants import PlantConfig
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from run import PLANT_TORQUE, print_calibration, spread  # noqa: E402, I001  (benchmarks/run.py)
+
+CONTACT_DURATION = 20.0
+
+
+def contact_circle_runs(repeats: int, time_step: float = 1e-3,
+                        simulator_config: SimulatorConfig | None = None, *,
+                        sample_controllers: bool = True, log_period: float = 0.02,
+                        ) -> tuple[list[float], list[float], object]:
+    """Wall and CPU seconds of the circle on the contact plant (point contact, SAP), and the
+    last run's result. ``simulator_config``: the integrator (default: the run's own choice);
+    ``sample_controllers``: ``ContactPlantConfig.sample_controllers``; ``log_period`` [s]
+    (0: a sample at every update)."""
+    plant = PlantConfig(kind="contact", contact=ContactPlantConfig(
+        time_step=time_step, sample_controllers=sample_controllers))
+    walls, cpus, result = [], [], None
+    for _ in range(repeats):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = spherobot_drake.simulate("circle", duration=CONTACT_DURATION, plant=plant,
+                                          simulator_config=simulator_config,
+                                          log_period=log_period)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - start_cpu)
+        if not result.completed:
+            raise RuntimeError(f"contact circle run did not complete: {result.message}")
+    return walls, cpus, result
+
+
+def contact_plant_alone_us(repeats: int) -> list[float]:
+    """µs per 1 ms step of the contact plant alone under a fixed torque (CPU time)."""
+    values = []
+    for _ in range(repeats):
+        plant = ContactRobotPlant()
+        simulator = Simulator(plant)
+        plant.GetInputPort("actuation").FixValue(simulator.get_mutable_context(),
+                                                 np.array(PLANT_TORQUE))
+        simulator.Initialize()
+        start = time.process_time()
+        simulator.AdvanceTo(2.0)
+        values.append((time.process_time() - start) / 2000 * 1e6)
+    return values
+
+
+def print_contact_rows(runs: int) -> None:
+    """The contact plant's rows (``python benchmarks/contact_speed.py``, ``run.py --contact``).
+
+    Per plant step the loop does one ``MultibodyPlant`` (SAP) step and one evaluation of the
+    controllers: their own states (stage 1's integral, the angle mapper's) are sampled at the
+    plant's step (``ContactPlantConfig.sample_controllers``, the default;
+    ``control/sampled_state.py``), so the integrator has no state to carry. Before
+    (``sample_controllers=False``) the run's explicit RK3 integrated them between the updates:
+    3 derivative evaluations per step, each evaluating stage 1 and the mapper, and the log
+    took a sample at every update (the resampled logging's every step). The rows give the
+    real-time factors, the CPU per plant update, the plant alone's share of it, and the
+    before/after ratio and path difference of the same run."""
+    print(f"\n# contact plant (issue 14): circle, {CONTACT_DURATION:g} s simulated, point "
+          f"contact, SAP, {runs} runs")
+    per_step, results, cpu = {}, {}, {}
+    for step in (1e-3, 2e-3):
+        walls, cpus, result = contact_circle_runs(runs, step)
+        stats = result.statistics
+        updates = stats["plant_updates"]
+        per_step[step] = statistics.median(cpus) / updates * 1e6
+        results[step], cpu[step] = result, statistics.median(cpus)
+        print(f"time step {1e3 * step:g} ms (controllers sampled at the plant's step): wall "
+              f"[s] {spread(walls)}")
+        print(f"  real-time factor, wall [x]: {spread([CONTACT_DURATION / w for w in walls])}")
+        print(f"  real-time factor, CPU time of this process [x]: "
+              f"{spread([CONTACT_DURATION / c for c in cpus])}")
+        print(f"  {updates} plant updates, {stats['steps']} integrator steps, "
+              f"{stats['derivative_evaluations']} derivative evaluations; CPU per plant "
+              f"update {per_step[step]:.0f} µs; log {stats['log_scheme']}")
+    alone = contact_plant_alone_us(runs)
+    share = 100 * statistics.median(alone) / per_step[1e-3]
+    print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(alone)}; its share of the "
+          f"closed loop's CPU per 1 ms step: {share:.0f} %")
+    print("before, at 1 ms: controllers' states continuous (sample_controllers=False, RK3 "
+          "between the updates), against the default of the same run:")
+    for label, log_period in (("logged every 20 ms", 0.02),
+                              ("logged at every update (as the resampled log did)", 0.0)):
+        walls, cpus, result = contact_circle_runs(runs, 1e-3, sample_controllers=False,
+                                                  log_period=log_period)
+        stats = result.statistics
+        line = (f"  {label}: real-time factor, CPU [x] "
+                f"{spread([CONTACT_DURATION / c for c in cpus])}; "
+                f"{stats['derivative_evaluations'] / stats['plant_updates']:g} derivative "
+                f"evaluations per update; CPU before/after "
+                f"{statistics.median(cpus) / cpu[1e-3]:.2f}")
+        if log_period > 0.0:
+            gap = np.linalg.norm(result.position - results[1e-3].position, axis=1)
+            line += f"; largest distance from the default's path {gap.max() * 1e6:.1f} µm"
+        print(line)
+
+_CHILD = "SPHEROBOT_CONTACT_SPEED_CHILD"
+
+
+def _instrumented_circle(duration: float) -> None:
+    """Run under callgrind: instrumentation on around one ``simulate`` of ``duration`` [s]
+    (after a warm-up run)."""
+    spherobot_drake.simulate("circle", duration=0.01, plant="contact")
+    control = ["callgrind_control", "-i"]
+    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
+    spherobot_drake.simulate("circle", duration=duration, plant="contact")
+    subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+
+
+def _instructions(duration: float) -> int:
+    with tempfile.TemporaryDirectory() as folder:
+        completed = subprocess.run(
+            ["valgrind", "--tool=callgrind", "--instr-atstart=no",
+             f"--callgrind-out-file={folder}/callgrind.out", sys.executable, __file__,
+             "--child", str(duration)],
+            capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
+    return int(re.search(r"Collected : (\d+)", completed.stderr).group(1))
+
+
+def instructions_per_update(short: float = 0.1, long: float = 0.5) -> float:
+    """Instructions per 1 ms update of the circle on the contact plant, the whole run
+    (``simulate``: loggers, monitor and the run's bookkeeping): the difference of a ``long``
+    and a ``short`` run [s] over the updates between them (so the fixed costs cancel).
+    NaN without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return float("nan")
+    return (_instructions(long) - _instructions(short)) / round((long - short) / 1e-3)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one run each")
+    parser.add_argument("--instructions", action="store_true",
+                        help="also count instructions per update under valgrind (minutes)")
+    parser.add_argument("--child", type=float, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child is not None and os.environ.get(_CHILD):
+        _instrumented_circle(args.child)
+        return 0
+    print_calibration()
+    print_contact_rows(1 if args.quick else 3)
+    if args.instructions:
+        print(f"instructions per 1 ms update (callgrind, the whole run): "
+              f"{instructions_per_update() / 1e3:.0f} k")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
