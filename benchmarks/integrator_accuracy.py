@@ -44,6 +44,8 @@ CANDIDATES = {
                                           max_step_size=0.02, accuracy=1e-2),
     "rk3 3e-2": SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
                                 accuracy=3e-2),
+    # simulate's own choice: rk3 1e-2 with the max step following the loop's rate.
+    "chosen (rate's max step)": None,
 }
 
 #: name -> (scenario, duration [s], reference config)
@@ -59,7 +61,7 @@ SCENARIOS = {
 }
 
 
-def run(scenario, duration: float, config: SimulatorConfig):
+def run(scenario, duration: float, config: SimulatorConfig | None):
     start = time.perf_counter()
     result = simulate(scenario, duration=duration, simulator_config=config)
     return result, time.perf_counter() - start

@@ -32,6 +32,7 @@ from spherobot_drake.integrator_diagnosis import (
     rates_along,
     record_steps,
     replay_errors,
+    rk3_step,
     state_labels,
 )
 from spherobot_drake.params import RobotParams
@@ -78,6 +79,19 @@ def diagnose(scenario_name: str, duration: float, preset: str | None,
     print(f"steps at the max step: {at_max.mean() * 100:.1f} %; the others set by: "
           + ", ".join(f"{label} {share * 100:.1f} %"
                       for label, share in list(shares.items())[:6]))
+    # A smooth third-order error shrinks 8x when the step is halved; a kink (a clip, a
+    # switch) less, a stiff mode's more (its error grows faster than h³ near RK3's bound).
+    sample = np.flatnonzero(~at_max)[::10]
+    ratios = []
+    for k in sample:
+        _, whole = rk3_step(diagram, scratch, record.times[k], record.states[k], steps[k])
+        _, half = rk3_step(diagram, scratch, record.times[k], record.states[k], steps[k] / 2)
+        i = int(np.argmax(whole))
+        ratios.append(whole[i] / half[i] if half[i] > 0.0 else np.inf)
+    if ratios:
+        print(f"error of the largest entry, step / half step: median {np.median(ratios):.1f} "
+              f"(8 for a smooth third-order error), {np.mean(np.array(ratios) < 6) * 100:.0f} % "
+              f"of {len(ratios)} sampled steps below 6")
     for group, prefixes in GROUPS.items():
         columns = [i for i, label in enumerate(labels) if label.startswith(prefixes)]
         if columns:

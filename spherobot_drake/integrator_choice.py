@@ -122,12 +122,16 @@ class IntegratorChoice:
         friction_rate: largest ``b/J_eff`` of the joint friction at the start [1/s] (NaN if
             not measured).
         reason: one sentence, for ``SimulationResult.statistics``.
+        follows_rate: the run sets RK3's max step from the loop's rate as it goes
+            (:func:`advance_watching_rate`); False for a caller's config, radau3, or a loop
+            that could not be linearised.
     """
 
     config: SimulatorConfig
     closed_loop_rate: float
     friction_rate: float
     reason: str
+    follows_rate: bool = False
 
     def statistics(self) -> dict:
         """Entries for ``SimulationResult.statistics``."""
@@ -135,7 +139,7 @@ class IntegratorChoice:
         return {"integrator": c.integration_scheme, "accuracy": c.accuracy,
                 "max_step_size": c.max_step_size, "error_control": c.use_error_control,
                 "closed_loop_rate": self.closed_loop_rate, "friction_rate": self.friction_rate,
-                "integrator_reason": self.reason}
+                "integrator_reason": self.reason, "max_step_follows_rate": self.follows_rate}
 
 
 def given_integrator(config: SimulatorConfig) -> IntegratorChoice:
@@ -201,7 +205,8 @@ def choose_integrator(diagram, context, params: RobotParams,
             note = f"; loop not linearised ({str(error).splitlines()[0][:120]})"
     rate = friction if math.isnan(loop) else max(loop, friction)
     config, reason = integrator_for_rate(rate)
-    return IntegratorChoice(config, loop, friction, reason + note)
+    follows = config.integration_scheme == "runge_kutta3" and not math.isnan(loop)
+    return IntegratorChoice(config, loop, friction, reason + note, follows)
 
 
 class RateWatch:
@@ -224,8 +229,8 @@ class RateWatch:
 
 
 def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float):
-    """``simulator.AdvanceTo(end_time)``; for the explicit RK3 chosen here (not a caller's
-    config, nor radau3), in pieces of :data:`REMEASURE_PERIOD`, after each of which the loop's
+    """``simulator.AdvanceTo(end_time)``; if ``choice.follows_rate`` (the explicit RK3 chosen
+    here), in pieces of :data:`REMEASURE_PERIOD`, after each of which the loop's
     fastest rate is measured (:class:`RateWatch`) and the integrator's max step set to
     :func:`stable_max_step` of it. Returns ``(status, watch)``: the last ``AdvanceTo``'s
     status (a monitor's termination ends the run as without pieces) and a dict for
@@ -233,18 +238,15 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     ``"max_steps"`` [s]; ``"note"`` if the loop cannot be linearised: a sensor's or a discrete
     plant's state, or a block without ``AutoDiffXd``)."""
     watch = {"times": [], "rates": [], "max_steps": [], "note": ""}
-    adaptive = (choice.reason.startswith("explicit RK3") and not math.isnan(
-        choice.closed_loop_rate))
     context = simulator.get_context()
     rate_of = None
-    if adaptive:
+    if choice.follows_rate:
         try:
             rate_of = RateWatch(diagram)
-        except RuntimeError as error:
-            watch["note"] = f"not linearised ({str(error).splitlines()[0][:120]})"
+        except RuntimeError as error:  # e.g. a block without AutoDiffXd (a live viewer)
+            watch["note"] = f"max step fixed: {str(error).splitlines()[0][:120]}"
     else:
-        watch["note"] = "max step fixed (" + ("given by the caller" if choice.reason ==
-                                              "given by the caller" else choice.reason) + ")"
+        watch["note"] = f"max step fixed: {choice.reason}"
     if rate_of is None:
         return simulator.AdvanceTo(end_time), watch
     while True:

@@ -104,3 +104,22 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     cost.evaluate(diagram, context, states, "step", 3)
     assert len(calls) == 6
     assert cost.cpu_us("fresh", count=3, repeats=1) > 0.0
+
+
+def test_step_limit_names_the_states_that_set_the_steps(capsys):
+    """benchmarks/step_limit.py on 2 s of the circle at the former fixed 20 ms max step: the
+    replay is Drake's step, and the steps below the max step are set by actuator rates."""
+    assert _load("step_limit").main(["--scenario", "circle", "--duration", "2",
+                                     "--accuracy", "0.01", "--max-step", "0.02",
+                                     "--samples", "2"]) == 0
+    out = capsys.readouterr().out
+    mismatch = float(out.split("hand RK3 vs Drake: ")[1].split()[0])
+    assert mismatch < 1e-11
+    set_by = out.split("the others set by: ")[1].splitlines()[0]
+    assert set_by.split(" ")[0] in ("alpha_D_dot", "alpha_P_dot")
+    assert "start (integrator_choice) 50.0" in out
+
+
+def test_integrator_study_rejects_unknown_parts():
+    with pytest.raises(SystemExit):
+        _load("integrator_study").main(["no_such_part"])

@@ -158,10 +158,13 @@ def test_statistics_name_the_integrator():
     assert stats["closed_loop_rate"] > 0.0 and stats["friction_rate"] > 0.0
     assert stats["integrator_reason"].startswith("explicit RK3")
     assert stats["rate_watch"]["times"] == []      # shorter than one re-measuring period
+    assert stats["max_step_follows_rate"] is True
     given = simulate("direction", duration=0.5, simulator_config=SimulatorConfig(
         integration_scheme="runge_kutta5", max_step_size=0.01, accuracy=1e-4))
     assert given.statistics["integrator"] == "runge_kutta5"
     assert given.statistics["integrator_reason"] == "given by the caller"
+    assert given.statistics["max_step_follows_rate"] is False
+    assert given.statistics["rate_watch"]["note"] == "max step fixed: given by the caller"
     assert math.isnan(given.statistics["closed_loop_rate"])
 
 
@@ -172,6 +175,7 @@ def test_discrete_loop_is_not_linearised():
     choice = choice_for(PAPER, scenario=scenario)
     assert math.isnan(choice.closed_loop_rate)
     assert "discrete state" in choice.reason
+    assert not choice.follows_rate
     assert choice.config.integration_scheme == "runge_kutta3"
 
 

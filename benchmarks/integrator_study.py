@@ -1,0 +1,207 @@
+"""The measurements behind the integrator choice of issue 17 (README, "Performance"), each
+against a reference run (``speed_table.SMOOTH_REFERENCE``: RK5, accuracy 1e-8, max step 5 ms,
+50 Hz loggers; the saturated run: RK3 at accuracy 1e-5 and 1e-4).
+
+Run from the repository root (each part prints its own rows; all of them take ~10 min)::
+
+    python benchmarks/integrator_study.py sweep        # direction ripple against the max step
+    python benchmarks/integrator_study.py mapper       # the same with the mapper's K_v halved
+    python benchmarks/integrator_study.py fixed        # fixed-step RK3 and radau3 on the circle
+    python benchmarks/integrator_study.py presets      # presets' direction runs, old vs chosen
+    python benchmarks/integrator_study.py desk_toy     # the desk toy's circle: reproducible?
+    python benchmarks/integrator_study.py saturated    # does the 3 m/s run converge?
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
+
+from spherobot_drake.control.pointing import AngleMapperConfig
+from spherobot_drake.metrics import circle_metrics, direction_metrics
+from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import ControllerConfig
+from spherobot_drake.simulation import simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from speed_table import (  # noqa: E402, I001  (benchmarks/speed_table.py: issue 17's table)
+    SATURATED_REFERENCE, SCENARIOS, SMOOTH_REFERENCE, rk3)
+
+
+def run(scenario, duration, config, **options):
+    start = time.process_time()
+    result = simulate(scenario, duration=duration, simulator_config=config,
+                      log_scheme=("periodic" if config in (SMOOTH_REFERENCE,
+                                                           SATURATED_REFERENCE)
+                                  else "resample"),
+                      **options)
+    return result, time.process_time() - start
+
+
+def path_gap(result, reference, until: float = np.inf) -> float:
+    """Largest position difference [m] at the common samples up to ``until`` [s]."""
+    n = min(len(result.t), len(reference.t), int(np.searchsorted(reference.t, until,
+                                                                 side="right")))
+    return float(np.max(np.linalg.norm(result.position[:n] - reference.position[:n], axis=1)))
+
+
+def ripple_row(label, result, reference, cpu) -> None:
+    ours, theirs = (direction_metrics(r).steady_max_error for r in (result, reference))
+    late = result.t >= direction_metrics(result).steady_from
+    velocity = np.max(np.linalg.norm(result.velocity - reference.velocity, axis=1)[late])
+    print(f"| {label} | {result.statistics['derivative_evaluations']} | {cpu:.2f} | "
+          f"{ours * 1e3:.4f} | {abs(ours - theirs) / theirs * 100:.2f} % | "
+          f"{velocity * 1e6:.1f} |", flush=True)
+
+
+RIPPLE_HEADER = ("| setting | evaluations | CPU [s] | ripple [mm/s] | off the reference | "
+                 "largest velocity difference, t >= 10 s [µm/s] |\n|---|---|---|---|---|---|")
+
+
+def sweep() -> None:
+    """The direction run's ripple (steady_max_error) against RK3's max step (accuracy 1e-2;
+    and one looser row, whose steps sit at the stability bound)."""
+    reference, _ = run("direction", 20.0, SMOOTH_REFERENCE)
+    print(f"\n## direction 20 s, RK3 1e-2; reference ripple "
+          f"{direction_metrics(reference).steady_max_error * 1e3:.4f} mm/s")
+    print(RIPPLE_HEADER)
+    for max_step in (0.02, 0.018, 0.016, 0.015, 0.0125):
+        result, cpu = run("direction", 20.0, rk3(1e-2, max_step))
+        ripple_row(f"max step {max_step * 1e3:g} ms", result, reference, cpu)
+    result, cpu = run("direction", 20.0, rk3(3e-2, 0.1))
+    ripple_row("accuracy 3e-2, max step 100 ms", result, reference, cpu)
+    result, cpu = run("direction", 20.0, None)
+    ripple_row("chosen", result, reference, cpu)
+
+
+def mapper() -> None:
+    """Is the ripple's error the fast modes'? The same runs with the mapper's K_v halved
+    (its own reference), and the circle's cost and tracking at lower K_v."""
+    for rate_gain in (200.0, 100.0):
+        controller = ControllerConfig(angle_mapper=AngleMapperConfig(rate_gain=rate_gain))
+        reference, _ = run("direction", 20.0, SMOOTH_REFERENCE, controller=controller)
+        print(f"\n## direction 20 s, mapper K_v = {rate_gain:g} 1/s; reference ripple "
+              f"{direction_metrics(reference).steady_max_error * 1e3:.4f} mm/s")
+        print(RIPPLE_HEADER)
+        for max_step in (0.02, 0.015):
+            result, cpu = run("direction", 20.0, rk3(1e-2, max_step), controller=controller)
+            ripple_row(f"RK3 1e-2, max step {max_step * 1e3:g} ms", result, reference, cpu)
+    print("\n## circle 60 s, RK3 1e-1, max step 0.1 s, by mapper K_v")
+    print("| K_v [1/s] | evaluations | RMS error [mm] | max error [mm] | max abs alpha_P [rad] "
+          "|\n|---|---|---|---|---|")
+    for rate_gain in (200.0, 100.0, 60.0):
+        controller = ControllerConfig(angle_mapper=AngleMapperConfig(rate_gain=rate_gain))
+        result, _ = run("circle", 60.0, rk3(1e-1, 0.1), controller=controller)
+        m = circle_metrics(result)
+        print(f"| {rate_gain:g} | {result.statistics['derivative_evaluations']} | "
+              f"{m.rms_error * 1e3:.3f} | {m.max_error * 1e3:.3f} | {m.max_abs_alpha_p:.3f} |",
+              flush=True)
+
+
+def fixed() -> None:
+    """Fixed-step RK3 and error-controlled radau3 on the paper circle."""
+    reference, _ = run("circle", 60.0, SMOOTH_REFERENCE)
+    print("\n## circle 60 s against RK5 1e-8")
+    print("| setting | evaluations | path, t <= 1 s [µm] | path, whole run [µm] |\n"
+          "|---|---|---|---|")
+    settings = {f"RK3 fixed {h * 1e3:g} ms": SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=h, accuracy=1e-2,
+        use_error_control=False) for h in (0.01, 0.02, 0.022)}
+    settings["radau3 1e-2, max step 0.06 s"] = SimulatorConfig(
+        integration_scheme="radau3", max_step_size=0.06, accuracy=1e-2)
+    for label, config in settings.items():
+        result, _ = run("circle", 60.0, config)
+        print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+              f"{path_gap(result, reference, 1.0) * 1e6:.0f} | "
+              f"{path_gap(result, reference) * 1e6:.0f} |", flush=True)
+
+
+def presets() -> None:
+    """Each preset's direction run, the former fixed 20 ms max step against the chosen one,
+    both against the preset's own reference."""
+    for name in ("roboball2", "rt_g", "desk_toy"):
+        params = RobotParams.preset(name)
+        reference, _ = run("direction", 20.0, SMOOTH_REFERENCE, params=params)
+        print(f"\n## {name} direction 20 s; reference ripple "
+              f"{direction_metrics(reference).steady_max_error * 1e3:.4f} mm/s")
+        print(RIPPLE_HEADER)
+        for label, config in (("RK3 1e-2, max step 20 ms", rk3(1e-2, 0.02)),
+                              ("chosen", None)):
+            result, cpu = run("direction", 20.0, config, params=params)
+            ripple_row(label, result, reference, cpu)
+
+
+def desk_toy() -> None:
+    """The desk toy's circle (20 s) at several settings against RK5 1e-8: up to 15 s (before
+    its first keyhole passes) and over the whole run; evaluations for the 60 s circle at
+    RK3's loosest accuracy."""
+    params = RobotParams.preset("desk_toy")
+    reference, _ = run("circle", 20.0, SMOOTH_REFERENCE, params=params)
+    print(f"\n## desk_toy circle 20 s; keyhole passes of the reference at "
+          f"{np.round(reference.keyhole_pass_times, 2).tolist()} s")
+    print("| setting | evaluations | path, t <= 15 s [µm] | path at 20 s [µm] |\n"
+          "|---|---|---|---|")
+    settings = {"RK5 1e-9, max step 2 ms": SimulatorConfig(
+        integration_scheme="runge_kutta5", max_step_size=0.002, accuracy=1e-9),
+        "RK3 1e-4, max step 5 ms": rk3(1e-4, 0.005), "RK3 1e-2, max step 20 ms":
+        rk3(1e-2, 0.02), "chosen": None}
+    for label, config in settings.items():
+        result = simulate("circle", duration=20.0, params=params, simulator_config=config,
+                          log_scheme="periodic")
+        end = float(np.linalg.norm(result.position[-1] - reference.position[-1]))
+        print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+              f"{path_gap(result, reference, 15.0) * 1e6:.0f} | {end * 1e6:.0f} |", flush=True)
+    result, cpu = run("circle", 60.0, rk3(1e-1, 0.05), params=params)
+    print(f"\ncircle 60 s at RK3 1e-1, max step 0.05 s: "
+          f"{result.statistics['derivative_evaluations']} evaluations, CPU {cpu:.2f} s "
+          f"({60.0 / cpu:.1f}x), keyhole passes {len(result.keyhole_pass_times)}")
+
+
+def saturated() -> None:
+    """The 3 m/s run at several accuracies against RK3 at 1e-5 (the speed table's
+    reference): how fast does it converge?"""
+    scenario = SCENARIOS["3 m/s (saturated)"][0]
+    reference, cpu = run(scenario, 5.0, SATURATED_REFERENCE)
+    print(f"\n## 3 m/s, 5 s; reference RK3 1e-5: "
+          f"{reference.statistics['derivative_evaluations']} evaluations, CPU {cpu:.0f} s, "
+          f"tilt at its limit {reference.saturation['tilt']:.2f} s")
+    limit = ControllerConfig().task_space.max_tilt
+    near = np.mean(reference.beta[:, 0] >= limit - 1e-3)
+    at = np.mean(reference.beta[:, 0] >= limit * (1 - 1e-9))
+    print(f"reference samples at the tilt limit: {at * 100:.0f} %, within 1 mrad of it: "
+          f"{near * 100:.0f} %")
+    print("| setting | evaluations | path vs reference [µm] | tilt at its limit [s] |\n"
+          "|---|---|---|---|")
+    for label, config in (("RK3 1e-4, max step 5 ms", rk3(1e-4, 0.005)),
+                          ("RK3 1e-3, max step 5 ms", rk3(1e-3, 0.005)),
+                          ("chosen", None)):
+        result = simulate(scenario, duration=5.0, simulator_config=config,
+                          log_scheme="periodic")
+        print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+              f"{path_gap(result, reference) * 1e6:.0f} | {result.saturation['tilt']:.2f} |",
+              flush=True)
+
+
+PARTS = {"sweep": sweep, "mapper": mapper, "fixed": fixed, "presets": presets,
+         "desk_toy": desk_toy, "saturated": saturated}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("parts", nargs="*", help=f"any of {', '.join(PARTS)} (default: all)")
+    args = parser.parse_args(argv)
+    unknown = [part for part in args.parts if part not in PARTS]
+    if unknown:
+        parser.error(f"unknown parts {unknown}; allowed: {', '.join(PARTS)}")
+    for part in args.parts or PARTS:
+        PARTS[part]()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
