@@ -150,11 +150,17 @@ class InputMemo:
     def Eval(self, context) -> Any:  # noqa: N802 (as Drake's CacheEntry.Eval)
         """The value of ``compute`` at ``context``: the memo's when every input is the same
         as at the last computation (float contexts), else computed (and remembered)."""
-        inputs = self.inputs(context)
+        if self.ports is None:
+            self._resolve(context)
+        try:  # every port with a value (the loop's case): one pass
+            inputs = tuple([evaluate(context) for evaluate in self._evaluators])
+        except RuntimeError:
+            inputs = self.inputs(context)
         if self._memo:
             key = self._key(context, inputs)
             last = self.last
             if last is not None and last[0] == key:
+                self.state = None
                 return last[1]
         else:
             key = self.state = None

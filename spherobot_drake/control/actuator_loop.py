@@ -44,12 +44,15 @@ def declare_actuator_loop_ports(system, state_size: int = 13):
             system.DeclareVectorInputPort("state", state_size))
 
 
-def saturate_torque(torque, limits: np.ndarray):
-    """``clip(τ, −limit, +limit)`` per actuator [N·m] (AutoDiffXd-safe)."""
+def saturate_torque(torque, limits):
+    """``clip(τ, −limit, +limit)`` per actuator [N·m] (AutoDiffXd-safe); ``limits`` an
+    array or a tuple of the two limits."""
     torque = np.asarray(torque)
     if torque.dtype == object:
+        limits = np.asarray(limits)
         return np.clip(torque, -limits, limits)
-    (tau_D, tau_P), (limit_D, limit_P) = torque.tolist(), limits.tolist()
+    tau_D, tau_P = torque.tolist()
+    limit_D, limit_P = limits if type(limits) is tuple else limits.tolist()
     if -limit_D <= tau_D <= limit_D and -limit_P <= tau_P <= limit_P:
         return torque  # within the limits: the torque itself (callers copy, never modify)
     return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
@@ -67,10 +70,11 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
     ``uses_time=False``: ``demanded`` reads no time (:func:`pd_command` does not), so the
     memo's key leaves it out."""
     torque = InputMemo(system, demanded, pass_inputs, uses_time=uses_time)
+    limit_values = tuple(np.asarray(limits, dtype=float).tolist())
     system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
-                                                                     limits)))
+                                                                     limit_values)))
     system.DeclareVectorOutputPort(
         "actuation_demanded", 2,
         lambda context, output: output.SetFromVector(torque.Eval(context)))
