@@ -93,7 +93,7 @@ def energy_and_constraint_rows() -> list[Row]:
     return [
         Row("energy conservation, 20 s, no friction, no torque",
             "Drake `Simulator` (RK5, accuracy 1e-11)",
-            "{} relative drift of K + U (1e-7); {} of K0 (1e-6)",
+            "{} relative drift of K + U (1e-11); {} of K0 (1e-9)",
             (drift / abs(totals[0]), drift / kinetic0)),
         Row("rolling constraint", "contact-point velocity along the 20 s run; the paper's "
             "`A(γ) γ̇` at 20 random states", "{} m/s (1e-9); {} (1e-12)", (contact, pfaffian)),

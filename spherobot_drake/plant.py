@@ -123,9 +123,13 @@ def SphericalRobotPlant_(T):
 
         # --- dynamics ------------------------------------------------------------------
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            # The state from the state output port: Drake's copy, cached per context (the
-            # controllers have read it), is one call into Drake cheaper than the context's.
-            state = self.state_port.Eval(context)
+            # The context's own state, not the `state` output port: after a rejected
+            # error-controlled step Drake restores the state without marking state-dependent
+            # caches stale (integrator_base.cc, StepOnceErrorControlledAtMost), and RK5
+            # evaluates the rejected step's end state last, so the port can hold that state
+            # (264 of 27629 plant evaluations on a 10 s circle at RK5 1e-8; RK3 evaluates
+            # nothing there and is not affected).
+            state = context.get_continuous_state_vector().CopyToVector()
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context, STATE_NAMES)
             check_finite("actuation", torque, context, ACTUATION.labels)

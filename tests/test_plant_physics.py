@@ -111,9 +111,11 @@ def test_energy_is_conserved_without_friction_or_torque():
     kinetic0 = energy(model, state0)[0]
     assert kinetic0 > 0.1  # a real motion, not a state at rest
     drift = np.max(np.abs(totals - totals[0])) / abs(totals[0])
-    assert drift < 1e-7, drift
+    # 7.7e-13 measured; a derivative evaluated at a stale state after RK5's rejected steps
+    # (the plant reading its own state port) gave 4.7e-9.
+    assert drift < 1e-11, drift
     # Relative to the kinetic energy too (U dominates |K + U|).
-    assert np.max(np.abs(totals - totals[0])) / kinetic0 < 1e-6
+    assert np.max(np.abs(totals - totals[0])) / kinetic0 < 1e-9
     # Quaternion stays unit length.
     norms = np.linalg.norm(states[:, StateIndex.QUATERNION], axis=1)
     assert np.max(np.abs(norms - 1.0)) < 1e-9
