@@ -235,12 +235,16 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     :func:`stable_max_step` of it. Returns ``(status, watch)``: the last ``AdvanceTo``'s
     status (a monitor's termination ends the run as without pieces) and a dict for
     ``SimulationResult.statistics["rate_watch"]`` (``"times"`` [s], ``"rates"`` [1/s],
-    ``"max_steps"`` [s]; ``"note"`` if the loop cannot be linearised: a sensor's or a discrete
-    plant's state, or a block without ``AutoDiffXd``)."""
+    ``"max_steps"`` [s]; ``"note"`` if the loop is not linearised: a sensor's or a discrete
+    plant's state, or a block without ``AutoDiffXd``, e.g. a live viewer)."""
     watch = {"times": [], "rates": [], "max_steps": [], "note": ""}
     context = simulator.get_context()
     rate_of = None
-    if choice.follows_rate:
+    if choice.follows_rate and not (context.is_stateless()
+                                    or context.has_only_continuous_state()):
+        # As choose_integrator: only a continuous loop is linearised (a sensor's samples).
+        watch["note"] = "max step fixed: the run's loop has discrete state"
+    elif choice.follows_rate:
         try:
             rate_of = RateWatch(diagram)
         except RuntimeError as error:  # e.g. a block without AutoDiffXd (a live viewer)

@@ -233,6 +233,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
     result.statistics["rate_watch"] = rate_watch
+    # Chosen to follow the rate, but the run's own loop may not allow it (a sensor, a viewer).
+    result.statistics["max_step_follows_rate"] = bool(rate_watch) and not rate_watch["note"]
     if rate_watch.get("max_steps"):
         result.statistics["max_step_size_final"] = rate_watch["max_steps"][-1]
     result.statistics["log_scheme"] = "resample" if resampled else "periodic"

@@ -243,3 +243,16 @@ def test_direction_ripple_within_two_percent_of_the_reference():
     assert ours.steady_max_error == pytest.approx(theirs.steady_max_error, rel=0.02)
     for ours_v, theirs_v in zip(ours.velocity_at_check, theirs.velocity_at_check):
         assert ours_v == pytest.approx(theirs_v, rel=0.02)
+
+
+def test_a_run_with_discrete_state_keeps_its_start_max_step():
+    """A sampled sensor makes the run's loop discrete: as the choice at the start, the watch
+    does not linearise it, and the statistics say so."""
+    from spherobot_drake.sensors import SensorConfig
+    result = simulate("circle", duration=REMEASURE_PERIOD + 0.5,
+                      sensor=SensorConfig(sample_period=0.01, delay=0.01))
+    stats = result.statistics
+    assert stats["rate_watch"]["times"] == []
+    assert stats["rate_watch"]["note"] == "max step fixed: the run's loop has discrete state"
+    assert stats["max_step_follows_rate"] is False
+    assert stats["max_step_size"] == stable_max_step(stats["closed_loop_rate"])
