@@ -67,6 +67,7 @@ class InputMemo:
         # system has declared all its ports and state).
         self.ports: tuple | None = None
         self._evaluators: tuple = ()
+        self._all_valued = True  # every input port had a value at the last call
         self._memo = False
         self._state = 0
         self._groups = (0, 0)
@@ -99,19 +100,17 @@ class InputMemo:
         value)."""
         if self.ports is None:
             self._resolve(context)
-        try:
-            return tuple([evaluate(context) for evaluate in self._evaluators])
-        except RuntimeError:
-            pass
-        values = []
-        for port in self.ports:
-            try:
-                values.append(port.Eval(context))
+        if self._all_valued:
+            try:  # every port with a value (the loop's case): one pass
+                return tuple([evaluate(context) for evaluate in self._evaluators])
             except RuntimeError:
-                if port.HasValue(context):
-                    raise  # an error upstream, not a missing value
-                values.append(None)
-        return tuple(values)
+                # A port without a value (or an error upstream, raised again below). Drake's
+                # exception costs far more than a HasValue per port: ask first from now on.
+                self._all_valued = False
+        values = tuple([port.Eval(context) if port.HasValue(context) else None
+                        for port in self.ports])
+        self._all_valued = all(value is not None for value in values)
+        return values
 
     def key(self, context, inputs: tuple | None = None) -> tuple | None:
         """``(time, continuous state, discrete state, parameters, inputs)`` as bytes (no
@@ -150,11 +149,13 @@ class InputMemo:
     def Eval(self, context) -> Any:  # noqa: N802 (as Drake's CacheEntry.Eval)
         """The value of ``compute`` at ``context``: the memo's when every input is the same
         as at the last computation (float contexts), else computed (and remembered)."""
-        if self.ports is None:
-            self._resolve(context)
-        try:  # every port with a value (the loop's case): one pass
-            inputs = tuple([evaluate(context) for evaluate in self._evaluators])
-        except RuntimeError:
+        if self.ports is not None and self._all_valued:
+            try:  # the loop's case, inlined: every port has a value
+                inputs = tuple([evaluate(context) for evaluate in self._evaluators])
+            except RuntimeError:
+                self._all_valued = False  # (see inputs)
+                inputs = self.inputs(context)
+        else:
             inputs = self.inputs(context)
         if self._memo:
             key = self._key(context, inputs)

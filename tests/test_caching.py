@@ -101,6 +101,13 @@ def test_pass_inputs_hands_the_calc_every_port_value_by_index():
     (a, b), = seen
     np.testing.assert_array_equal(a, [3.0, 4.0])
     assert b is None
+    # Fixed later, the port's value is read (the memo stops asking HasValue first once
+    # every port has a value again).
+    for value in (5.0, 6.0):
+        system.b.FixValue(context, [value])
+        system.GetOutputPort("y").Eval(context)
+        assert seen[-1][1].tolist() == [value]
+    assert len(seen) == 3
 
 
 SHARED_CALLS = []
