@@ -51,8 +51,8 @@ class InputMemo:
     of the inputs, state and parameters alone), so the key leaves the time out: the memo
     then also serves a later time with the same inputs, and costs one call into Drake less.
     ``state_port``: an output port of the system that outputs its whole continuous state
-    (``DeclareStateOutputPort``), through which the key reads the state: Drake's cached copy
-    in one call, instead of two on the context.
+    (``state_tickets.declare_state_copy_port``), through which the key reads the state:
+    the port's cached copy in one call, instead of two on the context.
     """
 
     def __init__(self, system, compute: Callable[..., Any], pass_inputs: bool = False, *,

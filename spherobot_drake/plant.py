@@ -15,6 +15,7 @@ from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
 from .scalar_types import SCALAR_TYPES
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
+from .state_tickets import declare_state_copy_port, state_and_time
 from .terrain import Terrain
 from .validation import check_finite, require_plant_state
 
@@ -82,12 +83,14 @@ def SphericalRobotPlant_(T):
             default[StateIndex.QUATERNION] = [1.0, 0.0, 0.0, 0.0]
             # All 13 entries are declared "misc" state: Drake's q/v split requires nq == nv
             # for its default q̇ <-> v maps, and here nq = 8, nv = 5.
-            state_index = self.DeclareContinuousState(BasicVector_[T](default), 0, 0,
-                                                      STATE_SIZE)
+            self.DeclareContinuousState(BasicVector_[T](default), 0, 0, STATE_SIZE)
             self.actuation_port = self.DeclareVectorInputPort("actuation", ACTUATION.size)
-            state_only = {self.all_state_ticket()}
-            # Drake's own state port: no Python call when the controllers read the state.
-            self.state_port = self.DeclareStateOutputPort("state", state_index)
+            # Computed from the state alone, but stale-proof after a rejected step
+            # (state_tickets.py): not Drake's DeclareStateOutputPort.
+            state_only = state_and_time(self)
+            self.state_port = declare_state_copy_port(
+                self, "state", STATE_SIZE,
+                lambda context: context.get_continuous_state_vector().CopyToVector())
             self.gamma_port = self.DeclareVectorOutputPort(
                 "gamma", GAMMA.size, self._calc_gamma, prerequisites_of_calc=state_only)
             self.gamma_dot_port = self.DeclareVectorOutputPort(

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from pydrake.systems.framework import ContinuousStateIndex, LeafSystem_
+from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
@@ -29,6 +29,7 @@ from ..params import RobotParams
 from ..rotations import nearest_branch, rot_x, rot_z, rotation_rows
 from ..scalar import scalar_math, value_of
 from ..scalar_types import SCALAR_TYPES
+from ..state_tickets import declare_state_copy_port, state_and_time
 from .pointing import AngleMapperConfig, pointing_law, resolved_config
 from .port_values import finite_scalars, scalars
 from .sampled_state import ControllerState
@@ -177,8 +178,8 @@ def PendulumAngleMapper_(T):
             output ``alpha_rate_desired`` (2): ``(α̇D,d, α̇P,d)`` [rad/s].
             output ``alpha_acceleration_desired`` (2): ``(α̈D,d, α̈P,d)`` [rad/s²].
             output ``angle_mapper_state`` (4, robust mode only): the state ``(α_d, α̇_d)``
-                [rad, rad/s] (``signals.ANGLE_MAPPER_STATE``), Drake's own state port: no
-                Python call (``closed_loop.connect_loop`` feeds stage 2 from it).
+                [rad, rad/s] (``signals.ANGLE_MAPPER_STATE``), one copy per state
+                (``closed_loop.connect_loop`` feeds stage 2 from it).
             output ``pointing_error`` (1): angle [rad] between ``n(α_d)`` and ``n_d``.
 
         Args:
@@ -218,24 +219,23 @@ def PendulumAngleMapper_(T):
             self.sample_period = sample_period
             if self.mode == "robust":
                 self.controller_state = ControllerState(self, 4, self._rates, sample_period)
-                state_only = {self.all_state_ticket()}
+                state_only = state_and_time(self)  # stale-proof (state_tickets.py)
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_state_alpha,
                                              prerequisites_of_calc=state_only)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_state_rate,
                                              prerequisites_of_calc=state_only)
                 self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
-                # The whole state (α_d, α̇_d) from Drake itself (no Python callback).
-                self.state_output = self.DeclareStateOutputPort(
-                    signals.ANGLE_MAPPER_STATE.name,
-                    self.controller_state.index if self.controller_state.sampled
-                    else ContinuousStateIndex(0))
+                # The whole state (α_d, α̇_d), recomputed after a rejected step too
+                # (state_tickets.py; Drake's DeclareStateOutputPort would not be).
+                self.state_output = declare_state_copy_port(
+                    self, signals.ANGLE_MAPPER_STATE.name, 4, self.controller_state.value)
             else:
                 self.state_output = None
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
             # The outputs share one computation per distinct inputs and state (float
-            # contexts; the law reads no time), its key reading the state through Drake's
-            # state port.
+            # contexts; the law reads no time), its key reading the state through the
+            # state-copy port.
             self.mapping_cache = InputMemo(self, self._calc_mapping, pass_inputs=True,
                                            uses_time=False, state_port=self.state_output)
             self.acceleration_port = self.DeclareVectorOutputPort(

@@ -1,0 +1,40 @@
+"""Cache prerequisites for values computed from a system's state alone.
+
+Drake's error-controlled integrators restore a rejected step's start state without marking
+the state-dependent cache entries stale: ``IntegratorBase::StepOnceErrorControlledAtMost``
+writes the saved state back through a reference it already holds and calls only
+``SetTime`` (drake 1.51). RK5 and Bogacki–Shampine evaluate the rejected step's end state
+last, so an entry that depends on the state alone (``{all_state_ticket()}``, or Drake's
+``DeclareStateOutputPort``) still holds that end state when the retry's first stage reads
+it: the controllers then act on a state the robot never reaches. RK3, radau3 and implicit
+Euler happen not to evaluate anything there. ``tests/test_stale_state.py`` counts such reads
+for every integration scheme.
+
+The time does change on every restore, so an entry whose prerequisites include the time as
+well is recomputed: that is :func:`state_and_time`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["state_and_time", "declare_state_copy_port"]
+
+
+def state_and_time(system) -> set:
+    """``{time, all state}`` tickets of ``system``: the prerequisites of a value computed
+    from the state (and parameters) alone that stays correct after a rejected step."""
+    return {system.time_ticket(), system.all_state_ticket()}
+
+
+def declare_state_copy_port(system, name: str, size: int,
+                            read: Callable[..., np.ndarray]):
+    """Declare a vector output port ``name`` of ``size`` entries that copies ``read(context)``
+    (a view or copy of some of the system's state), with :func:`state_and_time` as its
+    prerequisites, in place of Drake's ``DeclareStateOutputPort`` (see the module)."""
+    def calc(context, output) -> None:
+        output.SetFromVector(read(context))
+    return system.DeclareVectorOutputPort(name, size, calc,
+                                          prerequisites_of_calc=state_and_time(system))
