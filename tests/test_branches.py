@@ -217,6 +217,38 @@ def test_actuation_output_is_clipped_and_demanded_is_not():
                                   [-2.0, 0.1])
 
 
+@pytest.mark.parametrize("offset, saturated", [(0.002, False), (0.5, True)])
+def test_pfl_demanded_torque_is_the_exact_demand_inside_and_beyond_the_limits(offset,
+                                                                               saturated):
+    """``actuation_demanded`` is read from ``actuation`` only strictly inside the limits
+    (where the clip is the identity); beyond them it is the unclipped PFL torque."""
+    from spherobot_drake.control.actuator_loop import TorqueLimits
+    from spherobot_drake.control.pfl import PflConfig, PflController
+    from spherobot_drake.dynamics import RobotModel, pfl_torque
+
+    block = PflController(PARAMS, PflConfig(torque_limits=TorqueLimits(0.3, 0.3)))
+    context = block.CreateDefaultContext()
+    state = plant_state((0.1, 0.05))
+    block.GetInputPort("alpha_desired").FixValue(context, state[6:8] + offset)
+    block.GetInputPort("alpha_rate_desired").FixValue(context, [0.0, 0.0])
+    block.GetInputPort("alpha_acceleration_desired").FixValue(context, [0.0, 0.0])
+    block.GetInputPort("state").FixValue(context, state)
+    kp, kd = block.kp, block.kd
+    u = kp * offset + kd * (0.0 - state[11:13])
+    expected = pfl_torque(RobotModel(PARAMS), state, u)
+    applied = block.GetOutputPort("actuation").Eval(context)
+    demanded = block.GetOutputPort("actuation_demanded").Eval(context)
+    np.testing.assert_array_equal(demanded, expected)
+    assert bool(np.any(np.abs(expected) > 0.3)) == saturated
+    np.testing.assert_array_equal(applied, np.clip(expected, -0.3, 0.3))
+    # Evaluated alone (no actuation cached first), the same demand.
+    fresh = block.CreateDefaultContext()
+    for name in ("alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired", "state"):
+        block.GetInputPort(name).FixValue(fresh, block.GetInputPort(name).Eval(context))
+    np.testing.assert_array_equal(block.GetOutputPort("actuation_demanded").Eval(fresh),
+                                  expected)
+
+
 # --- unwrapping --------------------------------------------------------------------------
 
 @pytest.mark.parametrize("reference", [0.0, 0.3, -4.0, 123.456, -TWO_PI * 50])

@@ -71,13 +71,25 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
     memo's key leaves it out."""
     torque = InputMemo(system, demanded, pass_inputs, uses_time=uses_time)
     limit_values = tuple(np.asarray(limits, dtype=float).tolist())
-    system.DeclareVectorOutputPort(
+    limit_D, limit_P = limit_values
+    actuation = system.DeclareVectorOutputPort(
         "actuation", 2,
         lambda context, output: output.SetFromVector(saturate_torque(torque.Eval(context),
                                                                      limit_values)))
-    system.DeclareVectorOutputPort(
-        "actuation_demanded", 2,
-        lambda context, output: output.SetFromVector(torque.Eval(context)))
+
+    def calc_demanded(context, output) -> None:
+        # Strictly inside the limits the clip is the identity: the demand is the actuation,
+        # whose value Drake caches per context (a logger of both reads it from there; the
+        # memo would evaluate every input port again to find the same demand).
+        applied = actuation.Eval(context)
+        if applied.dtype != object:
+            tau_D, tau_P = applied.tolist()
+            if -limit_D < tau_D < limit_D and -limit_P < tau_P < limit_P:
+                output.SetFromVector(applied)
+                return
+        output.SetFromVector(torque.Eval(context))
+
+    system.DeclareVectorOutputPort("actuation_demanded", 2, calc_demanded)
     return torque
 
 

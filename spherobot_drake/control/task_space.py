@@ -221,7 +221,8 @@ def TaskSpaceController_(T):
             self._port_indices = (int(self.reference_port.get_index()),
                                   int(self.state_port.get_index()))
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
-            self.DeclareVectorOutputPort("tilt_vector", 2, self._calc_tilt_vector)
+            self.tilt_vector_port = self.DeclareVectorOutputPort("tilt_vector", 2,
+                                                                 self._calc_tilt_vector)
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
 
         def _construct_copy(self, other, converter=None) -> None:
@@ -284,7 +285,9 @@ def TaskSpaceController_(T):
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
-            output.SetFromVector(tilt_from_vector(self.law_cache.Eval(context).tilt))
+            # From the tilt_vector port (the same values): Drake then caches that port's
+            # value, which the mapper reads next (a logger of `tilt` evaluates it first).
+            output.SetFromVector(tilt_from_vector(self.tilt_vector_port.Eval(context)))
 
         def _calc_tilt_vector(self, context, output) -> None:
             output.SetFromVector(self.law_cache.Eval(context).tilt)
