@@ -90,7 +90,7 @@ def SphericalRobotPlant_(T):
             state_only = state_and_time(self)
             self.state_port = declare_state_copy_port(
                 self, "state", STATE_SIZE,
-                lambda context: context.get_continuous_state_vector().CopyToVector())
+                lambda context: context.get_continuous_state_vector())  # no copy: SetFrom
             self.gamma_port = self.DeclareVectorOutputPort(
                 "gamma", GAMMA.size, self._calc_gamma, prerequisites_of_calc=state_only)
             self.gamma_dot_port = self.DeclareVectorOutputPort(

@@ -228,7 +228,7 @@ def PendulumAngleMapper_(T):
                 # The whole state (α_d, α̇_d), recomputed after a rejected step too
                 # (state_tickets.py; Drake's DeclareStateOutputPort would not be).
                 self.state_output = declare_state_copy_port(
-                    self, signals.ANGLE_MAPPER_STATE.name, 4, self.controller_state.value)
+                    self, signals.ANGLE_MAPPER_STATE.name, 4, self._state_vector)
             else:
                 self.state_output = None
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
@@ -270,6 +270,13 @@ def PendulumAngleMapper_(T):
             limit = self.config.rate_limit
             rates = [min(max(rate, -limit), limit) for rate in x[StateIndex.ALPHA_DOT]]
             self.controller_state.set(state, x[StateIndex.ALPHA] + rates)
+
+        def _state_vector(self, context):
+            """``(α_d, α̇_d)``: the context's Drake vector of the state (no copy; continuous,
+            or the sampled discrete group), which the state-copy port copies in one call."""
+            if self.controller_state.sampled:
+                return context.get_discrete_state(self.controller_state.index)
+            return context.get_continuous_state_vector()
 
         def _calc_state_alpha(self, context, output) -> None:
             output.SetFromVector(self.state_output.Eval(context)[0:2])
