@@ -5,7 +5,7 @@ Run from the repository root::
 
     python benchmarks/speed_table.py            # circle 60 s, direction 20 s, 3 m/s 5 s
     python benchmarks/speed_table.py --quick    # circle only, fewer settings
-    python benchmarks/speed_table.py --only presets   # or table, contact
+    python benchmarks/speed_table.py --only presets   # or table, saturated, contact
 
 Each row: integrator, accuracy, max step, logging (50 Hz periodic loggers, or every step
 resampled onto the 50 Hz grid), derivative evaluations, steps, CPU and wall time of
@@ -187,8 +187,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--only", choices=("table", "presets", "contact"), default=None)
+    parser.add_argument("--only", choices=("table", "saturated", "presets", "contact"),
+                        default=None)
     args = parser.parse_args(argv)
+    if args.only == "saturated":   # the table's 3 m/s rows alone
+        table(["3 m/s (saturated)"], list(SETTINGS), args.repeats)
     if args.only in (None, "table"):
         if args.quick:
             table(["circle"], QUICK, 1)

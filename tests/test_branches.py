@@ -24,6 +24,7 @@ from spherobot_drake.control.gimbal_guard import gimbal_guard_acceleration, spar
 from spherobot_drake.control.task_space import (
     TaskSpaceConfig,
     TaskSpaceController,
+    integration_weight,
     setpoint_acceleration,
     trajectory_acceleration,
 )
@@ -94,6 +95,45 @@ def test_tilt_limit_anti_windup_holds_only_while_pushing_into_the_limit():
         rate, law = integrator_rate(PI, opposing, plant_state(), (3.0, 3.0))
         assert law.saturated and law.acceleration @ law.error < 0
         np.testing.assert_allclose(rate, [-scale, -scale], rtol=1e-15)
+
+
+@pytest.mark.parametrize("ratio, weight", [
+    (0.99, 1.0), (1.0, 1.0), (1.01, 0.8), (1.025, 0.5), (1.04, 0.2), (1.05, 0.0),
+    (1.06, 0.0), (2.0, 0.0)])
+def test_tilt_limit_integral_rate_fades_continuously(ratio, weight):
+    """δ = 0.05 (default): pushing (a_d·e > 0), ``ξ̇ = w e`` with w falling linearly from 1 at
+    ``|a_d| = a_max`` to 0 at ``1.05 a_max``; e = (0.1, 0), a_d = 2 e + ξ along x."""
+    a_max = tilt_acceleration(PARAMS, 0.5)
+    error = 0.1
+    integral = (ratio * a_max - 2.0 * error, 0.0)
+    rate, law = integrator_rate(PI, np.r_[0.0, 0.0, error, 0.0, 0.0, 0.0], plant_state(),
+                                integral)
+    np.testing.assert_allclose(law.acceleration, [ratio * a_max, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(rate, [weight * error, 0.0], rtol=0, atol=1e-14)
+
+
+def test_tilt_limit_integral_rate_is_continuous_and_differentiable_in_the_band():
+    a_max = tilt_acceleration(PARAMS, 0.5)
+    error = np.array([0.1, 0.0])
+    # Across both ends of the band the rate moves by no more than the step / δ.
+    for edge in (1.0, 1.05):
+        below, above = (integration_weight(np.array([(edge + s) * a_max, 0.0]), error,
+                                           a_max, 0.05) for s in (-1e-9, 1e-9))
+        assert abs(below - above) <= 2e-9 * a_max / (0.05 * a_max) + 1e-15
+    # δ = 0: the plain switch, 1 -> 0 at the limit.
+    assert integration_weight(np.array([a_max * (1 - 1e-9), 0.0]), error, a_max, 0.0) == 1.0
+    assert integration_weight(np.array([a_max * (1 + 1e-9), 0.0]), error, a_max, 0.0) == 0.0
+    # Opposing the limit (a_d·e < 0) or not pushing at all (e = 0): w = 1.
+    assert integration_weight(np.array([2.0 * a_max, 0.0]), -error, a_max, 0.05) == 1.0
+    assert integration_weight(np.array([2.0 * a_max, 0.0]), 0.0 * error, a_max, 0.05) == 1.0
+    # In the band AutoDiff sees the fade: dw/da_x = −1/(δ a_max) along a_d.
+    accel = np.array([AutoDiffXd(1.02 * a_max, [1.0, 0.0]), AutoDiffXd(0.0, [0.0, 1.0])])
+    weight = integration_weight(accel, error, a_max, 0.05)
+    assert weight.value() == pytest.approx(0.6, abs=1e-13)
+    np.testing.assert_allclose(weight.derivatives(), [-1.0 / (0.05 * a_max), 0.0],
+                               rtol=1e-13, atol=1e-15)
+    # The controller's a_max is eq. 17's at max_tilt (0.5 rad is below the peak tilt β*).
+    assert TaskSpaceController(PI, PARAMS).max_acceleration == a_max
 
 
 # --- the gimbal guard --------------------------------------------------------------------

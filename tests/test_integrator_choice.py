@@ -256,3 +256,30 @@ def test_a_run_with_discrete_state_keeps_its_start_max_step():
     assert stats["rate_watch"]["note"] == "max step fixed: the run's loop has discrete state"
     assert stats["max_step_follows_rate"] is False
     assert stats["max_step_size"] == stable_max_step(stats["closed_loop_rate"])
+
+
+@pytest.mark.parametrize("band, converges", [
+    (0.05, True), pytest.param(0.0, False, marks=pytest.mark.slow)])  # δ = 0: ~10-20 s
+def test_saturated_run_converges_with_the_faded_anti_windup(band, converges):
+    """Issue 17 on the 3 m/s command (tilt saturated from t ≈ 0.1 s), 2 s: with the default
+    fade (``TaskSpaceConfig.anti_windup_band`` δ = 0.05) the chosen integrator's path is
+    within 50 µm (the issue's bound: 0.5 mm) of RK3 at 1e-4 (measured 12 µm) and both
+    spend the same time at the tilt limit; the old switch (δ = 0) slides on the limit and
+    misses (3.6 mm; 0.32 against 0.10 s at the limit)."""
+    controller = ControllerConfig()
+    controller.task_space.anti_windup_band = band
+    scenario = Scenario(name="3 m/s", reference="velocity", velocity=[2.1213, 2.1213],
+                        duration=2.0)
+    chosen, tight = (simulate(scenario, controller=controller, simulator_config=config,
+                              log_scheme="periodic")
+                     for config in (None, SimulatorConfig(integration_scheme="runge_kutta3",
+                                                          accuracy=1e-4,
+                                                          max_step_size=0.005)))
+    assert len(chosen.t) == len(tight.t) == 101
+    gap = np.max(np.linalg.norm(chosen.position - tight.position, axis=1))
+    if converges:
+        assert gap < 5e-5
+        assert chosen.saturation["tilt"] == pytest.approx(tight.saturation["tilt"], abs=1e-9)
+        assert tight.saturation["tilt"] == pytest.approx(1.2, abs=0.021)
+    else:
+        assert gap > 5e-4

@@ -63,6 +63,12 @@ def test_config_defaults_yaml_and_validation():
             TaskSpaceController(dataclasses.replace(config, **{field: value}), PARAMS)
     with pytest.raises(ValueError, match="max_tilt"):
         TaskSpaceConfig(max_tilt=2.0).validate()
+    assert config.anti_windup_band == 0.05
+    for band in (-0.01, 1.5, np.nan):
+        with pytest.raises(ValueError, match="anti_windup_band"):
+            TaskSpaceConfig(anti_windup_band=band).validate()
+    with pytest.raises(ValueError, match=r"0 <= anti_windup_band <= 1"):
+        TaskSpaceConfig(anti_windup_band=1.5).validate()
 
 
 def test_ports():
@@ -182,8 +188,9 @@ PI_ON_ERROR = TaskSpaceConfig(mode="velocity", velocity_setpoint_weight=1.0,
                               natural_frequency=1.0)
 
 
-def simulate_integrator(reference, velocity, duration, initial=(0.0, 0.0)):
-    controller, context = make(PI_ON_ERROR, reference,
+def simulate_integrator(reference, velocity, duration, initial=(0.0, 0.0),
+                        config=PI_ON_ERROR):
+    controller, context = make(config, reference,
                                plant_state(velocity=velocity))
     context.SetContinuousState(initial)
     simulator = Simulator(controller, context)
@@ -199,19 +206,25 @@ def test_integrator_unsaturated_grows_linearly():
                                [0.3, 0.3], atol=1e-10)
 
 
-def test_anti_windup_stops_integration_at_the_tilt_limit():
-    # e = (0.5, 0): a_d = Kp e + Ki ξ = 1 + ξ (Kp = 2, Ki = 1) reaches a(max_tilt) = 1.43 m/s²
-    # after 0.86 s; the integrator must stop there instead of growing to 1.5 by t = 3 s.
+@pytest.mark.parametrize("band", [0.0, 0.05, 0.2])
+def test_anti_windup_stops_integration_at_the_tilt_limit(band):
+    # e = (0.5, 0): a_d = Kp e + Ki ξ = 1 + ξ (Kp = 2, Ki = 1) reaches a_max = a(max_tilt)
+    # = 1.43 m/s² at t1 = 0.86 s. Past it ȧ = Ki w e = 0.5 (1 + δ − a/a_max)/δ: a tends to
+    # (1 + δ) a_max with time constant T = δ a_max / 0.5 [s] (δ = 0: it stops at a_max),
+    # instead of growing to 2.5 by t = 3 s.
     reference = np.r_[0.0, 0.0, 0.5, 0.0, 0.0, 0.0]
-    controller, context = simulate_integrator(reference, (0.0, 0.0), 3.0)
+    config = dataclasses.replace(PI_ON_ERROR, anti_windup_band=band)
+    controller, context = simulate_integrator(reference, (0.0, 0.0), 3.0, config=config)
     a_max = tilt_acceleration(PARAMS, 0.5)
+    t1 = (a_max - 1.0) / 0.5
+    fade = band * a_max * np.exp(-(3.0 - t1) / (band * a_max / 0.5)) if band else 0.0
     xi = context.get_continuous_state_vector().CopyToVector()
-    assert xi[0] == pytest.approx(a_max - 1.0, abs=1e-6)
+    assert xi[0] == pytest.approx((1.0 + band) * a_max - fade - 1.0, abs=1e-6)
     assert xi[1] == 0.0
     tilt, _ = outputs(controller, context)
     assert tilt[0] == pytest.approx(0.5, abs=1e-6)
     # Saturated and error pushing further: ξ̇ = 0. Error reversed: it unwinds at once.
-    controller, context = make(PI_ON_ERROR, reference, plant_state())
+    controller, context = make(config, reference, plant_state())
     context.SetContinuousState([2.0, 0.0])
     assert tilt_for_acceleration(PARAMS, 3.0, 0.5).saturated
     np.testing.assert_array_equal(controller.EvalTimeDerivatives(context).CopyToVector(), 0.0)

@@ -24,10 +24,16 @@ from .gains import second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
 from .port_values import finite_scalars, scalars
 from .sampled_state import ControllerState
-from .tilt import planar_magnitude, tilt_from_vector, tilt_vector_for_acceleration
+from .tilt import (
+    peak_acceleration_tilt,
+    planar_magnitude,
+    tilt_acceleration,
+    tilt_from_vector,
+    tilt_vector_for_acceleration,
+)
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
-           "trajectory_acceleration", "setpoint_acceleration"]
+           "trajectory_acceleration", "setpoint_acceleration", "integration_weight"]
 
 MODES = ("velocity", "trajectory", "setpoint")
 
@@ -60,6 +66,12 @@ class TaskSpaceConfig:
         gimbal_guard_width: width [rad] of the band below the limit where the term acts, > 0.
         derivative_filter_time_constant: τ [s], > 0, of the first-order filter that estimates
             the robot's acceleration for the derivative term (used only when Kd > 0).
+        anti_windup_band: δ [-] in [0, 1], velocity mode: while the error pushes into the
+            tilt limit, the integral's rate fades linearly from ``e`` at ``|a_d| = a_max`` to 0
+            at ``(1 + δ) a_max`` (:func:`integration_weight`), so it is continuous in the state
+            and an error-controlled integrator converges on a saturated run (issue 17).
+            δ = 0 is the old switch (hold as soon as saturated), kept for reproduction: it
+            makes the loop slide on the limit (Filippov), the step size chatters.
 
     The defaults (ζ = 1, ωn = 2 rad/s) suit the paper's experiments: a step to
     (0.15, 0.15) m/s in velocity mode (I-P with Kp = 4 1/s, Ki = 4 1/s²), and the 2 m,
@@ -80,6 +92,7 @@ class TaskSpaceConfig:
     gimbal_guard_gain: float = 0.0
     gimbal_guard_margin: float = 0.25
     gimbal_guard_width: float = 0.5
+    anti_windup_band: float = 0.05
 
     def validate(self) -> "TaskSpaceConfig":
         """Raise ``ValueError`` naming the first invalid field; return ``self``."""
@@ -110,6 +123,11 @@ class TaskSpaceConfig:
         if weight > 1.0:
             raise ValueError(f"TaskSpaceConfig.velocity_setpoint_weight = {weight!r} is "
                              "invalid; allowed: 0 <= weight <= 1")
+        band = require_positive_finite("TaskSpaceConfig.anti_windup_band",
+                                       self.anti_windup_band, allow_zero=True)
+        if band > 1.0:
+            raise ValueError(f"TaskSpaceConfig.anti_windup_band = {band!r} is invalid; "
+                             "allowed: 0 <= anti_windup_band <= 1")
         return self
 
 
@@ -150,6 +168,32 @@ def setpoint_acceleration(target: np.ndarray, position: np.ndarray, velocity: np
     return kd * (speed_command - velocity)
 
 
+def integration_weight(accel: Any, error: Any, max_acceleration: float, band: float) -> Any:
+    """Conditional integration with a continuous fade: ``w`` in ``ξ̇ = w e`` [-].
+
+    ``accel`` is ``a_d`` [m/s²] and ``error`` ``e = v_ref − v`` [m/s] (frame I, 2-vectors of
+    scalars); ``max_acceleration`` is ``a_max`` [m/s²], the largest ``|a_d|`` the tilt
+    limit lets eq. 17 realise. While the error pushes into the limit (``a_d · e > 0``)::
+
+        w = clip((1 + δ − |a_d| / a_max) / δ, 0, 1)
+
+    (1 up to the limit, 0 from ``(1 + δ) a_max``, linear in ``|a_d|`` between, with its
+    derivative in the band, so AutoDiff sees the fade); otherwise ``w = 1`` (the integral
+    unwinds at once). ``band`` δ = 0 is the plain switch: ``w = 0`` beyond ``a_max``.
+    With δ > 0 a saturated loop settles at ``|a_d| -> (1 + δ) a_max`` instead of sliding on
+    ``|a_d| = a_max``. Only the branches are chosen on values; AutoDiff-safe.
+    """
+    if value_of(accel[0] * error[0] + accel[1] * error[1]) <= 0.0:
+        return 1.0
+    magnitude = planar_magnitude(accel[0], accel[1])
+    ratio = value_of(magnitude) / max_acceleration
+    if ratio <= 1.0:
+        return 1.0
+    if ratio >= 1.0 + band:
+        return 0.0
+    return (1.0 + band - magnitude / max_acceleration) / band
+
+
 @TemplateSystem.define("TaskSpaceController_", T_list=SCALAR_TYPES)
 def TaskSpaceController_(T):
     """Templated stage-1 controller; use :data:`TaskSpaceController` for ``float``."""
@@ -168,9 +212,11 @@ def TaskSpaceController_(T):
           ``ė̂ = a_ref − v̇̂``, ``v̇̂ = (v − z)/τ``, ``ż = (v − z)/τ``: a first-order filtered
           derivative of the measured velocity (state ``z`` [m/s], only when Kd > 0; filtering
           ``v`` rather than ``e`` avoids a kick at reference steps).
-          **Anti-windup** (conditional integration): ``ξ̇ = 0`` while the tilt is saturated and
-          the error pushes further into saturation (``a_d · e > 0``), or while the gimbal
-          guard opposes the error (``a_guard · e < 0``); otherwise ``ξ̇ = e``.
+          **Anti-windup** (conditional integration with a continuous fade): ``ξ̇ = w e``,
+          ``w = clip((1 + δ − |a_d|/a_max)/δ, 0, 1)`` while the error pushes further into the
+          tilt limit (``a_d · e > 0``; ``a_max`` the largest ``|a_d|`` eq. 17 gives within
+          ``max_tilt``, δ = ``anti_windup_band``; :func:`integration_weight`), ``ξ̇ = 0``
+          while the gimbal guard opposes the error (``a_guard · e < 0``); otherwise ``ξ̇ = e``.
 
         Then ``β1 = tilt_for_acceleration(|a_d|)`` limited to ``max_tilt`` (eq. 17, exact 1-D
         inverse) and ``β2 = tilt_direction(u_d, v_d)`` (eq. 18 with the project's convention:
@@ -207,6 +253,9 @@ def TaskSpaceController_(T):
             else:
                 self.kp, self.kd = second_order_gains(c.damping_ratio, c.natural_frequency)
             self.velocity_kd = c.velocity_derivative_gain
+            # a_max [m/s²]: eq. 17's acceleration at the tilt limit (or at the peak tilt β*).
+            self.max_acceleration = float(tilt_acceleration(
+                self.params, min(c.max_tilt, peak_acceleration_tilt(self.params))))
             self.has_filter = c.mode == "velocity" and self.velocity_kd > 0.0
             state_size = (2 + 2 * self.has_filter) if c.mode == "velocity" else 0
             self.sample_period = sample_period
@@ -301,17 +350,21 @@ def TaskSpaceController_(T):
             derivatives.get_mutable_vector().SetFromVector(self._rates(context))
 
         def _rates(self, context):
-            """``(ξ̇, ż)`` (velocity mode): the velocity error (held by the anti-windup)
-            and the derivative filter's rate."""
+            """``(ξ̇, ż)`` (velocity mode): the velocity error weighted by the anti-windup
+            (:func:`integration_weight`) and the derivative filter's rate."""
             law = self.law_cache.Eval(context)
             accel, error, guard = law.acceleration, law.error, law.guard
-            # Anti-windup: hold the integral while the tilt limit or the gimbal guard stops
-            # the error from being corrected.
+            # Anti-windup: hold the integral while the gimbal guard stops the error from
+            # being corrected; fade it out past the tilt limit.
             held_by_guard = guard is not None and value_of(guard @ error) < 0.0
-            if (law.saturated and value_of(accel @ error) > 0.0) or held_by_guard:
+            if held_by_guard:
                 integral_rate = 0.0 * error
+            elif self.config.anti_windup_band == 0.0:   # the old switch, for reproduction
+                pushing = law.saturated and value_of(accel @ error) > 0.0
+                integral_rate = 0.0 * error if pushing else error
             else:
-                integral_rate = error
+                integral_rate = integration_weight(accel, error, self.max_acceleration,
+                                                   self.config.anti_windup_band) * error
             if not self.has_filter:
                 return integral_rate
             xc = self.controller_state.value(context)
