@@ -10,11 +10,13 @@ Run from the repository root (each part prints its own rows; all of them take ~1
     python benchmarks/integrator_study.py presets      # presets' direction runs, old vs chosen
     python benchmarks/integrator_study.py desk_toy     # the desk toy's circle: reproducible?
     python benchmarks/integrator_study.py saturated    # does the 3 m/s run converge?
+    python benchmarks/integrator_study.py saturated_presets  # the same on every preset
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import pathlib
 import sys
 import time
@@ -25,6 +27,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from spherobot_drake.control.pointing import AngleMapperConfig
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
 from spherobot_drake.scenarios import ControllerConfig
 from spherobot_drake.simulation import simulate
 
@@ -187,8 +190,32 @@ def saturated() -> None:
               flush=True)
 
 
+def saturated_presets(duration: float = 3.0) -> None:
+    """The 3 m/s command on every preset (gains from the robot), the stage-1 anti-windup's
+    fade (``TaskSpaceConfig.anti_windup_band`` 0.05) against the old switch (0): the chosen
+    integrator against RK3 at 1e-4, both with 50 Hz loggers."""
+    scenario = SCENARIOS["3 m/s (saturated)"][0]
+    print(f"\n## 3 m/s, {duration:g} s, every preset: chosen vs RK3 1e-4\n"
+          "| preset | anti_windup_band | evaluations chosen / RK3 1e-4 | path gap [µm] | "
+          "tilt at its limit [s] | outcome |\n|---|---|---|---|---|---|")
+    for name in PRESET_NAMES:
+        params = RobotParams.preset(name)
+        for band in (0.05, 0.0):
+            controller = ControllerConfig.for_robot(params)
+            controller.task_space = dataclasses.replace(controller.task_space,
+                                                        anti_windup_band=band)
+            chosen, tight = (simulate(scenario, duration=duration, params=params,
+                                      controller=controller, simulator_config=config,
+                                      log_scheme="periodic")
+                             for config in (None, rk3(1e-4, 0.005)))
+            print(f"| {name} | {band:g} | {chosen.statistics['derivative_evaluations']} / "
+                  f"{tight.statistics['derivative_evaluations']} | "
+                  f"{path_gap(chosen, tight) * 1e6:.0f} | {chosen.saturation['tilt']:.2f} / "
+                  f"{tight.saturation['tilt']:.2f} | {chosen.outcome.status} |", flush=True)
+
+
 PARTS = {"sweep": sweep, "mapper": mapper, "fixed": fixed, "presets": presets,
-         "desk_toy": desk_toy, "saturated": saturated}
+         "desk_toy": desk_toy, "saturated": saturated, "saturated_presets": saturated_presets}
 
 
 def main(argv=None) -> int:
