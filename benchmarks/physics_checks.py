@@ -168,7 +168,7 @@ def multibody_rows() -> list[Row]:
             "generalised forces; 40 random states, three robots", "{} (1e-11)", (friction,)),
         Row("energy balance with both frictions, 4 s, varying torque",
             "`E(t) − E(0) = ∫τ·α̇ − ∫(b α̇² + c α̇ tanh(α̇/ε))`, work integrated by Drake "
-            "(RK5, accuracy 1e-11)", "{} of the {} J dissipated (1e-7)",
+            "(RK5, accuracy 1e-11)", "{} of the {} J dissipated (1e-10)",
             (balance / (viscous[-1] + coulomb[-1]), viscous[-1] + coulomb[-1])),
         Row("exact PFL, independent route", "the PFL block's torque applied to the "
             "`MultibodyPlant` (not the shared `actuator_reduction`): `α̈ = u`, 40 random "

@@ -258,4 +258,6 @@ def test_energy_balance_with_viscous_and_coulomb_friction_along_a_run():
     assert viscous[-1] > 0.05 and coulomb[-1] > 0.2, (viscous[-1], coulomb[-1])
     assert np.any(np.diff(np.sign(states[:, 11])) != 0)
     assert np.any(np.diff(np.sign(states[:, 12])) != 0)
-    assert np.max(np.abs(balance)) / dissipated < 1e-7, np.max(np.abs(balance)) / dissipated
+    # 1e-10: the work meter reads the plant's state port; with a state-only port, stale
+    # after RK5's rejected steps (state_tickets.py), the balance was off by 2.5e-8.
+    assert np.max(np.abs(balance)) / dissipated < 1e-10, np.max(np.abs(balance)) / dissipated
