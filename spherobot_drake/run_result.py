@@ -41,6 +41,10 @@ class SimulationResult:
     why. ``outcome``: status and reason (``outcome.py``); ``verdict``: the feasibility check
     made before the run (``feasibility.py``).
     ``saturation``: seconds each limit was active (:func:`saturation_report`).
+    ``step_samples``: with resampled logging, ``{"t", "beta", "torque"}`` as logged at every
+    integrator step before resampling (what :func:`saturation_report` counts: a limit is
+    reached or left between steps, and an interpolated sample there falls short of it);
+    None with periodic logging.
     ``gimbal_lock_time``: first time α_P came near ±π/2 [s] (None if never).
     ``slip_velocity`` (N, 2) [m/s], ``normal_force`` (N,) [N]: the contact plant's slip and
     normal force (None on the no-slip plant).
@@ -73,6 +77,7 @@ class SimulationResult:
     keyhole_pass_times: list[float] = dataclasses.field(default_factory=list)
     outcome: Outcome | None = None
     verdict: Verdict | None = None
+    step_samples: dict[str, np.ndarray] | None = None
 
     @property
     def status(self) -> str:
@@ -132,7 +137,9 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
     common = min(len(times) for times, _ in logs.values())
     t = logs["state"][0][:common]
     aligned = {name: _aligned(log, t, signals.signal(name).size) for name, log in logs.items()}
+    step_samples = None
     if resample_period > 0.0:
+        step_samples = {"t": t, "beta": aligned["beta"], "torque": aligned["torque"]}
         t, aligned = resample_logs(t, aligned, resample_period)
     state = aligned["state"]
     model = RobotModel(params)
@@ -155,7 +162,8 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
         v_ref=reference[:, 2:4], a_ref=reference[:, 4:6], completed=completed,
         message=message, statistics=statistics,
         slip_velocity=aligned.get("slip_velocity"),
-        normal_force=(aligned["normal_force"][:, 0] if "normal_force" in aligned else None))
+        normal_force=(aligned["normal_force"][:, 0] if "normal_force" in aligned else None),
+        step_samples=step_samples)
 
 
 def _aligned(log: tuple[np.ndarray, np.ndarray], t: np.ndarray, width: int) -> np.ndarray:

@@ -317,11 +317,16 @@ def saturation_report(result: SimulationResult, controller: ControllerConfig,
                       params: RobotParams | None = None) -> dict[str, float]:
     """Time [s] each limit was active: ``"tilt"`` (β1 at ``max_tilt``), ``"tau_D"``,
     ``"tau_P"`` (torque at stage 2's limit, ``closed_loop.stage2_torque_limits`` of
-    ``params``, the defaults if None). Sample-based: each logged sample counts for the time
-    to the next one."""
+    ``params``, the defaults if None). Sample-based: each sample counts for the time to the
+    next one; the samples are the integrator's steps when the run was logged at every step
+    and resampled (``result.step_samples``: interpolating onto the grid would put samples
+    just short of a limit where it is reached or left), else the logged samples."""
     limits = stage2_torque_limits(params if params is not None else RobotParams(), controller)
-    weights = np.diff(result.t, append=result.t[-1]) if len(result.t) else np.zeros(0)
-    hit = {"tilt": result.beta[:, 0] >= controller.task_space.max_tilt * (1 - 1e-9),
-           "tau_D": np.abs(result.torque[:, 0]) >= limits[0] * (1 - 1e-9),
-           "tau_P": np.abs(result.torque[:, 1]) >= limits[1] * (1 - 1e-9)}
+    samples = result.step_samples if result.step_samples is not None else {
+        "t": result.t, "beta": result.beta, "torque": result.torque}
+    t, beta, torque = samples["t"], samples["beta"], samples["torque"]
+    weights = np.diff(t, append=t[-1]) if len(t) else np.zeros(0)
+    hit = {"tilt": beta[:, 0] >= controller.task_space.max_tilt * (1 - 1e-9),
+           "tau_D": np.abs(torque[:, 0]) >= limits[0] * (1 - 1e-9),
+           "tau_P": np.abs(torque[:, 1]) >= limits[1] * (1 - 1e-9)}
     return {name: float(weights[mask].sum()) for name, mask in hit.items()}

@@ -4,7 +4,9 @@
 import numpy as np
 import pytest
 
+from spherobot_drake.config import ControllerConfig
 from spherobot_drake.dynamics import StateIndex
+from spherobot_drake.scenarios import Scenario
 from spherobot_drake.simulation import LOG_SCHEMES, resample_logs, simulate
 
 
@@ -54,3 +56,24 @@ def test_unknown_log_scheme_is_a_clear_error():
     with pytest.raises(ValueError, match="log_scheme = 'dense' is unknown; allowed: resample, "
                                          "periodic"):
         simulate("direction", duration=0.1, log_scheme="dense")
+
+
+def test_time_at_a_limit_is_counted_on_the_integrator_steps():
+    """A resampled run counts the time at the tilt limit on its steps, not on the
+    interpolated grid (a grid sample where the limit is reached or left falls short of it):
+    the 3 m/s command's 2 s, within one 20 ms sample of the periodic run's count
+    (measured: 1.189 against 1.20 s; on the grid it would be 1.16 s)."""
+    scenario = Scenario(name="3 m/s", reference="velocity", velocity=[2.1213, 2.1213],
+                        duration=2.0)
+    resampled = simulate(scenario)
+    periodic = simulate(scenario, log_scheme="periodic")
+    samples = resampled.step_samples
+    assert periodic.step_samples is None
+    assert len(samples["t"]) == resampled.statistics["steps"] + 1
+    assert samples["beta"].shape == (len(samples["t"]), 2)
+    assert resampled.saturation["tilt"] == pytest.approx(periodic.saturation["tilt"], abs=0.02)
+    assert periodic.saturation["tilt"] == pytest.approx(1.2, abs=0.021)
+    max_tilt = ControllerConfig().task_space.max_tilt
+    on_grid = float(np.diff(resampled.t, append=resampled.t[-1])[
+        resampled.beta[:, 0] >= max_tilt * (1 - 1e-9)].sum())
+    assert on_grid < resampled.saturation["tilt"] - 0.015
