@@ -225,10 +225,15 @@ def PendulumAngleMapper_(T):
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_state_rate,
                                              prerequisites_of_calc=state_only)
                 self.DeclareInitializationUnrestrictedUpdateEvent(self._initialise)
-                # The whole state (α_d, α̇_d), recomputed after a rejected step too
-                # (state_tickets.py; Drake's DeclareStateOutputPort would not be).
-                self.state_output = declare_state_copy_port(
-                    self, signals.ANGLE_MAPPER_STATE.name, 4, self._state_vector)
+                # The whole state (α_d, α̇_d). Continuous: a copy recomputed after a rejected
+                # step too (state_tickets.py; Drake's DeclareStateOutputPort would not be).
+                # Sampled (discrete): no integrator restores it, so Drake's own port.
+                if self.controller_state.sampled:
+                    self.state_output = self.DeclareStateOutputPort(
+                        signals.ANGLE_MAPPER_STATE.name, self.controller_state.index)
+                else:
+                    self.state_output = declare_state_copy_port(
+                        self, signals.ANGLE_MAPPER_STATE.name, 4, self._state_vector)
             else:
                 self.state_output = None
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
@@ -272,10 +277,9 @@ def PendulumAngleMapper_(T):
             self.controller_state.set(state, x[StateIndex.ALPHA] + rates)
 
         def _state_vector(self, context):
-            """``(α_d, α̇_d)``: the context's Drake vector of the state (no copy; continuous,
-            or the sampled discrete group), which the state-copy port copies in one call."""
-            if self.controller_state.sampled:
-                return context.get_discrete_state(self.controller_state.index)
+            """``(α_d, α̇_d)``: the context's Drake vector of the continuous state (no copy),
+            which the state-copy port copies in one call (a sampled state has Drake's own
+            port)."""
             return context.get_continuous_state_vector()
 
         def _calc_state_alpha(self, context, output) -> None:
