@@ -124,10 +124,12 @@ class ContactPlantConfig:
         return self
 
     def contact_properties(self, friction: float) -> ContactProperties:
-        """The collision sphere's properties with friction coefficient ``friction``."""
+        """The collision sphere's properties with friction coefficient ``friction``; the
+        hydroelastic ones only for hydroelastic contact (point contact never reads them)."""
         return ContactProperties(friction=friction, point_stiffness=self.point_stiffness,
                                  hydroelastic_modulus=self.hydroelastic_modulus,
-                                 relaxation_time=self.relaxation_time)
+                                 relaxation_time=self.relaxation_time,
+                                 hydroelastic=self.contact_model == "hydroelastic")
 
 
 class _StateOutputs(LeafSystem):

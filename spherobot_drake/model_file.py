@@ -49,6 +49,10 @@ class ContactProperties:
             hydroelastic sphere against a rigid ground).
         mesh_resolution_hint: edge length of the hydroelastic sphere's tetrahedral mesh [m], > 0.
         relaxation_time: SAP's dissipation time scale [s], >= 0.
+        hydroelastic: give the sphere its compliant-hydroelastic properties (the modulus and
+            mesh hint above). A scene with point contact only does not use them, and Drake
+            builds the sphere's tetrahedral mesh for them when the geometry is registered
+            and again for every context (about 25 ms each for the default robot).
     """
 
     friction: float = 1.0
@@ -56,12 +60,16 @@ class ContactProperties:
     hydroelastic_modulus: float = 5.0e7
     mesh_resolution_hint: float = 0.02
     relaxation_time: float = 0.01
+    hydroelastic: bool = True
 
     def validate(self) -> ContactProperties:
         """Raise ``ValueError`` naming a bad field; return ``self``."""
         require_positive_fields(self, ("friction", "point_stiffness", "hydroelastic_modulus",
                                        "mesh_resolution_hint"))
         require_positive_fields(self, ("relaxation_time",), allow_zero=True)
+        if not isinstance(self.hydroelastic, bool):
+            raise ValueError(f"ContactProperties.hydroelastic = {self.hydroelastic!r} is "
+                             "invalid; allowed: true or false")
         return self
 
 
@@ -117,7 +125,7 @@ def robot_sdf(params: RobotParams, torque_limits: TorqueLimits | None = None,
     hydro = (f"<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>"
              f"{contact.hydroelastic_modulus!r}</drake:hydroelastic_modulus>"
              f"<drake:mesh_resolution_hint>{contact.mesh_resolution_hint!r}"
-             "</drake:mesh_resolution_hint>")
+             "</drake:mesh_resolution_hint>") if contact.hydroelastic else ""
     collision = (
         f'<collision name="shell_collision"><geometry><sphere><radius>{r!r}</radius>'
         f"</sphere></geometry><drake:proximity_properties>{hydro}"

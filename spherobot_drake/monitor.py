@@ -29,6 +29,9 @@ from .validation import all_finite, non_finite_entries, require_positive_finite
 
 __all__ = ["MonitorConfig", "RunMonitor", "gimbal_distance", "KeyholePassCounter"]
 
+_QUATERNION = StateIndex.QUATERNION
+_ALPHA_P = int(StateIndex.ALPHA_P)
+
 
 @dataclasses.dataclass
 class MonitorConfig:
@@ -92,7 +95,11 @@ class KeyholePassCounter:
 
     def update(self, t: float, alpha_P: float) -> bool:
         """Take one sample; True if it starts a new pass."""
-        distance = gimbal_distance(float(alpha_P))
+        return self.take(t, gimbal_distance(float(alpha_P)))
+
+    def take(self, t: float, distance: float) -> bool:
+        """:meth:`update` from the sample's ``gimbal_distance`` [rad] (computed once by a
+        caller that needs it too)."""
         if self._inside:
             if distance > self.release:
                 self._inside = False
@@ -136,6 +143,13 @@ class RunMonitor:
         self.gimbal_lock_alpha_P: float | None = None
         self.keyhole = KeyholePassCounter(self.config.gimbal_lock_margin)
         self._start = time.perf_counter()
+        # Read at every step: the config's numbers as attributes, one EventStatus (Drake
+        # copies the returned status).
+        self._norm_tolerance = self.config.quaternion_norm_tolerance
+        self._margin = self.config.gimbal_lock_margin
+        self._wall_limit = self.config.max_wall_time
+        self._succeeded = EventStatus.Succeeded()
+        self._root_context = self._plant_context = None
 
     def restart_clock(self) -> None:
         """Start the wall-clock limit now."""
@@ -146,31 +160,36 @@ class RunMonitor:
         if self.progress is not None:
             self.progress(t, self.duration)
         # The plant's state output: its continuous state (no-slip plant) or the 13 entries
-        # computed from the MultibodyPlant (contact plant).
-        x = self.state_port.Eval(self.plant.GetMyContextFromRoot(root_context))
-        if not all_finite(x):
+        # computed from the MultibodyPlant (contact plant). Its subcontext is looked up once
+        # per root context (the simulator passes the same one at every step).
+        if root_context is not self._root_context:
+            self._root_context = root_context
+            self._plant_context = self.plant.GetMyContextFromRoot(root_context)
+        values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
+        # A sum of finite floats is finite unless it overflows; only then look at each entry.
+        if not math.isfinite(sum(values)) and not all_finite(np.array(values)):
             return self._stop(f"non-finite plant state at t = {t:.6g} s: "
-                              f"{non_finite_entries(x, STATE.labels)}")
-        qw, qx, qy, qz = x[StateIndex.QUATERNION].tolist()
+                              f"{non_finite_entries(np.array(values), STATE.labels)}")
+        qw, qx, qy, qz = values[_QUATERNION]
         norm_error = abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0)
-        if norm_error > self.config.quaternion_norm_tolerance:
+        if norm_error > self._norm_tolerance:
             return self._stop(f"orientation normalisation drifted: | |q| - 1 | = "
                               f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
                               f" at t = {t:.4f} s")
-        alpha_P = float(x[StateIndex.ALPHA_P])
-        self.keyhole.update(t, alpha_P)
-        if self.gimbal_lock_time is None and (
-                gimbal_distance(alpha_P) < self.config.gimbal_lock_margin):
+        alpha_P = values[_ALPHA_P]
+        distance = gimbal_distance(alpha_P)
+        self.keyhole.take(t, distance)
+        if self.gimbal_lock_time is None and distance < self._margin:
             self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P
             if self.config.stop_at_gimbal_lock:
                 return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
                                   f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
                                   f"t = {t:.4f} s")
-        limit = self.config.max_wall_time
+        limit = self._wall_limit
         if limit > 0.0 and time.perf_counter() - self._start > limit:
             return self._stop(f"wall-clock limit of {limit:g} s reached at t = {t:.4f} s "
                               f"of {self.duration:g} s")
-        return EventStatus.Succeeded()
+        return self._succeeded
 
     def _stop(self, reason: str) -> EventStatus:
         self.reason = reason

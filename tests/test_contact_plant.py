@@ -22,6 +22,7 @@ from spherobot_drake.closed_loop import build_closed_loop
 from spherobot_drake.config import dump_run_config, load_run_config
 from spherobot_drake.contact_plant import ContactPlantConfig, ContactRobotPlant
 from spherobot_drake.dynamics import StateIndex
+from spherobot_drake.model_file import robot_sdf
 from spherobot_drake.params import RobotParams
 from spherobot_drake.plant import SphericalRobotPlant
 from spherobot_drake.plants import (
@@ -171,6 +172,22 @@ def test_hydroelastic_contact_carries_the_weight():
     weight = plant.params.total_mass * plant.params.gravity
     assert plant.GetOutputPort("normal_force").Eval(context)[0] == pytest.approx(weight,
                                                                                  rel=1e-3)
+
+
+@pytest.mark.parametrize("contact_model", ["point", "hydroelastic"])
+def test_the_sphere_is_hydroelastic_only_for_hydroelastic_contact(contact_model):
+    """Point contact never reads the hydroelastic properties; without them Drake builds no
+    tetrahedral mesh of the sphere (per plant and per context)."""
+    plant = ContactRobotPlant(config=ContactPlantConfig(contact_model=contact_model))
+    inspector = plant.scene_graph.model_inspector()
+    (collision,) = plant.multibody_plant.GetCollisionGeometriesForBody(
+        plant.multibody_plant.GetBodyByName("shell"))
+    properties = inspector.GetProximityProperties(collision)
+    hydroelastic = contact_model == "hydroelastic"
+    assert properties.HasGroup("hydroelastic") == hydroelastic
+    assert properties.HasProperty("material", "point_contact_stiffness")
+    assert ("compliant_hydroelastic" in robot_sdf(
+        plant.params, contact=plant.config.contact_properties(1.0))) == hydroelastic
 
 
 def test_every_controller_block_drives_the_contact_plant():

@@ -100,7 +100,8 @@ def test_coulomb_friction_is_refused_unless_dropped():
 
 
 @pytest.mark.parametrize("field,value", [("friction", 0.0), ("point_stiffness", -1.0),
-                                         ("relaxation_time", float("nan"))])
+                                         ("relaxation_time", float("nan")),
+                                         ("hydroelastic", "yes")])
 def test_bad_contact_properties_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"ContactProperties.{field}"):
         robot_sdf(ROBOT, contact=ContactProperties(**{field: value}))

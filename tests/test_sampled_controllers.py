@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import ExtractValue
 from pydrake.systems.analysis import Simulator
 
 from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
@@ -70,6 +71,30 @@ def test_a_sample_is_one_forward_euler_step_of_the_blocks_own_rates(seed):
     sampled = TaskSpaceController(config, sample_period=PERIOD)
     assert sampled.num_continuous_states() == 0
     assert sampled.ToAutoDiffXd().sample_period == PERIOD
+
+
+def test_a_sample_under_autodiff_equals_the_double_one():
+    """The double update advances ``z`` in Drake's buffer in place; AutoDiffXd entries cannot
+    be referenced from numpy, so the converted block writes a new value: both the same."""
+    state, rng = _state(4), np.random.default_rng(4)
+    options = dict(params=RobotParams(), torque_limits=(5.0, 5.0), max_tilt=0.5,
+                   sample_period=PERIOD)
+    mapper = PendulumAngleMapper(**options)
+    z0 = np.r_[state[6:8] + rng.normal(scale=0.1, size=2), rng.normal(size=2)]
+    tilt = rng.uniform(-0.4, 0.4, 2)
+    updates = []
+    for system in (mapper, mapper.ToAutoDiffXd()):
+        context = system.CreateDefaultContext()
+        system.GetInputPort("tilt_vector").FixValue(context, tilt)
+        system.GetInputPort("state").FixValue(context, state)
+        context.SetDiscreteState(0, z0)
+        update = system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0)
+        updates.append(ExtractValue(update.CopyToVector()).reshape(-1))
+        # The context's own state is untouched (only Drake's buffer is advanced).
+        after = ExtractValue(context.get_discrete_state(0).CopyToVector()).reshape(-1)
+        np.testing.assert_array_equal(after, z0)
+    np.testing.assert_array_equal(updates[1], updates[0])
+    assert np.max(np.abs(updates[0] - z0)) > 1e-4
 
 
 def test_the_contact_plants_loop_samples_its_controllers_at_the_plants_step():

@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from pydrake.systems.framework import LeafSystem
 
 from ..validation import require_positive_finite
 
@@ -42,6 +43,7 @@ class ControllerState:
                                                      allow_zero=True)
         self.rates = rates
         self.sampled = self.sample_period > 0.0
+        self._in_place = isinstance(system, LeafSystem)  # double: z as a numpy view
         if self.sampled:
             self.index = system.DeclareDiscreteState(size)
             system.DeclarePeriodicDiscreteUpdateEvent(self.sample_period, 0.0,
@@ -64,6 +66,13 @@ class ControllerState:
             state.get_mutable_continuous_state().SetFromVector(values)
 
     def _update(self, context, discrete_state) -> None:
+        # Drake fills ``discrete_state`` with the context's values before calling this
+        # (LeafSystem::DispatchDiscreteVariableUpdateHandler), so ``z`` is z_k on entry and
+        # is advanced where it is: no copy of z_k out of the context and back.
         rates = np.asarray(self.rates(context))
-        discrete_state.set_value(self.index, context.get_discrete_state(self.index).value()
-                                 + self.sample_period * rates)
+        if self._in_place:
+            z = discrete_state.get_mutable_value(self.index)
+            z += self.sample_period * rates
+        else:  # AutoDiffXd/symbolic entries cannot be referenced from numpy
+            discrete_state.set_value(self.index, discrete_state.value(self.index)
+                                     + self.sample_period * rates)
