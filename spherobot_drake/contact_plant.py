@@ -35,6 +35,7 @@ logging them costs no extra contact solve.
 # No `from __future__ import annotations`: yaml_load_typed needs real field types.
 import dataclasses
 import logging
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -166,9 +167,12 @@ class _StateOutputs(LeafSystem):
                                      prerequisites_of_calc={self.contact_cache.ticket()})
 
     def _calc_state(self, context, output) -> None:
-        state = self.robot.state_from_multibody(self.state_in.Eval(context))
-        check_finite("contact plant state", state, context, STATE.labels)
-        output.SetFromVector(state)
+        values = self.robot.state_from_multibody(self.state_in.Eval(context))
+        # A sum of finite floats is finite unless it overflows (check_finite then looks at
+        # each entry).
+        if not math.isfinite(sum(values)):
+            check_finite("contact plant state", np.array(values), context, STATE.labels)
+        output.get_mutable_value()[:] = values
 
     def _calc_gammas(self, context, value) -> None:
         value.set_value(gamma_from_state(self.model, self.state_out.Eval(context)))

@@ -108,8 +108,10 @@ class RobotMultibody:
         self.plant.SetPositionsAndVelocities(context, self.multibody_state(state, height))
 
     # --- Drake -> project state -------------------------------------------------------------
-    def state_from_multibody(self, x: np.ndarray) -> np.ndarray:
-        """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``."""
+    def state_from_multibody(self, x: np.ndarray) -> list[float]:
+        """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``, as
+        Python floats (the contact plant's state output writes them into Drake's vector
+        without a numpy array in between)."""
         q0, v0 = self.q_start, self._shell_v
         values = x.tolist()  # Python floats: faster than numpy on 3- and 4-vectors
         w, qx, qy, qz, cx, cy, cz = values[q0:q0 + 7]
@@ -117,15 +119,15 @@ class RobotMultibody:
         scale = 1.0 / math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
         (iD, iP), (jD, jP) = self.joint_q, self.joint_v
         if self._flat:
-            return np.array([cx, cy, w * scale, qx * scale, qy * scale, qz * scale,
-                             values[iD], values[iP], values[v0], values[v0 + 1],
-                             values[v0 + 2], values[jD], values[jP]])
+            return [cx, cy, w * scale, qx * scale, qy * scale, qz * scale,
+                    values[iD], values[iP], values[v0], values[v0 + 1], values[v0 + 2],
+                    values[jD], values[jP]]
         quaternion = quaternion_product(self.q_GW, [w * scale, qx * scale, qy * scale,
                                                     qz * scale]).tolist()
         centre = (self.R_WG.T @ [cx, cy, cz]).tolist()
         omega = (self.R_WG.T @ values[v0:v0 + 3]).tolist()
-        return np.array([centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
-                         values[jD], values[jP]])
+        return [centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
+                values[jD], values[jP]]
 
     def material_point_velocity(self, x: np.ndarray, point_W) -> np.ndarray:
         """Velocity in G [m/s] of the shell's material point at ``point_W`` (world frame):

@@ -36,6 +36,7 @@ from spherobot_drake.references import CircleReference
 from spherobot_drake.scenarios import ControllerConfig
 from spherobot_drake.simulation import simulate
 from spherobot_drake.terrain import Terrain
+from spherobot_drake.validation import NonFiniteSignalError
 
 ROBOTS = {
     "defaults": RobotParams(),
@@ -98,6 +99,17 @@ def test_state_round_trip(terrain):
         bottom = x[4:7] - (plant.params.radius - plant.static_sinkage()) * plant.robot.normal_W
         np.testing.assert_allclose(plant.robot.material_point_velocity(x, bottom),
                                    np.zeros(3), atol=1e-13)
+
+
+def test_a_non_finite_multibody_state_is_named_in_the_state_output():
+    plant = ContactRobotPlant()
+    context = plant.CreateDefaultContext()
+    # Drake's SetVelocities refuses NaN: write [q; v] (the plant's discrete state) directly.
+    mbp_context = plant.multibody_plant.GetMyMutableContextFromRoot(context)
+    mbp_context.get_mutable_discrete_state(0).SetAtIndex(plant.robot.joint_v[0], np.nan)
+    message = r"non-finite contact plant state at t = 0 s: alpha_D_dot \[rad/s\] = nan$"
+    with pytest.raises(NonFiniteSignalError, match=message):
+        plant.get_state(context)
 
 
 def test_default_context_is_at_rest_upright_on_the_ground():
