@@ -3,10 +3,11 @@
 
 Run: PYTHONPATH=$PWD python benchmarks/mapper_gains.py [--quick] [--family N] [--runs]
 
-The mapper's K_e, K_v of the gain rule (15 and 200 1/s, K_e lowered for some robots by
-``for_robot``'s step 4) are compared with fixed 15 and 200 1/s and with gains scaled with
-the stage-2 natural frequency ωn₂ the gain rule chose (:func:`scaled_gains`: 0.3 ωn₂ and
-4 ωn₂, i.e. the defaults' ratio to the default 50 rad/s kept at every ωn₂).
+The mapper's K_e, K_v of the gain rule (the defaults 15 and 60 1/s with the rate
+feed-forward, K_e lowered for some robots by ``for_robot``'s step 4) are compared with the
+fixed defaults and with gains scaled with the stage-2 natural frequency ωn₂ the gain rule
+chose (:func:`scaled_gains`: 0.3 ωn₂ and 1.2 ωn₂, i.e. the defaults' ratio to the default
+50 rad/s kept at every ωn₂).
 
 The default table: a row per (robot, gain source: ``ControllerConfig()`` defaults,
 ``for_latency``, ``for_robot`` with and without a sensor) with the smallest damping ratio of the
@@ -37,18 +38,25 @@ import numpy as np
 from spherobot_drake.analysis.linearization import linearize_closed_loop
 from spherobot_drake.analysis.report import DAMPING_OPERATING_POINTS, fast_mode_damping
 from spherobot_drake.closed_loop import controller_with_mode
+from spherobot_drake.control.pointing import AngleMapperConfig
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
 from spherobot_drake.scenarios import ControllerConfig
 from spherobot_drake.studies.families import random_robot
 
-FIXED = (15.0, 200.0)
+#: The mapper's default (K_e, K_v) [1/s] (``pointing.AngleMapperConfig``).
+FIXED = (AngleMapperConfig.error_gain, AngleMapperConfig.rate_gain)
+#: The default stage-2 natural frequency [rad/s] the defaults are paired with.
+DEFAULT_STAGE2_FREQUENCY = 50.0
+FIXED_LABEL = f"fixed {FIXED[0]:g}/{FIXED[1]:g}"
 
 
 def scaled_gains(controller: ControllerConfig) -> tuple[float, float]:
-    """``(0.3 ωn₂, 4 ωn₂)`` [1/s] for the stage 2 in use: the alternative to :data:`FIXED`."""
+    """:data:`FIXED` times ``ωn₂ / 50 rad/s`` (0.3 ωn₂, 1.2 ωn₂) [1/s] for the stage 2 in
+    use: the alternative to :data:`FIXED`."""
     frequency = controller.stage2_natural_frequency
-    return 0.3 * frequency, 4.0 * frequency
+    ratio = frequency / DEFAULT_STAGE2_FREQUENCY
+    return FIXED[0] * ratio, FIXED[1] * ratio
 
 
 def gain_sources(params: RobotParams, paper: bool) -> dict[str, ControllerConfig]:
@@ -127,7 +135,7 @@ def simulation_rows(quick: bool) -> None:
 
         base = ControllerConfig.for_latency(period, period, predicted=predicted)
         way = "predictor" if predicted else "rule only"
-        for label, gains in (("fixed 15/200", FIXED), ("scaled", None)):
+        for label, gains in ((FIXED_LABEL, FIXED), ("scaled", None)):
             row("paper", f"circle, {1000 * period:g}+{1000 * period:g} ms, {way}", label,
                 with_gains(base, gains), latency_run)
     for name in PRESET_NAMES:
@@ -142,7 +150,7 @@ def simulation_rows(quick: bool) -> None:
                 m = robot_family.measure(result, params, controller, kind)
                 return result, m["tracking"], m["target"]
 
-            for label, gains in (("fixed 15/200", FIXED), ("scaled", None)):
+            for label, gains in ((FIXED_LABEL, FIXED), ("scaled", None)):
                 row(name, f"{kind}, for_robot", label, with_gains(base, gains), family_run)
 
 
@@ -161,7 +169,7 @@ def main(argv=None) -> None:
     if not args.quick:
         robots.update({f"family #{i}": family_robot(args.seed, i) for i in range(args.family)})
     print("| robot | gains | wn2 [rad/s] | K_e, K_v of the rule [1/s] | min zeta, rule | "
-          "min zeta, fixed 15/200 | K_e, K_v scaled [1/s] | min zeta, scaled |")
+          f"min zeta, {FIXED_LABEL} | K_e, K_v scaled [1/s] | min zeta, scaled |")
     print("|---|---|---|---|---|---|---|---|")
     for name, params in robots.items():
         for source, controller in gain_sources(params, name == "paper").items():

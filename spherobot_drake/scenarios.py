@@ -174,7 +174,7 @@ class ControllerConfig:
             # Rule step 0 (robot_gains): the nominal outer gains at the robot's time scale.
             stage1, error_gain = nominal_outer_gains(
                 params, config.task_space.natural_frequency, config.angle_mapper.error_gain,
-                config.angle_mapper.rate_gain)
+                config.angle_mapper.rate_gain, config.angle_mapper.rate_feed_forward)
             config.task_space = dataclasses.replace(config.task_space,
                                                     natural_frequency=stage1)
             config.angle_mapper = dataclasses.replace(config.angle_mapper,

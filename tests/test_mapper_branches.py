@@ -7,8 +7,10 @@
   ``|cos αP,d| >= σ0``; the damped αD rate ``c_D·w/(σ² + λ²)`` with
   ``λ² = λ0² (1 − (cos αP/σ0)²)²`` below it, continuous at ``σ0`` and bounded by
   ``|w|/(2λ)``; ``|α̇_ref| <= rate_limit``, ``|α̈_d| <= acceleration_limit``, the sign rule
-  that keeps ``|α̇_d| <= rate_limit`` invariant; the initialisation (α̇_d clipped); and the
-  pointing error's documented linear dynamics ``ë + K_v ė + K_v K_e e = 0``.
+  that keeps ``|α̇_d| <= rate_limit`` invariant; the rate feed-forward ``F`` = the known part
+  of ``d/dt α̇_ref`` (against central differences along the state's motion); the
+  initialisation (α̇_d clipped); and the pointing error's documented linear dynamics (the
+  cascade ``−K_v``, ``−K_e`` with the feed-forward, ``ë + K_v ė + K_v K_e e = 0`` without).
 
 Every expected value is computed here from the docstrings' formulas, not by the code tested.
 """
@@ -215,8 +217,8 @@ def test_robust_law_damping_switches_on_continuously_at_the_threshold(sign):
 
 
 def test_robust_law_limits_and_sign_rule_at_random_states():
-    """|α̇_ref| <= rate_limit, |α̈_P,d| <= A, |α̈_D,d| <= A_D(αP) = A / (1/b + (1 − 1/b)
-    cos² αP), and α̈_d has the sign of α̇_ref − α̇_d (so |α̇_d| <= rate_limit is invariant);
+    """|α̇_ref|, |α̇_tgt| <= rate_limit, |α̈_P,d| <= A, |α̈_D,d| <= A_D(αP) = A / (1/b + (1 − 1/b)
+    cos² αP), and α̈_d has the sign of α̇_tgt − α̇_d (so |α̇_d| <= rate_limit is invariant);
     each limit is reached."""
     hit_rate = hit_accel = 0
     for _ in range(400):
@@ -226,7 +228,8 @@ def test_robust_law_limits_and_sign_rule_at_random_states():
         rate_d = RNG.uniform(-CONFIG.rate_limit, CONFIG.rate_limit, 2)
         law = pointing_law(R_IS.tolist(), omega.tolist(), z_d.tolist(), alpha_d,
                            rate_d.tolist(), CONFIG)
-        reference, accel = np.array(law.alpha_rate_reference), np.array(law.alpha_acceleration)
+        reference, accel = np.array(law.alpha_rate_target), np.array(law.alpha_acceleration)
+        assert np.all(np.abs(law.alpha_rate_reference) <= CONFIG.rate_limit)
         inverse_gain = 1.0 / CONFIG.keyhole_acceleration_gain
         limits = np.array([CONFIG.acceleration_limit / (
             inverse_gain + (1.0 - inverse_gain) * math.cos(alpha_d[1]) ** 2),
@@ -237,6 +240,49 @@ def test_robust_law_limits_and_sign_rule_at_random_states():
         hit_rate += np.any(np.abs(reference) == CONFIG.rate_limit)
         hit_accel += np.any(np.abs(accel) >= limits * (1 - 1e-12))
     assert hit_rate > 20 and hit_accel > 20
+
+
+def rotated(R_IS, omega, h):
+    """``exp([ω]× h) R_IS`` (Rodrigues; ω in I): the shell turned at ω for h seconds."""
+    angle = np.linalg.norm(omega) * h
+    K = skew(omega / np.linalg.norm(omega))
+    return (np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K) @ R_IS
+
+
+@pytest.mark.parametrize("cos_alpha_P", [0.9, 0.3, CONFIG.damping_threshold * 0.5, 0.01])
+def test_rate_feed_forward_is_the_known_part_of_the_reference_rate_derivative(cos_alpha_P):
+    """``K_v (α̇_tgt − α̇_ref) = F = d/dt α̇_ref`` with ``α_d`` moving at ``α̇_d`` and the shell
+    at a fixed ``ω_S`` (z_d and ω_S held): central differences of the law's own ``α̇_ref``
+    (step 1e-6 s), in and below the damped band; and ``F = 0`` without the feed-forward."""
+    worst = 0.0
+    for _ in range(25):
+        R_IS, omega, z_d, alpha_d = random_law_inputs(RNG, cos_alpha_P)
+        rate_d = RNG.normal(size=2)
+        law = pointing_law(R_IS.tolist(), omega.tolist(), z_d.tolist(), alpha_d,
+                           rate_d.tolist(), UNCLIPPED)
+        feed = UNCLIPPED.rate_gain * (np.array(law.alpha_rate_target)
+                                      - np.array(law.alpha_rate_reference))
+
+        def reference_at(h, R_IS=R_IS, omega=omega, z_d=z_d, alpha_d=alpha_d, rate_d=rate_d):
+            moved = (np.array(alpha_d) + rate_d * h).tolist()
+            return np.array(pointing_law(rotated(R_IS, omega, h).tolist(), omega.tolist(),
+                                         z_d.tolist(), moved, rate_d.tolist(),
+                                         UNCLIPPED).alpha_rate_reference)
+
+        h = 1e-6
+        expected = (reference_at(h) - reference_at(-h)) / (2 * h)
+        scale = max(1.0, float(np.max(np.abs(expected))))
+        worst = max(worst, float(np.max(np.abs(feed - expected))) / scale)
+        # The acceleration is K_v (α̇_ref − α̇_d) + F when nothing clips.
+        np.testing.assert_allclose(law.alpha_acceleration,
+                                   UNCLIPPED.rate_gain * (np.array(law.alpha_rate_reference)
+                                                          - rate_d) + feed,
+                                   rtol=1e-9, atol=1e-9 * scale)
+        off = pointing_law(R_IS.tolist(), omega.tolist(), z_d.tolist(), alpha_d,
+                           rate_d.tolist(), dataclasses.replace(UNCLIPPED,
+                                                                rate_feed_forward=False))
+        assert off.alpha_rate_target == off.alpha_rate_reference == law.alpha_rate_reference
+    assert worst < 1e-6, worst  # central differences at 1e-6 s: achieved ~1e-8
 
 
 def _mapper_run(config, alpha_d0, rate_d0, state, duration, accuracy=1e-10):
@@ -281,38 +327,49 @@ def test_robust_mapper_initialises_from_the_plant_with_clipped_rates():
                                   [7.5, -0.4, CONFIG.rate_limit, -3.0])
 
 
-def test_robust_pointing_error_decays_with_the_documented_poles():
-    """Shell at rest, tilt held, α_d started 0.01 rad off: the error obeys
-    ``ë + K_v ė + K_v K_e e = 0``, so after the fast pole it decays at the slow root
-    ``(K_v − sqrt(K_v² − 4 K_v K_e)) / 2`` [1/s]."""
+@pytest.mark.parametrize("feed_forward", [True, False])
+def test_robust_pointing_error_decays_with_the_documented_poles(feed_forward):
+    """Shell at rest, tilt held, α_d started 0.01 rad off: after the fast pole the error
+    decays at the slow one, ``K_e`` with the feed-forward (the cascade ``−K_v``, ``−K_e``;
+    defaults K_e = 15, K_v = 60 1/s), and without it (the former defaults, K_v = 200 1/s) at
+    the slow root ``(K_v − sqrt(K_v² − 4 K_v K_e)) / 2`` of ``ë + K_v ė + K_v K_e e = 0``."""
+    config = CONFIG if feed_forward else dataclasses.replace(
+        CONFIG, rate_gain=200.0, rate_feed_forward=False)
     tilt = (0.3, 0.8)
     R_IS = np.eye(3)
     exact = actuator_angles_for_axis(R_IS, np.zeros(3), pendulum_axis_desired(*tilt),
                                      np.zeros(2))[0]
     state = _plant_state(R_IS, [0.0, 0.0, 0.0], exact)
-    errors, _ = _mapper_run(CONFIG, exact + [0.01, -0.006], [0.0, 0.0], state, 0.5)
+    errors, _ = _mapper_run(config, exact + [0.01, -0.006], [0.0, 0.0], state, 0.5)
     t, e = errors.sample_times(), errors.data()[0]
-    kv, ke = CONFIG.rate_gain, CONFIG.error_gain
-    slow = (kv - math.sqrt(kv * kv - 4 * kv * ke)) / 2
+    kv, ke = config.rate_gain, config.error_gain
+    slow = ke if feed_forward else (kv - math.sqrt(kv * kv - 4 * kv * ke)) / 2
     window = (t >= 0.15) & (t <= 0.45)
     measured = -np.polyfit(t[window], np.log(e[window]), 1)[0]
-    assert measured == pytest.approx(slow, rel=1e-4), (measured, slow)  # achieved 1.5e-6
-    # Overdamped (K_v >= 4 K_e): no overshoot (the first sample is the initialisation's).
+    assert measured == pytest.approx(slow, rel=1e-4), (measured, slow)
+    # Real poles: no overshoot (the first sample is the initialisation's).
     assert np.all(np.diff(e[1:]) <= 1e-12)
 
 
 def test_robust_rate_box_is_invariant_along_a_run():
-    """A shell spinning fast, α̇_d started on the box's edges (∓limit): α̇D,d crosses the
-    box, α̇P,d runs along its edge, and neither leaves it."""
+    """A shell spinning fast, α̇_d started on the box's edges (∓limit). The former law (no
+    feed-forward, K_v = 200 1/s, a 12 rad/s box): α̇D,d crosses the box, α̇P,d runs along its
+    edge; the default law (a 4 rad/s box, which this spin keeps it on): both rates run along
+    an edge for a while. Neither leaves the box."""
     state = _plant_state(random_rotation(np.random.default_rng(8)), [9.0, -14.0, 6.0],
                          [0.2, 1.2])
-    # The limits it was written for (a rate box this spin leaves).
-    config = dataclasses.replace(CONFIG, rate_limit=12.0, acceleration_limit=150.0,
-                                 keyhole_acceleration_gain=1.0, damping_threshold=0.25,
-                                 damping=0.1)
-    limit = config.rate_limit
-    _, rates = _mapper_run(config, [0.2, 1.2], [-limit, limit], state, 0.3, 1e-6)
+    limits = dict(acceleration_limit=150.0, keyhole_acceleration_gain=1.0,
+                  damping_threshold=0.25, damping=0.1)
+    former = dataclasses.replace(CONFIG, rate_limit=12.0, rate_gain=200.0,
+                                 rate_feed_forward=False, **limits)
+    _, rates = _mapper_run(former, [0.2, 1.2], [-12.0, 12.0], state, 0.3, 1e-6)
     values = rates.data()[:, 1:]   # (the first sample is the initialisation's)
-    assert np.max(np.abs(values)) <= limit * (1 + 1e-9)
-    assert values[0, 0] == -limit and values[0, -1] > 0.0   # α̇D,d crossed the box
-    assert np.max(np.abs(values[1])) > 0.999 * limit          # α̇P,d ran along its edge
+    assert np.max(np.abs(values)) <= 12.0 * (1 + 1e-9)
+    assert values[0, 0] == -12.0 and values[0, -1] > 0.0   # α̇D,d crossed the box
+    assert np.max(np.abs(values[1])) > 0.999 * 12.0          # α̇P,d ran along its edge
+    default = dataclasses.replace(CONFIG, rate_limit=4.0, **limits)
+    _, rates = _mapper_run(default, [0.2, 1.2], [-4.0, 4.0], state, 0.3, 1e-6)
+    values = rates.data()[:, 1:]
+    assert np.max(np.abs(values)) <= 4.0 * (1 + 1e-9)
+    on_edge = np.mean(np.abs(values) > 0.999 * 4.0, axis=1)
+    assert on_edge[0] > 0.5 and on_edge[1] > 0.2, on_edge   # measured 0.72, 0.28

@@ -28,10 +28,10 @@ def mapper_gains(params: RobotParams, controller: ControllerConfig) -> tuple[flo
 
 @pytest.mark.parametrize("period, delay, predicted", LATENCIES)
 def test_no_gain_rule_scales_the_mapper_with_the_stage2_bandwidth(period, delay, predicted):
-    assert mapper_gains(RobotParams(), ControllerConfig()) == (15.0, 200.0)
+    assert mapper_gains(RobotParams(), ControllerConfig()) == (15.0, 60.0)
     latency = ControllerConfig.for_latency(period, delay, predicted=predicted)
     assert latency.stage2_natural_frequency < 50.0  # the rule lowered ωn₂ ...
-    assert mapper_gains(RobotParams(), latency) == (15.0, 200.0)  # ... not the mapper's
+    assert mapper_gains(RobotParams(), latency) == (15.0, 60.0)  # ... not the mapper's
     for name in PRESETS:
         params = RobotParams.preset(name)
         alone = ControllerConfig.for_robot(params)
@@ -43,7 +43,7 @@ def test_no_gain_rule_scales_the_mapper_with_the_stage2_bandwidth(period, delay,
             # torque), <= 15 max(1, s), s = sqrt((g/9.81)(0.2/r)) (robot_gains.similarity_scale).
             assert error_gain == controller.angle_mapper.error_gain <= 15.0 * max(
                 1.0, similarity_scale(params)) * (1 + 1e-12)
-            assert rate_gain == 200.0
+            assert rate_gain == 60.0
 
 
 def test_stage2_natural_frequency_is_the_stage_in_use():
@@ -61,20 +61,21 @@ def smallest_fast_damping(params, controller, gains) -> float:
 
 def test_the_damping_the_readme_quotes_for_fixed_and_scaled_gains():
     # RoboBall-II with its derived gains: ωn₂ = 19.03 rad/s (torque bound), K_e = 8.97 1/s
-    # (rule step 4): every fast mode critically damped; the fixed 15/200 gives a mode at
-    # ζ = 0.36, and
-    # 0.3 ωn₂ / 4 ωn₂ would damp it too (at the tracking cost the README measures).
+    # (rule step 4): every fast mode critically damped; the fixed defaults 15/60 give a mode
+    # at ζ = 0.44, and 0.3 ωn₂ / 1.2 ωn₂ would damp it too (at the tracking cost the README
+    # measures).
     params = RobotParams.preset("roboball2")
     controller = ControllerConfig.for_robot(params)
     frequency = controller.pfl.natural_frequency
     assert frequency == pytest.approx(19.0318, rel=1e-4)
     own = (controller.angle_mapper.error_gain, controller.angle_mapper.rate_gain)
-    assert own[0] == pytest.approx(8.9742, rel=1e-4)
+    assert own[0] == pytest.approx(8.9742, rel=1e-4) and own[1] == 60.0
     assert smallest_fast_damping(params, controller, own) == pytest.approx(1.0, abs=1e-6)
-    assert smallest_fast_damping(params, controller, (15.0, 200.0)) == pytest.approx(
-        0.361, abs=0.005)
-    assert smallest_fast_damping(params, controller, (0.3 * frequency, 4.0 * frequency)) == \
+    assert smallest_fast_damping(params, controller, (15.0, 60.0)) == pytest.approx(
+        0.436, abs=0.005)
+    assert smallest_fast_damping(params, controller, (0.3 * frequency, 1.2 * frequency)) == \
         pytest.approx(1.0, abs=1e-6)
-    # The paper robot's defaults: every fast mode critically damped.
-    assert smallest_fast_damping(RobotParams(), ControllerConfig(), (15.0, 200.0)) == \
-        pytest.approx(1.0, abs=1e-6)
+    # The paper robot's defaults (K_v = 60 1/s with the rate feed-forward): the pointing
+    # loop's modes at ζ = 0.895 at rest (−25.5 ± 8.7j 1/s...), stage 2's critically damped.
+    assert smallest_fast_damping(RobotParams(), ControllerConfig(), (15.0, 60.0)) == \
+        pytest.approx(0.895, abs=0.005)

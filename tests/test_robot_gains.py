@@ -142,7 +142,9 @@ def test_rule_step_4_keeps_the_paper_gains_and_bounds_a_large_robot():
     from spherobot_drake.control.robot_gains import inverse_response_zero, stage1_loop_margin
     paper = ControllerConfig.for_robot(RobotParams())
     assert paper.task_space.natural_frequency == 2.0 and paper.angle_mapper.error_gain == 15.0
-    assert stage1_loop_margin(RobotParams(), paper).gain_margin == pytest.approx(2.06, abs=0.01)
+    # 2.33 with the mapper's rate feed-forward (its tilt loop K_v K_e / ((s + K_v)(s + K_e)));
+    # 2.06 with the former K_v = 200 1/s and no feed-forward.
+    assert stage1_loop_margin(RobotParams(), paper).gain_margin == pytest.approx(2.33, abs=0.01)
     large = _family_robot(8)  # r = 0.375 m: lost tracking with ωn1 = 2, K_e = 15
     zero = inverse_response_zero(large)
     assert zero == pytest.approx(6.40, abs=0.01)
@@ -154,7 +156,7 @@ def test_rule_step_4_keeps_the_paper_gains_and_bounds_a_large_robot():
     assert config.angle_mapper.error_gain == pytest.approx(5.0 * zero / math.sqrt(20.0))
     margin = stage1_loop_margin(large, config)
     assert margin.stable and margin.plateau == pytest.approx(0.5)
-    assert 1.9 < margin.gain_margin < 2.0  # the plateau slightly overstates the exact margin
+    assert margin.gain_margin == pytest.approx(2.021, abs=1e-3)  # plateau 0.5: margin 2 (6 dB)
     paper_mapper = ControllerConfig.for_robot(large, base=ControllerConfig(
         angle_mapper=dataclasses.replace(ControllerConfig().angle_mapper, mode="paper")))
     assert stage1_loop_margin(large, paper_mapper).plateau == pytest.approx(0.5)
@@ -230,8 +232,8 @@ def test_the_rule_is_covariant_under_dynamic_similarity_for_faster_robots(length
     robot's gains times s = sqrt((g/9.81)(0.2/r)): every step of the rule (0: nominal, 2:
     torque, 4: inverse response and the mapper's torque bound) scales with sqrt(g/r), so the
     stage-1 loop has the paper robot's plateau (the rule's quantity). The mapper's rate gain
-    K_v = 200 1/s is not transported (an inner filter, kept >= 4 K_e), so the exact gain
-    margin moves a little (1.97 at λ = 0.25, 2.06 for the paper robot)."""
+    K_v = 60 1/s is not transported (an inner lag, kept >= 2 K_e with the feed-forward), so
+    the exact gain margin moves a little (2.45 at λ = 0.25, 2.33 for the paper robot)."""
     from spherobot_drake.control.robot_gains import (
         inverse_response_zero,
         similarity_scale,
@@ -252,8 +254,8 @@ def test_the_rule_is_covariant_under_dynamic_similarity_for_faster_robots(length
     margin, reference = stage1_loop_margin(params, config), stage1_loop_margin(
         RobotParams(), paper)
     assert margin.plateau == pytest.approx(reference.plateau, rel=1e-12)
-    assert margin.stable and 1.9 < margin.gain_margin < 2.2
-    assert reference.gain_margin == pytest.approx(2.06, abs=0.01)
+    assert margin.stable and 2.3 < margin.gain_margin < 2.5
+    assert reference.gain_margin == pytest.approx(2.33, abs=0.01)
 
 
 @pytest.mark.parametrize(("length", "gravity"), [(2.5, 9.81), (1.6, 9.81), (1.0, 3.71)])
@@ -318,13 +320,14 @@ def test_step_0_gives_the_presets_their_time_scale():
 
 def test_the_family_keeps_every_bound_of_the_rule():
     """50 robots of the seeded family (the benchmark's): every derived (ωn1, K_e) is within
-    step 0's transported nominal, K_v/4, the cascade separations (ωn1 <= ωn2/5, K_e/5) and the
-    inverse-response bound; every stage-1 loop is stable, the smallest exact gain margin 1.86
-    (the rule keeps 2 on the plateau, which overstates the exact margin a little when K_e
-    nears K_v/5); every fast closed-loop mode at rest (Drake ``Linearize``) has ζ >= 0.6, the
-    smallest 0.877 (the transported K_e close to ωn2 on a small robot)."""
+    step 0's transported nominal, ``pointing.largest_error_gain`` (K_v/2 with the rate
+    feed-forward), the cascade separations (ωn1 <= ωn2/5, K_e/5) and the inverse-response
+    bound; every stage-1 loop is stable, the smallest exact gain margin 2.02 (the rule keeps 2
+    on the plateau); every fast closed-loop mode at rest (Drake ``Linearize``) has ζ >= 0.6,
+    the smallest 0.803 (the transported K_e close to ωn2 on a small robot)."""
     from spherobot_drake.analysis.linearization import linearize_closed_loop
     from spherobot_drake.analysis.report import fast_mode_damping
+    from spherobot_drake.control.pointing import largest_error_gain
     from spherobot_drake.control.robot_gains import (
         inverse_response_zero,
         similarity_scale,
@@ -341,7 +344,7 @@ def test_the_family_keeps_every_bound_of_the_rule():
         zero = inverse_response_zero(params)
         target = max(1.0, s)  # step 0: the paper's gains, carried only to faster robots
         assert omega1 <= 2.0 * target * (1 + 1e-12) and k_e <= 15.0 * target * (1 + 1e-12)
-        assert k_e <= 0.25 * config.angle_mapper.rate_gain
+        assert k_e <= largest_error_gain(config.angle_mapper.rate_gain) * (1 + 1e-12)
         assert omega1 <= min(config.pfl.natural_frequency, k_e) / 5.0 * (1 + 1e-12)
         assert omega1 <= zero / math.sqrt(20.0) * (1 + 1e-12)
         assert 2.0 * omega1 * k_e / zero ** 2 <= 0.5 * (1 + 1e-12)
@@ -352,7 +355,7 @@ def test_the_family_keeps_every_bound_of_the_rule():
         # Issue 12's target on the derived gains: fast modes (> 5 rad/s) at rest, ζ >= 0.6.
         dampings.append(fast_mode_damping(linearize_closed_loop(params, config))[1])
         assert dampings[-1] >= 0.6
-    assert min(margins) == pytest.approx(1.862, abs=1e-3)  # plateau 0.5: exact a bit lower
-    assert min(dampings) == pytest.approx(0.877, abs=2e-3)  # robot 3: K_e 20.9, ωn2 21.2
+    assert min(margins) == pytest.approx(2.019, abs=1e-3)  # plateau 0.5
+    assert min(dampings) == pytest.approx(0.803, abs=2e-3)
     assert min(scales) == pytest.approx(0.642, abs=1e-3) and max(scales) == pytest.approx(
         1.698, abs=1e-3)  # radius 0.485 ... 0.069 m

@@ -24,8 +24,9 @@ and its rate for a fixed tilt ``ṅ_d = −R_ISᵀ (ω_S × z_d)``:
     w      = ṅ_d + K_e (n_d − n(α_d))                          (CLIK: feed-forward + error)
     α̇_ref  = ( c_D·w / (cos² αP + λ²),  c_P·w )               (DLS; c_D, c_P the columns)
     λ²     = λ0² (1 − (cos αP / σ0)²)²  for |cos αP| < σ0, else 0   (damping only near it)
-    α̇_ref ← clip(α̇_ref, ±rate_limit)
-    α̈_d    = clip(K_v (α̇_ref − α̇_d), ±(A_D(αP), A))
+    F      = ∂α̇_ref/∂α_d · α̇_d + ∂α̇_ref/∂R_IS · Ṙ_IS      (rate feed-forward, or 0)
+    α̇_tgt  = clip(α̇_ref + F / K_v, ±rate_limit)
+    α̈_d    = clip(K_v (α̇_tgt − α̇_d), ±(A_D(αP), A))
     A_D(αP) = A / (1/b + (1 − 1/b) cos² αP)     (b = keyhole_acceleration_gain)
 
 The αD limit grows toward the keyhole because the inertia αD moves does: the spar and
@@ -35,8 +36,9 @@ cos² αP`` (the pendulum's mass swings round that axis at a radius ``d |cos αP
 ``b = S_DD(0) / S_DD,⊥`` (10.7) times the acceleration there.
 
 Away from the keyhole (``|cos αP| >= σ0``) this is the exact inverse, so ``n(α_d)`` follows
-``n_d`` as the paper's eq. 27–28 would (the error obeys ``ë + K_v ė + K_v K_e e = n̈_d`` to
-first order: critically damped or overdamped for ``K_v >= 4 K_e``). Near it the αD rate is
+``n_d`` as the paper's eq. 27–28 would (without the feed-forward the error obeys
+``ë + K_v ė + K_v K_e e = n̈_d`` to first order: critically damped or overdamped for
+``K_v >= 4 K_e``; with it, the cascade below). Near it the αD rate is
 damped: ``|c_D·w| / (σ² + λ²) <= |w| σ/(σ² + λ²)``, at most ``|w| / (2 λ0 sqrt(1 − ...))`` —
 and clipped — so instead of slewing αD by π at ``ω⊥/σ`` the mechanism passes with αD nearly
 still while αP passes ``π/2`` (the second joint solution ``(αD + π, π − αP)`` is reached
@@ -44,6 +46,26 @@ continuously: the azimuth–elevation mount's zenith pass), at the price of a po
 (angle between ``n(α_d)`` and ``n_d``) of about the miss distance of the pass, which the
 ``K_e`` term removes once ``σ`` grows again. ``α_d`` is a continuous state: no branch
 selection and no 2π jumps are needed.
+
+The rate feed-forward (``AngleMapperConfig.rate_feed_forward``, default on). ``α̇_d`` follows
+``α̇_ref`` through the first-order lag ``K_v``; while ``α̇_ref`` moves, ``α̇_d`` trails it by
+about ``(d/dt α̇_ref) / K_v``, and on a circle that lag is a pointing error which turns the
+shell about its uncontrolled axis: with ``K_v`` 200 → 100 1/s the 60 s circle's largest
+``|αP|`` grew from 1.12 to 1.45 rad (README, "Performance"). ``F`` is the part of
+``d/dt α̇_ref`` known from the state: through ``α_d`` (``ṁ = c_D α̇D,d + c_P α̇P,d``, ``m =
+n(α_d)``) and through the shell's rotation at the present ``ω_S`` (``ṅ_d`` as above and
+``n̈_d = R_ISᵀ (ω_S × (ω_S × z_d))``), i.e. ``d/dt`` of both DLS rows of the law at a fixed
+``z_d``, ``ω_S`` and damping ``λ0`` (the taper's own rate included). The rest — the
+target's rate ``ż_d`` (stage 1's tilt rate) and ``ω̇_S`` (which depends on ``α̈`` and so on
+``α̈_d``: an algebraic loop) — is left to ``K_v``. With ``F`` the rate error ``δ = α̇_ref −
+α̇_d`` obeys ``δ̇ = −K_v δ + (ż_d, ω̇_S terms)``, and away from the keyhole the pointing error
+``ė = −K_e e + J δ``: a cascade of the real poles ``−K_v`` and ``−K_e`` for any ratio
+(:func:`largest_error_gain`), so ``K_v`` can come down to 60 1/s, where the loop's fastest
+modes are stage 2's 50 1/s, without the lag (the circle's largest ``|αP|`` 0.93 rad,
+RMS 2.0 mm, against 1.12 rad and 2.0 mm with ``K_v`` = 200 1/s and no feed-forward). An
+``F`` enters as a lead on the rate target, ``α̈_d = K_v (α̇_ref + F/K_v − α̇_d)``, clipped to
+the rate box like ``α̇_ref`` before: the box stays invariant and the law continuous; the
+acceleration clip bounds ``α̈_d`` as before.
 
 Damping that follows the speed (:func:`sweep_damping`). In the damped band the αD rate is at
 most ``|w| / (2λ)`` (the DLS gain ``σ/(σ² + λ²)`` peaks at σ = λ), and it builds up while
@@ -59,8 +81,8 @@ where with the fixed band αD ran into its acceleration limit and the pointing e
 Guarantees (for the state started inside the limits, e.g. from the plant's α̇):
     ``|α̈_P,d| <= A`` and ``|α̈_D,d| <= A_D(αP) <= b A`` always (a clip), i.e. about the same
     torque ``S_DD(αP) |α̈_D,d|`` at every αP;
-    ``|α̇_d,i| <= rate_limit`` always: ``α̇_ref`` is clipped to ±rate_limit and ``α̈_d`` has the
-    sign of ``α̇_ref − α̇_d``, so the box ``|α̇_d,i| <= rate_limit`` is invariant;
+    ``|α̇_d,i| <= rate_limit`` always: ``α̇_tgt`` is clipped to ±rate_limit and ``α̈_d`` has the
+    sign of ``α̇_tgt − α̇_d``, so the box ``|α̇_d,i| <= rate_limit`` is invariant;
     the pointing error is *not* bounded a priori: it is an output to be logged (measured
     through keyhole passes in ``benchmarks/random_drives.py``).
 """
@@ -79,7 +101,8 @@ from ..validation import require_positive_finite
 
 __all__ = ["AngleMapperConfig", "MAPPER_MODES", "pendulum_axis_in_shell", "pointing_law",
            "PointingLaw", "acceleration_limit_for", "resolved_config", "ACCELERATION_BUDGET",
-           "keyhole_acceleration_gain_for", "sweep_damping", "MAX_DAMPING_THRESHOLD"]
+           "keyhole_acceleration_gain_for", "sweep_damping", "MAX_DAMPING_THRESHOLD",
+           "largest_error_gain"]
 
 
 #: Modes of the β → α stage: the singularity-robust law (default) and the paper's exact
@@ -104,8 +127,9 @@ class AngleMapperConfig:
         mode: ``"robust"`` (default: the law of this module, α_d held as a state) or
             ``"paper"`` (the exact, stateless extraction of eq. 27–28 with its rate formulas).
         error_gain: K_e [1/s], > 0: rate at which a pointing error is removed.
-        rate_gain: K_v [1/s], > 0: bandwidth of α̇_d following α̇_ref; ``K_v >= 4 K_e`` keeps
-            the pointing loop critically damped or overdamped.
+        rate_gain: K_v [1/s], > 0: bandwidth of α̇_d following α̇_ref; with the feed-forward
+            the pointing loop is the cascade ``−K_v``, ``−K_e`` (keep ``K_v >= 2 K_e``),
+            without it ``K_v >= 4 K_e`` keeps it critically damped or overdamped.
         damping_threshold: σ0 [-] in (0, 1): damping acts only where ``|cos αP,d| < σ0``.
         damping: λ0 [-], > 0: the largest damping (at ``cos αP,d = 0``).
         rate_limit: largest |α̇_d| per joint [rad/s], > 0.
@@ -118,28 +142,36 @@ class AngleMapperConfig:
             (:func:`keyhole_acceleration_gain_for`), 1 a constant limit.
         gimbal_lock_guard: paper mode only: floor on ``|cos αP,d|`` in its rate formulas [-],
             in (0, 1).
+        rate_feed_forward: add ``F``, the part of ``d/dt α̇_ref`` known from the state, to
+            ``α̈_d`` (module docstring, "The rate feed-forward"); False: the law without it
+            (the defaults before session 7: K_v = 200 1/s, no feed-forward).
 
-    Defaults: K_e = 15 1/s and K_v = 200 1/s: the pointing loop's poles, measured with Drake's
-    ``Linearize`` on the full loop (``spherobot analyze``), are real (about −27, −31, −88,
-    −100 1/s; ζ = 1), several times the stage-1 bandwidth of 2 rad/s; larger K_e with
-    K_v/K_e smaller runs into stage 2's 50 rad/s (K_e = 25, K_v = 150: ζ = 0.30; K_e = 40,
-    K_v = 200: unstable). σ0 = 0.08 (the last 4.6° before the keyhole) and λ0 = 0.03: a
-    near miss wider than σ0 is followed exactly (αD slews, within the rate limit of 30 rad/s
-    and the keyhole-scaled acceleration limit), a closer one is passed with αD nearly still
-    and a pointing error of about the miss distance (benchmarks/random_drives.py and the
-    README's keyhole table measure both). The acceleration limit and its keyhole gain come
+    Defaults: K_e = 15 1/s, K_v = 60 1/s and the rate feed-forward: the pointing loop's poles,
+    measured with Drake's ``Linearize`` on the full loop (``spherobot analyze``), are about
+    −25.5 ± 8.7j and −24.7 ± 12.3j 1/s (ζ >= 0.87), several times the stage-1 bandwidth of
+    2 rad/s and below stage 2's −50 1/s, so the loop's fastest mode is stage 2's and an
+    explicit integrator's step can be 2.5× the one K_v = 200 1/s allowed (README,
+    "Performance"). Without the feed-forward (K_v = 200 1/s, the former default: real poles
+    −27, −31, −88, −100 1/s) larger K_e with K_v/K_e smaller ran into stage 2's 50 rad/s
+    (K_e = 25, K_v = 150: ζ = 0.30; K_e = 40, K_v = 200: unstable). σ0 = 0.08 (the last 4.6°
+    before the keyhole) and λ0 = 0.03: a near miss wider than σ0 is followed exactly (αD slews,
+    within the rate limit of 30 rad/s and the keyhole-scaled acceleration limit), a closer one
+    is passed with αD nearly still and a pointing error of about the miss distance
+    (benchmarks/random_drives.py and the README's keyhole table measure both). The acceleration
+    limit and its keyhole gain come
     from the robot (:func:`resolved_config`).
     """
 
     mode: str = "robust"
     error_gain: float = 15.0
-    rate_gain: float = 200.0
+    rate_gain: float = 60.0
     damping_threshold: float = 0.08
     damping: float = 0.03
     rate_limit: float = 30.0
     acceleration_limit: float = 0.0
     keyhole_acceleration_gain: float = 0.0
     gimbal_lock_guard: float = _PAPER_GUARD
+    rate_feed_forward: bool = True
 
     def validate(self) -> "AngleMapperConfig":
         """Raise ``ValueError`` naming the first invalid field; return ``self``."""
@@ -193,6 +225,15 @@ def acceleration_limit_for(params: RobotParams, torque_limits: Sequence[float],
     return min(limits)
 
 
+def largest_error_gain(rate_gain: float, rate_feed_forward: bool = True) -> float:
+    """The largest ``K_e`` [1/s] the gain rule pairs with ``K_v = rate_gain`` [1/s]: ``K_v/2``
+    with the rate feed-forward (the pointing loop away from the keyhole is then the cascade
+    of two first-order lags ``−K_v`` and ``−K_e``, real for any ratio; half keeps them apart),
+    ``K_v/4`` without it (``ë + K_v ė + K_v K_e e = n̈_d``: critically damped at ``K_v = 4
+    K_e``). Module docstring, "The rate feed-forward"."""
+    return rate_gain / (2.0 if rate_feed_forward else 4.0)
+
+
 def resolved_config(config: AngleMapperConfig, params: RobotParams,
                     torque_limits: Sequence[float], max_tilt: float) -> AngleMapperConfig:
     """``config`` with an automatic (zero) ``acceleration_limit`` replaced by
@@ -225,13 +266,16 @@ def keyhole_acceleration_gain_for(params: RobotParams) -> float:
 class PointingLaw(NamedTuple):
     """One evaluation of :func:`pointing_law` (Python scalars, float or AutoDiffXd).
 
-    Fields: alpha_acceleration (α̈_D,d, α̈_P,d) [rad/s²]; alpha_rate_reference α̇_ref [rad/s];
+    Fields: alpha_acceleration (α̈_D,d, α̈_P,d) [rad/s²]; alpha_rate_reference α̇_ref [rad/s]
+    (clipped); alpha_rate_target: the rate α̈_d drives α̇_d to, ``clip(α̇_ref + F/K_v)``
+    [rad/s] (α̇_ref without the feed-forward);
     pointing_error: angle between ``n(α_d)`` and ``n_d`` [rad] (float); singular_value:
     ``|cos αP,d|`` [-] (float).
     """
 
     alpha_acceleration: tuple
     alpha_rate_reference: tuple
+    alpha_rate_target: tuple
     pointing_error: float
     singular_value: float
 
@@ -286,23 +330,48 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
         damping_squared = damping * damping * taper * taper
     else:
         damping_squared = 0.0
-    rate_D = (-cD * cP * v1 - sD * cP * v2) / (cP * cP + damping_squared)
+    denominator = cP * cP + damping_squared
+    rate_D = (-cD * cP * v1 - sD * cP * v2) / denominator
     rate_P = cP * v0 + sD * sP * v1 - cD * sP * v2
+    rate_now_D, rate_now_P = alpha_rate_desired
+    if config.rate_feed_forward:
+        # F = d/dt α̇_ref at a fixed target z_d and a fixed ω_S (their rates are unknown here):
+        # n̈_d = R_ISᵀ (ω_S × (ω_S × z_d)), ṁ = c_D α̇D,d + c_P α̇P,d, v̇ = n̈_d + K_e (ṅ_d − ṁ).
+        e0, e1, e2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0
+        u0 = r00 * e0 + r10 * e1 + r20 * e2 - k * cP * rate_now_P + k * d0
+        u1 = (r01 * e0 + r11 * e1 + r21 * e2
+              + k * (d1 + cD * cP * rate_now_D - sD * sP * rate_now_P))
+        u2 = (r02 * e0 + r12 * e1 + r22 * e2
+              + k * (d2 + sD * cP * rate_now_D + cD * sP * rate_now_P))
+        # ċ_D·v + c_D·v̇, the denominator's rate (the taper's included), ċ_P·v + c_P·v̇.
+        cross = cD * sP * v1 + sD * sP * v2
+        cos_rate = -sP * rate_now_P
+        denominator_rate = 2.0 * cP * cos_rate
+        if sigma < sigma0:
+            denominator_rate = denominator_rate - (4.0 * damping * damping * taper * ratio
+                                                   * cos_rate / sigma0)
+        feed_D = (rate_now_D * (sD * cP * v1 - cD * cP * v2) + rate_now_P * cross
+                  - cD * cP * u1 - sD * cP * u2 - rate_D * denominator_rate) / denominator
+        feed_P = (rate_now_D * cross + rate_now_P * (-sP * v0 + sD * cP * v1 - cD * cP * v2)
+                  + cP * u0 + sD * sP * u1 - cD * sP * u2)
+        target_D, target_P = rate_D + feed_D / kv, rate_P + feed_P / kv
+    else:
+        target_D, target_P = rate_D, rate_P
     limit = config.rate_limit
     rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)
+    target_D, target_P = _clip(target_D, limit), _clip(target_P, limit)
     inverse_gain = 1.0 / config.keyhole_acceleration_gain
     cos_squared = sigma * sigma
     a_limit_D = a_limit / (inverse_gain + (1.0 - inverse_gain) * cos_squared)
-    rate_now_D, rate_now_P = alpha_rate_desired
-    accel = (_clip(kv * (rate_D - rate_now_D), a_limit_D),
-             _clip(kv * (rate_P - rate_now_P), a_limit))
+    accel = (_clip(kv * (target_D - rate_now_D), a_limit_D),
+             _clip(kv * (target_P - rate_now_P), a_limit))
     cross_squared = ((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
                      + (m0 * n1 - m1 * n0) ** 2)
     dot = m0 * n0 + m1 * n1 + m2 * n2
     if type(dot) is not float:
         cross_squared, dot = value_of(cross_squared), value_of(dot)
     error = math.atan2(math.sqrt(cross_squared), dot)
-    return PointingLaw(accel, (rate_D, rate_P), error, sigma)
+    return PointingLaw(accel, (rate_D, rate_P), (target_D, target_P), error, sigma)
 
 
 #: Upper bound on the sweep-scaled damping threshold σ0 [-] (:func:`sweep_damping`): the

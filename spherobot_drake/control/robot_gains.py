@@ -15,13 +15,14 @@ Rule (documented in the README, "Gains from the robot"):
    ``s = sqrt((g / g₀) (r₀ / r))``. The nominal gains are the paper's carried to a *faster*
    robot, never lowered::
 
-       ωn₁,nominal = 2 max(1, s),    K_e,nominal = min(15 max(1, s), K_v / 4)
+       ωn₁,nominal = 2 max(1, s),    K_e,nominal = min(15 max(1, s), K_v / 2)
 
-   (``K_v >= 4 K_e`` keeps the pointing loop critically damped or overdamped,
-   ``pointing.AngleMapperConfig``). Why one-sided: the nominal values are targets (a higher
-   stage-1 bandwidth rejects the mechanism's disturbances better against the issue's
-   absolute targets, 1 % of the speed, 2 cm); the limits are steps 2–4, which already come
-   from each robot's physics and scale the same way (ωn₂,torque ∝ λ^−½, z ∝ λ^−½: for s >= 1
+   (``pointing.largest_error_gain``: with the mapper's rate feed-forward its pointing loop
+   is the cascade ``−K_v``, ``−K_e``, kept apart by ``K_v >= 2 K_e``; without it ``K_v / 4``
+   keeps it critically damped or overdamped). Why one-sided: the nominal values are targets (a
+   higher stage-1 bandwidth rejects the mechanism's disturbances better against the issue's
+   absolute targets, 1 % of the speed, 2 cm); the limits are steps 2–4, which already come from
+   each robot's physics and scale the same way (ωn₂,torque ∝ λ^−½, z ∝ λ^−½: for s >= 1
    the whole rule is covariant, a similar robot gets the paper robot's gains times s,
    tests/test_robot_gains.py). On a slower robot the paper's 2 rad/s stays the target and
    steps 2–4 lower it where its physics requires (RoboBall-II: z bound 1.79 rad/s; lowered to
@@ -76,10 +77,11 @@ Rule (documented in the README, "Gains from the robot"):
 
        2 ζ₁ ωn₁ ω_t <= z² / GM,   ω_t >= N ωn₁   =>   ωn₁ <= z / sqrt(2 ζ₁ N GM),
 
-   and with the robust mapper (``ω_t = K_e``: the pointing loop ``K_v K_e / (s² + K_v s +
-   K_v K_e)``, the shell's rotation fed forward) ``K_e = min(K_e, z² / (2 ζ₁ ωn₁ GM))``; in
-   the paper mapper mode (no mapper state) ``ω_t = 2 ζ₂ ωn₂`` of stage 2's PD and only ωn₁
-   is lowered. Before that, K_e is bounded by the torque like ωn₂
+   and with the robust mapper (``ω_t = K_e``: the pointing loop ``K_v K_e / ((s + K_v)(s +
+   K_e))`` with its rate feed-forward, the shell's rotation fed forward)
+   ``K_e = min(K_e, z² / (2 ζ₁ ωn₁ GM))``; in the paper mapper mode (no mapper state) ``ω_t = 2
+   ζ₂ ωn₂`` of stage 2's PD and only ωn₁ is lowered. Before that, K_e is bounded by the torque
+   like ωn₂
    (:func:`torque_limited_error_gain`): the pointing loop corrects an error Δ at the rate
    ``K_e Δ`` and, to stop without overshoot within Δ, decelerates at ``(K_e Δ)² / (2Δ)``, which
    the mapper's acceleration limit ``A`` (``pointing.acceleration_limit_for``: the torque left
@@ -126,13 +128,16 @@ def similarity_scale(params: RobotParams) -> float:
 
 
 def nominal_outer_gains(params: RobotParams, stage1_frequency: float, error_gain: float,
-                        rate_gain: float) -> tuple[float, float]:
+                        rate_gain: float, rate_feed_forward: bool = True
+                        ) -> tuple[float, float]:
     """Step 0: ``(ωn₁, K_e)`` [rad/s, 1/s], the reference design's ``stage1_frequency`` and
     ``error_gain`` (the paper robot's 2 rad/s and 15 1/s) times ``max(1, s)``, ``s`` the
-    :func:`similarity_scale`; ``K_e`` no more than ``rate_gain / 4`` (K_v >= 4 K_e,
-    ``pointing.AngleMapperConfig``)."""
+    :func:`similarity_scale`; ``K_e`` no more than ``pointing.largest_error_gain`` of the
+    mapper's ``rate_gain`` K_v (K_v/2 with the rate feed-forward, K_v/4 without)."""
+    from .pointing import largest_error_gain
     scale = max(1.0, similarity_scale(params))
-    return stage1_frequency * scale, min(error_gain * scale, 0.25 * rate_gain)
+    return stage1_frequency * scale, min(error_gain * scale,
+                                         largest_error_gain(rate_gain, rate_feed_forward))
 
 
 def actuator_inertia_at_rest(params: RobotParams) -> np.ndarray:
@@ -320,7 +325,9 @@ class Stage1Margin:
 
 def stage1_loop_margin(params: RobotParams, controller) -> Stage1Margin:
     """Poles and gain margin of ``L(s) = (2ζ₁ωn₁ s + ωn₁²)/s² · (1 − s²/z²) · G(s)`` (step 4),
-    ``G = K_v K_e / (s² + K_v s + K_v K_e)`` (robust mapper) or stage 2's PD loop
+    ``G = K_v K_e / ((s + K_v)(s + K_e))`` (robust mapper with the rate feed-forward, whose
+    ``∂α̇_ref/∂α_d · α̇_d = −K_e α̇_d`` term adds ``K_e s``; ``pointing`` docstring),
+    ``K_v K_e / (s² + K_v s + K_v K_e)`` without it, or stage 2's PD loop
     ``(2ζ₂ωn₂ s + ωn₂²) / (s² + 2ζ₂ωn₂ s + ωn₂²)`` (paper mapper)."""
     zero = inverse_response_zero(params)
     task = controller.task_space
@@ -329,7 +336,8 @@ def stage1_loop_margin(params: RobotParams, controller) -> Stage1Margin:
     zero_poly = np.array([-1.0 / zero ** 2, 0.0, 1.0]) if math.isfinite(zero) else np.ones(1)
     if controller.angle_mapper.mode == "robust":
         k_e, k_v = mapper_gains(controller)
-        g_num, g_den = np.array([k_v * k_e]), np.array([1.0, k_v, k_v * k_e])
+        damping = k_v + (k_e if controller.angle_mapper.rate_feed_forward else 0.0)
+        g_num, g_den = np.array([k_v * k_e]), np.array([1.0, damping, k_v * k_e])
     else:
         zeta2, omega2 = _stage2_frequency(controller)
         g_num = np.array([2.0 * zeta2 * omega2, omega2 ** 2])
