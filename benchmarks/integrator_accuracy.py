@@ -41,7 +41,7 @@ CANDIDATES = {
     "rk3 3e-3": SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
                                 accuracy=3e-3),
     "rk3 1e-2 (default)": SimulatorConfig(integration_scheme="runge_kutta3",
-                                          max_step_size=0.02, accuracy=1e-2),
+                                          max_step_size=0.022, accuracy=1e-2),
     "rk3 3e-2": SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02,
                                 accuracy=3e-2),
     # simulate's own choice: rk3 1e-2 with the max step following the loop's rate.

@@ -77,8 +77,10 @@ STIFF_RATE = 800.0
 #: the paper robot's direction ripple within 1.4 % of the reference at 0.55 (13.7 ms).
 STEP_FRACTION = 0.55
 
-#: Largest max step of the explicit integrator [s] (slow loops; the fixed max step before).
-MAX_STEP = 0.02
+#: Largest max step of the explicit integrator [s] (loops at stage 2's 50 1/s or slower): the
+#: paper robot's direction ripple within 1.6 % of the reference at 22 ms, 2.4 % at 25 ms
+#: (mapper K_v = 60 1/s with its rate feed-forward; 0.02 s with the former K_v = 200 1/s).
+MAX_STEP = 0.022
 
 #: Simulated time between two measurements of the loop's rate in a run [s].
 REMEASURE_PERIOD = 3.0
@@ -94,7 +96,7 @@ def stable_max_step(rate: float) -> float:
 
 def explicit_config(rate: float = math.nan) -> SimulatorConfig:
     """Error-controlled RK3, accuracy 1e-2, max step :func:`stable_max_step` of ``rate``
-    [1/s] (0.02 s without a rate; README, "Performance")."""
+    [1/s] (:data:`MAX_STEP` without a rate; README, "Performance")."""
     return SimulatorConfig(integration_scheme="runge_kutta3",
                            max_step_size=stable_max_step(rate), accuracy=1e-2,
                            use_error_control=True)

@@ -62,10 +62,11 @@ __all__ = ["simulate", "SimulationResult", "default_simulator_config", "saturati
 
 def default_simulator_config() -> SimulatorConfig:
     """The explicit integrator before any rate is measured: error-controlled RK3, accuracy
-    1e-2, max step 0.02 s (``integrator_choice.explicit_config``). :func:`simulate` starts
-    from it with the max step of the loop's fastest rate at the start, and re-measures that
-    rate during the run (``integrator_choice.advance_watching_rate``: 0.55 of RK3's stability
-    bound, about 14 ms on the paper robot); a stiff robot gets ``radau3`` (see
+    1e-2, max step ``integrator_choice.MAX_STEP`` (0.022 s; ``explicit_config``).
+    :func:`simulate` starts from it with the max step of the loop's fastest rate at the
+    start, and re-measures that rate during the run (``integrator_choice.
+    advance_watching_rate``: 0.55 of RK3's stability bound, at most the cap: 22 ms on the
+    paper robot, whose fastest modes are stage 2's 50 1/s); a stiff robot gets ``radau3`` (see
     :mod:`~spherobot_drake.integrator_choice`).
 
     Accuracy 1e-2 was chosen by ``benchmarks/integrator_accuracy.py``, the max step by

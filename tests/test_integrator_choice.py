@@ -151,8 +151,9 @@ def test_statistics_name_the_integrator():
     result = simulate("direction", duration=0.5)
     stats = result.statistics
     assert stats["integrator"] == "runge_kutta3"
-    # The direction run starts unsaturated: its loop's mapper modes are there at rest.
-    assert stats["closed_loop_rate"] == pytest.approx(99.9, abs=0.5)
+    # The direction run starts unsaturated; its loop's fastest modes at rest are stage 2's
+    # (the mapper's, K_v = 60 1/s with the rate feed-forward, are slower: about 27 1/s).
+    assert stats["closed_loop_rate"] == pytest.approx(50.0, rel=1e-6)
     assert stats["accuracy"] == 1e-2
     assert stats["max_step_size"] == stable_max_step(stats["closed_loop_rate"])
     assert stats["closed_loop_rate"] > 0.0 and stats["friction_rate"] > 0.0
@@ -191,7 +192,7 @@ def test_run_config_simulator_is_chosen_unless_given():
 def test_stable_max_step_is_a_share_of_rk3s_bound():
     assert stable_max_step(100.0) == pytest.approx(STEP_FRACTION * 2.51 / 100.0, rel=1e-15)
     assert stable_max_step(100.0) == pytest.approx(0.0138, abs=1e-4)
-    assert stable_max_step(50.0) == MAX_STEP == 0.02        # slow loops: the cap
+    assert stable_max_step(50.0) == MAX_STEP == 0.022       # stage 2's rate: the cap
     assert stable_max_step(math.nan) == stable_max_step(0.0) == MAX_STEP
     assert integrator_for_rate(100.0)[0].max_step_size == stable_max_step(100.0)
 
@@ -211,15 +212,17 @@ def test_rate_watch_is_the_taylor_linearisation():
 
 
 def test_circle_max_step_follows_the_running_loop():
-    """At rest the mapper's acceleration limit hides its K_v modes (50 1/s, the cap 0.02 s);
-    rolling, the loop's fastest rate is about 98 1/s, and the max step follows it."""
+    """The loop's fastest rate is stage 2's 50 1/s at the start and rolling (the mapper's
+    modes, K_v = 60 1/s with its rate feed-forward, are slower), so the max step is the cap
+    at every re-measurement. (With the former K_v = 200 1/s it rolled at about 98 1/s.)"""
     result = simulate("circle", duration=2 * REMEASURE_PERIOD + 0.5)
     stats = result.statistics
     assert stats["closed_loop_rate"] == pytest.approx(50.0, rel=1e-6)
     assert stats["max_step_size"] == MAX_STEP
     watch = stats["rate_watch"]
     assert watch["times"] == [REMEASURE_PERIOD, 2 * REMEASURE_PERIOD]
-    np.testing.assert_allclose(watch["rates"], 98.0, atol=2.0)
+    np.testing.assert_allclose(watch["rates"], 50.0, rtol=1e-6)
+    assert watch["max_steps"] == [MAX_STEP, MAX_STEP]
     np.testing.assert_allclose(watch["max_steps"], [stable_max_step(r) for r in watch["rates"]],
                                rtol=1e-15)
     assert stats["max_step_size_final"] == watch["max_steps"][-1]
@@ -229,8 +232,8 @@ def test_circle_max_step_follows_the_running_loop():
 def test_direction_ripple_within_two_percent_of_the_reference():
     """Issue 17's bound on the direction run at the chosen integrator: every target metric
     within 2 % of an RK5 accuracy-1e-8 run's, the path within 0.5 mm. The ripple
-    (steady_max_error, 0.80 mm/s) is the tightest: 4.0 % off at the former fixed 20 ms max
-    step, 1.3 % at the rate's 13.7 ms."""
+    (steady_max_error, 0.694 mm/s) is the tightest: 1.55 % off at the 22 ms max step (2.36 %
+    at 25 ms; with the former K_v = 200 1/s, 0.80 mm/s: 4.0 % at 20 ms, 1.3 % at 13.7 ms)."""
     from spherobot_drake.metrics import direction_metrics
     result = simulate("direction", duration=20.0)
     reference = simulate("direction", duration=20.0, log_scheme="periodic",
@@ -239,7 +242,7 @@ def test_direction_ripple_within_two_percent_of_the_reference():
     np.testing.assert_array_equal(result.t, reference.t)
     assert np.max(np.linalg.norm(result.position - reference.position, axis=1)) < 5e-4
     ours, theirs = direction_metrics(result), direction_metrics(reference)
-    assert theirs.steady_max_error == pytest.approx(8.03e-4, abs=1e-6)
+    assert theirs.steady_max_error == pytest.approx(6.943e-4, abs=1e-6)
     assert ours.steady_max_error == pytest.approx(theirs.steady_max_error, rel=0.02)
     for ours_v, theirs_v in zip(ours.velocity_at_check, theirs.velocity_at_check):
         assert ours_v == pytest.approx(theirs_v, rel=0.02)
@@ -263,8 +266,9 @@ def test_a_run_with_discrete_state_keeps_its_start_max_step():
 def test_saturated_run_converges_with_the_faded_anti_windup(band, converges):
     """Issue 17 on the 3 m/s command (tilt saturated from t ≈ 0.1 s), 2 s: with the default
     fade (``TaskSpaceConfig.anti_windup_band`` δ = 0.05) the chosen integrator's path is
-    within 50 µm (the issue's bound: 0.5 mm) of RK3 at 1e-4 (measured 12 µm) and both
-    spend the same time at the tilt limit; the old switch (δ = 0) slides on the limit and
+    within 150 µm (the issue's bound: 0.5 mm) of RK3 at 1e-4 (measured 118 µm at the 22 ms
+    max step; 12 µm with the former mapper gains' 13.8 ms) and both spend the same time at
+    the tilt limit; the old switch (δ = 0) slides on the limit and
     misses (3.6 mm; 0.32 against 0.10 s at the limit)."""
     controller = ControllerConfig()
     controller.task_space.anti_windup_band = band
@@ -278,8 +282,8 @@ def test_saturated_run_converges_with_the_faded_anti_windup(band, converges):
     assert len(chosen.t) == len(tight.t) == 101
     gap = np.max(np.linalg.norm(chosen.position - tight.position, axis=1))
     if converges:
-        assert gap < 5e-5
+        assert gap < 1.5e-4
         assert chosen.saturation["tilt"] == pytest.approx(tight.saturation["tilt"], abs=1e-9)
-        assert tight.saturation["tilt"] == pytest.approx(1.2, abs=0.021)
+        assert tight.saturation["tilt"] == pytest.approx(1.26, abs=0.021)
     else:
         assert gap > 5e-4

@@ -41,35 +41,38 @@ def circle_steps():
 
 def test_replay_is_drakes_step_and_its_error_control(circle_steps):
     """The hand step ends where Drake's did, and Drake accepted exactly the steps whose
-    largest error entry is within the accuracy, many of them close to it."""
+    largest error entry is within the accuracy; in the start's transient (the steps below the
+    max step) the error control takes it close to it (0.91 of it measured)."""
     diagram, config, record, _, errors, mismatch, simulator = circle_steps
     assert len(record.steps) == simulator.get_integrator().get_num_steps_taken()
     assert mismatch < 1e-11
     largest = errors.max(axis=1)
     assert largest.max() <= config.accuracy * (1 + 1e-9)
-    assert np.mean(largest > 0.5 * config.accuracy) > 0.3
+    assert largest.max() > 0.8 * config.accuracy
     assert len(state_labels(diagram)) == record.states.shape[1] == 17
 
 
 def test_circle_steps_are_set_by_the_actuator_rates(circle_steps):
-    """Below the max step, every step is set by an actuator rate (the plant's α̇ or the
-    mapper's α̇_d, rad/s); positions and the quaternion err two orders of magnitude less."""
+    """Below the max step (the start's transient: 28 of the 3 s's 154 steps), every step is
+    set by an actuator rate (the plant's α̇ or the mapper's α̇_d, rad/s); positions and the
+    quaternion err two orders of magnitude less."""
     diagram, config, record, _, errors, _, _ = circle_steps
     labels = state_labels(diagram)
     free = record.steps < 0.999 * config.max_step_size
-    assert free.sum() > 40
+    assert free.sum() > 20
     shares = limiting_shares(errors[free], labels)
     assert sum(shares.get(label, 0.0) for label in ACTUATOR_RATES) > 0.95
     pose = [labels.index(label) for label in ("x [m]", "y [m]", "qw", "qx", "qy", "qz")]
     assert errors[:, pose].max() < 1e-2 * config.accuracy
 
 
-def test_the_running_loop_is_twice_as_fast_as_at_the_start(circle_steps):
-    """At the start the mapper's acceleration limit is active (its gradient is zero), so the
-    linearisation sees stage 2's 50 1/s; once rolling, the mapper's K_v poles are at about
-    98 1/s, which bounds RK3's stable step to about 25.6 ms, near the 20 ms max step."""
+def test_the_running_loop_is_as_fast_as_stage_2(circle_steps):
+    """With the mapper's rate feed-forward and K_v = 60 1/s (``pointing`` docstring) its
+    modes sit below stage 2's: at the start (the mapper's acceleration limit active) and
+    rolling, the loop's fastest rate is stage 2's 50 1/s, RK3's stable step 50.2 ms. (With
+    the former K_v = 200 1/s and no feed-forward the mapper's modes rolled at 97.5 1/s.)"""
     diagram, _, record, scratch, _, _, _ = circle_steps
     times, rates = rates_along(diagram, scratch, record, 4)
-    assert times[0] == 0.0 and rates[0] == pytest.approx(50.0, rel=1e-6)
-    assert rates[-1] == pytest.approx(97.5, abs=1.5)
-    assert RK3_STABILITY_LIMIT / rates[-1] == pytest.approx(0.0257, abs=5e-4)
+    assert times[0] == 0.0
+    np.testing.assert_allclose(rates, 50.0, rtol=1e-6)
+    assert RK3_STABILITY_LIMIT / rates[-1] == pytest.approx(0.0502, abs=1e-4)

@@ -24,7 +24,7 @@ SCHEMES = ("runge_kutta3", "runge_kutta5", "bogacki_shampine3", "radau3")
 
 def _probed_run(monkeypatch, scheme: str, duration: float = 1.0) -> tuple[int, int, int]:
     """(stale reads, plant evaluations, error-control shrinkages) of the circle's closed
-    loop run for ``duration`` [s] at accuracy 1e-4 (rejections are frequent there)."""
+    loop run for ``duration`` [s] at accuracy 3e-5 (RK5 rejects 8 steps there; 2 at 1e-4)."""
     scenario = simulation.resolve_scenario("circle", duration)
     controller = closed_loop.controller_with_mode(
         None, closed_loop.task_space_mode_for(scenario.reference))
@@ -33,7 +33,7 @@ def _probed_run(monkeypatch, scheme: str, duration: float = 1.0) -> tuple[int, i
     plant = diagram.GetSubsystemByName("plant")
     mapper = diagram.GetSubsystemByName("angle_mapper")
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, accuracy=1e-4,
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, accuracy=3e-5,
                                          max_step_size=0.02), simulator)
     root = simulator.get_mutable_context()
     mapper_context = mapper.GetMyContextFromRoot(root)
