@@ -8,7 +8,8 @@ Block diagram (subsystem names in quotes)::
 ``"actuator_controller"`` is the PFL block (eq. 29–33) or, if asked, the PD servo. With the
 robust angle mapper, ``alpha_desired`` and ``alpha_rate_desired`` come from its state output
 ``angle_mapper_state`` through a ``Demultiplexer`` named ``"angle_mapper_state_split"`` (no
-Python call). Loggers (``LogVectorOutput``) are named ``"<signal>_log"``. Running the diagram
+Python call), which the ``alpha_desired`` logger reads too. Loggers (``LogVectorOutput``) are
+named ``"<signal>_log"``. Running the diagram
 (``simulate``, ``SimulationResult``) is ``simulation.py``.
 """
 
@@ -49,6 +50,11 @@ __all__ = ["build_closed_loop", "connect_loop", "make_reference", "make_actuator
 #: Logged signals: name -> (subsystem, output port) (``signals.LOGGED``; names and units of
 #: their entries in ``signals``).
 LOGGED_SIGNALS = signals.LOGGED
+
+#: The ``Demultiplexer`` of the robust mapper's state ``(α_d, α̇_d)`` (:func:`connect_loop`)
+#: and the mapper outputs its two outputs equal, in order.
+_STATE_SPLIT = "angle_mapper_state_split"
+_SPLIT_OUTPUTS = ("alpha_desired", "alpha_rate_desired")
 
 _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
                        "trajectory": "trajectory", "waypoints": "setpoint"}
@@ -204,10 +210,18 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     connect_loop(builder, plant, state, **blocks)
     if with_loggers:
         systems = {"plant": plant, **blocks}
+        split = (builder.GetSubsystemByName(_STATE_SPLIT)
+                 if builder.HasSubsystemNamed(_STATE_SPLIT) else None)
         for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
             system = systems[system_name]
             if system.HasOutputPort(port_name):
-                logger = LogVectorOutput(system.GetOutputPort(port_name), builder, log_period)
+                port = system.GetOutputPort(port_name)
+                if split is not None and system is blocks["angle_mapper"] and (
+                        port_name in _SPLIT_OUTPUTS):
+                    # The same values, copied by Drake from the mapper's state: no Python
+                    # call at each publish (benchmarks/evaluation_cost.py, "step").
+                    port = split.get_output_port(_SPLIT_OUTPUTS.index(port_name))
+                logger = LogVectorOutput(port, builder, log_period)
                 logger.set_name(f"{signal}_log")
     if add_systems is not None:
         add_systems(builder, plant)
@@ -239,14 +253,13 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
                         task_space.GetInputPort("reference"))
     builder.Connect(task_space.GetOutputPort("tilt_vector"),
                     angle_mapper.GetInputPort("tilt_vector"))
-    ports = ["alpha_desired", "alpha_rate_desired", "alpha_acceleration_desired"]
+    ports = [*_SPLIT_OUTPUTS, "alpha_acceleration_desired"]
     mapper_state = signals.ANGLE_MAPPER_STATE
     if angle_mapper.HasOutputPort(mapper_state.name) and all(
-            actuator_controller.HasInputPort(port) for port in ports[:2]):
-        split = builder.AddNamedSystem("angle_mapper_state_split",
-                                       Demultiplexer(mapper_state.size, 2))
+            actuator_controller.HasInputPort(port) for port in _SPLIT_OUTPUTS):
+        split = builder.AddNamedSystem(_STATE_SPLIT, Demultiplexer(mapper_state.size, 2))
         builder.Connect(angle_mapper.GetOutputPort(mapper_state.name), split.get_input_port())
-        for i, port in enumerate(ports[:2]):
+        for i, port in enumerate(_SPLIT_OUTPUTS):
             builder.Connect(split.get_output_port(i), actuator_controller.GetInputPort(port))
         ports = ports[2:]
     for port in ports:

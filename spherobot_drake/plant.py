@@ -118,21 +118,20 @@ def SphericalRobotPlant_(T):
         # --- outputs -------------------------------------------------------------------
         def _calc_gamma(self, context, output) -> None:
             state = context.get_continuous_state_vector().CopyToVector()
-            output.SetFromVector(gamma_from_state(self.model, state)[0])
+            output.set_value(gamma_from_state(self.model, state)[0])
 
         def _calc_gamma_dot(self, context, output) -> None:
             state = context.get_continuous_state_vector().CopyToVector()
-            output.SetFromVector(gamma_from_state(self.model, state)[1])
+            output.set_value(gamma_from_state(self.model, state)[1])
 
         # --- dynamics ------------------------------------------------------------------
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            # The context's own state, not the `state` output port: after a rejected
-            # error-controlled step Drake restores the state without marking state-dependent
-            # caches stale (integrator_base.cc, StepOnceErrorControlledAtMost), and RK5
-            # evaluates the rejected step's end state last, so the port can hold that state
-            # (264 of 27629 plant evaluations on a 10 s circle at RK5 1e-8; RK3 evaluates
-            # nothing there and is not affected).
-            state = context.get_continuous_state_vector().CopyToVector()
+            # The `state` output port's copy, which Drake caches per context (stage 2 has
+            # read it already or reads it next): one call instead of two on the context.
+            # It is stale-proof: after a rejected error-controlled step Drake restores the
+            # state without marking state-only caches stale (state_tickets.py), but this
+            # port depends on the time too, which the restore does change.
+            state = self.state_port.Eval(context)
             torque = self.actuation_port.Eval(context)
             check_finite("plant state", state, context, STATE_NAMES)
             check_finite("actuation", torque, context, ACTUATION.labels)
