@@ -11,6 +11,8 @@ Run from the repository root (each part prints its own rows; all of them take ~1
     python benchmarks/integrator_study.py desk_toy     # the desk toy's circle: reproducible?
     python benchmarks/integrator_study.py saturated    # does the 3 m/s run converge?
     python benchmarks/integrator_study.py saturated_presets  # the same on every preset
+    python benchmarks/integrator_study.py ripple_model # the ripple's error against the step
+    python benchmarks/integrator_study.py desk_toy_settings  # the desk toy's circle: any cheaper?
 """
 
 from __future__ import annotations
@@ -24,12 +26,14 @@ import time
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
+from spherobot_drake.closed_loop import controller_with_mode, task_space_mode_for
 from spherobot_drake.control.pointing import AngleMapperConfig
+from spherobot_drake.integrator_choice import closed_loop_modes
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
 from spherobot_drake.scenarios import ControllerConfig
-from spherobot_drake.simulation import simulate
+from spherobot_drake.simulation import loop_simulator, resolve_scenario, simulate
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from speed_table import (  # noqa: E402, I001  (benchmarks/speed_table.py: issue 17's table)
@@ -214,8 +218,97 @@ def saturated_presets(duration: float = 3.0) -> None:
                   f"{tight.saturation['tilt']:.2f} | {chosen.outcome.status} |", flush=True)
 
 
+def start_modes(params: RobotParams, scenario_name: str,
+                controller: ControllerConfig) -> np.ndarray:
+    """The eigenvalues [1/s] of a run's loop at its initial state."""
+    scenario = resolve_scenario(scenario_name)
+    controller = controller_with_mode(controller, task_space_mode_for(scenario.reference))
+    diagram, simulator, _ = loop_simulator(params, scenario, None, controller)
+    simulator.Initialize()
+    return closed_loop_modes(diagram, simulator.get_context())
+
+
+def rk3_amplification(z):
+    """RK3's amplification ``R(z) = 1 + z + z²/2 + z³/6`` of one step of ``ẋ = λx``,
+    ``z = hλ``."""
+    return 1.0 + z + z * z / 2.0 + z ** 3 / 6.0
+
+
+def ripple_model() -> None:
+    """The direction run's ripple error (steady_max_error against the robot's own RK5 1e-8
+    reference) at RK3 1e-2 and several max steps, paper robot and RT-G (each with its own
+    gains; the default mapper and session 6's, K_v 200 1/s without feed-forward): measured,
+    and predicted from the first row by ``h⁴/|1 − R(hλ)|`` (λ the loop's fastest mode at
+    the start, R RK3's amplification); ``K`` = error / (h⁴/|1 − R(hλ)|) in %/s⁴: constant
+    along a robot's rows if the model holds, and what it is for each loop (a max-step rule
+    from the eigenvalues alone would have to predict it)."""
+    session6 = {"rate_gain": 200.0, "rate_feed_forward": False}
+    for name, mapper, steps in (
+            ("paper", None, (0.015, 0.018, 0.022, 0.025, 0.03)),
+            ("rt_g", None, (0.015, 0.022, 0.026, 0.03, 0.035)),
+            ("paper", session6, (0.0125, 0.015, 0.016, 0.018, 0.02)),
+            ("rt_g", session6, (0.009, 0.0115, 0.013, 0.0145))):
+        params = RobotParams.preset(name)
+        controller = ControllerConfig.for_robot(params)
+        if mapper:
+            controller.angle_mapper = dataclasses.replace(controller.angle_mapper, **mapper)
+        modes = start_modes(params, "direction", controller)
+        fastest = modes[np.argmax(np.abs(modes))]
+        reference, _ = run("direction", 20.0, SMOOTH_REFERENCE, params=params,
+                           controller=controller)
+        theirs = direction_metrics(reference).steady_max_error
+        print(f"\n{name}, mapper {'K_v 200, no feed-forward (session 6)' if mapper else 'default'}"
+              f", direction 20 s: fastest mode {fastest:.1f} 1/s at the start; "
+              f"reference ripple {theirs * 1e3:.4f} mm/s\n")
+        print("| max step [ms] | evaluations | off the reference (measured) | predicted from "
+              "the first row | K [%/s⁴] |\n|---|---|---|---|---|")
+        first = None
+        for step in (*steps, None):
+            result, _ = run("direction", 20.0, rk3(1e-2, step) if step else None,
+                            params=params, controller=controller)
+            h = step or result.statistics["max_step_size"]
+            off = abs(direction_metrics(result).steady_max_error - theirs) / theirs
+            shape = h ** 4 / abs(1.0 - rk3_amplification(h * fastest))
+            first = first or (off, shape)
+            label = f"{h * 1e3:.2f}" + ("" if step else " (chosen, at the start)")
+            print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+                  f"{off * 100:.2f} % | {first[0] * shape / first[1] * 100:.2f} % | "
+                  f"{off * 100 / shape:.3g} |", flush=True)
+
+
+def desk_toy_settings() -> None:
+    """The desk toy's 60 s circle at the chosen integrator and at other schemes/accuracies
+    (max step 0.02 s): evaluations, CPU, real-time factor, and the path against RK5 1e-8 over
+    the first 15 s (before its keyhole passes, where all settings agree); then the chosen
+    run's steps per 5 s and its keyhole passes (where the steps go)."""
+    params = RobotParams.preset("desk_toy")
+    reference, _ = run("circle", 15.0, SMOOTH_REFERENCE, params=params)
+    print("\n## desk_toy circle 60 s\n| setting | evaluations | steps | CPU [s] | "
+          "x real time (CPU) | path, t <= 15 s [µm] |\n|---|---|---|---|---|---|")
+
+    def config(scheme, accuracy):
+        return SimulatorConfig(integration_scheme=scheme, accuracy=accuracy, max_step_size=0.02)
+    settings = {"chosen": None, "RK3 1e-1": rk3(1e-1, 0.02),
+                "Bogacki-Shampine 3 1e-2": config("bogacki_shampine3", 1e-2),
+                "Bogacki-Shampine 3 1e-1": config("bogacki_shampine3", 1e-1),
+                "RK5 1e-2 (1e-1 and 1e-3 alike)": config("runge_kutta5", 1e-2),
+                "radau3 1e-2, max step 0.05 s": SimulatorConfig(
+                    integration_scheme="radau3", accuracy=1e-2, max_step_size=0.05)}
+    chosen = None
+    for label, setting in settings.items():
+        result, cpu = run("circle", 60.0, setting, params=params)
+        chosen = chosen or result
+        print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+              f"{result.statistics['steps']} | {cpu:.2f} | {60.0 / cpu:.1f} | "
+              f"{path_gap(result, reference, 15.0) * 1e6:.0f} |", flush=True)
+    counts, _ = np.histogram(chosen.step_samples["t"], bins=np.arange(0.0, 61.0, 5.0))
+    print(f"\nchosen: steps per 5 s {counts.tolist()}; {len(chosen.keyhole_pass_times)} "
+          f"keyhole passes, the first at {chosen.keyhole_pass_times[0]:.1f} s")
+
+
 PARTS = {"sweep": sweep, "mapper": mapper, "fixed": fixed, "presets": presets,
-         "desk_toy": desk_toy, "saturated": saturated, "saturated_presets": saturated_presets}
+         "desk_toy": desk_toy, "saturated": saturated, "saturated_presets": saturated_presets,
+         "ripple_model": ripple_model, "desk_toy_settings": desk_toy_settings}
 
 
 def main(argv=None) -> int:

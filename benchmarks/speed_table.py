@@ -6,6 +6,7 @@ Run from the repository root::
     python benchmarks/speed_table.py            # circle 60 s, direction 20 s, 3 m/s 5 s
     python benchmarks/speed_table.py --quick    # circle only, fewer settings
     python benchmarks/speed_table.py --only presets   # or table, saturated, contact
+    python benchmarks/speed_table.py --only presets --targets  # + issue 13's rows (~5 min)
 
 Each row: integrator, accuracy, max step, logging (50 Hz periodic loggers, or every step
 resampled onto the 50 Hz grid), derivative evaluations, steps, CPU and wall time of
@@ -28,6 +29,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
+from spherobot_drake.integrator_choice import MAX_STEP
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -152,24 +154,47 @@ def table(names, settings, repeats) -> None:
                   flush=True)
 
 
-def preset_rows(duration: float = 60.0) -> None:
+def step_limit(stats, duration: float) -> str:
+    """What set the run's steps: the mean step against the max step (a mean well below it:
+    accuracy-bound), and how many of the run's max-step measurements were the cap
+    (``integrator_choice.MAX_STEP``) rather than the loop's rate."""
+    steps = stats.get("rate_watch", {}).get("max_steps", [])
+    capped = sum(step >= MAX_STEP for step in steps)
+    cap = f"; max step at the cap {capped}/{len(steps)}" if steps else ""
+    return f"mean step {duration / stats['steps'] * 1e3:.1f} ms{cap}"
+
+
+def preset_rows(duration: float = 60.0, targets: bool = False) -> None:
     """Every preset's circle with the integrator chosen for it and resampled logging: CPU
-    time and real-time factor (issue 17: each >= 20x)."""
+    time and real-time factor (issue 17: each >= 20x), the runs back to back between two
+    machine calibrations (``run.py``); with ``targets``, then issue 13's rows of each preset
+    (``robot_family.py --family 0``: five paths) and how many meet their targets."""
+    import run  # noqa: PLC0415  (benchmarks/run.py imports this module)
+    run.print_calibration()
     print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot, resampled logging")
-    print("| preset | integrator | fastest rate [1/s] | max step | evaluations | steps | "
-          "CPU [s] | wall [s] | x real time (CPU) | x real time (wall) | outcome |")
-    print("|" + "---|" * 11)
+    print("| preset | integrator | accuracy | fastest rate [1/s] | max step | steps set by | "
+          "evaluations | steps | CPU [s] | wall [s] | x real time (CPU) | x real time (wall) "
+          "| outcome |")
+    print("|" + "---|" * 13)
     for name in PRESET_NAMES:
         params = RobotParams.preset(name)
         c, w = time.process_time(), time.perf_counter()
         result = simulate("circle", duration=duration, params=params, log_scheme="resample")
         cpu, wall = time.process_time() - c, time.perf_counter() - w
         stats = result.statistics
-        print(f"| {name} | {stats['integrator']} | {running_rate(stats)} | "
-              f"{max_step(stats)} | "
+        print(f"| {name} | {stats['integrator']} | {stats['accuracy']:g} | "
+              f"{running_rate(stats)} | {max_step(stats)} | {step_limit(stats, duration)} | "
               f"{stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
               f"{wall:.2f} | {duration / cpu:.0f} | {duration / wall:.0f} | "
               f"{result.outcome.status} |", flush=True)
+    run.print_calibration()
+    if targets:
+        import robot_family  # noqa: PLC0415  (benchmarks/robot_family.py, issue 13's rows)
+        met = {name: [row["met"] for row in robot_family.preset_rows(False, only=name)]
+               for name in PRESET_NAMES}
+        print("\n| preset | robot targets met (issue 13, five paths) |\n|---|---|")
+        for name, rows in met.items():
+            print(f"| {name} | {sum(rows)}/{len(rows)} |")
 
 
 def contact_row(duration: float = 5.0) -> None:
@@ -189,6 +214,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--only", choices=("table", "saturated", "presets", "contact"),
                         default=None)
+    parser.add_argument("--targets", action="store_true",
+                        help="with the presets' rows: issue 13's targets of each preset")
     args = parser.parse_args(argv)
     if args.only == "saturated":   # the table's 3 m/s rows alone
         table(["3 m/s (saturated)"], list(SETTINGS), args.repeats)
@@ -198,7 +225,7 @@ def main(argv=None) -> int:
         else:
             table(list(SCENARIOS), list(SETTINGS), args.repeats)
     if args.only in (None, "presets"):
-        preset_rows()
+        preset_rows(targets=args.targets)
     if args.only in (None, "contact"):
         contact_row()
     return 0
