@@ -25,10 +25,11 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.framework import InputPortSelection, OutputPortSelection
+from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
 from spherobot_drake.closed_loop import controller_with_mode, task_space_mode_for
 from spherobot_drake.control.pointing import AngleMapperConfig
-from spherobot_drake.integrator_choice import closed_loop_modes
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -225,7 +226,11 @@ def start_modes(params: RobotParams, scenario_name: str,
     controller = controller_with_mode(controller, task_space_mode_for(scenario.reference))
     diagram, simulator, _ = loop_simulator(params, scenario, None, controller)
     simulator.Initialize()
-    return closed_loop_modes(diagram, simulator.get_context())
+    # As integrator_choice.closed_loop_rate, all the eigenvalues.
+    taylor = FirstOrderTaylorApproximation(diagram, simulator.get_context(),
+                                           input_port_index=InputPortSelection.kNoInput,
+                                           output_port_index=OutputPortSelection.kNoOutput)
+    return np.linalg.eigvals(taylor.A())
 
 
 def rk3_amplification(z):
