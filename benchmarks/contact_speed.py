@@ -10,16 +10,22 @@ Prints the machine calibration (``run.py``'s), then for the paper's circle (20 s
 SAP) the real-time factor by wall clock and by this process's CPU time (the machine is
 shared: CPU time moves ±40 % with the load, see the load average printed with the
 calibration), the CPU per plant update, the contact plant alone per step, and the same run
-with the controllers' states continuous (the loop before they were sampled). With
+with the controllers' states continuous (the loop before they were sampled). On glibc (Linux)
+also the same circle in fresh processes, alternately with Drake's default allocator settings
+and with :data:`TCACHE_TUNABLE` (glibc's per-thread cache of freed blocks enlarged: SAP builds
+and frees a small system and context at every step, see :func:`print_tcache_rows`). With
 ``--instructions``: the instructions per 1 ms update of the whole run (``simulate``, loggers
-and monitor included) counted by valgrind's callgrind, which does not depend on the load.
+and monitor included) counted by valgrind's callgrind, which does not depend on the load
+(both settings on glibc).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
+import platform
 import re
 import shutil
 import statistics
@@ -39,6 +45,14 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from run import PLANT_TORQUE, print_calibration, spread  # noqa: E402, I001  (benchmarks/run.py)
 
 CONTACT_DURATION = 20.0
+
+#: glibc keeps up to 7 freed blocks of each small size per thread for reuse (its "tcache");
+#: SAP's step allocates and frees more than that (drake 1.51's SapSolver builds a SapModel
+#: system and two contexts per solve), so most of them go through malloc's slower bins.
+#: ``GLIBC_TUNABLES`` must be set before the process starts; the physics is the same (the
+#: allocator only changes where blocks live). It lets each thread hold up to 1000 freed
+#: blocks per size (at most ~64 MB if every size class filled up).
+TCACHE_TUNABLE = "glibc.malloc.tcache_count=1000"
 
 
 def contact_circle_runs(repeats: int, time_step: float = 1e-3,
@@ -129,6 +143,51 @@ def print_contact_rows(runs: int) -> None:
             line += f"; largest distance from the default's path {gap.max() * 1e6:.1f} µm"
         print(line)
 
+def glibc() -> bool:
+    """Whether this Python runs on glibc (where ``GLIBC_TUNABLES`` applies)."""
+    return platform.libc_ver()[0] == "glibc"
+
+
+def _with_tunable(env: dict[str, str]) -> dict[str, str]:
+    present = env.get("GLIBC_TUNABLES", "")
+    return {**env, "GLIBC_TUNABLES": f"{present}:{TCACHE_TUNABLE}" if present
+            else TCACHE_TUNABLE}
+
+
+def _circle_in_child(tunable: bool, time_step: float) -> dict:
+    """One circle run (``contact_circle_runs(1)``) in a fresh process: wall and CPU [s],
+    plant updates."""
+    env = {**os.environ, _CHILD: "1"}
+    completed = subprocess.run(
+        [sys.executable, __file__, "--child-circle", str(time_step)], check=True,
+        capture_output=True, text=True, env=_with_tunable(env) if tunable else env)
+    return json.loads(completed.stdout.splitlines()[-1])
+
+
+def print_tcache_rows(runs: int) -> None:
+    """The circle at 1 and 2 ms in fresh processes, default allocator settings and
+    :data:`TCACHE_TUNABLE` alternately (``runs`` pairs; the load drifts, so compare within
+    a pair): real-time factors by CPU and the CPU ratio default / tunable."""
+    if not glibc():
+        print("(no glibc: the tcache rows are skipped)")
+        return
+    print(f"same circle in fresh processes, alternately with default allocator settings and "
+          f"GLIBC_TUNABLES={TCACHE_TUNABLE} ({runs} pairs):")
+    for step in (1e-3, 2e-3):
+        default, tuned = [], []
+        for _ in range(runs):
+            default.append(_circle_in_child(False, step))
+            tuned.append(_circle_in_child(True, step))
+        updates = tuned[-1]["updates"]
+        ratios = [a["cpu"] / b["cpu"] for a, b in zip(default, tuned)]
+        print(f"  {1e3 * step:g} ms: real-time factor, CPU [x] default "
+              f"{spread([CONTACT_DURATION / r['cpu'] for r in default])}; with the tunable "
+              f"{spread([CONTACT_DURATION / r['cpu'] for r in tuned])}; CPU per update "
+              f"{statistics.median(r['cpu'] for r in default) / updates * 1e6:.0f} -> "
+              f"{statistics.median(r['cpu'] for r in tuned) / updates * 1e6:.0f} µs; CPU "
+              f"default / tunable per pair {', '.join(f'{x:.2f}' for x in ratios)}")
+
+
 _CHILD = "SPHEROBOT_CONTACT_SPEED_CHILD"
 
 
@@ -142,24 +201,29 @@ def _instrumented_circle(duration: float) -> None:
     subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
 
 
-def _instructions(duration: float) -> int:
+def _instructions(duration: float, tunable: bool) -> int:
+    env = {**os.environ, _CHILD: "1"}
     with tempfile.TemporaryDirectory() as folder:
         completed = subprocess.run(
             ["valgrind", "--tool=callgrind", "--instr-atstart=no",
              f"--callgrind-out-file={folder}/callgrind.out", sys.executable, __file__,
              "--child", str(duration)],
-            capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
+            capture_output=True, text=True, env=_with_tunable(env) if tunable else env,
+            check=True)
     return int(re.search(r"Collected : (\d+)", completed.stderr).group(1))
 
 
-def instructions_per_update(short: float = 0.1, long: float = 0.5) -> float:
+def instructions_per_update(short: float = 0.1, long: float = 0.5,
+                            tunable: bool = False) -> float:
     """Instructions per 1 ms update of the circle on the contact plant, the whole run
     (``simulate``: loggers, monitor and the run's bookkeeping): the difference of a ``long``
-    and a ``short`` run [s] over the updates between them (so the fixed costs cancel).
+    and a ``short`` run [s] over the updates between them (so the fixed costs cancel);
+    ``tunable``: with :data:`TCACHE_TUNABLE` (callgrind runs the program's own allocator).
     NaN without valgrind."""
     if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
         return float("nan")
-    return (_instructions(long) - _instructions(short)) / round((long - short) / 1e-3)
+    return ((_instructions(long, tunable) - _instructions(short, tunable))
+            / round((long - short) / 1e-3))
 
 
 def main(argv=None) -> int:
@@ -168,15 +232,26 @@ def main(argv=None) -> int:
     parser.add_argument("--instructions", action="store_true",
                         help="also count instructions per update under valgrind (minutes)")
     parser.add_argument("--child", type=float, help=argparse.SUPPRESS)
+    parser.add_argument("--child-circle", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child is not None and os.environ.get(_CHILD):
         _instrumented_circle(args.child)
         return 0
+    if args.child_circle is not None and os.environ.get(_CHILD):
+        walls, cpus, result = contact_circle_runs(1, args.child_circle)
+        print(json.dumps({"wall": walls[0], "cpu": cpus[0],
+                          "updates": result.statistics["plant_updates"]}))
+        return 0
+    runs = 1 if args.quick else 3
     print_calibration()
-    print_contact_rows(1 if args.quick else 3)
+    print_contact_rows(runs)
+    print_tcache_rows(runs)
     if args.instructions:
-        print(f"instructions per 1 ms update (callgrind, the whole run): "
-              f"{instructions_per_update() / 1e3:.0f} k")
+        line = (f"instructions per 1 ms update (callgrind, the whole run): "
+                f"{instructions_per_update() / 1e3:.0f} k")
+        if glibc():
+            line += f"; with the tunable {instructions_per_update(tunable=True) / 1e3:.0f} k"
+        print(line)
     return 0
 
 

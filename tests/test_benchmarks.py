@@ -46,6 +46,11 @@ def test_run_measures_the_contact_plant(monkeypatch):
     assert len(walls) == len(cpus) == 1 and walls[0] > 0.0 and cpus[0] > 0.0
     assert result.statistics["plant_updates"] == 200  # 0.2 s at 1 ms
     assert contact.contact_plant_alone_us(1)[0] > 0.0
+    # The allocator tunable joins any the caller set.
+    tunable = contact.TCACHE_TUNABLE
+    assert contact._with_tunable({})["GLIBC_TUNABLES"] == tunable
+    assert contact._with_tunable({"GLIBC_TUNABLES": "a=1", "X": "y"}) == {
+        "GLIBC_TUNABLES": f"a=1:{tunable}", "X": "y"}
 
 
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
