@@ -58,7 +58,8 @@ __all__ = [
     "STATE_SIZE", "NUM_POSITIONS", "NUM_VELOCITIES", "StateIndex", "RobotModel",
     "BodyKinematics", "body_kinematics", "assemble_equations", "mass_matrix_and_forces",
     "velocity_derivatives", "state_derivatives", "energy", "pfl_torque", "planar_velocity",
-    "solve_linear", "joint_friction", "QUATERNION_STABILISATION", "shared_model", "split_state",
+    "planar_velocity_scalars", "solve_linear", "joint_friction", "QUATERNION_STABILISATION",
+    "shared_model", "split_state",
 ]
 
 STATE_SIZE = STATE.size
@@ -250,7 +251,12 @@ def _accelerations(model: RobotModel, state, torque) -> list:
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:
     """``(ẋ, ẏ) = (r ω_y, -r ω_x)`` [m/s], inertial frame: the no-slip constraint (eq. 9)."""
-    return np.array([model.radius * omega[1], -model.radius * omega[0]])
+    return np.array(planar_velocity_scalars(model, omega))
+
+
+def planar_velocity_scalars(model: RobotModel, omega) -> tuple:
+    """:func:`planar_velocity` as a pair of scalars (no array: a controller's hot path)."""
+    return (model.radius * omega[1], -model.radius * omega[0])
 
 
 def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:

@@ -125,8 +125,9 @@ def pd_command(system, context, inputs: tuple | None = None) -> tuple[tuple, np.
                         and feedforward.HasValue(context) else None)
     else:
         indices = _port_indices(system, feedforward)
-        alpha_desired, alpha_rate, state = (inputs[i] for i in indices[:3])
-        acceleration = inputs[indices[3]] if feedforward is not None else None
+        i, j, k, m = indices  # (no generator: a call less)
+        alpha_desired, alpha_rate, state = inputs[i], inputs[j], inputs[k]
+        acceleration = inputs[m] if feedforward is not None else None
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     desired_D, desired_P = finite_scalars("alpha_desired input", alpha_desired, context,
                                           ALPHA_DESIRED.labels)

@@ -254,7 +254,8 @@ def PendulumAngleMapper_(T):
         def _inputs(self, context, inputs):
             """``(tilt, state)`` as lists from the input values (``caching`` passes them),
             checked finite."""
-            tilt, state = (inputs[i] for i in self._port_indices)
+            i, j = self._port_indices
+            tilt, state = inputs[i], inputs[j]
             return (finite_scalars("tilt_vector input", tilt, context,
                                    signals.TILT_VECTOR.labels),
                     finite_scalars("state input", state, context, signals.STATE.labels))

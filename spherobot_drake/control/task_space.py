@@ -15,7 +15,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
 from ..caching import InputMemo
-from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity
+from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity_scalars
 from ..params import RobotParams
 from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
@@ -28,8 +28,9 @@ from .tilt import (
     peak_acceleration_tilt,
     planar_magnitude,
     tilt_acceleration,
+    tilt_constants,
     tilt_from_vector,
-    tilt_vector_for_acceleration,
+    tilt_vector_pair,
 )
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
@@ -136,7 +137,7 @@ class _LawValues(NamedTuple):
 
     acceleration: Any   # a_d incl. the gimbal guard [m/s²]
     error: Any          # velocity error (velocity mode) or None [m/s]
-    velocity: Any       # planar velocity [m/s]
+    velocity: Any       # planar velocity [m/s] (a pair of scalars in trajectory mode)
     guard: Any          # the gimbal guard's acceleration [m/s²] or None
     tilt: Any           # tilt vector [rad]
     saturated: bool     # β1 hit max_tilt
@@ -148,9 +149,16 @@ def trajectory_acceleration(reference: np.ndarray, position: np.ndarray, velocit
 
     ``reference = [p_ref (2), v_ref (2), a_ref (2)]``; arrays or sequences of scalars.
     """
-    px, py, vx, vy, ax, ay = scalars(reference)  # Python scalars: fast
-    (x, y), (u, v) = scalars(position), scalars(velocity)
-    return np.array([ax + kd * (vx - u) + kp * (px - x), ay + kd * (vy - v) + kp * (py - y)])
+    return np.array(_trajectory_acceleration(scalars(reference), scalars(position),
+                                             scalars(velocity), kp, kd))
+
+
+def _trajectory_acceleration(reference, position, velocity, kp: float, kd: float) -> tuple:
+    """:func:`trajectory_acceleration` of sequences of Python scalars, as a pair (numpy's
+    per-call cost exceeds the arithmetic)."""
+    px, py, vx, vy, ax, ay = reference
+    (x, y), (u, v) = position, velocity
+    return (ax + kd * (vx - u) + kp * (px - x), ay + kd * (vy - v) + kp * (py - y))
 
 
 def setpoint_acceleration(target: np.ndarray, position: np.ndarray, velocity: np.ndarray,
@@ -254,6 +262,7 @@ def TaskSpaceController_(T):
                 self.kp, self.kd = second_order_gains(c.damping_ratio, c.natural_frequency)
             self.velocity_kd = c.velocity_derivative_gain
             # a_max [m/s²]: eq. 17's acceleration at the tilt limit (or at the peak tilt β*).
+            self._tilt_constants = tilt_constants(self.params)  # eq. 17's, computed once
             self.max_acceleration = float(tilt_acceleration(
                 self.params, min(c.max_tilt, peak_acceleration_tilt(self.params))))
             self.has_filter = c.mode == "velocity" and self.velocity_kd > 0.0
@@ -273,6 +282,14 @@ def TaskSpaceController_(T):
             self.tilt_vector_port = self.DeclareVectorOutputPort("tilt_vector", 2,
                                                                  self._calc_tilt_vector)
             self.DeclareVectorOutputPort("acceleration_desired", 2, self._calc_acceleration)
+            if self.controller_state is not None and not self.controller_state.sampled:
+                # Only a block with a continuous state gets the class that defines
+                # DoCalcTimeDerivatives: Drake calls a Python override for every instance of
+                # a class that has one (pybind looks it up per class), an empty call per
+                # derivative evaluation for a stateless block (benchmarks/evaluation_cost.py).
+                # Named as the block (the template names its class after it is defined).
+                Integrating.__name__, Integrating.__qualname__ = Impl.__name__, Impl.__qualname__
+                self.__class__ = Integrating
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.config, other.params, other.sample_period,
@@ -282,7 +299,8 @@ def TaskSpaceController_(T):
         def _inputs(self, context, inputs):
             """``(reference, state)`` as lists of scalars from the input values (``caching``
             passes them), checked finite."""
-            reference, state = (inputs[i] for i in self._port_indices)
+            i, j = self._port_indices
+            reference, state = inputs[i], inputs[j]
             return (finite_scalars("reference input", reference, context,
                                    signals.REFERENCE.labels),
                     finite_scalars("state input", state, context, signals.STATE.labels))
@@ -292,9 +310,12 @@ def TaskSpaceController_(T):
             accel, error, velocity = self._law_acceleration(context, reference, state)
             guard = self._guard(state)
             if guard is not None:
-                accel = accel + guard
+                accel = np.asarray(accel) + guard
             tilt, saturated = self._tilt(accel)
-            return _LawValues(accel, error, velocity, guard, tilt, saturated)
+            if type(accel) is not np.ndarray:
+                accel = np.array(accel)
+            # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
+            return tuple.__new__(_LawValues, (accel, error, velocity, guard, tilt, saturated))
 
         def _guard(self, state):
             """The gimbal guard's acceleration [m/s²], or None when it is disabled."""
@@ -308,13 +329,15 @@ def TaskSpaceController_(T):
         def _law_acceleration(self, context, reference, state
                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None.
-            ``reference`` and ``state`` are lists of scalars."""
+            ``reference`` and ``state`` are lists of scalars. Trajectory mode: ``a_d`` and
+            ``v`` are pairs of scalars (no array on the hot path), else arrays."""
             position = state[StateIndex.X:StateIndex.Y + 1]
-            velocity = planar_velocity(self.model, state[StateIndex.OMEGA])
+            velocity = planar_velocity_scalars(self.model, state[StateIndex.OMEGA])
             if self.mode == "trajectory":
-                return trajectory_acceleration(reference, position, velocity, self.kp,
-                                               self.kd), None, velocity
+                return _trajectory_acceleration(reference, position, velocity, self.kp,
+                                                self.kd), None, velocity
             reference, position = np.array(reference), np.array(position)
+            velocity = np.array(velocity)
             if self.mode == "setpoint":
                 return setpoint_acceleration(reference[0:2], position, velocity, self.kp,
                                              self.kd, self.config.max_speed), None, velocity
@@ -328,9 +351,11 @@ def TaskSpaceController_(T):
                 accel = accel + self.velocity_kd * (reference[4:6] - accel_estimate)
             return accel, error, velocity
 
-        def _tilt(self, accel: np.ndarray):
-            """``(t, saturated)``: the tilt vector ``β1 â`` and whether β1 hit max_tilt."""
-            return tilt_vector_for_acceleration(self.params, accel, self.config.max_tilt)
+        def _tilt(self, accel):
+            """``(t, saturated)``: the tilt vector ``β1 â`` and whether β1 hit max_tilt
+            (``accel`` an array or a pair of scalars)."""
+            return tilt_vector_pair(self.params, accel, self.config.max_tilt,
+                                    self._tilt_constants)
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
@@ -343,11 +368,6 @@ def TaskSpaceController_(T):
 
         def _calc_acceleration(self, context, output) -> None:
             output.SetFromVector(self.law_cache.Eval(context).acceleration)
-
-        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            if self.mode != "velocity" or self.controller_state.sampled:
-                return
-            derivatives.get_mutable_vector().SetFromVector(self._rates(context))
 
         def _rates(self, context):
             """``(ξ̇, ż)`` (velocity mode): the velocity error weighted by the anti-windup
@@ -376,6 +396,13 @@ def TaskSpaceController_(T):
             if self.mode != "velocity":
                 raise ValueError(f"integral_state: mode = {self.mode!r} has no integrator")
             return self.controller_state.value(context)[0:2]
+
+    class Integrating(Impl):
+        """The block with a continuous state (velocity mode, not sampled): its
+        ``DoCalcTimeDerivatives`` (``_construct`` picks the class)."""
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            derivatives.SetFromVector(self._rates(context))
 
     return Impl
 

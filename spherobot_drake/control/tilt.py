@@ -26,7 +26,8 @@ from ..validation import require_finite
 
 __all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_direction",
            "tilt_vector_for_acceleration", "tilt_vector", "tilt_from_vector",
-           "rolling_inertia", "peak_acceleration_tilt", "tilt_slope", "planar_magnitude"]
+           "rolling_inertia", "peak_acceleration_tilt", "tilt_slope", "planar_magnitude",
+           "TiltConstants", "tilt_constants", "tilt_vector_pair"]
 
 _AXES = ("x", "y")
 
@@ -80,7 +81,25 @@ class TiltSolution(NamedTuple):
     saturated: bool   #: True when the demand needed more than the allowed tilt
 
 
-def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> TiltSolution:
+class TiltConstants(NamedTuple):
+    """The robot's numbers in :func:`tilt_for_acceleration` (:func:`tilt_constants`)."""
+
+    inertia: float          #: ``J + M r²`` [kg·m²], ``J = shell_inertia[0]``
+    lever: float            #: ``r m_P d`` [kg·m²]
+    gravity: float          #: ``g`` [m/s²]
+    gravity_squared: float  #: ``g²`` [m²/s⁴]
+
+
+def tilt_constants(params: RobotParams) -> TiltConstants:
+    """:class:`TiltConstants` of ``params``: a controller computes them once, not at every
+    evaluation of eq. 17's inverse (the same products, so the same result bit for bit)."""
+    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
+    return TiltConstants(params.shell_inertia[0] + params.total_mass * r * r, r * m * d, g,
+                         g * g)
+
+
+def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float,
+                          constants: TiltConstants | None = None) -> TiltSolution:
     """Tilt ``β1`` [rad] that gives the acceleration magnitude ``accel`` [m/s²] (eq. 17, exact).
 
     Exact inverse of :func:`tilt_acceleration` with ``axis="y"``, i.e. with
@@ -97,29 +116,37 @@ def tilt_for_acceleration(params: RobotParams, accel: Any, max_tilt: float) -> T
     Args:
         accel: desired acceleration magnitude [m/s²] (float or AutoDiffXd).
         max_tilt: largest allowed tilt [rad], > 0.
+        constants: :func:`tilt_constants` of ``params`` (computed here if None).
 
     Returns:
         ``TiltSolution(beta1, saturated)``.
     """
-    r, m, d, g = params.radius, params.pendulum_mass, params.pendulum_offset, params.gravity
-    inertia = params.shell_inertia[0] + params.total_mass * r * r
+    return TiltSolution(*_tilt_pair(params, constants or tilt_constants(params), accel,
+                                    max_tilt))
+
+
+def _tilt_pair(params: RobotParams, constants: TiltConstants, accel: Any,
+               max_tilt: float) -> tuple:
+    """:func:`tilt_for_acceleration` as a plain pair ``(β1, saturated)`` (a NamedTuple costs
+    a Python call to build)."""
+    inertia, lever, g, g_squared = constants
     a_value = accel if type(accel) is float else value_of(accel)
     if not math.isfinite(a_value):
         require_finite("accel", a_value)
     if a_value <= 0.0:
-        return TiltSolution(0.0 * accel, False)
-    ops = scalar_math(accel)
-    argument = accel * inertia / (r * m * d * ops.sqrt(g * g + accel * accel))
+        return 0.0 * accel, False
+    ops = math if type(accel) is float else scalar_math(accel)
+    argument = accel * inertia / (lever * ops.sqrt(g_squared + accel * accel))
     if (argument if type(argument) is float else value_of(argument)) >= 1.0:
-        return TiltSolution(0.0 * accel + min(max_tilt, peak_acceleration_tilt(params)), True)
+        return 0.0 * accel + min(max_tilt, peak_acceleration_tilt(params)), True
     beta1 = ops.asin(argument) - ops.atan2(accel, g)
     if (beta1 if type(beta1) is float else value_of(beta1)) > max_tilt:
-        return TiltSolution(0.0 * accel + max_tilt, True)
-    return TiltSolution(beta1, False)
+        return 0.0 * accel + max_tilt, True
+    return beta1, False
 
 
-def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
-                                 max_tilt: float) -> TiltSolution:
+def tilt_vector_for_acceleration(params: RobotParams, accel: Any, max_tilt: float,
+                                 constants: TiltConstants | None = None) -> TiltSolution:
     """The tilt as a horizontal vector ``t = β1 â`` [rad], ``â = a_d / |a_d|`` (frame I).
 
     ``accel`` is the desired acceleration ``(u_d, v_d)`` [m/s²]; ``β1`` is
@@ -127,16 +154,26 @@ def tilt_vector_for_acceleration(params: RobotParams, accel: Any,
     to (the robot accelerates that way). Unlike the polar pair ``(β1, β2)``, ``t`` is a smooth
     function of ``a_d`` through zero (``t ≈ a_d / k`` there, ``k = tilt_slope``), so Drake's
     AutoDiff ``Linearize`` sees the outer loop at rest. Returned in ``TiltSolution.beta1``.
+    ``constants``: :func:`tilt_constants` of ``params`` (computed here if None).
     """
+    return TiltSolution(*tilt_vector_pair(params, accel, max_tilt,
+                                          constants or tilt_constants(params)))
+
+
+def tilt_vector_pair(params: RobotParams, accel: Any, max_tilt: float,
+                     constants: TiltConstants) -> tuple:
+    """:func:`tilt_vector_for_acceleration` as a plain pair ``(t, saturated)``, for a
+    controller's hot path (no NamedTuple to build); ``accel`` an array or a pair of
+    scalars."""
     # On Python scalars (numpy's per-call cost dominates on a 2-vector); same operations.
     a_x, a_y = accel.tolist() if type(accel) is np.ndarray else accel
     magnitude = planar_magnitude(a_x, a_y)
     if (magnitude if type(magnitude) is float else value_of(magnitude)) < 1e-12:
         slope = tilt_slope(params)
-        return TiltSolution(np.array([a_x / slope, a_y / slope]), False)
-    solution = tilt_for_acceleration(params, magnitude, max_tilt)
-    scale = solution.beta1 / magnitude
-    return TiltSolution(np.array([a_x * scale, a_y * scale]), solution.saturated)
+        return np.array([a_x / slope, a_y / slope]), False
+    beta1, saturated = _tilt_pair(params, constants, magnitude, max_tilt)
+    scale = beta1 / magnitude
+    return np.array([a_x * scale, a_y * scale]), saturated
 
 
 def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
