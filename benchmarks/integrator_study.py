@@ -307,8 +307,9 @@ def desk_toy_settings() -> None:
               f"{result.statistics['steps']} | {cpu:.2f} | {60.0 / cpu:.1f} | "
               f"{path_gap(result, reference, 15.0) * 1e6:.0f} |", flush=True)
     counts, _ = np.histogram(chosen.step_samples["t"], bins=np.arange(0.0, 61.0, 5.0))
-    print(f"\nchosen: steps per 5 s {counts.tolist()}; {len(chosen.keyhole_pass_times)} "
-          f"keyhole passes, the first at {chosen.keyhole_pass_times[0]:.1f} s")
+    passes = chosen.keyhole_pass_times
+    first = f", the first at {passes[0]:.1f} s" if len(passes) else ""
+    print(f"\nchosen: steps per 5 s {counts.tolist()}; {len(passes)} keyhole passes{first}")
 
 
 PARTS = {"sweep": sweep, "mapper": mapper, "fixed": fixed, "presets": presets,
