@@ -38,7 +38,7 @@ from spherobot_drake.simulation import loop_simulator, resolve_scenario, simulat
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from speed_table import (  # noqa: E402, I001  (benchmarks/speed_table.py: issue 17's table)
-    SATURATED_REFERENCE, SCENARIOS, SMOOTH_REFERENCE, rk3)
+    SATURATED_REFERENCE, SCENARIOS, SMOOTH_REFERENCE, metric_values, rk3)
 
 
 def run(scenario, duration, config, **options):
@@ -283,29 +283,38 @@ def ripple_model() -> None:
 
 def desk_toy_settings() -> None:
     """The desk toy's 60 s circle at the chosen integrator and at other schemes/accuracies
-    (max step 0.02 s): evaluations, CPU, real-time factor, and the path against RK5 1e-8 over
-    the first 15 s (before its keyhole passes, where all settings agree); then the chosen
-    run's steps per 5 s and its keyhole passes (where the steps go)."""
+    (max step 0.022 s): evaluations, CPU, real-time factor, the path against RK5 1e-8 over
+    the first 15 s and the whole run, and the circle metrics' largest relative difference
+    from the reference's (issue 17's bounds: 0.5 mm, 2 %); then the chosen run's steps per
+    5 s and its keyhole passes (where the steps go)."""
     params = RobotParams.preset("desk_toy")
-    reference, _ = run("circle", 15.0, SMOOTH_REFERENCE, params=params)
-    print("\n## desk_toy circle 60 s\n| setting | evaluations | steps | CPU [s] | "
-          "x real time (CPU) | path, t <= 15 s [µm] |\n|---|---|---|---|---|---|")
+    reference, _ = run("circle", 60.0, SMOOTH_REFERENCE, params=params)
+    theirs = metric_values(circle_metrics, reference)
+    print(f"\n## desk_toy circle 60 s; reference RK5 1e-8 metrics "
+          f"{ {k: round(v, 6) for k, v in theirs.items()} }\n| setting | evaluations | steps | "
+          "CPU [s] | x real time (CPU) | path, t <= 15 s [µm] | path [µm] | worst metric |"
+          "\n|---|---|---|---|---|---|---|---|")
 
     def config(scheme, accuracy):
-        return SimulatorConfig(integration_scheme=scheme, accuracy=accuracy, max_step_size=0.02)
-    settings = {"chosen": None, "RK3 1e-1": rk3(1e-1, 0.02),
+        return SimulatorConfig(integration_scheme=scheme, accuracy=accuracy, max_step_size=0.022)
+    settings = {"chosen": None, "RK3 4e-2": rk3(4e-2, 0.022), "RK3 1e-1": rk3(1e-1, 0.022),
                 "Bogacki-Shampine 3 1e-2": config("bogacki_shampine3", 1e-2),
+                "Bogacki-Shampine 3 4e-2": config("bogacki_shampine3", 4e-2),
                 "Bogacki-Shampine 3 1e-1": config("bogacki_shampine3", 1e-1),
-                "RK5 1e-2 (1e-1 and 1e-3 alike)": config("runge_kutta5", 1e-2),
+                "RK5 1e-2": config("runge_kutta5", 1e-2),
                 "radau3 1e-2, max step 0.05 s": SimulatorConfig(
                     integration_scheme="radau3", accuracy=1e-2, max_step_size=0.05)}
     chosen = None
     for label, setting in settings.items():
         result, cpu = run("circle", 60.0, setting, params=params)
         chosen = chosen or result
+        ours = metric_values(circle_metrics, result)
+        worst, name = max((abs(ours[k] - v) / abs(v), k) for k, v in theirs.items())
         print(f"| {label} | {result.statistics['derivative_evaluations']} | "
               f"{result.statistics['steps']} | {cpu:.2f} | {60.0 / cpu:.1f} | "
-              f"{path_gap(result, reference, 15.0) * 1e6:.0f} |", flush=True)
+              f"{path_gap(result, reference, 15.0) * 1e6:.0f} | "
+              f"{path_gap(result, reference) * 1e6:.0f} | {worst * 100:.2f} % ({name}) |",
+              flush=True)
     counts, _ = np.histogram(chosen.step_samples["t"], bins=np.arange(0.0, 61.0, 5.0))
     passes = chosen.keyhole_pass_times
     first = f", the first at {passes[0]:.1f} s" if len(passes) else ""
