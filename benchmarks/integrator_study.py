@@ -13,6 +13,7 @@ Run from the repository root (each part prints its own rows; all of them take ~1
     python benchmarks/integrator_study.py saturated_presets  # the same on every preset
     python benchmarks/integrator_study.py ripple_model # the ripple's error against the step
     python benchmarks/integrator_study.py desk_toy_settings  # the desk toy's circle: any cheaper?
+    python benchmarks/integrator_study.py spar_rates   # actuator rates against v/r, presets
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
 from spherobot_drake.closed_loop import controller_with_mode, task_space_mode_for
 from spherobot_drake.control.pointing import AngleMapperConfig
+from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -321,9 +323,26 @@ def desk_toy_settings() -> None:
     print(f"\nchosen: steps per 5 s {counts.tolist()}; {len(passes)} keyhole passes{first}")
 
 
+def spar_rates(duration: float = 30.0) -> None:
+    """Each preset's circle (gains from the robot): the RMS actuator rates after 20 s
+    against the rolling rate ``v/r`` of the reference, the states whose error sets RK3's
+    steps (``step_limit.py``)."""
+    print(f"\n## circle {duration:g} s, t >= 20 s\n| preset | radius [m] | v/r [1/s] | "
+          "RMS alpha_D_dot [rad/s] | RMS alpha_P_dot [rad/s] |\n|---|---|---|---|---|")
+    for name in PRESET_NAMES:
+        params = RobotParams.preset(name)
+        result = simulate("circle", duration=duration, params=params)
+        late = result.t >= 20.0
+        rms = np.sqrt(np.mean(result.state[late][:, StateIndex.ALPHA_DOT] ** 2, axis=0))
+        rolling = float(np.linalg.norm(result.v_ref[-1])) / params.radius
+        print(f"| {name} | {params.radius:g} | {rolling:.2f} | {rms[0]:.2f} | {rms[1]:.2f} |",
+              flush=True)
+
+
 PARTS = {"sweep": sweep, "mapper": mapper, "fixed": fixed, "presets": presets,
          "desk_toy": desk_toy, "saturated": saturated, "saturated_presets": saturated_presets,
-         "ripple_model": ripple_model, "desk_toy_settings": desk_toy_settings}
+         "ripple_model": ripple_model, "desk_toy_settings": desk_toy_settings,
+         "spar_rates": spar_rates}
 
 
 def main(argv=None) -> int:
