@@ -5,7 +5,7 @@ against a reference run (``speed_table.SMOOTH_REFERENCE``: RK5, accuracy 1e-8, m
 Run from the repository root (each part prints its own rows; all of them take ~10 min)::
 
     python benchmarks/integrator_study.py sweep        # direction ripple against the max step
-    python benchmarks/integrator_study.py mapper       # the same with the mapper's K_v halved
+    python benchmarks/integrator_study.py mapper       # the same for four mapper laws
     python benchmarks/integrator_study.py fixed        # fixed-step RK3 and radau3 on the circle
     python benchmarks/integrator_study.py presets      # presets' direction runs, old vs chosen
     python benchmarks/integrator_study.py desk_toy     # the desk toy's circle: reproducible?
@@ -89,28 +89,42 @@ def sweep() -> None:
     ripple_row("chosen", result, reference, cpu)
 
 
+#: (label, K_v [1/s], rate feed-forward) of :func:`mapper`: the former law, it with K_v
+#: halved, and the default (K_v = 60 1/s with the feed-forward, pointing.py).
+MAPPER_LAWS = (("K_v 200, no feed-forward (former default)", 200.0, False),
+               ("K_v 100, no feed-forward", 100.0, False),
+               ("K_v 100, feed-forward", 100.0, True),
+               ("K_v 60, feed-forward (default)", 60.0, True))
+
+
 def mapper() -> None:
-    """Is the ripple's error the fast modes'? The same runs with the mapper's K_v halved
-    (its own reference), and the circle's cost and tracking at lower K_v."""
-    for rate_gain in (200.0, 100.0):
-        controller = ControllerConfig(angle_mapper=AngleMapperConfig(rate_gain=rate_gain))
+    """Is the ripple's error the fast modes'? The direction run's ripple against its own
+    reference at RK3 1e-2 for each mapper law of :data:`MAPPER_LAWS`, and the 60 s circle's
+    cost (chosen integrator, and RK3 1e-1 / 0.1 s) and tracking with each."""
+    for label, rate_gain, feed_forward in MAPPER_LAWS:
+        controller = ControllerConfig(angle_mapper=AngleMapperConfig(
+            rate_gain=rate_gain, rate_feed_forward=feed_forward))
         reference, _ = run("direction", 20.0, SMOOTH_REFERENCE, controller=controller)
-        print(f"\n## direction 20 s, mapper K_v = {rate_gain:g} 1/s; reference ripple "
+        print(f"\n## direction 20 s, mapper {label}; reference ripple "
               f"{direction_metrics(reference).steady_max_error * 1e3:.4f} mm/s")
         print(RIPPLE_HEADER)
-        for max_step in (0.02, 0.015):
+        for max_step in (0.02, 0.022, 0.025, 0.015):
             result, cpu = run("direction", 20.0, rk3(1e-2, max_step), controller=controller)
             ripple_row(f"RK3 1e-2, max step {max_step * 1e3:g} ms", result, reference, cpu)
-    print("\n## circle 60 s, RK3 1e-1, max step 0.1 s, by mapper K_v")
-    print("| K_v [1/s] | evaluations | RMS error [mm] | max error [mm] | max abs alpha_P [rad] "
-          "|\n|---|---|---|---|---|")
-    for rate_gain in (200.0, 100.0, 60.0):
-        controller = ControllerConfig(angle_mapper=AngleMapperConfig(rate_gain=rate_gain))
-        result, _ = run("circle", 60.0, rk3(1e-1, 0.1), controller=controller)
-        m = circle_metrics(result)
-        print(f"| {rate_gain:g} | {result.statistics['derivative_evaluations']} | "
-              f"{m.rms_error * 1e3:.3f} | {m.max_error * 1e3:.3f} | {m.max_abs_alpha_p:.3f} |",
-              flush=True)
+    print("\n## circle 60 s by mapper law: the chosen integrator (its fastest rate at the "
+          "end) and RK3 1e-1 / 0.1 s")
+    print("| mapper | integrator | fastest rate [1/s] | evaluations | RMS error [mm] | "
+          "max error [mm] | max abs alpha_P [rad] |\n|---|---|---|---|---|---|---|")
+    for label, rate_gain, feed_forward in MAPPER_LAWS:
+        controller = ControllerConfig(angle_mapper=AngleMapperConfig(
+            rate_gain=rate_gain, rate_feed_forward=feed_forward))
+        for name, config in (("chosen", None), ("RK3 1e-1, 0.1 s", rk3(1e-1, 0.1))):
+            result, _ = run("circle", 60.0, config, controller=controller)
+            m = circle_metrics(result)
+            rates = result.statistics.get("rate_watch", {}).get("rates") or [float("nan")]
+            print(f"| {label} | {name} | {rates[-1]:.0f} | "
+                  f"{result.statistics['derivative_evaluations']} | {m.rms_error * 1e3:.3f} | "
+                  f"{m.max_error * 1e3:.3f} | {m.max_abs_alpha_p:.3f} |", flush=True)
 
 
 def fixed() -> None:
