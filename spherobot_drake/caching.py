@@ -71,6 +71,10 @@ class InputMemo:
         self._memo = False
         self._state = 0
         self._groups = (0, 0)
+        # Float contexts: every input's value and bytes in one call (_reader), and whether
+        # the key has more than the inputs' bytes (time, state, parameters: _prefix).
+        self._read: Callable | None = None
+        self._prefixed = True
         #: The continuous state that :meth:`key` read through ``state_port`` (a copy), or
         #: None: a computation may read the state from here instead of the context (one
         #: call into Drake less); set during a computation only.
@@ -94,6 +98,8 @@ class InputMemo:
             2 if hasattr(context.get_continuous_state_vector(), "value") else 1)
         self._groups = (context.num_discrete_state_groups(),
                         context.num_numeric_parameter_groups())
+        self._prefixed = bool(self.uses_time or self._state or any(self._groups))
+        self._read = _reader(self._evaluators) if self._memo else None
 
     def inputs(self, context) -> tuple:
         """The value of every input port of the system (by port index; None without a
@@ -127,6 +133,12 @@ class InputMemo:
         return self._key(context, inputs)
 
     def _key(self, context, inputs: tuple) -> tuple:
+        return self._prefix(context) + tuple([None if value is None else value.tobytes()
+                                              for value in inputs])
+
+    def _prefix(self, context) -> tuple:
+        """The key's entries before the inputs': time, continuous state, discrete state,
+        parameters (each only if the system has it); sets :attr:`state`."""
         key = [context.get_time()] if self.uses_time else []
         if self._state == 3:
             self.state = self.state_port.Eval(context)  # a copy, owned by the array
@@ -143,28 +155,32 @@ class InputMemo:
                     for group in range(discrete)]
             key += [context.get_numeric_parameter(group).value().tobytes()
                     for group in range(parameters)]
-        key += [None if value is None else value.tobytes() for value in inputs]
         return tuple(key)
 
     def Eval(self, context) -> Any:  # noqa: N802 (as Drake's CacheEntry.Eval)
         """The value of ``compute`` at ``context``: the memo's when every input is the same
         as at the last computation (float contexts), else computed (and remembered)."""
-        if self.ports is not None and self._all_valued:
-            try:  # the loop's case, inlined: every port has a value
-                inputs = tuple([evaluate(context) for evaluate in self._evaluators])
+        read = self._read
+        if read is not None and self._all_valued:
+            try:  # the loop's case: a float context, every port with a value
+                inputs, key = read(context)
             except RuntimeError:
                 self._all_valued = False  # (see inputs)
                 inputs = self.inputs(context)
+                key = self._key(context, inputs)
+            else:
+                if self._prefixed:
+                    key = self._prefix(context) + key
         else:
             inputs = self.inputs(context)
-        if self._memo:
-            key = self._key(context, inputs)
+            key = self._key(context, inputs) if self._memo else None
+        if key is not None:
             last = self.last
             if last is not None and last[0] == key:
                 self.state = None
                 return last[1]
         else:
-            key = self.state = None
+            self.state = None
         try:
             value = (self.compute(context, inputs) if self.pass_inputs
                      else self.compute(context))
@@ -177,6 +193,42 @@ class InputMemo:
     def __call__(self, context, value: AbstractValue) -> None:
         """A Drake ``ValueProducer`` calc: ``value.set_value(self.Eval(context))``."""
         value.set_value(self.Eval(context))
+
+
+def _reader(evaluators: tuple) -> Callable:
+    """``read(context) -> (values, their bytes)`` of the input ports' ``Eval`` methods
+    (float contexts), written out for up to four ports: a comprehension is one more Python
+    call per use (CPython 3.11), and the memo reads its inputs at every evaluation."""
+    count = len(evaluators)
+    if count == 1:
+        (first,) = evaluators
+
+        def read(context) -> tuple:
+            a = first(context)
+            return (a,), (a.tobytes(),)
+    elif count == 2:
+        first, second = evaluators
+
+        def read(context) -> tuple:
+            a, b = first(context), second(context)
+            return (a, b), (a.tobytes(), b.tobytes())
+    elif count == 3:
+        first, second, third = evaluators
+
+        def read(context) -> tuple:
+            a, b, c = first(context), second(context), third(context)
+            return (a, b, c), (a.tobytes(), b.tobytes(), c.tobytes())
+    elif count == 4:
+        first, second, third, fourth = evaluators
+
+        def read(context) -> tuple:
+            a, b, c, d = first(context), second(context), third(context), fourth(context)
+            return (a, b, c, d), (a.tobytes(), b.tobytes(), c.tobytes(), d.tobytes())
+    else:
+        def read(context) -> tuple:
+            values = tuple([evaluate(context) for evaluate in evaluators])
+            return values, tuple([value.tobytes() for value in values])
+    return read
 
 
 class _Slot:

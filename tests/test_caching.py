@@ -225,3 +225,36 @@ def test_the_memo_keeps_no_view_into_a_context_after_evaluating():
             assert state.tolist() == [0.5, 0.25] and state.flags.owndata
         else:
             assert state is None
+
+
+def test_the_memo_keys_every_input_port_whatever_their_number():
+    """The memo reads up to four ports written out (``caching._reader``), more in a loop:
+    with 1 to 5 ports a change in any one of them is a new computation, no change is
+    served, and the computation gets every port's value by index."""
+    from pydrake.systems.framework import LeafSystem
+
+    from spherobot_drake.caching import InputMemo
+
+    class Ports(LeafSystem):
+        def __init__(self, count):
+            super().__init__()
+            self.ports = [self.DeclareVectorInputPort(f"u{i}", i + 1) for i in range(count)]
+            self.seen = []
+            self.memo = InputMemo(self, lambda c, inputs: (self.seen.append(
+                [value.tolist() for value in inputs]), len(self.seen))[1], pass_inputs=True,
+                uses_time=False)
+
+    for count in range(1, 6):
+        system = Ports(count)
+        context = system.CreateDefaultContext()
+        values = [[float(10 * i + j) for j in range(i + 1)] for i in range(count)]
+        for port, value in zip(system.ports, values):
+            port.FixValue(context, value)
+        assert system.memo.Eval(context) == 1 and system.seen == [values]
+        for port, value in zip(system.ports, values):  # the same values again: served
+            port.FixValue(context, value)
+        assert system.memo.Eval(context) == 1
+        for i, port in enumerate(system.ports):
+            values[i] = [v + 0.5 for v in values[i]]
+            port.FixValue(context, values[i])
+            assert system.memo.Eval(context) == i + 2 and system.seen[-1] == values
