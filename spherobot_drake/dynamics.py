@@ -227,7 +227,8 @@ def _equations_at(model: RobotModel, state) -> _Equations:
     if key is not None and last is not None and last[0] == key:
         return last[1]
     mass, forces = reduced_equations(model, np.asarray(state).tolist())
-    equations = _Equations(mass, forces, actuator_reduction(mass, forces))
+    # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
+    equations = tuple.__new__(_Equations, (mass, forces, actuator_reduction(mass, forces)))
     if key is not None:
         model._last_equations = (key, equations)
     return equations
@@ -246,7 +247,9 @@ def _accelerations(model: RobotModel, state, torque) -> list:
     e_D, e_P = tau_D - h[0], tau_P - h[1]
     acc_D = S_inverse[0][0] * e_D + S_inverse[0][1] * e_P
     acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P
-    return [g[i] - K[i][0] * acc_D - K[i][1] * acc_P for i in range(3)] + [acc_D, acc_P]
+    (k0D, k0P), (k1D, k1P), (k2D, k2P) = K  # written out: a comprehension is a call
+    return [g[0] - k0D * acc_D - k0P * acc_P, g[1] - k1D * acc_D - k1P * acc_P,
+            g[2] - k2D * acc_D - k2P * acc_P, acc_D, acc_P]
 
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:

@@ -251,4 +251,6 @@ def actuator_reduction(M: list, f: list) -> ActuatorReduction:
         raise ValueError(f"effective actuator inertia S is not positive definite: det = "
                          f"{value_of(det_S)!r}")
     S_inverse = ((s_PP / det_S, -s_DP / det_S), (-s_DP / det_S, s_DD / det_S))
-    return ActuatorReduction(g, K, S, S_inverse, h)
+    # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less per
+    # derivative evaluation).
+    return tuple.__new__(ActuatorReduction, (g, K, S, S_inverse, h))

@@ -8,6 +8,8 @@ discrete state.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -108,6 +110,7 @@ def CircleReference_(T):
             # c_x, c_y [m], R ω [m/s], R ω² [m/s²]: -R ω s = -(R ω) s exactly, and so on.
             self._constants = (float(self.centre[0]), float(self.centre[1]),
                                self.radius * omega, self.radius * omega * omega)
+            self._omega = omega  # ω = 2π f [rad/s]
             self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc,
                                          prerequisites_of_calc={self.time_ticket()})
 
@@ -116,9 +119,8 @@ def CircleReference_(T):
                             converter=converter)
 
         def _calc(self, context, output) -> None:
-            omega = 2.0 * np.pi * self.frequency
-            angle = omega * context.get_time() + self.phase
-            ops = scalar_math(angle)
+            angle = self._omega * context.get_time() + self.phase
+            ops = math if type(angle) is float else scalar_math(angle)
             c, s = ops.cos(angle), ops.sin(angle)
             R = self.radius
             # The same products as written out, their constant factors once (Python floats).

@@ -74,7 +74,7 @@ def rotation_rows(q) -> tuple[tuple, tuple, tuple]:
     """The rows of :func:`rotation_from_quaternion` as tuples of Python scalars (no array)."""
     w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q  # Python scalars: fast
     n2 = w * w + x * x + y * y + z * z
-    if not value_of(n2) > 0.0:
+    if not (n2 if type(n2) is float else value_of(n2)) > 0.0:
         raise ValueError(f"quaternion {(value_of(w), value_of(x), value_of(y), value_of(z))} "
                          "has no rotation; allowed: a non-zero, finite quaternion")
     s = 2.0 / n2
