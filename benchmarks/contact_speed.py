@@ -5,6 +5,7 @@ Run from the repository root::
     python benchmarks/contact_speed.py                  # 3 runs each (also: run.py --contact)
     python benchmarks/contact_speed.py --quick          # 1 run each
     python benchmarks/contact_speed.py --instructions   # also callgrind's count (~5 min)
+    python benchmarks/contact_speed.py --compare /tmp/old   # against another checkout
 
 Prints the machine calibration (``run.py``'s), then for the paper's circle (20 s, point contact,
 SAP) the real-time factor by wall clock and by this process's CPU time (the machine is
@@ -154,14 +155,53 @@ def _with_tunable(env: dict[str, str]) -> dict[str, str]:
             else TCACHE_TUNABLE}
 
 
-def _circle_in_child(tunable: bool, time_step: float) -> dict:
-    """One circle run (``contact_circle_runs(1)``) in a fresh process: wall and CPU [s],
-    plant updates."""
-    env = {**os.environ, _CHILD: "1"}
+#: One circle on the contact plant in a fresh process, with whatever ``spherobot_drake`` is on
+#: its path (this checkout's or another's: :func:`print_comparison`), after a short warm-up run;
+#: prints CPU [s] and plant updates as JSON. Arguments: time step [s], duration [s].
+_CHILD_CIRCLE = """
+import json, sys, time
+import spherobot_drake
+from spherobot_drake.contact_plant import ContactPlantConfig
+from spherobot_drake.plants import PlantConfig
+step, duration = float(sys.argv[1]), float(sys.argv[2])
+plant = PlantConfig(kind="contact", contact=ContactPlantConfig(time_step=step))
+spherobot_drake.simulate("circle", duration=0.05, plant=plant)
+start = time.process_time()
+result = spherobot_drake.simulate("circle", duration=duration, plant=plant)
+print(json.dumps({"cpu": time.process_time() - start,
+                  "updates": result.statistics["plant_updates"]}))
+"""
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _circle_in_child(tunable: bool, time_step: float, duration: float | None = None,
+                     tree: pathlib.Path = ROOT) -> dict:
+    """One circle (``duration`` [s], default :data:`CONTACT_DURATION`) in a fresh process on
+    the checkout ``tree``: ``{"cpu": s, "updates": n}``."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"}
     completed = subprocess.run(
-        [sys.executable, __file__, "--child-circle", str(time_step)], check=True,
-        capture_output=True, text=True, env=_with_tunable(env) if tunable else env)
+        [sys.executable, "-c", _CHILD_CIRCLE, str(time_step),
+         str(CONTACT_DURATION if duration is None else duration)], check=True,
+        capture_output=True, text=True, cwd=tree, env=_with_tunable(env) if tunable else env)
     return json.loads(completed.stdout.splitlines()[-1])
+
+
+def print_comparison(other: pathlib.Path, pairs: int, duration: float = 10.0) -> None:
+    """This checkout against ``other`` (e.g. ``git worktree add /tmp/old <commit>``): the
+    circle at 1 ms, ``duration`` [s], in fresh processes, the two alternately (``pairs``
+    pairs; the load drifts, so compare within a pair): CPU per update and the ratio."""
+    print(f"\n# this checkout against {other}: circle {duration:g} s at 1 ms, fresh processes, "
+          f"alternately, {pairs} pairs")
+    ratios = []
+    for _ in range(pairs):
+        mine, theirs = _circle_in_child(False, 1e-3, duration), _circle_in_child(
+            False, 1e-3, duration, other)
+        ratios.append(theirs["cpu"] / mine["cpu"])
+        print(f"  CPU per update: this {mine['cpu'] / mine['updates'] * 1e6:.1f} µs "
+              f"({duration / mine['cpu']:.2f}x), other "
+              f"{theirs['cpu'] / theirs['updates'] * 1e6:.1f} µs ({duration / theirs['cpu']:.2f}x)"
+              f"; other / this {ratios[-1]:.3f}")
+    print(f"  other / this, median of {pairs}: {statistics.median(ratios):.3f}")
 
 
 def print_tcache_rows(runs: int) -> None:
@@ -232,18 +272,19 @@ def main(argv=None) -> int:
     parser.add_argument("--instructions", action="store_true",
                         help="also count instructions per update under valgrind (minutes)")
     parser.add_argument("--child", type=float, help=argparse.SUPPRESS)
-    parser.add_argument("--child-circle", type=float, help=argparse.SUPPRESS)
+    parser.add_argument("--compare", type=pathlib.Path, metavar="CHECKOUT",
+                        help="only: this checkout against another one (its repository root), "
+                             "alternating 10 s circles in fresh processes")
+    parser.add_argument("--pairs", type=int, default=7, help="pairs for --compare (7)")
     args = parser.parse_args(argv)
     if args.child is not None and os.environ.get(_CHILD):
         _instrumented_circle(args.child)
         return 0
-    if args.child_circle is not None and os.environ.get(_CHILD):
-        walls, cpus, result = contact_circle_runs(1, args.child_circle)
-        print(json.dumps({"wall": walls[0], "cpu": cpus[0],
-                          "updates": result.statistics["plant_updates"]}))
-        return 0
     runs = 1 if args.quick else 3
     print_calibration()
+    if args.compare is not None:
+        print_comparison(args.compare.resolve(), args.pairs)
+        return 0
     print_contact_rows(runs)
     print_tcache_rows(runs)
     if args.instructions:

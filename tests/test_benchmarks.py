@@ -51,6 +51,9 @@ def test_run_measures_the_contact_plant(monkeypatch):
     assert contact._with_tunable({})["GLIBC_TUNABLES"] == tunable
     assert contact._with_tunable({"GLIBC_TUNABLES": "a=1", "X": "y"}) == {
         "GLIBC_TUNABLES": f"a=1:{tunable}", "X": "y"}
+    # The fresh-process circle (the allocator rows and --compare), with the tunable.
+    child = contact._circle_in_child(True, 1e-3, 0.05)
+    assert child["updates"] == 50 and child["cpu"] > 0.0
 
 
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
