@@ -51,8 +51,9 @@ class InputMemo:
     of the inputs, state and parameters alone), so the key leaves the time out: the memo
     then also serves a later time with the same inputs, and costs one call into Drake less.
     ``state_port``: an output port of the system that outputs its whole continuous state
-    (``state_tickets.declare_state_copy_port``), through which the key reads the state:
-    the port's cached copy in one call, instead of two on the context.
+    (``state_tickets.declare_state_copy_port``), or, for a system without continuous state,
+    its one discrete state group (Drake's ``DeclareStateOutputPort``), through which the key
+    reads the state: the port's cached copy in one call, instead of two on the context.
     """
 
     def __init__(self, system, compute: Callable[..., Any], pass_inputs: bool = False, *,
@@ -93,11 +94,14 @@ class InputMemo:
                    for port in self.ports))
         # A leaf context's continuous state is a BasicVector: its value() is a view, read
         # without a copy (float contexts only); 3: through state_port; 0: no continuous state.
-        self._state = 0 if context.num_continuous_states() == 0 else (
+        discrete = context.num_discrete_state_groups()
+        continuous = context.num_continuous_states()
+        self._state = 0 if continuous == 0 else (
             3 if self.state_port is not None else
             2 if hasattr(context.get_continuous_state_vector(), "value") else 1)
-        self._groups = (context.num_discrete_state_groups(),
-                        context.num_numeric_parameter_groups())
+        if self.state_port is not None and continuous == 0 and discrete == 1:
+            self._state, discrete = 3, 0  # the port outputs the one discrete group
+        self._groups = (discrete, context.num_numeric_parameter_groups())
         self._prefixed = bool(self.uses_time or self._state or any(self._groups))
         self._read = _reader(self._evaluators) if self._memo else None
 

@@ -258,3 +258,38 @@ def test_the_memo_keys_every_input_port_whatever_their_number():
             values[i] = [v + 0.5 for v in values[i]]
             port.FixValue(context, values[i])
             assert system.memo.Eval(context) == i + 2 and system.seen[-1] == values
+
+
+def test_a_state_port_of_the_one_discrete_group_keys_the_memo():
+    """A system without continuous state: ``state_port`` may output its one discrete group
+    (a sampled controller's state, Drake's state output port); the key reads it there and
+    the computation gets it as ``memo.state``."""
+    from pydrake.systems.framework import LeafSystem
+
+    from spherobot_drake.caching import InputMemo
+
+    class Sampled(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.u = self.DeclareVectorInputPort("u", 1)
+            group = self.DeclareDiscreteState(2)
+            port = self.DeclareStateOutputPort("x", group)
+            self.seen = []
+            self.memo = InputMemo(self, self._compute, pass_inputs=True, uses_time=False,
+                                  state_port=port)
+
+        def _compute(self, context, inputs):
+            state = self.memo.state
+            self.seen.append(state.tolist())
+            return inputs[0][0] + state[0] - state[1]
+
+    system = Sampled()
+    context = system.CreateDefaultContext()
+    system.u.FixValue(context, [1.0])
+    context.SetDiscreteState([0.5, 0.25])
+    assert system.memo.Eval(context) == 1.25 and system.seen == [[0.5, 0.25]]
+    context.SetDiscreteState([0.5, 0.25])   # Drake invalidates; the same numbers: served
+    assert system.memo.Eval(context) == 1.25 and len(system.seen) == 1
+    context.SetDiscreteState([0.5, 0.5])
+    assert system.memo.Eval(context) == 1.0 and system.seen[-1] == [0.5, 0.5]
+    assert system.memo.state is None

@@ -240,7 +240,7 @@ def PendulumAngleMapper_(T):
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
             # The outputs share one computation per distinct inputs and state (float
             # contexts; the law reads no time), its key reading the state through the
-            # state-copy port.
+            # state output (the copy port; sampled: Drake's port of the discrete state).
             self.mapping_cache = InputMemo(self, self._calc_mapping, pass_inputs=True,
                                            uses_time=False, state_port=self.state_output)
             self.acceleration_port = self.DeclareVectorOutputPort(
