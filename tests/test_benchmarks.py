@@ -100,8 +100,8 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
 
     cost = _load("evaluation_cost")
     calls = []
-    tilt = task_space.tilt_vector_for_acceleration  # once per computation of the law
-    monkeypatch.setattr(task_space, "tilt_vector_for_acceleration",
+    tilt = task_space.tilt_vector_pair  # once per computation of the law
+    monkeypatch.setattr(task_space, "tilt_vector_pair",
                         lambda *args: (calls.append(1), tilt(*args))[1])
     diagram, context, states = cost.circle_loop_and_states(count=3)
     assert len(states) == 3
