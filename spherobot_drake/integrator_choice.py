@@ -29,16 +29,20 @@ this loop is set by stability, not by the path: the error estimate that limits i
 actuator rate's (``integrator_diagnosis.py``), and error control alone lets the step hover at
 the stability bound ``2.51/|λ|``, where the fast modes are barely damped (RK3's amplification
 at ``h|λ| = 2`` is −0.33). The fast modes' forced response then carries an error of order
-``h³`` into the slow motion: the direction run's velocity ripple (0.80 mm/s) measured 4.0 %
-off at 20 ms steps and 1.7 % at 15 ms, and only half that with the mapper's K_v halved
-(benchmarks/speed_table.py, README "Performance"). So the max step is a fixed share
-:data:`STEP_FRACTION` of the bound at the loop's fastest rate, at most :data:`MAX_STEP`
-(:func:`stable_max_step`); the same share for every robot, since under similarity the loop's
-modes and the step scale together. The rate at the start is not the rate while rolling (the
-paper circle: 50 1/s at rest, where the mapper's acceleration limit is active and hides its
-K_v modes, 98 1/s while rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate`
-linearises the running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the
-integrator's max step from the latest rate.
+``h³`` into the slow motion: with session 6's mapper (K_v = 200 1/s, no rate feed-forward,
+loop modes at 97–100 1/s while rolling) the direction run's velocity ripple (0.80 mm/s)
+measured 4.0 % off at 20 ms steps and 1.7 % at 15 ms (benchmarks/speed_table.py, README
+"Performance"). So the max step is a fixed share :data:`STEP_FRACTION` of the bound at the
+loop's fastest rate, at most :data:`MAX_STEP` (:func:`stable_max_step`); the same share for
+every robot, since under similarity the loop's modes and the step scale together. With the
+session-7 mapper (K_v = 60 1/s with its rate feed-forward, ``control/pointing.py``) the
+fastest modes are stage 2's 50 1/s or slower, so the cap binds for the paper robot,
+RoboBall-II and RT-G (``tests/test_integrator_choice_presets.py``); the desk toy's steps are
+set by accuracy. The rate at the start need not be the rate while rolling (session 6's
+mapper: the paper circle 50 1/s at rest, where the mapper's acceleration limit hid its K_v
+modes, 98 1/s rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate` linearises the
+running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the integrator's max
+step from the latest rate (the paper circle now: 50 1/s at every measurement).
 
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
 ``"integrator_reason"``, ``"rate_watch"``, ...). A caller that passes a ``SimulatorConfig``
@@ -74,7 +78,8 @@ STIFF_RATE = 800.0
 
 
 #: Share of RK3's stability bound ``2.51/|λ|`` used as the max step [-] (module docstring):
-#: the paper robot's direction ripple within 1.4 % of the reference at 0.55 (13.7 ms).
+#: session 6's paper loop (98 1/s) had its direction ripple within 1.4 % of the reference at
+#: 0.55 (13.7 ms); at 50 1/s it gives 27.6 ms, above :data:`MAX_STEP`.
 STEP_FRACTION = 0.55
 
 #: Largest max step of the explicit integrator [s] (loops at stage 2's 50 1/s or slower): the
