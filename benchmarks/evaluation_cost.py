@@ -4,6 +4,7 @@ Run from the repository root::
 
     python benchmarks/evaluation_cost.py                 # CPU µs per evaluation (~20 s)
     python benchmarks/evaluation_cost.py --instructions  # also instructions (valgrind, ~5 min)
+    python benchmarks/evaluation_cost.py --compare /tmp/old [--robot rt_g]  # CPU, two checkouts
 
 The loop is the one ``simulate("circle")`` builds (loggers at every step, as the default
 resampled logging has them), evaluated at 40 states taken from a run:
@@ -18,12 +19,16 @@ CPU time moves with the load of a shared machine (and with CPU steal in a VM), s
 prints the best of several repeats, and in units of the machine calibration's callback
 (``benchmarks/run.py``). ``--instructions`` counts the instructions the same loops execute
 under ``valgrind --tool=callgrind`` (instrumentation on around the loop only): independent of
-the load, the number to compare code versions by.
+the load, the number to compare code versions by. ``--compare CHECKOUT`` runs the 60 s circle
+(``simulate``'s defaults, or ``--robot``'s preset) in fresh processes on this checkout and on
+another one (e.g. ``git worktree add /tmp/old <commit>``), alternately, and prints the CPU of
+each run and the change of the best runs (the load drifts: compare runs made back to back).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
 import re
@@ -111,10 +116,62 @@ def instructions_per_evaluation(mode: str, count: int = 200) -> float:
     return int(match.group(1)) / count if match else float("nan")
 
 
+#: A fresh process's CPU [s] and evaluations of the circle, as JSON. Arguments: the robot
+#: preset ("" for simulate's defaults) and the duration [s].
+_CHILD_CIRCLE = """
+import json, sys, time
+import spherobot_drake
+from spherobot_drake.presets import robot_from_argument
+params = robot_from_argument(sys.argv[1]) if sys.argv[1] else None
+spherobot_drake.simulate("circle", duration=1.0, params=params)
+start = time.process_time()
+result = spherobot_drake.simulate("circle", duration=float(sys.argv[2]), params=params)
+print(json.dumps({"cpu": time.process_time() - start,
+                  "evaluations": result.statistics["derivative_evaluations"]}))
+"""
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def circle_in_child(tree: pathlib.Path = ROOT, robot: str = "", duration: float = 60.0) -> dict:
+    """The circle (``duration`` [s]; ``robot`` a preset name, "" for the defaults) in a fresh
+    process on the checkout ``tree``: ``{"cpu": s, "evaluations": n}``."""
+    completed = subprocess.run(
+        [sys.executable, "-c", _CHILD_CIRCLE, robot, str(duration)], check=True,
+        capture_output=True, text=True, cwd=tree,
+        env={**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"})
+    return json.loads(completed.stdout.splitlines()[-1])
+
+
+def print_comparison(other: pathlib.Path, pairs: int, robot: str = "",
+                     duration: float = 60.0) -> float:
+    """This checkout against ``other``, ``pairs`` pairs run alternately (which runs first
+    alternates too); prints every run and returns the best CPU's change [%]."""
+    name = robot or "simulate's defaults"
+    print(f"\n# the {duration:g} s circle ({name}), this checkout against {other}, fresh "
+          f"processes, alternately, {pairs} pairs")
+    cpu = {ROOT: [], other: []}
+    for k in range(pairs):
+        for tree in (ROOT, other) if k % 2 == 0 else (other, ROOT):
+            run = circle_in_child(tree, robot, duration)
+            cpu[tree].append(run["cpu"])
+            print(f"  {'this ' if tree == ROOT else 'other'}: {run['cpu']:.3f} s CPU "
+                  f"({duration / run['cpu']:.1f}x), {run['evaluations']} evaluations",
+                  flush=True)
+    mine, theirs = min(cpu[ROOT]), min(cpu[other])
+    change = 100.0 * (mine / theirs - 1.0)
+    print(f"best: this {mine:.3f} s ({duration / mine:.1f}x), other {theirs:.3f} s "
+          f"({duration / theirs:.1f}x): {change:+.1f} %")
+    return change
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--instructions", action="store_true",
                         help="also count instructions under valgrind (minutes)")
+    parser.add_argument("--compare", type=pathlib.Path, metavar="CHECKOUT",
+                        help="CPU of the 60 s circle, this checkout against CHECKOUT")
+    parser.add_argument("--pairs", type=int, default=4, help="pairs for --compare (4)")
+    parser.add_argument("--robot", default="", help="preset for --compare (default: none)")
     parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -123,6 +180,11 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(pathlib.Path(__file__).parent))
     import run  # noqa: PLC0415 (benchmarks/run.py: the machine calibration)
 
+    if args.compare is not None:
+        run.print_calibration()
+        print_comparison(args.compare.resolve(), args.pairs, args.robot)
+        run.print_calibration()
+        return 0
     unit = run.print_calibration()["drake+python callback [µs]"]
     print("\n# one derivative evaluation of the circle's closed loop (40 states of a run)")
     for mode in MODES:

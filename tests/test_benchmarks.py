@@ -112,6 +112,9 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     cost.evaluate(diagram, context, states, "step", 3)
     assert len(calls) == 6
     assert cost.cpu_us("fresh", count=3, repeats=1) > 0.0
+    # --compare's fresh-process circle, on a preset.
+    child = cost.circle_in_child(robot="desk_toy", duration=0.1)
+    assert child["cpu"] > 0.0 and child["evaluations"] > 0
 
 
 def test_step_limit_names_the_states_that_set_the_steps(capsys):
