@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake.config import ControllerConfig
 from spherobot_drake.dynamics import StateIndex
@@ -35,13 +36,17 @@ def test_quaternion_renormalised_and_tilt_direction_unwrapped():
 
 def test_resampled_run_matches_periodic_logging_with_fewer_steps():
     """Same sample times; the paths agree far inside the 0.5 mm budget; logging no longer
-    ends integrator steps."""
+    ends integrator steps: the periodic run's steps stop at every 20 ms sample (at least
+    8 s / 20 ms of them), the resampled run's do not (measured 382 against 421 with the 22 ms
+    max step of integrator_choice.MAX_STEP)."""
     resampled = simulate("circle", duration=8.0)  # the default scheme
     periodic = simulate("circle", duration=8.0, log_scheme="periodic")
     np.testing.assert_array_equal(resampled.t, periodic.t)
     gap = np.max(np.linalg.norm(resampled.position - periodic.position, axis=1))
     assert gap < 2e-4
-    assert resampled.statistics["steps"] < 0.9 * periodic.statistics["steps"]
+    samples = round(8.0 / 0.02)
+    assert resampled.statistics["steps"] < samples
+    assert periodic.statistics["steps"] >= samples
     norms = np.linalg.norm(resampled.state[:, StateIndex.QUATERNION], axis=1)
     np.testing.assert_allclose(norms, 1.0, atol=1e-12)
 
@@ -60,19 +65,25 @@ def test_unknown_log_scheme_is_a_clear_error():
 
 def test_time_at_a_limit_is_counted_on_the_integrator_steps():
     """A resampled run counts the time at the tilt limit on its steps, not on the
-    interpolated grid (a grid sample where the limit is reached or left falls short of it):
-    the 3 m/s command's 2 s, within one 20 ms sample of the periodic run's count
-    (measured: 1.189 against 1.20 s; on the grid it would be 1.16 s)."""
+    interpolated grid (a grid sample where the limit is reached or left falls short of it).
+    Against an accurate run (RK3 1e-6, steps <= 2 ms, counted on its steps; measured 1.241 s
+    of the 3 m/s command's 2 s): the resampled default within 10 ms (measured 1.2375 s), the
+    periodic run within its 20 ms sample (1.26 s), the grid count more than 15 ms short
+    (1.20 s)."""
     scenario = Scenario(name="3 m/s", reference="velocity", velocity=[2.1213, 2.1213],
                         duration=2.0)
     resampled = simulate(scenario)
     periodic = simulate(scenario, log_scheme="periodic")
+    accurate = simulate(scenario, simulator_config=SimulatorConfig(
+        integration_scheme="runge_kutta3", accuracy=1e-6, max_step_size=0.002))
     samples = resampled.step_samples
     assert periodic.step_samples is None
     assert len(samples["t"]) == resampled.statistics["steps"] + 1
     assert samples["beta"].shape == (len(samples["t"]), 2)
-    assert resampled.saturation["tilt"] == pytest.approx(periodic.saturation["tilt"], abs=0.02)
-    assert periodic.saturation["tilt"] == pytest.approx(1.2, abs=0.021)
+    truth = accurate.saturation["tilt"]
+    assert truth == pytest.approx(1.241, abs=0.005)
+    assert resampled.saturation["tilt"] == pytest.approx(truth, abs=0.01)
+    assert periodic.saturation["tilt"] == pytest.approx(truth, abs=0.021)
     max_tilt = ControllerConfig().task_space.max_tilt
     on_grid = float(np.diff(resampled.t, append=resampled.t[-1])[
         resampled.beta[:, 0] >= max_tilt * (1 - 1e-9)].sum())
