@@ -151,7 +151,8 @@ class RobotModel:
 
     @property
     def cached_state_key(self) -> bytes | None:
-        """The bytes of the float64 state whose ``M, f`` are cached, or None if none are."""
+        """The key (``_float_key``: a float64 state's bytes) of the state whose ``M, f`` are
+        cached, or None if none are."""
         return None if self._last_equations is None else self._last_equations[0]
 
     def __repr__(self) -> str:
@@ -196,10 +197,21 @@ class _Equations(NamedTuple):
 
 
 def _float_key(array) -> bytes | None:
-    """Exact key of a float64 array (its bytes), or None for anything else (AutoDiffXd)."""
-    if type(array) is not np.ndarray or array.dtype != np.float64:
+    """Exact key of a state array: a float64 array's bytes; for an AutoDiffXd array its
+    values and every entry's derivatives (Drake's ``Linearize`` and
+    ``integrator_choice.RateWatch`` evaluate the plant and the PFL block at the same
+    AutoDiffXd state); None for anything else (symbolic)."""
+    if type(array) is not np.ndarray:
         return None
-    return array.tobytes()
+    if array.dtype == np.float64:
+        return array.tobytes()
+    if array.dtype != object or not array.size or not hasattr(array.flat[0], "derivatives"):
+        return None
+    parts = [np.array([x.value() for x in array.flat]).tobytes()]
+    for x in array.flat:
+        derivatives = x.derivatives()
+        parts += (len(derivatives).to_bytes(4, "little"), derivatives.tobytes())
+    return b"".join(parts)
 
 
 def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
@@ -219,7 +231,8 @@ def _equations_at(model: RobotModel, state) -> _Equations:
 
     In closed loop the PFL block and the plant evaluate ``M, f`` at the same state in every
     derivative evaluation; with equal parameters they share one model (:func:`shared_model`)
-    and so compute and reduce it once. AutoDiffXd states are never cached. The entries are
+    and so compute and reduce it once; AutoDiffXd states are keyed by their values and
+    gradients (the same computation, shared), symbolic ones never cached. The entries are
     shared with the cache: callers must not modify them.
     """
     key = _float_key(state)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from spherobot_drake.control.angle_mapper import PendulumAngleMapper
 from spherobot_drake.dynamics import (
@@ -67,14 +67,36 @@ def test_shared_model_is_per_parameter_value():
     assert shared_model(RobotParams(pendulum_mass=2.5)) is not shared_model(RobotParams())
 
 
-def test_autodiff_bypasses_the_cache_and_matches_float():
+def test_autodiff_cache_is_keyed_on_values_and_derivatives_and_matches_float():
     model = RobotModel()
     state = _states(1, seed=2)[0]
     x_ad = InitializeAutoDiff(state).ravel()
-    values = ExtractValue(state_derivatives(model, x_ad, np.array([0.1, -0.2]))).ravel()
-    np.testing.assert_allclose(values, state_derivatives(model, state, [0.1, -0.2]),
+    torque = np.array([0.1, -0.2])
+    first = state_derivatives(model, x_ad, torque)
+    values = ExtractValue(first).ravel()
+    np.testing.assert_allclose(values, state_derivatives(RobotModel(), state, list(torque)),
                                rtol=0, atol=1e-13)
-    assert model.cached_state_key in (None, state.tobytes())
+    # The same AutoDiffXd state (a new array: the PFL block's input port) hits the cache:
+    # the stored equations are the ones of the first call.
+    key = model.cached_state_key
+    assert key is not None and key != state.tobytes()
+    hit = mass_matrix_and_forces(model, InitializeAutoDiff(state).ravel())
+    assert model.cached_state_key == key
+    fresh = mass_matrix_and_forces(RobotModel(), x_ad)
+    for a, b in zip(hit, fresh):
+        assert np.array_equal(ExtractValue(a), ExtractValue(b))
+        assert np.array_equal(ExtractGradient(a), ExtractGradient(b))
+    # Equal values but other derivatives (a scaled seed) are a new key and new gradients.
+    scaled = InitializeAutoDiff(state, gradient=2.0 * np.eye(13)).ravel()
+    M_scaled, _ = mass_matrix_and_forces(model, scaled)
+    assert model.cached_state_key != key
+    np.testing.assert_array_equal(ExtractValue(M_scaled), ExtractValue(hit[0]))
+    np.testing.assert_allclose(ExtractGradient(M_scaled), 2.0 * ExtractGradient(hit[0]),
+                               rtol=1e-14, atol=1e-14)
+    # The float state after an AutoDiffXd one is computed afresh (its own key).
+    M_float, _ = mass_matrix_and_forces(model, state)
+    assert model.cached_state_key == state.tobytes()
+    np.testing.assert_allclose(M_float, ExtractValue(hit[0]), rtol=0, atol=1e-15)
 
 
 def test_angle_mapper_outputs_follow_changed_inputs():
