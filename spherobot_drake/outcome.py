@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .monitor import gimbal_distance
-from .rotations import rotation_from_quaternion
+from .rotations import rotation_rows
 from .validation import require_positive_fields
 
 __all__ = ["OutcomeConfig", "Outcome", "classify_outcome", "STATUSES",
@@ -92,15 +92,21 @@ class Outcome:
 
 def pendulum_elevation(state: np.ndarray) -> np.ndarray:
     """(N,) height of the pendulum's unit direction in the inertial frame [-]: −1 hanging
-    straight down, > 0 above the horizontal. ``state`` is (N, 13) (``dynamics.StateIndex``)."""
+    straight down, > 0 above the horizontal. ``state`` is (N, 13) (``dynamics.StateIndex``).
+
+    The direction is ``n(α) = (−sin αP, sin αD cos αP, −cos αD cos αP)`` in S, its height the
+    third row of ``R_IS`` times it; on Python scalars row by row (``rotations.rotation_rows``:
+    no array per sample; a 60 s run has 3001 samples)."""
     from .dynamics import StateIndex
     state = np.atleast_2d(state)
+    quaternions = state[:, StateIndex.QUATERNION].tolist()
+    alphas = state[:, StateIndex.ALPHA].tolist()
     out = np.empty(len(state))
-    for i, row in enumerate(state):
-        alpha_D, alpha_P = row[StateIndex.ALPHA]
-        direction = np.array([-math.sin(alpha_P), math.sin(alpha_D) * math.cos(alpha_P),
-                              -math.cos(alpha_D) * math.cos(alpha_P)])
-        out[i] = rotation_from_quaternion(row[StateIndex.QUATERNION])[2] @ direction
+    for i, (quaternion, (alpha_D, alpha_P)) in enumerate(zip(quaternions, alphas)):
+        r0, r1, r2 = rotation_rows(quaternion)[2]
+        cos_P = math.cos(alpha_P)
+        out[i] = (r0 * -math.sin(alpha_P) + r1 * (math.sin(alpha_D) * cos_P)
+                  + r2 * (-math.cos(alpha_D) * cos_P))
     return out
 
 
