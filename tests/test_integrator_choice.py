@@ -211,6 +211,36 @@ def test_rate_watch_is_the_taylor_linearisation():
                                                         rel=1e-12)
 
 
+def test_rate_watch_computes_m_f_once_per_measurement_and_the_same_rate(monkeypatch):
+    """The plant and the PFL block share ``M, f`` on AutoDiffXd as on float
+    (``dynamics._equations_at`` keys AutoDiffXd states by values and derivatives): one
+    ``reduced_equations`` per re-measurement, and the rate bit for bit the one computed with
+    every block computing its own ``M, f``."""
+    from spherobot_drake import dynamics
+    scenario = named_scenario("circle")
+    diagram = build_closed_loop(PAPER, reference=make_reference(scenario),
+                                controller=controller_with_mode(None, "trajectory"),
+                                with_loggers=False)
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(default_simulator_config(), simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(1.5)
+    context = simulator.get_context()
+    watch = RateWatch(diagram)
+    calls = []
+    counted = dynamics.reduced_equations
+    monkeypatch.setattr(dynamics, "reduced_equations",
+                        lambda *args: calls.append(1) or counted(*args))
+    shared = watch(context)
+    assert len(calls) == 1
+    float_key = dynamics._float_key
+    monkeypatch.setattr(dynamics, "_float_key", lambda array: (
+        float_key(array) if getattr(array, "dtype", None) == np.float64 else None))
+    watch.diagram.GetSubsystemByName("plant").model.clear_equation_cache()
+    assert watch(context) == shared
+    assert len(calls) == 3  # uncached: the plant's and the PFL block's own
+
+
 def test_circle_max_step_follows_the_running_loop():
     """The loop's fastest rate is stage 2's 50 1/s at the start and rolling (the mapper's
     modes, K_v = 60 1/s with its rate feed-forward, are slower), so the max step is the cap
