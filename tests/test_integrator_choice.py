@@ -197,7 +197,8 @@ def test_stable_max_step_is_a_share_of_rk3s_bound():
     assert integrator_for_rate(100.0)[0].max_step_size == stable_max_step(100.0)
 
 
-def test_rate_watch_is_the_taylor_linearisation():
+def _running_circle_loop():
+    """``(diagram, simulator)``: the paper robot's circle loop (no loggers) run to 1.5 s."""
     scenario = named_scenario("circle")
     diagram = build_closed_loop(PAPER, reference=make_reference(scenario),
                                 controller=controller_with_mode(None, "trajectory"),
@@ -206,6 +207,11 @@ def test_rate_watch_is_the_taylor_linearisation():
     ApplySimulatorConfig(default_simulator_config(), simulator)
     simulator.Initialize()
     simulator.AdvanceTo(1.5)
+    return diagram, simulator
+
+
+def test_rate_watch_is_the_taylor_linearisation():
+    diagram, simulator = _running_circle_loop()
     context = simulator.get_context()
     assert RateWatch(diagram)(context) == pytest.approx(closed_loop_rate(diagram, context),
                                                         rel=1e-12)
@@ -217,14 +223,7 @@ def test_rate_watch_computes_m_f_once_per_measurement_and_the_same_rate(monkeypa
     ``reduced_equations`` per re-measurement, and the rate bit for bit the one computed with
     every block computing its own ``M, f``."""
     from spherobot_drake import dynamics
-    scenario = named_scenario("circle")
-    diagram = build_closed_loop(PAPER, reference=make_reference(scenario),
-                                controller=controller_with_mode(None, "trajectory"),
-                                with_loggers=False)
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(default_simulator_config(), simulator)
-    simulator.Initialize()
-    simulator.AdvanceTo(1.5)
+    diagram, simulator = _running_circle_loop()
     context = simulator.get_context()
     watch = RateWatch(diagram)
     calls = []
