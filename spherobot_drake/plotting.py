@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -18,16 +18,35 @@ from matplotlib.figure import Figure
 from .simulation import SimulationResult
 
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
-           "torque_figure", "tilt_figure", "FIGURES", "save_figures"]
+           "torque_figure", "tilt_figure", "FIGURES", "MARGINS", "save_figure", "labels_fit",
+           "save_figures"]
 
 _REFERENCE = dict(color="k", linestyle="--", linewidth=1.0, zorder=3)  # on top of the robot
 
 
+#: Fixed margins [in] of every figure: room for the y tick labels and label (left, and between
+#: columns), the x tick labels and label (bottom), the title (top) and the last x tick label's
+#: overhang (right); between rows of shared-x axes only the ticks. A fixed layout instead of
+#: matplotlib's constrained layout, which measured every axis's tight bounding box twice per
+#: save (about 30 % of a figure's CPU); the margins hold tick labels of up to six characters
+#: (``-0.025``), as constrained layout gave the demo's figures (0.56-0.77 in left).
+MARGINS = {"left": 0.82, "right": 0.12, "bottom": 0.5, "top": 0.34, "column_gap": 0.82,
+           "row_gap": 0.15}
+
+
 def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0),
             **kwargs) -> tuple[Figure, np.ndarray]:
-    figure = Figure(figsize=size, layout="constrained")
+    width, height = size
+    m = MARGINS
+    axes_width = (width - m["left"] - m["right"] - (cols - 1) * m["column_gap"]) / cols
+    axes_height = (height - m["bottom"] - m["top"] - (rows - 1) * m["row_gap"]) / rows
+    grid = {"left": m["left"] / width, "right": 1.0 - m["right"] / width,
+            "bottom": m["bottom"] / height, "top": 1.0 - m["top"] / height,
+            "wspace": m["column_gap"] / axes_width, "hspace": m["row_gap"] / axes_height}
+    figure = Figure(figsize=size)
     FigureCanvasAgg(figure)
-    axes = np.atleast_1d(figure.subplots(rows, cols, squeeze=False, **kwargs)).ravel()
+    axes = np.atleast_1d(figure.subplots(rows, cols, squeeze=False, gridspec_kw=grid,
+                                         **kwargs)).ravel()
     for ax in axes:
         ax.grid(True, alpha=0.3)
     return figure, axes
@@ -126,19 +145,53 @@ FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {
 }
 
 
-def save_figures(result: SimulationResult, directory: pathlib.Path, *, prefix: str = "",
-                 dpi: int = 110) -> list[pathlib.Path]:
-    """Draw every figure of :data:`FIGURES` and save it as ``<prefix><stem>.png``.
+def save_figure(figure: Figure, path: pathlib.Path, *, dpi: int = 110) -> str:
+    """Save ``figure`` as PNG at ``dpi`` with the fixed layout (:data:`MARGINS`), or, when an
+    axis label would fall outside the figure or onto the axes to its left (tick labels wider
+    than the margins), again with matplotlib's constrained layout.
 
     Returns:
-        The written paths, in the order of :data:`FIGURES`.
+        The layout of the written file: ``"fixed"`` or ``"constrained"``.
+    """
+    figure.set_dpi(dpi)  # draw at the file's dpi, so the pixel positions below are the file's
+    figure.savefig(path, dpi=dpi)
+    if labels_fit(figure):
+        return "fixed"
+    figure.set_layout_engine("constrained")
+    figure.savefig(path, dpi=dpi)
+    return "constrained"
+
+
+def labels_fit(figure: Figure) -> bool:
+    """Whether, as last drawn, every axis label lies inside the figure: each y label right of
+    the figure's left edge and of the axes to its left in its row, each x label above the
+    bottom edge and the title below the top."""
+    renderer = figure.canvas.get_renderer()
+    boxes = [ax.get_window_extent(renderer) for ax in figure.axes]
+    for ax, box in zip(figure.axes, boxes):
+        left_of = [b.x1 for b in boxes if b.x1 <= box.x0 and b.y0 < box.y1 and box.y0 < b.y1]
+        y_label = ax.yaxis.label.get_window_extent(renderer)
+        x_label = ax.xaxis.label.get_window_extent(renderer)
+        if y_label.x0 < max(left_of, default=0.0) or x_label.y0 < 0.0:
+            return False
+    title = getattr(figure, "_suptitle", None)
+    return title is None or title.get_window_extent(renderer).y1 <= figure.bbox.y1
+
+
+def save_figures(result: SimulationResult, directory: pathlib.Path, *, prefix: str = "",
+                 dpi: int = 110, stems: Iterable[str] | None = None) -> list[pathlib.Path]:
+    """Draw the figures of :data:`FIGURES` (all, or those of ``stems``) and save each as
+    ``<prefix><stem>.png`` (:func:`save_figure`).
+
+    Returns:
+        The written paths, in the order of :data:`FIGURES` (or of ``stems``).
     """
     directory = pathlib.Path(directory)
     paths = []
-    for stem, make in FIGURES.items():
-        figure = make(result)
+    for stem in FIGURES if stems is None else stems:
+        figure = FIGURES[stem](result)
         path = directory / f"{prefix}{stem}.png"
-        figure.savefig(path, dpi=dpi)
+        save_figure(figure, path, dpi=dpi)
         figure.clear()  # drop the artists now rather than at garbage collection
         paths.append(path)
     return paths
