@@ -317,7 +317,7 @@ def desk_toy_settings() -> None:
                 "Bogacki-Shampine 3 1e-2": config("bogacki_shampine3", 1e-2),
                 "Bogacki-Shampine 3 4e-2": config("bogacki_shampine3", 4e-2),
                 "Bogacki-Shampine 3 1e-1": config("bogacki_shampine3", 1e-1),
-                "RK5 1e-2": config("runge_kutta5", 1e-2),
+                "RK5 1e-3 (the loosest Drake runs RK5 at)": config("runge_kutta5", 1e-3),
                 "radau3 1e-2, max step 0.05 s": SimulatorConfig(
                     integration_scheme="radau3", accuracy=1e-2, max_step_size=0.05)}
     chosen = None

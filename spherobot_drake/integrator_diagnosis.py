@@ -11,6 +11,13 @@ rad/s, ...). Drake does not report ``ε``, so :func:`replay_errors` recomputes i
 rule's difference) repeated by hand from each accepted step's start, checked against Drake's
 own end state. The entry with the largest ``|ε_i|`` is the one that set that step.
 
+The same for Drake's ``RungeKutta5Integrator`` (:func:`rk5_step`: the Dormand–Prince 5(4)
+pair, ``ε = |x₅ − x₄|``; its hand replay ends within 1e-13 of Drake's state). Drake's RK5
+does not work at an accuracy looser than :data:`RK5_LOOSEST_ACCURACY` = 1e-3
+(``RungeKutta5Integrator::DoInitialize`` caps the accuracy in use there, RK3 at 1e-1):
+``SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-2)`` runs at 1e-3 (the
+same steps and evaluations as 1e-1 or 1e-3; ``tests/test_integrator_diagnosis.py``).
+
 Second, the time scale: RK3 is stable for ``h |λ| <= 2.51`` on the negative real axis
 (``integrator_choice.RK3_STABILITY_LIMIT``), so a mode ``λ`` of the loop bounds the step
 whatever the accuracy. :func:`rates_along` linearises the loop at recorded states
@@ -29,17 +36,25 @@ from pydrake.systems.framework import EventStatus
 from .integrator_choice import closed_loop_rate
 from .signals import STATE
 
-__all__ = ["StepRecord", "state_labels", "record_steps", "rk3_step", "replay_errors",
+__all__ = ["StepRecord", "state_labels", "record_steps", "rk3_step", "rk5_step",
+           "RK5_LOOSEST_ACCURACY", "replay_errors", "next_try", "rejected_tries",
            "limiting_shares", "rates_along"]
+
+#: The loosest accuracy Drake's ``RungeKutta5Integrator`` uses [-]: a looser target accuracy
+#: is replaced by it (``runge_kutta5_integrator.cc``, ``DoInitialize``; measured in
+#: ``tests/test_integrator_diagnosis.py``).
+RK5_LOOSEST_ACCURACY = 1e-3
 
 
 @dataclasses.dataclass
 class StepRecord:
     """The accepted steps of a run: ``times`` (N + 1,) [s], the step ends after the start;
-    ``states`` (N + 1, n): the diagram's continuous state there (Drake's order)."""
+    ``states`` (N + 1, n): the diagram's continuous state there (Drake's order);
+    ``rejections`` (N,): the error control's rejected tries before each step."""
 
     times: np.ndarray
     states: np.ndarray
+    rejections: np.ndarray
 
     @property
     def steps(self) -> np.ndarray:
@@ -62,13 +77,16 @@ def state_labels(diagram) -> list[str]:
 
 def record_steps(simulator, end_time: float) -> StepRecord:
     """Advance an initialised ``simulator`` to ``end_time`` [s], recording the time and
-    continuous state at the start and after every accepted step (a simulator monitor;
-    it replaces any monitor the simulator had)."""
-    times, states = [], []
+    continuous state at the start and after every accepted step, and Drake's count of
+    error-control rejections (``get_num_step_shrinkages_from_error_control``) before each
+    (a simulator monitor; it replaces any monitor the simulator had)."""
+    times, states, rejections = [], [], []
+    integrator = simulator.get_integrator()
 
     def monitor(context):
         times.append(context.get_time())
         states.append(context.get_continuous_state_vector().CopyToVector())
+        rejections.append(integrator.get_num_step_shrinkages_from_error_control())
         return EventStatus.Succeeded()
 
     monitor(simulator.get_context())
@@ -76,7 +94,8 @@ def record_steps(simulator, end_time: float) -> StepRecord:
     simulator.AdvanceTo(end_time)
     simulator.clear_monitor()
     keep = np.concatenate(([True], np.diff(times) > 0.0))
-    return StepRecord(np.asarray(times)[keep], np.asarray(states)[keep])
+    counts = np.asarray(rejections)[keep]
+    return StepRecord(np.asarray(times)[keep], np.asarray(states)[keep], np.diff(counts))
 
 
 def rk3_step(diagram, context, time: float, state: np.ndarray,
@@ -96,17 +115,96 @@ def rk3_step(diagram, context, time: float, state: np.ndarray,
     return end, np.abs(state + h * ka - end)
 
 
-def replay_errors(diagram, context, record: StepRecord) -> tuple[np.ndarray, float]:
-    """RK3 error estimates of every recorded step: ``(errors (N, n), mismatch)`` with
+#: Dormand–Prince 5(4): the stages' times (c), their weights on the earlier stages (a), the
+#: fifth-order solution's weights (its last stage is the FSAL one, weight 0) and the
+#: fourth-order embedded solution's.
+_DP_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+_DP_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+         (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84))
+_DP_B5 = np.array(_DP_A[6] + (0.0,))
+_DP_B4 = np.array((5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100,
+                   1 / 40))
+
+
+def rk5_step(diagram, context, time: float, state: np.ndarray,
+             h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Drake's RK5 step (Dormand–Prince 5(4)) of length ``h`` [s] from ``(time, state)``, as
+    :func:`rk3_step`: ``(x₁, ε)``, ``x₁`` the fifth-order solution, ``ε = |x₅ − x₄|``."""
+    stages = []
+    for c, weights in zip(_DP_C, _DP_A):
+        x = state + h * sum(w * k for w, k in zip(weights, stages)) if stages else state
+        context.SetTime(time + c * h)
+        context.SetContinuousState(x)
+        stages.append(diagram.EvalTimeDerivatives(context).CopyToVector())
+    stages = np.array(stages)
+    return state + h * (_DP_B5 @ stages), np.abs(h * ((_DP_B5 - _DP_B4) @ stages))
+
+
+def replay_errors(diagram, context, record: StepRecord,
+                  step=rk3_step) -> tuple[np.ndarray, float]:
+    """Error estimates of every recorded step (``step``: :func:`rk3_step` or
+    :func:`rk5_step`, the run's integrator): ``(errors (N, n), mismatch)`` with
     ``mismatch`` the largest difference between the hand step's end state and Drake's (a
     check that the replay is Drake's step). ``context``: a context of ``diagram`` holding the
     run's discrete/abstract state and parameters (overwritten)."""
     errors, mismatch = [], 0.0
     for k, h in enumerate(record.steps):
-        end, error = rk3_step(diagram, context, record.times[k], record.states[k], h)
+        end, error = step(diagram, context, record.times[k], record.states[k], h)
         mismatch = max(mismatch, float(np.max(np.abs(end - record.states[k + 1]))))
         errors.append(error)
     return np.array(errors), mismatch
+
+
+def next_try(step: float, error: float, ideal: float, accuracy: float, order: int,
+             max_step: float) -> float:
+    """The step [s] Drake's error control tries after accepting a step of ``step`` [s] whose
+    error norm was ``error``, with ``ideal`` [s] its previous ideal next step
+    (``IntegratorBase::CalcAdjustedStepSize``: safety 0.9, growth at most 5x and only past
+    1.2x, a shrink of at least 0.9x, never below 0.1x; ``order`` the error estimate's, RK3 3,
+    RK5 5), at most ``max_step`` [s]."""
+    new = 5.0 * step if error == 0.0 else 0.9 * step * (accuracy / error) ** (1.0 / order)
+    if new > step and (new < 1.2 * step or step < ideal):
+        new = step
+    if new < step:
+        new = step if error <= accuracy else min(new, 0.9 * step)
+    return min(max(new, 0.1 * step), 5.0 * step, max_step)
+
+
+def rejected_tries(diagram, context, record: StepRecord, errors: np.ndarray, step,
+                   accuracy: float, order: int, max_step: float) -> dict[str, np.ndarray]:
+    """The first try before every accepted step that followed a rejection, rebuilt with
+    :func:`next_try` from the previous step's replayed error (``errors``:
+    :func:`replay_errors` with the same ``step`` function) and replayed.
+
+    Returns ``"index"`` (the accepted steps), ``"tried"`` [s], ``"error"`` (the try's largest
+    error entry; above ``accuracy`` if the rebuild is Drake's) and ``"surprise"``: that error
+    over its smooth prediction ``ε_prev (h_try / h_prev)^order`` (about 1 where the
+    right-hand side is smooth over the step; far above 1 at a kink, a switch or a fast
+    transient). ``"rebuilt"``: the share of the steps without a rejection (and not cut by
+    the run's end) whose length the rebuild gives (within 1e-9 relative)."""
+    largest = errors.max(axis=1)
+    steps = record.steps
+    ideal = steps[0]
+    index, tried, error, surprise, matched, total = [], [], [], [], 0, 0
+    for k in range(1, len(steps)):
+        attempt = next_try(steps[k - 1], largest[k - 1], ideal, accuracy, order, max_step)
+        ideal = attempt
+        if record.rejections[k] == 0:
+            if k < len(steps) - 1:
+                total += 1
+                matched += abs(attempt - steps[k]) <= 1e-9 * steps[k]
+            continue
+        _, estimate = step(diagram, context, record.times[k], record.states[k], attempt)
+        index.append(k)
+        tried.append(attempt)
+        error.append(estimate.max())
+        predicted = largest[k - 1] * (attempt / steps[k - 1]) ** order
+        surprise.append(estimate.max() / predicted if predicted > 0.0 else np.inf)
+    return {"index": np.array(index, dtype=int), "tried": np.array(tried),
+            "error": np.array(error), "surprise": np.array(surprise),
+            "rebuilt": np.array(matched / total if total else np.nan)}
 
 
 def limiting_shares(errors: np.ndarray, labels: list[str]) -> dict[str, float]:

@@ -124,11 +124,23 @@ def test_step_limit_names_the_states_that_set_the_steps(capsys):
                                      "--accuracy", "0.01", "--max-step", "0.02",
                                      "--samples", "2"]) == 0
     out = capsys.readouterr().out
-    mismatch = float(out.split("hand RK3 vs Drake: ")[1].split()[0])
+    mismatch = float(out.split("hand step vs Drake: ")[1].split()[0])
     assert mismatch < 1e-11
     set_by = out.split("the others set by: ")[1].splitlines()[0]
     assert set_by.split(" ")[0] in ("alpha_D_dot", "alpha_P_dot")
     assert "start (integrator_choice) 50.0" in out
+
+
+def test_step_limit_replays_drakes_rk5_at_its_loosest_accuracy(capsys):
+    """``--scheme runge_kutta5``: Drake's RK5 replayed (Dormand–Prince), asked for 1e-2 and
+    working at 1e-3; the rejected tries are counted and replayed at the max step."""
+    assert _load("step_limit").main(["--scenario", "circle", "--duration", "1.5",
+                                     "--scheme", "runge_kutta5", "--samples", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "runge_kutta5 accuracy 0.01 (in use 0.001), max step 0.022 s" in out
+    assert float(out.split("hand step vs Drake: ")[1].split()[0]) < 1e-11
+    assert "(32 for a smooth error of order 5)" in out
+    assert "steps followed a rejected try" in out
 
 
 def test_integrator_study_rejects_unknown_parts():

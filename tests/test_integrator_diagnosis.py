@@ -1,17 +1,23 @@
-"""What sets the integrator's step (issue 17, integrator_diagnosis.py): Drake's RK3 step
-replayed by hand, the state whose error sets the step, the loop's rate along a run."""
+"""What sets the integrator's step (issue 17, integrator_diagnosis.py): Drake's RK3 and RK5
+steps replayed by hand, the state whose error sets the step, the loop's rate along a run, and
+RK5's loosest accuracy (1e-3)."""
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import ApplySimulatorConfig
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.primitives import LinearSystem
 
 from spherobot_drake.closed_loop import controller_with_mode
 from spherobot_drake.integrator_choice import RK3_STABILITY_LIMIT
 from spherobot_drake.integrator_diagnosis import (
+    RK5_LOOSEST_ACCURACY,
     limiting_shares,
+    next_try,
     rates_along,
     record_steps,
+    rejected_tries,
     replay_errors,
+    rk5_step,
     state_labels,
 )
 from spherobot_drake.params import RobotParams
@@ -76,3 +82,67 @@ def test_the_running_loop_is_as_fast_as_stage_2(circle_steps):
     assert times[0] == 0.0
     np.testing.assert_allclose(rates, 50.0, rtol=1e-6)
     assert RK3_STABILITY_LIMIT / rates[-1] == pytest.approx(0.0502, abs=1e-4)
+
+
+def _oscillator_evaluations(scheme: str, accuracy: float) -> int:
+    """Derivative evaluations of ``x'' = -x`` over 10 s (max step 1 s) at ``accuracy``."""
+    oscillator = LinearSystem(np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 0)),
+                              np.zeros((0, 2)), np.zeros((0, 0)))
+    simulator = Simulator(oscillator)
+    simulator.get_mutable_context().SetContinuousState([1.0, 0.0])
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, accuracy=accuracy,
+                                         max_step_size=1.0), simulator)
+    simulator.AdvanceTo(10.0)
+    return simulator.get_integrator().get_num_derivative_evaluations()
+
+
+def test_drakes_rk5_works_at_no_accuracy_looser_than_1e_3():
+    """RK5 asked for 1e-1 or 1e-2 takes exactly RK5 1e-3's steps (91 evaluations here); a
+    tighter accuracy is honoured (1e-4: more), and RK3 honours 1e-1 (45 against 90 at
+    1e-2)."""
+    loosest = _oscillator_evaluations("runge_kutta5", RK5_LOOSEST_ACCURACY)
+    assert [_oscillator_evaluations("runge_kutta5", a) for a in (1e-1, 1e-2)] == [loosest] * 2
+    assert _oscillator_evaluations("runge_kutta5", 1e-4) > loosest
+    assert (_oscillator_evaluations("runge_kutta3", 1e-1)
+            < _oscillator_evaluations("runge_kutta3", 1e-2))
+
+
+def test_rk5_replay_is_drakes_step_at_its_loosest_accuracy():
+    """Drake's RK5 on the paper's circle (3 s, asked for 1e-2): the Dormand–Prince hand step
+    ends where Drake's did, every accepted step's largest error entry is within 1e-3 (not
+    1e-2), the error control works up to it, and the recorded rejections are Drake's."""
+    scenario = named_scenario("circle")
+    diagram, simulator, _ = loop_simulator(RobotParams(), scenario, None,
+                                           controller_with_mode(None, "trajectory"))
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-2,
+                                         max_step_size=0.022), simulator)
+    simulator.Initialize()
+    record = record_steps(simulator, 3.0)
+    scratch = diagram.CreateDefaultContext()
+    scratch.SetTimeStateAndParametersFrom(simulator.get_context())
+    errors, mismatch = replay_errors(diagram, scratch, record, step=rk5_step)
+    assert mismatch < 1e-11
+    largest = errors.max(axis=1)
+    assert largest.max() <= RK5_LOOSEST_ACCURACY * (1 + 1e-9)
+    assert largest.max() > 0.5 * RK5_LOOSEST_ACCURACY
+    integrator = simulator.get_integrator()
+    assert record.rejections.sum() == integrator.get_num_step_shrinkages_from_error_control()
+    assert len(record.rejections) == len(record.steps) == integrator.get_num_steps_taken()
+
+
+def test_drakes_step_control_is_rebuilt_from_the_replayed_errors(circle_steps):
+    """``next_try`` from each accepted step's replayed error gives the next step's length
+    wherever Drake accepted its first try, and the rebuilt first tries before the rejected
+    ones err above the accuracy (Drake rejected them)."""
+    diagram, config, record, scratch, errors, _, _ = circle_steps
+    from spherobot_drake.integrator_diagnosis import rk3_step
+    tries = rejected_tries(diagram, scratch, record, errors, rk3_step, config.accuracy, 3,
+                           config.max_step_size)
+    assert float(tries["rebuilt"]) > 0.98  # 0.986 here (the start: its first ideal step)
+    assert len(tries["index"]) == np.count_nonzero(record.rejections[1:])
+    assert len(tries["index"]) > 0 and np.all(tries["error"] > config.accuracy)
+    # The rule itself: 0.9 h (accuracy/error)^(1/3), held between 1x and 1.2x, at most 5x.
+    assert next_try(0.01, 1e-3, 0.01, 1e-2, 3, 1.0) == pytest.approx(0.009 * 10 ** (1 / 3))
+    assert next_try(0.01, 0.8e-2, 0.01, 1e-2, 3, 1.0) == 0.01
+    assert next_try(0.01, 0.0, 0.01, 1e-2, 3, 1.0) == pytest.approx(0.05)
+    assert next_try(0.01, 2e-2, 0.01, 1e-2, 3, 1.0) == pytest.approx(0.009 * 0.5 ** (1 / 3))
