@@ -217,11 +217,12 @@ def test_rate_watch_is_the_taylor_linearisation():
                                                         rel=1e-12)
 
 
-def test_rate_watch_computes_m_f_once_per_measurement_and_the_same_rate(monkeypatch):
+def test_rate_watch_computes_m_f_once_per_measurement(monkeypatch):
     """The plant and the PFL block share ``M, f`` on AutoDiffXd as on float
-    (``dynamics._equations_at`` keys AutoDiffXd states by values and derivatives): one
-    ``reduced_equations`` per re-measurement, and the rate bit for bit the one computed with
-    every block computing its own ``M, f``."""
+    (``dynamics._equations_at`` keys AutoDiffXd states by values and derivatives;
+    ``tests/test_performance_invariants.py`` checks the shared values and gradients): one
+    ``reduced_equations`` per re-measurement, and the same rate as the Taylor
+    linearisation's."""
     from spherobot_drake import dynamics
     diagram, simulator = _running_circle_loop()
     context = simulator.get_context()
@@ -230,14 +231,9 @@ def test_rate_watch_computes_m_f_once_per_measurement_and_the_same_rate(monkeypa
     counted = dynamics.reduced_equations
     monkeypatch.setattr(dynamics, "reduced_equations",
                         lambda *args: calls.append(1) or counted(*args))
-    shared = watch(context)
+    rate = watch(context)
     assert len(calls) == 1
-    float_key = dynamics._float_key
-    monkeypatch.setattr(dynamics, "_float_key", lambda array: (
-        float_key(array) if getattr(array, "dtype", None) == np.float64 else None))
-    watch.diagram.GetSubsystemByName("plant").model.clear_equation_cache()
-    assert watch(context) == shared
-    assert len(calls) == 3  # uncached: the plant's and the PFL block's own
+    assert rate == pytest.approx(closed_loop_rate(diagram, context), rel=1e-12)
 
 
 def test_circle_max_step_follows_the_running_loop():
