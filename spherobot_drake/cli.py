@@ -19,6 +19,7 @@ import sys
 from collections.abc import Sequence
 
 from .cli_commands import cmd_check, cmd_export_model, cmd_robots, cmd_simulate
+from .cli_demo import MAX_JOBS, cmd_demo
 from .cli_output import (
     DEFAULT_OUT,
     NPZ_ARRAYS,
@@ -31,7 +32,7 @@ from .cli_output import (
     write_npz,
 )
 from .cli_run import run_scenario
-from .cli_views import cmd_analyze, cmd_animate, cmd_demo, cmd_diagram
+from .cli_views import cmd_analyze, cmd_animate, cmd_diagram
 
 __all__ = ["main", "build_parser", "ProgressBar", "signal_columns", "write_csv", "write_npz",
            "staged_output", "BadInput", "RunFailed", "NPZ_ARRAYS", "run_scenario",
@@ -138,6 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration-scale", type=float, default=1.0, metavar="F",
                       help="multiply both durations by F in (0, 1], for a quick smoke test "
                       "(the metrics need the full durations)")
+    demo.add_argument("--jobs", type=int, default=0, metavar="N",
+                      help="worker processes for the two runs and the figures (forked; "
+                      f"default 0: one per CPU, at most {MAX_JOBS}); 1 runs everything in "
+                      "this process, one after the other")
     demo.set_defaults(handler=cmd_demo)
 
     diagram = commands.add_parser(

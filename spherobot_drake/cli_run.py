@@ -96,8 +96,10 @@ def apply_robot(config, argument: str) -> None:
         for name, value in dataclasses.asdict(params).items()})
 
 
-def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
-    """Simulate ``config`` (a RunConfig) with a progress bar on stderr.
+def run_scenario(config, *, label: str | None = None, partial_ok: bool = False,
+                 progress: bool = True):
+    """Simulate ``config`` (a RunConfig) with a progress bar on stderr (unless ``progress`` is
+    False).
 
     With ``partial_ok``, a run that the monitor stopped early is returned (its logs up to the
     stop, ``completed = False``) instead of raising.
@@ -109,7 +111,7 @@ def run_scenario(config, *, label: str | None = None, partial_ok: bool = False):
     from .simulation import simulate
     from .validation import NonFiniteSignalError
     label = label or config.scenario.name
-    bar = ProgressBar(label)
+    bar = ProgressBar(label, enabled=None if progress else False)
     try:
         result = simulate(config.scenario, progress=bar, **simulate_options(config))
     except NonFiniteSignalError as error:

@@ -3,6 +3,7 @@
 Every function takes a :class:`SimulationResult` and returns a new ``matplotlib.figure.Figure``
 drawn on the Agg canvas. No pyplot: nothing is registered in pyplot's global figure list, so
 nothing leaks and no display is needed. :func:`save_figures` writes them all as PNG.
+Importing this module does not import matplotlib (nor Drake): drawing the first figure does.
 """
 
 from __future__ import annotations
@@ -10,12 +11,14 @@ from __future__ import annotations
 import math
 import pathlib
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from .simulation import SimulationResult
+if TYPE_CHECKING:  # matplotlib is imported when a figure is drawn (it takes ~0.5 s)
+    from matplotlib.figure import Figure
+
+    from .run_result import SimulationResult
 
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
            "torque_figure", "tilt_figure", "FIGURES", "MARGINS", "save_figure", "labels_fit",
@@ -43,6 +46,8 @@ def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0)
     grid = {"left": m["left"] / width, "right": 1.0 - m["right"] / width,
             "bottom": m["bottom"] / height, "top": 1.0 - m["top"] / height,
             "wspace": m["column_gap"] / axes_width, "hspace": m["row_gap"] / axes_height}
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     figure = Figure(figsize=size)
     FigureCanvasAgg(figure)
     axes = np.atleast_1d(figure.subplots(rows, cols, squeeze=False, gridspec_kw=grid,

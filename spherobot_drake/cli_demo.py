@@ -1,0 +1,190 @@
+"""``spherobot demo``: both paper scenarios, their figures, the block diagram and ``summary.md``,
+run one after the other (``--jobs 1``) or spread over forked worker processes.
+
+In parallel the work is the two simulations and the twelve figures, each a task for a pool of
+``jobs`` processes forked from this one: they start with Drake and the package imported and
+with the configs as they are here (a RunConfig does not pickle); only scenario names go to
+them, and SimulationResults (plain arrays) come back. The longer circle starts first; a
+scenario's figures are queued as soon as its run is back, and this process writes the diagram
+meanwhile. A task's exception is raised here as it was raised in the worker (``RunFailed``
+with the run's own message, a ``ValueError``, ...), so both paths fail with the same one-line
+error; a worker that dies (a crash in native code) is reported as such. The outputs are the
+same either way: the runs are deterministic and each figure is drawn from the same arrays
+(``tests/test_demo_jobs.py`` compares summary.md and every file byte for byte).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import os
+import pathlib
+import sys
+from concurrent.futures import FIRST_COMPLETED, FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from .cli_output import DEFAULT_OUT, BadInput, RunFailed, check_output_dir, staged_output
+from .cli_run import robot_label, run_config_from_args, run_scenario
+
+__all__ = ["cmd_demo", "demo_summary", "demo_jobs", "run_demo", "DEMO_SCENARIOS", "MAX_JOBS"]
+
+#: The scenarios ``spherobot demo`` runs.
+DEMO_SCENARIOS = ("direction", "circle")
+
+#: Most worker processes ``--jobs 0`` (the default) uses: two runs and twelve figures do not
+#: keep more busy, and each worker imports matplotlib once (about 0.5 s of CPU).
+MAX_JOBS = 4
+
+
+def demo_jobs(requested: int) -> int:
+    """The number of processes for ``--jobs``: ``requested``, or for 0 the usable CPUs (at
+    most :data:`MAX_JOBS`); 1 (serial) where processes cannot be forked."""
+    if requested < 0:
+        raise BadInput(f"--jobs = {requested} is invalid; allowed: 0 (one per CPU, at most "
+                       f"{MAX_JOBS}) or a number of processes >= 1")
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    if requested == 0:
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+            (os.cpu_count() or 1)
+        return max(1, min(cpus, MAX_JOBS))
+    return requested
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``spherobot demo``: both paper scenarios with the robot and gains of the arguments."""
+    from .metrics import circle_metrics, direction_metrics, summary_markdown
+    if not (math.isfinite(args.duration_scale) and 0 < args.duration_scale <= 1):
+        raise BadInput(f"--duration-scale = {args.duration_scale!r} is invalid; allowed: "
+                       "0 < scale <= 1")
+    jobs = demo_jobs(getattr(args, "jobs", 1))
+    out = args.out if args.out is not None else DEFAULT_OUT / "demo"
+    check_output_dir(out)
+    configs = {name: run_config_from_args(args, scenario=name) for name in DEMO_SCENARIOS}
+    for config in configs.values():
+        config.scenario.duration *= args.duration_scale
+    with staged_output(out) as stage:
+        results, notes = run_demo(configs, stage, jobs=jobs)
+        direction = direction_metrics(results["direction"])
+        circle = circle_metrics(results["circle"])
+        table = summary_markdown(direction, circle)
+        figures = sorted(p.name for p in stage.iterdir())
+        (stage / "summary.md").write_text(
+            demo_summary(table, configs, args.duration_scale, figures,
+                         robot=robot_label(args)), encoding="utf-8")
+    for note in notes:
+        print(f"spherobot demo: {note}", file=sys.stderr)
+    print(table, end="")
+    met = direction.passed and circle.passed
+    print(f"\nall targets met: {'yes' if met else 'NO'}; wrote {len(figures) + 1} files "
+          f"(figures, diagram, summary.md) to {out}")
+    return 0
+
+
+def run_demo(configs: dict[str, Any], stage: pathlib.Path, *,
+             jobs: int = 1) -> tuple[dict[str, Any], list[str]]:
+    """Run each config (a RunConfig per scenario name), write its figures
+    (``<name>_<stem>.png``) and the circle's closed-loop diagram into ``stage``.
+
+    Returns:
+        The SimulationResults by name, and the diagram's notes (:func:`write_diagram`).
+
+    Raises:
+        RunFailed: a run failed (its message, as :func:`run_scenario` gives it) or a worker
+            process died.
+    """
+    from .cli_views import config_diagram, write_diagram
+    if jobs <= 1:
+        from .plotting import save_figures
+        results = {name: run_scenario(config) for name, config in configs.items()}
+        for name, result in results.items():
+            save_figures(result, stage, prefix=f"{name}_")
+        return results, write_diagram(stage, config_diagram(configs["circle"]))
+    return _run_in_workers(configs, stage, jobs, lambda: write_diagram(
+        stage, config_diagram(configs["circle"])))
+
+
+def _run_in_workers(configs: dict[str, Any], stage: pathlib.Path, jobs: int,
+                    write_diagram) -> tuple[dict[str, Any], list[str]]:
+    from .plotting import FIGURES
+    # the four-axes Fig. 6 takes about twice as long as the others: first, not last
+    figure_order = sorted(FIGURES, key=lambda stem: stem != "fig6_position_velocity")
+    # Forked workers get the configs as the initializer's arguments, which fork passes
+    # without pickling (a RunConfig's robot section is a class made at run time).
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_keep_configs, initargs=(configs,))
+    runs: dict[str, Future] = {}
+    figures: list[Future] = []
+    try:
+        # the longest run first: it is the critical path
+        for name in sorted(configs, key=lambda n: -configs[n].scenario.duration):
+            runs[name] = pool.submit(_run_quietly, name)
+        try:
+            notes, diagram_error = write_diagram(), None
+        except RunFailed as error:  # raised after any run's error, as the serial path does
+            notes, diagram_error = [], error
+        names = {future: name for name, future in runs.items()}
+        pending = set(runs.values())
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                if future.exception() is None and not any(
+                        f.done() and f.exception() is not None for f in runs.values()):
+                    name = names[future]
+                    figures += [pool.submit(_save_figure, future.result(), stage, f"{name}_",
+                                            stem) for stem in figure_order]
+        # errors in the serial path's order: the runs' in scenario order, figures, diagram
+        results = {name: runs[name].result() for name in configs}
+        for future in wait(figures, return_when=FIRST_EXCEPTION).done:
+            future.result()  # raises the first failure; without one, all are done
+        if diagram_error is not None:
+            raise diagram_error
+    except BrokenProcessPool as error:
+        raise RunFailed(f"a demo worker process died ({error}); run with --jobs 1 to see it "
+                        "fail in this process") from None
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return {name: results[name] for name in configs}, notes
+
+
+#: The worker's configs by scenario name (set by the pool's initializer).
+_WORKER_CONFIGS: dict[str, Any] = {}
+
+
+def _keep_configs(configs: dict[str, Any]) -> None:
+    _WORKER_CONFIGS.update(configs)
+
+
+def _run_quietly(name: str):
+    """:func:`run_scenario` of config ``name`` in a worker, without a progress bar (two would
+    share the terminal)."""
+    return run_scenario(_WORKER_CONFIGS[name], progress=False)
+
+
+def _save_figure(result, stage: pathlib.Path, prefix: str, stem: str) -> None:
+    from .plotting import save_figures
+    save_figures(result, stage, prefix=prefix, stems=[stem])
+
+
+def demo_summary(table: str, configs: dict[str, Any], scale: float,
+                 files: list[str], *, robot: str = "paper (default)") -> str:
+    """``summary.md`` of ``spherobot demo``: the settings, the metrics table, the files."""
+    first = next(iter(configs.values()))
+    simulator = first.simulator
+    pfl, ts = first.controller.pfl, first.controller.task_space
+    lines = ["# spherobot demo: the paper's two scenarios, measured", "",
+             f"Robot: {robot}; gains: stage 2 wn2 = {pfl.natural_frequency:.4g} rad/s, "
+             f"stage 1 wn = {ts.natural_frequency:.4g} rad/s, max tilt "
+             f"{ts.max_tilt:.3g} rad; "
+             + ", ".join(f"{name} {c.scenario.duration:g} s" for name, c in configs.items())
+             + "; " + (f"integrator {simulator.integration_scheme}, accuracy "
+                       f"{simulator.accuracy:g}, max step {simulator.max_step_size:g} s."
+                       if simulator is not None else
+                       "integrator chosen from the robot's time scales."), ""]
+    if scale != 1.0:
+        lines += [f"**Durations scaled by {scale:g}:** windows the runs do not reach give NaN "
+                  "and an unmet target.", ""]
+    lines += [table, "Files: " + ", ".join(f"`{f}`" for f in files), ""]
+    return "\n".join(lines)

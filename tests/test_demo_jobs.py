@@ -1,0 +1,75 @@
+"""``spherobot demo --jobs``: the forked workers give the serial path's files, byte for byte,
+and its errors."""
+
+import argparse
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+
+import pytest
+from test_cli import DIVERGING, ENV  # a run the monitor stops within a fraction of a second
+
+from spherobot_drake import cli_demo
+from spherobot_drake.cli_output import BadInput, RunFailed
+from spherobot_drake.cli_run import run_config_from_args
+from spherobot_drake.plotting import FIGURES
+
+
+def demo(*args, cwd: pathlib.Path):
+    return subprocess.run([sys.executable, "-m", "spherobot_drake", "demo", *map(str, args)],
+                          cwd=cwd, env=ENV, capture_output=True, text=True, timeout=120)
+
+
+def test_serial_and_parallel_demo_write_the_same_files(tmp_path):
+    runs = {jobs: demo("--out", f"jobs{jobs}", "--duration-scale", "0.1", "--jobs", jobs,
+                       cwd=tmp_path) for jobs in (1, 2)}
+    for completed in runs.values():
+        assert completed.returncode == 0, completed.stderr
+    assert runs[1].stdout.replace("jobs1", "OUT") == runs[2].stdout.replace("jobs2", "OUT")
+    files = {jobs: {p.name: p.read_bytes() for p in (tmp_path / f"jobs{jobs}").iterdir()}
+             for jobs in (1, 2)}
+    expected = {f"{scenario}_{stem}.png" for scenario in cli_demo.DEMO_SCENARIOS
+                for stem in FIGURES} | {"summary.md", "closed_loop.dot"}
+    assert expected <= set(files[1])
+    assert set(files[1]) == set(files[2])
+    different = [name for name in files[1] if files[1][name] != files[2][name]]
+    assert different == []
+    assert b"position error RMS" in files[2]["summary.md"]
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_run_is_the_same_one_line_error_serial_or_parallel(tmp_path, jobs):
+    config = tmp_path / "diverging.yaml"
+    config.write_text(DIVERGING)
+    completed = demo("--out", "out", "--config", config, "--jobs", jobs, cwd=tmp_path)
+    assert completed.returncode == 1, completed.stderr
+    assert "Traceback" not in completed.stderr, completed.stderr
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1, completed.stderr
+    # the direction run is the first scenario: its error, whichever run ends first
+    assert lines[0].startswith("spherobot demo: failed: direction: "), lines[0]
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def _die(config, **options):
+    os.kill(os.getpid(), signal.SIGKILL)  # as a crash in native code would end the worker
+
+
+def test_a_worker_that_dies_is_reported_as_such(tmp_path, monkeypatch):
+    args = argparse.Namespace(config=None, robot=None)
+    configs = {name: run_config_from_args(args, scenario=name)
+               for name in cli_demo.DEMO_SCENARIOS}
+    for config in configs.values():
+        config.scenario.duration = 0.2
+    monkeypatch.setattr(cli_demo, "run_scenario", _die)  # the forked workers inherit it
+    with pytest.raises(RunFailed, match="a demo worker process died .*--jobs 1"):
+        cli_demo.run_demo(configs, tmp_path, jobs=2)
+
+
+def test_jobs_zero_is_one_per_cpu_at_most_max_jobs_and_negative_is_bad_input():
+    assert 1 <= cli_demo.demo_jobs(0) <= min(cli_demo.MAX_JOBS, os.cpu_count())
+    assert cli_demo.demo_jobs(3) == 3
+    with pytest.raises(BadInput, match="--jobs = -1 is invalid"):
+        cli_demo.demo_jobs(-1)
