@@ -7,6 +7,7 @@ Run from the repository root::
     python benchmarks/speed_table.py --quick    # circle only, fewer settings
     python benchmarks/speed_table.py --only presets   # or table, saturated, contact
     python benchmarks/speed_table.py --only presets --targets  # + issue 13's rows (~5 min)
+    python benchmarks/speed_table.py --only overheads  # a run's costs outside its steps
 
 Each row: integrator, accuracy, max step, logging (50 Hz periodic loggers, or every step
 resampled onto the 50 Hz grid), derivative evaluations, steps, CPU and wall time of
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import statistics
 import sys
 import time
@@ -29,6 +31,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
+from spherobot_drake import integrator_choice
 from spherobot_drake.integrator_choice import MAX_STEP
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
@@ -197,6 +200,82 @@ def preset_rows(duration: float = 60.0, targets: bool = False) -> None:
             print(f"| {name} | {sum(rows)}/{len(rows)} |")
 
 
+#: The parts of ``simulate`` outside the integrator's steps that ``overhead_rows`` times:
+#: (label, module, attribute) looked up at call time by ``simulate``.
+OVERHEADS = (("build the loop (closed_loop.build_closed_loop)", "closed_loop", "build_closed_loop"),
+             ("choose the integrator (its own loop, first linearisation)", "simulation",
+              "integrator_for_run"),
+             ("collect the logs (resampling, gamma)", "simulation", "collect_logs"),
+             ("saturation report", "simulation", "saturation_report"),
+             ("feasibility verdict", "simulation", "check_scenario"),
+             ("outcome", "simulation", "classify_outcome"))
+
+
+def overhead_rows(robots=("paper", "desk_toy"), duration: float = 60.0,
+                  repeats: int = 3) -> None:
+    """CPU of the parts of ``simulate("circle")`` outside the integrator's steps (the
+    build, the integrator's choice, the rate re-measurements of ``RateWatch``, the logs,
+    the reports), the least of ``repeats`` runs each, against the whole run's least. The
+    build is called twice (the run's loop and, inside the choice, its own); the last row is
+    the run less Drake's stepping (``advance_watching_rate`` less the rate watch)."""
+    spent: dict[str, list[float]] = {}
+    calls: dict[str, int] = {}
+
+    def timed(label, function):
+        def wrapper(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[label][-1] += time.process_time() - start
+                calls[label] = calls.get(label, 0) + 1
+        return wrapper
+
+    watch = ("re-measure the rate (RateWatch calls)", integrator_choice.RateWatch, "__call__")
+    convert = ("convert the loop to AutoDiffXd (RateWatch)", integrator_choice.RateWatch,
+               "__init__")
+    simulation = importlib.import_module("spherobot_drake.simulation")
+    advance = ("the steps (advance_watching_rate)", simulation, "advance_watching_rate")
+    targets = [(label, importlib.import_module(f"spherobot_drake.{module}"), name)
+               for label, module, name in OVERHEADS] + [convert, watch, advance]
+    originals = [(owner, name, getattr(owner, name)) for _, owner, name in targets]
+    try:
+        for label, owner, name in targets:
+            setattr(owner, name, timed(label, getattr(owner, name)))
+        for robot in robots:
+            params = RobotParams.preset(robot)
+            for label, _, _ in targets:
+                spent[label] = [0.0]
+            simulate("circle", duration=1.0, params=params)  # imports, first calls
+            totals = []
+            for label, _, _ in targets:
+                spent[label] = []
+            for _ in range(repeats):
+                for label, _, _ in targets:
+                    spent[label].append(0.0)
+                calls.clear()
+                start = time.process_time()
+                result = simulate("circle", duration=duration, params=params)
+                totals.append(time.process_time() - start)
+            total = min(totals)
+            print(f"\n## {robot}: circle {duration:g} s, {result.statistics['steps']} steps, "
+                  f"{result.statistics['derivative_evaluations']} evaluations; the least CPU "
+                  f"of {repeats} runs: {total:.3f} s\n| part | calls | CPU [ms] | share of "
+                  "the run |\n|---|---|---|---|")
+            for label, _, _ in targets:
+                least = min(spent[label])
+                print(f"| {label} | {calls.get(label, 0)} | {least * 1e3:.1f} | "
+                      f"{least / total * 100:.1f} % |")
+            # Per run: the whole run less Drake's stepping (the rate watch is inside it).
+            outside = min(t - spent[advance[0]][i] + spent[watch[0]][i] + spent[convert[0]][i]
+                          for i, t in enumerate(totals))
+            print(f"| everything outside the integrator's steps | | {outside * 1e3:.1f} | "
+                  f"{outside / total * 100:.1f} % |", flush=True)
+    finally:
+        for owner, name, original in originals:
+            setattr(owner, name, original)
+
+
 def contact_row(duration: float = 5.0) -> None:
     """The contact plant (MultibodyPlant, discrete) on the circle: real-time factor."""
     c, w = time.process_time(), time.perf_counter()
@@ -212,7 +291,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--only", choices=("table", "saturated", "presets", "contact"),
+    parser.add_argument("--only", choices=("table", "saturated", "presets", "contact",
+                                           "overheads"),
                         default=None)
     parser.add_argument("--targets", action="store_true",
                         help="with the presets' rows: issue 13's targets of each preset")
@@ -228,6 +308,8 @@ def main(argv=None) -> int:
         preset_rows(targets=args.targets)
     if args.only in (None, "contact"):
         contact_row()
+    if args.only == "overheads":
+        overhead_rows(repeats=args.repeats)
     return 0
 
 

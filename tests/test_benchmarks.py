@@ -146,3 +146,18 @@ def test_step_limit_replays_drakes_rk5_at_its_loosest_accuracy(capsys):
 def test_integrator_study_rejects_unknown_parts():
     with pytest.raises(SystemExit):
         _load("integrator_study").main(["no_such_part"])
+
+
+def test_speed_table_overheads_count_the_parts_and_restore_them(capsys):
+    """``speed_table.py --only overheads`` times each part of a run outside its steps: on a
+    7 s circle the rate is re-measured twice (every 3 s), the loop built twice (the run's and
+    the integrator choice's own); the timed functions are put back afterwards."""
+    from spherobot_drake import integrator_choice, simulation
+    table = _load("speed_table")
+    originals = (simulation.collect_logs, integrator_choice.RateWatch.__call__)
+    table.overhead_rows(robots=("paper",), duration=7.0, repeats=1)
+    out = capsys.readouterr().out
+    assert "| re-measure the rate (RateWatch calls) | 2 |" in out
+    assert "| build the loop (closed_loop.build_closed_loop) | 2 |" in out
+    assert "| everything outside the integrator's steps | |" in out
+    assert (simulation.collect_logs, integrator_choice.RateWatch.__call__) == originals
