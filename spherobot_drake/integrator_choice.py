@@ -45,8 +45,10 @@ running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the integ
 step from the latest rate (the paper circle now: 50 1/s at every measurement).
 
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
-``"integrator_reason"``, ``"rate_watch"``, ...). A caller that passes a ``SimulatorConfig``
-gets that config, unchanged during the run.
+``"integrator_reason"``, ``"rate_watch"``, ...), with the accuracy Drake actually works at
+(``"accuracy_in_use"``, :func:`accuracy_in_use`: Drake 1.51 replaces a target looser than
+:data:`LOOSEST_ACCURACY` by it, e.g. RK5 asked for 1e-2 runs at 1e-3). A caller that passes
+a ``SimulatorConfig`` gets that config, unchanged during the run.
 """
 
 from __future__ import annotations
@@ -65,7 +67,8 @@ from .params import RobotParams
 from .reduced_equations import actuator_reduction, reduced_equations
 
 __all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "STEP_FRACTION", "MAX_STEP",
-           "REMEASURE_PERIOD", "explicit_config", "stable_max_step", "stiff_config",
+           "REMEASURE_PERIOD", "LOOSEST_ACCURACY", "accuracy_in_use", "explicit_config",
+           "stable_max_step", "stiff_config",
            "integrator_for_rate", "friction_rate", "closed_loop_rate", "choose_integrator",
            "given_integrator", "RateWatch", "advance_watching_rate"]
 
@@ -89,6 +92,21 @@ MAX_STEP = 0.022
 
 #: Simulated time between two measurements of the loop's rate in a run [s].
 REMEASURE_PERIOD = 3.0
+
+
+#: The loosest accuracy [-] Drake 1.51's error-controlled integrators work at, per scheme:
+#: a looser target accuracy is replaced by it (each integrator's ``DoInitialize``; measured:
+#: ``tests/test_integrator_choice.py`` finds the same run at 10x and 1.0001x of it and another
+#: at 0.9999x). Schemes not listed: not measured.
+LOOSEST_ACCURACY = {"runge_kutta3": 1e-1, "runge_kutta5": 1e-3, "radau3": 1e-2}
+
+
+def accuracy_in_use(config: SimulatorConfig) -> float:
+    """The accuracy [-] Drake works at for ``config``: its ``accuracy``, at most the scheme's
+    :data:`LOOSEST_ACCURACY`; NaN without error control (a fixed step)."""
+    if not config.use_error_control:
+        return math.nan
+    return min(config.accuracy, LOOSEST_ACCURACY.get(config.integration_scheme, math.inf))
 
 
 def stable_max_step(rate: float) -> float:
@@ -144,7 +162,8 @@ class IntegratorChoice:
         """Entries for ``SimulationResult.statistics``."""
         c = self.config
         return {"integrator": c.integration_scheme, "accuracy": c.accuracy,
-                "max_step_size": c.max_step_size, "error_control": c.use_error_control,
+                "accuracy_in_use": accuracy_in_use(c), "max_step_size": c.max_step_size,
+                "error_control": c.use_error_control,
                 "closed_loop_rate": self.closed_loop_rate, "friction_rate": self.friction_rate,
                 "integrator_reason": self.reason, "max_step_follows_rate": self.follows_rate}
 

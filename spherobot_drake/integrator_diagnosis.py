@@ -16,7 +16,7 @@ pair, ``ε = |x₅ − x₄|``; its hand replay ends within 1e-13 of Drake's sta
 does not work at an accuracy looser than :data:`RK5_LOOSEST_ACCURACY` = 1e-3
 (``RungeKutta5Integrator::DoInitialize`` caps the accuracy in use there, RK3 at 1e-1):
 ``SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-2)`` runs at 1e-3 (the
-same steps and evaluations as 1e-1 or 1e-3; ``tests/test_integrator_diagnosis.py``).
+same steps and evaluations as 1e-1 or 1e-3; ``tests/test_integrator_choice.py``).
 
 Second, the time scale: RK3 is stable for ``h |λ| <= 2.51`` on the negative real axis
 (``integrator_choice.RK3_STABILITY_LIMIT``), so a mode ``λ`` of the loop bounds the step
@@ -33,17 +33,16 @@ import dataclasses
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
-from .integrator_choice import closed_loop_rate
+from .integrator_choice import LOOSEST_ACCURACY, closed_loop_rate
 from .signals import STATE
 
 __all__ = ["StepRecord", "state_labels", "record_steps", "rk3_step", "rk5_step",
            "RK5_LOOSEST_ACCURACY", "replay_errors", "next_try", "rejected_tries",
            "limiting_shares", "rates_along"]
 
-#: The loosest accuracy Drake's ``RungeKutta5Integrator`` uses [-]: a looser target accuracy
-#: is replaced by it (``runge_kutta5_integrator.cc``, ``DoInitialize``; measured in
-#: ``tests/test_integrator_diagnosis.py``).
-RK5_LOOSEST_ACCURACY = 1e-3
+#: The loosest accuracy Drake's ``RungeKutta5Integrator`` uses [-]
+#: (``integrator_choice.LOOSEST_ACCURACY``).
+RK5_LOOSEST_ACCURACY = LOOSEST_ACCURACY["runge_kutta5"]
 
 
 @dataclasses.dataclass

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.primitives import LinearSystem
 
 from spherobot_drake.closed_loop import (
     build_closed_loop,
@@ -15,14 +16,17 @@ from spherobot_drake.closed_loop import (
 from spherobot_drake.config import load_run_config
 from spherobot_drake.dynamics import RobotModel, StateIndex, mass_matrix_and_forces
 from spherobot_drake.integrator_choice import (
+    LOOSEST_ACCURACY,
     MAX_STEP,
     REMEASURE_PERIOD,
     RK3_STABILITY_LIMIT,
     STEP_FRACTION,
     STIFF_RATE,
     RateWatch,
+    accuracy_in_use,
     closed_loop_rate,
     friction_rate,
+    given_integrator,
     integrator_for_rate,
     stable_max_step,
 )
@@ -154,7 +158,7 @@ def test_statistics_name_the_integrator():
     # The direction run starts unsaturated; its loop's fastest modes at rest are stage 2's
     # (the mapper's, K_v = 60 1/s with the rate feed-forward, are slower: about 27 1/s).
     assert stats["closed_loop_rate"] == pytest.approx(50.0, rel=1e-6)
-    assert stats["accuracy"] == 1e-2
+    assert stats["accuracy"] == stats["accuracy_in_use"] == 1e-2
     assert stats["max_step_size"] == stable_max_step(stats["closed_loop_rate"])
     assert stats["closed_loop_rate"] > 0.0 and stats["friction_rate"] > 0.0
     assert stats["integrator_reason"].startswith("explicit RK3")
@@ -163,10 +167,43 @@ def test_statistics_name_the_integrator():
     given = simulate("direction", duration=0.5, simulator_config=SimulatorConfig(
         integration_scheme="runge_kutta5", max_step_size=0.01, accuracy=1e-4))
     assert given.statistics["integrator"] == "runge_kutta5"
+    assert given.statistics["accuracy_in_use"] == 1e-4
     assert given.statistics["integrator_reason"] == "given by the caller"
     assert given.statistics["max_step_follows_rate"] is False
     assert given.statistics["rate_watch"]["note"] == "max step fixed: given by the caller"
     assert math.isnan(given.statistics["closed_loop_rate"])
+
+
+def _oscillator_end(scheme: str, accuracy: float) -> tuple[int, float]:
+    """``(evaluations, x(10))`` of ``x'' = -x``, ``x(0) = 1``, max step 1 s, at ``accuracy``."""
+    oscillator = LinearSystem(np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 0)),
+                              np.zeros((0, 2)), np.zeros((0, 0)))
+    simulator = Simulator(oscillator)
+    simulator.get_mutable_context().SetContinuousState([1.0, 0.0])
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, accuracy=accuracy,
+                                         max_step_size=1.0), simulator)
+    simulator.AdvanceTo(10.0)
+    return (simulator.get_integrator().get_num_derivative_evaluations(),
+            simulator.get_context().get_continuous_state_vector()[0])
+
+
+@pytest.mark.parametrize("scheme", sorted(LOOSEST_ACCURACY))
+def test_drake_works_at_no_accuracy_looser_than_the_schemes_loosest(scheme):
+    """Drake replaces a target accuracy looser than ``LOOSEST_ACCURACY`` by it: 10x and
+    1.0001x of it give the very run of it, 0.9999x another (RK5 asked for 1e-2 runs at 1e-3:
+    91 evaluations at 1e-1, 1e-2 and 1e-3); the statistics say so."""
+    loosest = LOOSEST_ACCURACY[scheme]
+    run = _oscillator_end(scheme, loosest)
+    assert _oscillator_end(scheme, 10.0 * loosest) == run
+    assert _oscillator_end(scheme, 1.0001 * loosest) == run
+    assert _oscillator_end(scheme, 0.9999 * loosest)[1] != run[1]
+    if scheme == "runge_kutta5":
+        assert run[0] == 91 and _oscillator_end(scheme, 1e-4)[0] > 91
+    config = SimulatorConfig(integration_scheme=scheme, accuracy=10.0 * loosest)
+    assert given_integrator(config).statistics()["accuracy_in_use"] == loosest
+    assert accuracy_in_use(SimulatorConfig(integration_scheme=scheme, accuracy=1e-6)) == 1e-6
+    assert math.isnan(accuracy_in_use(SimulatorConfig(integration_scheme=scheme,
+                                                      use_error_control=False)))
 
 
 def test_discrete_loop_is_not_linearised():

@@ -1,11 +1,10 @@
 """What sets the integrator's step (issue 17, integrator_diagnosis.py): Drake's RK3 and RK5
 steps replayed by hand, the state whose error sets the step, the loop's rate along a run, and
-RK5's loosest accuracy (1e-3)."""
+the rejected tries rebuilt."""
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.primitives import LinearSystem
+from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
 
 from spherobot_drake.closed_loop import controller_with_mode
 from spherobot_drake.integrator_choice import RK3_STABILITY_LIMIT
@@ -82,29 +81,6 @@ def test_the_running_loop_is_as_fast_as_stage_2(circle_steps):
     assert times[0] == 0.0
     np.testing.assert_allclose(rates, 50.0, rtol=1e-6)
     assert RK3_STABILITY_LIMIT / rates[-1] == pytest.approx(0.0502, abs=1e-4)
-
-
-def _oscillator_evaluations(scheme: str, accuracy: float) -> int:
-    """Derivative evaluations of ``x'' = -x`` over 10 s (max step 1 s) at ``accuracy``."""
-    oscillator = LinearSystem(np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 0)),
-                              np.zeros((0, 2)), np.zeros((0, 0)))
-    simulator = Simulator(oscillator)
-    simulator.get_mutable_context().SetContinuousState([1.0, 0.0])
-    ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, accuracy=accuracy,
-                                         max_step_size=1.0), simulator)
-    simulator.AdvanceTo(10.0)
-    return simulator.get_integrator().get_num_derivative_evaluations()
-
-
-def test_drakes_rk5_works_at_no_accuracy_looser_than_1e_3():
-    """RK5 asked for 1e-1 or 1e-2 takes exactly RK5 1e-3's steps (91 evaluations here); a
-    tighter accuracy is honoured (1e-4: more), and RK3 honours 1e-1 (45 against 90 at
-    1e-2)."""
-    loosest = _oscillator_evaluations("runge_kutta5", RK5_LOOSEST_ACCURACY)
-    assert [_oscillator_evaluations("runge_kutta5", a) for a in (1e-1, 1e-2)] == [loosest] * 2
-    assert _oscillator_evaluations("runge_kutta5", 1e-4) > loosest
-    assert (_oscillator_evaluations("runge_kutta3", 1e-1)
-            < _oscillator_evaluations("runge_kutta3", 1e-2))
 
 
 def test_rk5_replay_is_drakes_step_at_its_loosest_accuracy():
