@@ -1,14 +1,15 @@
 """``spherobot demo``: both paper scenarios, their figures, the block diagram and ``summary.md``,
 run one after the other (``--jobs 1``) or spread over forked worker processes.
 
-In parallel the work is the two simulations and the twelve figures, each a task for a pool of
-``jobs`` processes forked from this one: they start with Drake and the package imported and
-with the configs as they are here (a RunConfig does not pickle); only scenario names go to
-them, and SimulationResults (plain arrays) come back. The longer circle starts first; a
-scenario's figures are queued as soon as its run is back, and this process writes the diagram
-meanwhile. A task's exception is raised here as it was raised in the worker (``RunFailed``
-with the run's own message, a ``ValueError``, ...), so both paths fail with the same one-line
-error; a worker that dies (a crash in native code) is reported as such. The outputs are the
+In parallel the two simulations run in two processes forked from this one: they start with
+Drake and the package imported and with the configs as they are here (a RunConfig does not
+pickle); only scenario names go to them, and SimulationResults (plain arrays) come back. The
+longer circle starts first. Meanwhile this process writes the diagram and imports matplotlib,
+and then forks ``jobs`` figure workers, which so start with matplotlib imported; a scenario's
+six figures are queued to them as soon as its run is back. A task's exception is raised
+here as it was raised in the worker (``RunFailed`` with the run's own message, a
+``ValueError``, ...), so both paths fail with the same one-line error; a worker that dies (a
+crash in native code) is reported as such. The outputs are the
 same either way: the runs are deterministic and each figure is drawn from the same arrays
 (``tests/test_demo_jobs.py`` compares summary.md and every file byte for byte).
 """
@@ -108,23 +109,29 @@ def run_demo(configs: dict[str, Any], stage: pathlib.Path, *,
 
 def _run_in_workers(configs: dict[str, Any], stage: pathlib.Path, jobs: int,
                     write_diagram) -> tuple[dict[str, Any], list[str]]:
-    from .plotting import FIGURES
+    from .plotting import FIGURES, import_matplotlib
+    fork = multiprocessing.get_context("fork")
     # the four-axes Fig. 6 takes about twice as long as the others: first, not last
     figure_order = sorted(FIGURES, key=lambda stem: stem != "fig6_position_velocity")
     # Forked workers get the configs as the initializer's arguments, which fork passes
     # without pickling (a RunConfig's robot section is a class made at run time).
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
-                               initializer=_keep_configs, initargs=(configs,))
+    run_pool = ProcessPoolExecutor(max_workers=min(jobs, len(configs)), mp_context=fork,
+                                   initializer=_keep_configs, initargs=(configs,))
+    figure_pool: ProcessPoolExecutor | None = None
     runs: dict[str, Future] = {}
     figures: list[Future] = []
     try:
         # the longest run first: it is the critical path
         for name in sorted(configs, key=lambda n: -configs[n].scenario.duration):
-            runs[name] = pool.submit(_run_quietly, name)
+            runs[name] = run_pool.submit(_run_quietly, name)
         try:
             notes, diagram_error = write_diagram(), None
         except RunFailed as error:  # raised after any run's error, as the serial path does
             notes, diagram_error = [], error
+        # Import matplotlib here while the runs go on, once: the figure workers are forked
+        # from this process at their first task, with it imported (0.3-0.5 s of CPU each).
+        import_matplotlib()
+        figure_pool = ProcessPoolExecutor(max_workers=jobs, mp_context=fork)
         names = {future: name for name, future in runs.items()}
         pending = set(runs.values())
         while pending:
@@ -133,8 +140,8 @@ def _run_in_workers(configs: dict[str, Any], stage: pathlib.Path, jobs: int,
                 if future.exception() is None and not any(
                         f.done() and f.exception() is not None for f in runs.values()):
                     name = names[future]
-                    figures += [pool.submit(_save_figure, future.result(), stage, f"{name}_",
-                                            stem) for stem in figure_order]
+                    figures += [figure_pool.submit(_save_figure, future.result(), stage,
+                                                   f"{name}_", stem) for stem in figure_order]
         # errors in the serial path's order: the runs' in scenario order, figures, diagram
         results = {name: runs[name].result() for name in configs}
         for future in wait(figures, return_when=FIRST_EXCEPTION).done:
@@ -145,7 +152,9 @@ def _run_in_workers(configs: dict[str, Any], stage: pathlib.Path, jobs: int,
         raise RunFailed(f"a demo worker process died ({error}); run with --jobs 1 to see it "
                         "fail in this process") from None
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        for pool in (figure_pool, run_pool):
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
     return {name: results[name] for name in configs}, notes
 
 

@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # matplotlib is imported when a figure is drawn (it takes ~0.
 
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
            "torque_figure", "tilt_figure", "FIGURES", "MARGINS", "save_figure", "labels_fit",
-           "save_figures"]
+           "save_figures", "import_matplotlib"]
 
 _REFERENCE = dict(color="k", linestyle="--", linewidth=1.0, zorder=3)  # on top of the robot
 
@@ -35,6 +35,13 @@ _REFERENCE = dict(color="k", linestyle="--", linewidth=1.0, zorder=3)  # on top 
 #: (``-0.025``), as constrained layout gave the demo's figures (0.56-0.77 in left).
 MARGINS = {"left": 0.82, "right": 0.12, "bottom": 0.5, "top": 0.34, "column_gap": 0.82,
            "row_gap": 0.15}
+
+
+def import_matplotlib() -> None:
+    """Import the parts of matplotlib the figures use (as drawing the first figure would), e.g.
+    in a process that forks workers to draw them."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
 
 
 def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0),
@@ -197,6 +204,7 @@ def save_figures(result: SimulationResult, directory: pathlib.Path, *, prefix: s
         figure = FIGURES[stem](result)
         path = directory / f"{prefix}{stem}.png"
         save_figure(figure, path, dpi=dpi)
-        figure.clear()  # drop the artists now rather than at garbage collection
+        # not figure.clear(): it re-initialises every axes (8 % of a figure's CPU), and the
+        # figure is dropped here anyway
         paths.append(path)
     return paths
