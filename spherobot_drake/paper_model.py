@@ -32,6 +32,7 @@ from .rotations import (
     quaternion_from_rotation,
     rotation_from_euler_xyz,
     rotation_from_quaternion,
+    rotation_rows,
 )
 
 __all__ = ["PaperTerms", "paper_terms", "paper_accelerations", "gamma_from_state",
@@ -119,7 +120,9 @@ def paper_accelerations(params: RobotParams | RobotModel, gamma, gamma_dot, tau)
 
 
 def gamma_from_state(params: RobotParams | RobotModel, state) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's ``(γ, γ̇)`` from the plant's 13-element state.
+    """The paper's ``(γ, γ̇)`` from the plant's 13-element state, or ``(N, 7)`` arrays of them
+    from an ``(N, 13)`` array of float states (a run's logged samples; the same operations
+    per sample, vectorised over them: results bit for bit those of the rows one by one).
 
     Euler angles come from the orientation (``φ, ψ ∈ (−π, π]``, ``θ ∈ [−π/2, π/2]``). The Euler
     rates are singular at ``cos θ = 0``; there ``|cos θ|`` is floored at 1e-9 so the output stays
@@ -127,23 +130,32 @@ def gamma_from_state(params: RobotParams | RobotModel, state) -> tuple[np.ndarra
     """
     model = as_model(params)
     state = np.asarray(state)
-    R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
+    floor = 1e-9
+    if state.ndim == 2:
+        # Rotation rows per sample (Python scalars), then every entry a column of samples.
+        rows = np.array([rotation_rows(q) for q in state[:, StateIndex.QUATERNION].tolist()],
+                        dtype=float).reshape(len(state), 3, 3)
+        R_IS = np.moveaxis(rows, 0, -1)
+        columns = state.T
+    else:
+        R_IS = rotation_from_quaternion(state[StateIndex.QUATERNION])
+        columns = state
     phi, theta, psi = euler_xyz_from_rotation(R_IS)
-    wx, wy, wz = state[StateIndex.OMEGA]
+    wx, wy, wz = columns[StateIndex.OMEGA]
     cphi, sphi = np.cos(phi), np.sin(phi)
     cth = np.cos(theta)
-    floor = 1e-9
-    cth_value = cth.value() if hasattr(cth, "value") else float(cth)
-    if abs(cth_value) < floor:
+    if state.ndim == 2:
+        cth = np.where(np.abs(cth) < floor, floor, cth)
+    elif abs(cth.value() if hasattr(cth, "value") else float(cth)) < floor:
         cth = floor
     theta_dot = cphi * wy + sphi * wz
     psi_dot = (-sphi * wy + cphi * wz) / cth
     phi_dot = wx - psi_dot * np.sin(theta)
-    xy_dot = planar_velocity(model, state[StateIndex.OMEGA])
-    gamma = np.array([state[0], state[1], phi, theta, psi, state[6], state[7]])
-    gamma_dot = np.array([xy_dot[0], xy_dot[1], phi_dot, theta_dot, psi_dot, state[11],
-                          state[12]])
-    return gamma, gamma_dot
+    xy_dot = planar_velocity(model, columns[StateIndex.OMEGA])
+    gamma = np.array([columns[0], columns[1], phi, theta, psi, columns[6], columns[7]])
+    gamma_dot = np.array([xy_dot[0], xy_dot[1], phi_dot, theta_dot, psi_dot, columns[11],
+                          columns[12]])
+    return (gamma.T, gamma_dot.T) if state.ndim == 2 else (gamma, gamma_dot)
 
 
 def state_from_gamma(params: RobotParams | RobotModel, gamma, gamma_dot,

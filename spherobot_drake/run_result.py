@@ -143,10 +143,7 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
         t, aligned = resample_logs(t, aligned, resample_period)
     state = aligned["state"]
     model = RobotModel(params)
-    gamma = np.empty((len(t), signals.GAMMA.size))
-    gamma_dot = np.empty((len(t), signals.GAMMA_DOT.size))
-    for i, row in enumerate(state):
-        gamma[i], gamma_dot[i] = gamma_from_state(model, row)
+    gamma, gamma_dot = gamma_from_state(model, state.reshape(len(t), signals.STATE.size))
     reference = aligned["reference"]
     integrator = simulator.get_integrator()
     statistics = {"steps": integrator.get_num_steps_taken(),

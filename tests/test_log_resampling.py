@@ -88,3 +88,30 @@ def test_time_at_a_limit_is_counted_on_the_integrator_steps():
     on_grid = float(np.diff(resampled.t, append=resampled.t[-1])[
         resampled.beta[:, 0] >= max_tilt * (1 - 1e-9)].sum())
     assert on_grid < resampled.saturation["tilt"] - 0.015
+
+
+def test_gamma_of_a_run_is_computed_for_all_samples_at_once_bit_for_bit():
+    """``collect_logs`` takes γ, γ̇ of every sample in one call
+    (``paper_model.gamma_from_state`` on an ``(N, 13)`` array): the very values of the rows
+    one by one, at random states and at cos θ = 0 (the floored
+    Euler rate), and an empty run gives empty arrays."""
+    from spherobot_drake.dynamics import RobotModel
+    from spherobot_drake.paper_model import gamma_from_state
+    from spherobot_drake.rotations import quaternion_from_rotation, rotation_from_euler_xyz
+    rng = np.random.default_rng(5)
+    states = rng.uniform(-2.0, 2.0, (40, 13))
+    for row, angles in zip(states, rng.uniform(-3.0, 3.0, (40, 3))):
+        row[StateIndex.QUATERNION] = quaternion_from_rotation(rotation_from_euler_xyz(*angles))
+    states[0, StateIndex.QUATERNION] = quaternion_from_rotation(
+        rotation_from_euler_xyz(0.3, np.pi / 2, -0.2))
+    states[1, StateIndex.QUATERNION] *= 1.5   # not unit length: normalised the same way
+    model = RobotModel()
+    gamma, gamma_dot = gamma_from_state(model, states)
+    rows = [gamma_from_state(model, row) for row in states]
+    assert np.array_equal(gamma, np.array([g for g, _ in rows]))
+    assert np.array_equal(gamma_dot, np.array([d for _, d in rows]))
+    assert abs(gamma_dot[0, 4]) > 1e6     # the floored 1/cos θ, finite
+    empty = gamma_from_state(model, states[:0])
+    assert empty[0].shape == (0, 7) and empty[1].shape == (0, 7)
+    result = simulate("circle", duration=0.5)
+    assert np.array_equal(result.gamma, gamma_from_state(model, result.state)[0])
