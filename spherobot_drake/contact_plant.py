@@ -167,12 +167,14 @@ class _StateOutputs(LeafSystem):
                                      prerequisites_of_calc={self.contact_cache.ticket()})
 
     def _calc_state(self, context, output) -> None:
-        values = self.robot.state_from_multibody(self.state_in.Eval(context))
-        # A sum of finite floats is finite unless it overflows (check_finite then looks at
-        # each entry).
+        x = self.state_in.Eval(context)
+        values = x.tolist()
+        state = self.robot.state_from_multibody(x, values)
+        # The state is finite when [q; v] is; a sum of finite floats is finite unless it
+        # overflows (check_finite then looks at each entry of the state).
         if not math.isfinite(sum(values)):
-            check_finite("contact plant state", np.array(values), context, STATE.labels)
-        output.get_mutable_value()[:] = values
+            check_finite("contact plant state", state, context, STATE.labels)
+        output.SetFromVector(state)
 
     def _calc_gammas(self, context, value) -> None:
         value.set_value(gamma_from_state(self.model, self.state_out.Eval(context)))

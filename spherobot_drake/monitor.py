@@ -91,7 +91,9 @@ class KeyholePassCounter:
         self.release = 2.0 * margin
         self.times: list[float] = []
         self.closest: list[float] = []
-        self._inside = False
+        #: Whether the last sample was in a pass (a sample outside it changes nothing
+        #: unless it is within ``margin``).
+        self.inside = False
 
     def update(self, t: float, alpha_P: float) -> bool:
         """Take one sample; True if it starts a new pass."""
@@ -100,14 +102,14 @@ class KeyholePassCounter:
     def take(self, t: float, distance: float) -> bool:
         """:meth:`update` from the sample's ``gimbal_distance`` [rad] (computed once by a
         caller that needs it too)."""
-        if self._inside:
+        if self.inside:
             if distance > self.release:
-                self._inside = False
+                self.inside = False
             elif distance < self.closest[-1]:
                 self.times[-1], self.closest[-1] = t, distance
             return False
         if distance < self.margin:
-            self._inside = True
+            self.inside = True
             self.times.append(t)
             self.closest.append(distance)
             return True
@@ -156,9 +158,8 @@ class RunMonitor:
         self._start = time.perf_counter()
 
     def __call__(self, root_context) -> EventStatus:
-        t = root_context.get_time()
         if self.progress is not None:
-            self.progress(t, self.duration)
+            self.progress(root_context.get_time(), self.duration)
         # The plant's state output: its continuous state (no-slip plant) or the 13 entries
         # computed from the MultibodyPlant (contact plant). Its subcontext is looked up once
         # per root context (the simulator passes the same one at every step).
@@ -168,27 +169,31 @@ class RunMonitor:
         values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
         # A sum of finite floats is finite unless it overflows; only then look at each entry.
         if not math.isfinite(sum(values)) and not all_finite(np.array(values)):
-            return self._stop(f"non-finite plant state at t = {t:.6g} s: "
-                              f"{non_finite_entries(np.array(values), STATE.labels)}")
+            return self._stop(f"non-finite plant state at t = {root_context.get_time():.6g} "
+                              f"s: {non_finite_entries(np.array(values), STATE.labels)}")
         qw, qx, qy, qz = values[_QUATERNION]
         norm_error = abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0)
         if norm_error > self._norm_tolerance:
             return self._stop(f"orientation normalisation drifted: | |q| - 1 | = "
                               f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
-                              f" at t = {t:.4f} s")
+                              f" at t = {root_context.get_time():.4f} s")
         alpha_P = values[_ALPHA_P]
         distance = gimbal_distance(alpha_P)
-        self.keyhole.take(t, distance)
-        if self.gimbal_lock_time is None and distance < self._margin:
-            self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P
-            if self.config.stop_at_gimbal_lock:
-                return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
-                                  f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
-                                  f"t = {t:.4f} s")
+        # The time is read only where a sample is recorded (a call into Drake less at the
+        # other steps): in a keyhole pass, or within the margin (which starts one).
+        if distance < self._margin or self.keyhole.inside:
+            t = root_context.get_time()
+            self.keyhole.take(t, distance)
+            if self.gimbal_lock_time is None and distance < self._margin:
+                self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P
+                if self.config.stop_at_gimbal_lock:
+                    return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
+                                      f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
+                                      f"t = {t:.4f} s")
         limit = self._wall_limit
         if limit > 0.0 and time.perf_counter() - self._start > limit:
-            return self._stop(f"wall-clock limit of {limit:g} s reached at t = {t:.4f} s "
-                              f"of {self.duration:g} s")
+            return self._stop(f"wall-clock limit of {limit:g} s reached at t = "
+                              f"{root_context.get_time():.4f} s of {self.duration:g} s")
         return self._succeeded
 
     def _stop(self, reason: str) -> EventStatus:

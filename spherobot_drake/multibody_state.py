@@ -65,6 +65,11 @@ class RobotMultibody:
                         nq + self.pendulum_joint.velocity_start()]
         self._flat = self.terrain.is_flat
         self._shell_v = nq + self.v_start  # ω_WS in [q; v]
+        # On flat ground, the [q; v] entries of the 13-entry state in its order (the
+        # quaternion's are then normalised).
+        q0, v0 = self.q_start, self._shell_v
+        self._flat_take = np.array([q0 + 4, q0 + 5, q0, q0 + 1, q0 + 2, q0 + 3, *self.joint_q,
+                                    v0, v0 + 1, v0 + 2, *self.joint_v])
 
     @classmethod
     def from_instance(cls, plant, instance, radius: float,
@@ -108,26 +113,32 @@ class RobotMultibody:
         self.plant.SetPositionsAndVelocities(context, self.multibody_state(state, height))
 
     # --- Drake -> project state -------------------------------------------------------------
-    def state_from_multibody(self, x: np.ndarray) -> list[float]:
-        """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``, as
-        Python floats (the contact plant's state output writes them into Drake's vector
-        without a numpy array in between)."""
+    def state_from_multibody(self, x: np.ndarray, values: list[float] | None = None
+                             ) -> np.ndarray:
+        """The 13-entry state (ground frame, unit quaternion) from Drake's ``[q; v]``;
+        ``values``: ``x.tolist()`` when the caller has it (the contact plant's state output
+        checks its sum)."""
         q0, v0 = self.q_start, self._shell_v
-        values = x.tolist()  # Python floats: faster than numpy on 3- and 4-vectors
-        w, qx, qy, qz, cx, cy, cz = values[q0:q0 + 7]
+        if values is None:
+            values = x.tolist()  # Python floats: faster than numpy on 3- and 4-vectors
+        w, qx, qy, qz = values[q0:q0 + 4]
         # Drake's discrete update lets |q| drift (it uses q/|q| for the pose): report q/|q|.
         scale = 1.0 / math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
-        (iD, iP), (jD, jP) = self.joint_q, self.joint_v
         if self._flat:
-            return [cx, cy, w * scale, qx * scale, qy * scale, qz * scale,
-                    values[iD], values[iP], values[v0], values[v0 + 1], values[v0 + 2],
-                    values[jD], values[jP]]
+            # The entries picked from [q; v] in one numpy call, the quaternion's four set
+            # (cheaper than a numpy array of 13 Python floats, or numpy arithmetic on them).
+            state = x[self._flat_take]
+            state[2], state[3], state[4], state[5] = (w * scale, qx * scale, qy * scale,
+                                                      qz * scale)
+            return state
+        cx, cy, cz = values[q0 + 4:q0 + 7]
+        (iD, iP), (jD, jP) = self.joint_q, self.joint_v
         quaternion = quaternion_product(self.q_GW, [w * scale, qx * scale, qy * scale,
                                                     qz * scale]).tolist()
         centre = (self.R_WG.T @ [cx, cy, cz]).tolist()
         omega = (self.R_WG.T @ values[v0:v0 + 3]).tolist()
-        return [centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
-                values[jD], values[jP]]
+        return np.array([centre[0], centre[1], *quaternion, values[iD], values[iP], *omega,
+                         values[jD], values[jP]])
 
     def material_point_velocity(self, x: np.ndarray, point_W) -> np.ndarray:
         """Velocity in G [m/s] of the shell's material point at ``point_W`` (world frame):

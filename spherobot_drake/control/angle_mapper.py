@@ -218,7 +218,8 @@ def PendulumAngleMapper_(T):
                                   int(self.state_port.get_index()))
             self.sample_period = sample_period
             if self.mode == "robust":
-                self.controller_state = ControllerState(self, 4, self._rates, sample_period)
+                self.controller_state = ControllerState(self, 4, self._rates, sample_period,
+                                                        rates_take_state=True)
                 state_only = state_and_time(self)  # stale-proof (state_tickets.py)
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_state_alpha,
                                              prerequisites_of_calc=state_only)
@@ -307,11 +308,13 @@ def PendulumAngleMapper_(T):
                 return
             output.SetFromVector(np.array([self.mapping_cache.Eval(context).pointing_error]))
 
-        def _rates(self, context) -> np.ndarray:
-            """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode)."""
-            # Both from output ports, which Drake caches per context (no recomputation and
-            # no memo look-up: stage 2 has evaluated them already).
-            rates = self.state_output.Eval(context)  # (α_d, α̇_d): a copy
+        def _rates(self, context, state=None) -> np.ndarray:
+            """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode); ``state``: ``(α_d, α̇_d)``
+            when the caller has it (a sample: Drake's update buffer), else read here."""
+            # α̈_d from its output port, which Drake caches per context (no recomputation and
+            # no memo look-up: stage 2 has evaluated it already).
+            rates = (self.state_output.Eval(context) if state is None  # a copy
+                     else state.copy())
             rates[0:2] = rates[2:4]
             rates[2:4] = self.acceleration_port.Eval(context)
             return rates

@@ -36,12 +36,20 @@ __all__ = ["ControllerState"]
 
 class ControllerState:
     """The state ``z`` (``size`` entries) of ``system`` (a ``LeafSystem_[T]`` being
-    constructed), continuous or sampled every ``sample_period`` [s] (see the module)."""
+    constructed), continuous or sampled every ``sample_period`` [s] (see the module).
 
-    def __init__(self, system, size: int, rates: Callable, sample_period: float = 0.0) -> None:
+    ``rates(context)`` returns ``ż``. With ``rates_take_state`` it is called as
+    ``rates(context, z)`` at a sample, ``z`` the present ``z_k`` (an array the rates must
+    not modify or keep: Drake's update buffer), so that it need not read the state from
+    the context again (one call into Drake less); the block's own continuous-time
+    derivatives call it as ``rates(context, None)``."""
+
+    def __init__(self, system, size: int, rates: Callable, sample_period: float = 0.0, *,
+                 rates_take_state: bool = False) -> None:
         self.sample_period = require_positive_finite("sample_period", sample_period,
                                                      allow_zero=True)
         self.rates = rates
+        self._pass_state = rates_take_state
         self.sampled = self.sample_period > 0.0
         self._in_place = isinstance(system, LeafSystem)  # double: z as a numpy view
         if self.sampled:
@@ -69,10 +77,13 @@ class ControllerState:
         # Drake fills ``discrete_state`` with the context's values before calling this
         # (LeafSystem::DispatchDiscreteVariableUpdateHandler), so ``z`` is z_k on entry and
         # is advanced where it is: no copy of z_k out of the context and back.
-        rates = np.asarray(self.rates(context))
         if self._in_place:
             z = discrete_state.get_mutable_value(self.index)
+        else:  # AutoDiffXd/symbolic entries cannot be referenced from numpy (a copy)
+            z = discrete_state.value(self.index)
+        rates = np.asarray(self.rates(context, z) if self._pass_state
+                           else self.rates(context))
+        if self._in_place:
             z += self.sample_period * rates
-        else:  # AutoDiffXd/symbolic entries cannot be referenced from numpy
-            discrete_state.set_value(self.index, discrete_state.value(self.index)
-                                     + self.sample_period * rates)
+        else:
+            discrete_state.set_value(self.index, z + self.sample_period * rates)
