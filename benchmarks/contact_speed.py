@@ -5,7 +5,7 @@ Run from the repository root::
     python benchmarks/contact_speed.py                  # 3 runs each (also: run.py --contact)
     python benchmarks/contact_speed.py --quick          # 1 run each
     python benchmarks/contact_speed.py --instructions   # also callgrind's count (~5 min)
-    python benchmarks/contact_speed.py --compare /tmp/old   # against another checkout
+    python benchmarks/contact_speed.py --compare /tmp/old   # against another checkout (1, 2 ms)
 
 Prints the machine calibration (``run.py``'s), then for the paper's circle (20 s, point contact,
 SAP) the real-time factor by wall clock and by this process's CPU time (the machine is
@@ -186,22 +186,30 @@ def _circle_in_child(tunable: bool, time_step: float, duration: float | None = N
     return json.loads(completed.stdout.splitlines()[-1])
 
 
-def print_comparison(other: pathlib.Path, pairs: int, duration: float = 10.0) -> None:
+def print_comparison(other: pathlib.Path, pairs: int, duration: float = 10.0,
+                     steps: tuple[float, ...] = (1e-3, 2e-3)) -> None:
     """This checkout against ``other`` (e.g. ``git worktree add /tmp/old <commit>``): the
-    circle at 1 ms, ``duration`` [s], in fresh processes, the two alternately (``pairs``
-    pairs; the load drifts, so compare within a pair): CPU per update and the ratio."""
-    print(f"\n# this checkout against {other}: circle {duration:g} s at 1 ms, fresh processes, "
-          f"alternately, {pairs} pairs")
-    ratios = []
-    for _ in range(pairs):
-        mine, theirs = _circle_in_child(False, 1e-3, duration), _circle_in_child(
-            False, 1e-3, duration, other)
-        ratios.append(theirs["cpu"] / mine["cpu"])
-        print(f"  CPU per update: this {mine['cpu'] / mine['updates'] * 1e6:.1f} µs "
-              f"({duration / mine['cpu']:.2f}x), other "
-              f"{theirs['cpu'] / theirs['updates'] * 1e6:.1f} µs ({duration / theirs['cpu']:.2f}x)"
-              f"; other / this {ratios[-1]:.3f}")
-    print(f"  other / this, median of {pairs}: {statistics.median(ratios):.3f}")
+    circle at each time step in ``steps`` [s], ``duration`` [s], in fresh processes, the two
+    alternately (``pairs`` pairs per step; the load drifts, so compare within a pair): CPU
+    per update, the real-time factors and the ratio."""
+    print(f"\n# this checkout against {other}: circle {duration:g} s, fresh processes, "
+          f"alternately, {pairs} pairs per time step")
+    for step in steps:
+        ratios, mine_rtf, theirs_rtf = [], [], []
+        print(f"time step {1e3 * step:g} ms:")
+        for _ in range(pairs):
+            mine = _circle_in_child(False, step, duration)
+            theirs = _circle_in_child(False, step, duration, other)
+            ratios.append(theirs["cpu"] / mine["cpu"])
+            mine_rtf.append(duration / mine["cpu"])
+            theirs_rtf.append(duration / theirs["cpu"])
+            print(f"  CPU per update: this {mine['cpu'] / mine['updates'] * 1e6:.1f} µs "
+                  f"({mine_rtf[-1]:.2f}x), other "
+                  f"{theirs['cpu'] / theirs['updates'] * 1e6:.1f} µs ({theirs_rtf[-1]:.2f}x)"
+                  f"; other / this {ratios[-1]:.3f}")
+        print(f"  {1e3 * step:g} ms, median of {pairs}: other / this "
+              f"{statistics.median(ratios):.3f}; real-time factor by CPU this "
+              f"{statistics.median(mine_rtf):.2f}x, other {statistics.median(theirs_rtf):.2f}x")
 
 
 def print_tcache_rows(runs: int) -> None:
@@ -274,7 +282,7 @@ def main(argv=None) -> int:
     parser.add_argument("--child", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--compare", type=pathlib.Path, metavar="CHECKOUT",
                         help="only: this checkout against another one (its repository root), "
-                             "alternating 10 s circles in fresh processes")
+                             "alternating 10 s circles at 1 and 2 ms in fresh processes")
     parser.add_argument("--pairs", type=int, default=7, help="pairs for --compare (7)")
     args = parser.parse_args(argv)
     if args.child is not None and os.environ.get(_CHILD):

@@ -56,6 +56,28 @@ def test_run_measures_the_contact_plant(monkeypatch):
     assert child["updates"] == 50 and child["cpu"] > 0.0
 
 
+def test_contact_speed_compare_pairs_both_checkouts_at_each_time_step(monkeypatch, capsys,
+                                                                     tmp_path):
+    """``contact_speed.py --compare``: per time step, this checkout and the other one
+    alternately (fresh processes, faked here), the CPU ratio per pair and its median."""
+    contact = _load("contact_speed")
+    calls = []
+
+    def fake_child(tunable, step, duration=None, tree=contact.ROOT):
+        calls.append((tree, step, duration))
+        cpu = 0.5 if tree == contact.ROOT else 0.6  # the other checkout 1.2x slower
+        return {"cpu": cpu * step / 1e-3, "updates": round(duration / step)}
+
+    monkeypatch.setattr(contact, "_circle_in_child", fake_child)
+    contact.print_comparison(tmp_path, pairs=2, duration=1.0)
+    assert calls == [(contact.ROOT, 1e-3, 1.0), (tmp_path, 1e-3, 1.0)] * 2 + [
+        (contact.ROOT, 2e-3, 1.0), (tmp_path, 2e-3, 1.0)] * 2
+    out = capsys.readouterr().out
+    assert out.count("x); other / this 1.200") == 4  # one line per pair
+    assert "this 500.0 µs (2.00x), other 600.0 µs (1.67x)" in out  # 1 ms: 1000 updates
+    assert "2 ms, median of 2: other / this 1.200; real-time factor by CPU this 1.00x" in out
+
+
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
     study = _load("integrator_accuracy")
     scenario = "direction"
