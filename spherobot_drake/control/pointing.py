@@ -310,7 +310,9 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     d1 = -(r01 * c0 + r11 * c1 + r21 * c2)
     d2 = -(r02 * c0 + r12 * c1 + r22 * c2)
     alpha_D, alpha_P = alpha_desired
-    ops = scalar_math(alpha_D + alpha_P)
+    # math for floats (no call to pick it), else scalar_math's ufuncs (AutoDiffXd).
+    ops = (math if type(alpha_D) is float and type(alpha_P) is float
+           else scalar_math(alpha_D + alpha_P))
     sD, cD, sP, cP = ops.sin(alpha_D), ops.cos(alpha_D), ops.sin(alpha_P), ops.cos(alpha_P)
     m0, m1, m2 = sP, -sD * cP, cD * cP          # n(α_d)
     k = config.error_gain
@@ -358,20 +360,22 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     else:
         target_D, target_P = rate_D, rate_P
     limit = config.rate_limit
-    rate_D, rate_P = _clip(rate_D, limit), _clip(rate_P, limit)
-    target_D, target_P = _clip(target_D, limit), _clip(target_P, limit)
+    rate_D, rate_P = _clip_pair(rate_D, rate_P, limit, limit)
+    target_D, target_P = _clip_pair(target_D, target_P, limit, limit)
     inverse_gain = 1.0 / config.keyhole_acceleration_gain
     cos_squared = sigma * sigma
     a_limit_D = a_limit / (inverse_gain + (1.0 - inverse_gain) * cos_squared)
-    accel = (_clip(kv * (target_D - rate_now_D), a_limit_D),
-             _clip(kv * (target_P - rate_now_P), a_limit))
+    accel = _clip_pair(kv * (target_D - rate_now_D), kv * (target_P - rate_now_P), a_limit_D,
+                       a_limit)
     cross_squared = ((m1 * n2 - m2 * n1) ** 2 + (m2 * n0 - m0 * n2) ** 2
                      + (m0 * n1 - m1 * n0) ** 2)
     dot = m0 * n0 + m1 * n1 + m2 * n2
     if type(dot) is not float:
         cross_squared, dot = value_of(cross_squared), value_of(dot)
     error = math.atan2(math.sqrt(cross_squared), dot)
-    return PointingLaw(accel, (rate_D, rate_P), (target_D, target_P), error, sigma)
+    # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
+    return tuple.__new__(PointingLaw, (accel, (rate_D, rate_P), (target_D, target_P),
+                                       error, sigma))
 
 
 #: Upper bound on the sweep-scaled damping threshold σ0 [-] (:func:`sweep_damping`): the
@@ -385,15 +389,27 @@ def sweep_damping(sweep_rate: float, config: AngleMapperConfig) -> tuple[float, 
     with it (``σ0 λ0 / config.damping``, at most :data:`MAX_DAMPING_THRESHOLD`)."""
     floor = sweep_rate / math.sqrt(2.0 * config.acceleration_limit
                                    * config.keyhole_acceleration_gain)
-    damping = max(config.damping, floor)
-    return damping, min(MAX_DAMPING_THRESHOLD,
-                        config.damping_threshold * damping / config.damping)
+    # max() and min() written out (the same results, NaN included; a builtin call each).
+    smallest = config.damping
+    damping = floor if floor > smallest else smallest
+    threshold = config.damping_threshold * damping / smallest
+    return damping, (threshold if threshold < MAX_DAMPING_THRESHOLD else MAX_DAMPING_THRESHOLD)
 
 
 def _clip(x: Any, limit: float) -> Any:
+    """``x`` clipped to ``±limit`` (the clipped value with zero derivatives)."""
     value = x if type(x) is float else value_of(x)
     if value > limit:
         return 0.0 * x + limit
     if value < -limit:
         return 0.0 * x - limit
     return x
+
+
+def _clip_pair(x: Any, y: Any, limit_x: float, limit_y: float) -> tuple:
+    """``(_clip(x, limit_x), _clip(y, limit_y))`` in one call (floats inside their limits,
+    the common case, without a further call)."""
+    if type(x) is float and type(y) is float and (
+            -limit_x <= x <= limit_x and -limit_y <= y <= limit_y):
+        return x, y
+    return _clip(x, limit_x), _clip(y, limit_y)
