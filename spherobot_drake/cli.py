@@ -12,11 +12,13 @@ folder inside the output folder and moved into place only when all of it is done
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import pathlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from .cli_commands import cmd_check, cmd_export_model, cmd_robots, cmd_simulate
 from .cli_demo import MAX_JOBS, cmd_demo
@@ -34,8 +36,8 @@ from .cli_output import (
 from .cli_run import run_scenario
 from .cli_views import cmd_analyze, cmd_animate, cmd_diagram
 
-__all__ = ["main", "build_parser", "ProgressBar", "signal_columns", "write_csv", "write_npz",
-           "staged_output", "BadInput", "RunFailed", "NPZ_ARRAYS", "run_scenario",
+__all__ = ["main", "program", "build_parser", "ProgressBar", "signal_columns", "write_csv",
+           "write_npz", "staged_output", "BadInput", "RunFailed", "NPZ_ARRAYS", "run_scenario",
            "add_robot_options", "positive_float", "ROBOT_AND_CONFIG"]
 
 
@@ -211,5 +213,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+#: Commands after which :func:`program` exits without the cyclic garbage collector's last
+#: pass over the heap.
+EXIT_WITHOUT_FINAL_COLLECTION = ("demo",)
+
+
+def program(argv: Sequence[str] | None = None) -> NoReturn:
+    """``python -m spherobot_drake``: :func:`main`, then exit with its code.
+
+    After ``demo``, ``gc.freeze()`` first: the interpreter's teardown then skips the garbage
+    collector's pass over every object of Drake, matplotlib and the runs (0.4-0.8 s under
+    load, 0.05-0.07 s frozen; measured from the handler's return to the process's end). The
+    exit is otherwise the usual one (atexit handlers run, streams are flushed); cyclic
+    garbage left at exit is not collected, which Python does not promise anyway.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    code = main(argv)
+    if argv[:1] and argv[0] in EXIT_WITHOUT_FINAL_COLLECTION:
+        gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    program()
