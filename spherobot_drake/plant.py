@@ -88,9 +88,7 @@ def SphericalRobotPlant_(T):
             # Computed from the state alone, but stale-proof after a rejected step
             # (state_tickets.py): not Drake's DeclareStateOutputPort.
             state_only = state_and_time(self)
-            self.state_port = declare_state_copy_port(
-                self, "state", STATE_SIZE,
-                lambda context: context.get_continuous_state_vector())  # no copy: SetFrom
+            self.state_port = declare_state_copy_port(self, "state", STATE_SIZE, None)  # all
             self.gamma_port = self.DeclareVectorOutputPort(
                 "gamma", GAMMA.size, self._calc_gamma, prerequisites_of_calc=state_only)
             self.gamma_dot_port = self.DeclareVectorOutputPort(

@@ -106,29 +106,28 @@ def CircleReference_(T):
             self.frequency = require_positive_finite("CircleReference.frequency", frequency)
             self.centre = require_finite_vector("CircleReference.centre", centre, 2, flatten=True)
             self.phase = require_finite("CircleReference.phase", phase)
-            omega = 2.0 * np.pi * self.frequency
+            omega = 2.0 * np.pi * self.frequency  # ω = 2π f [rad/s]
+            R, phase = self.radius, self.phase
             # c_x, c_y [m], R ω [m/s], R ω² [m/s²]: -R ω s = -(R ω) s exactly, and so on.
-            self._constants = (float(self.centre[0]), float(self.centre[1]),
-                               self.radius * omega, self.radius * omega * omega)
-            self._omega = omega  # ω = 2π f [rad/s]
-            self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, self._calc,
+            centre_x, centre_y = float(self.centre[0]), float(self.centre[1])
+            speed, acceleration = R * omega, R * omega * omega
+
+            def calc(context, output) -> None:
+                # Its numbers from the closure (no attribute look-ups at every evaluation).
+                angle = omega * context.get_time() + phase
+                ops = math if type(angle) is float else scalar_math(angle)
+                c, s = ops.cos(angle), ops.sin(angle)
+                output.SetFromVector(np.array([
+                    centre_x + R * c, centre_y + R * s,
+                    -speed * s, speed * c,
+                    -acceleration * c, -acceleration * s]))
+
+            self.DeclareVectorOutputPort("reference", REFERENCE_SIZE, calc,
                                          prerequisites_of_calc={self.time_ticket()})
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.radius, other.frequency, other.centre, other.phase,
                             converter=converter)
-
-        def _calc(self, context, output) -> None:
-            angle = self._omega * context.get_time() + self.phase
-            ops = math if type(angle) is float else scalar_math(angle)
-            c, s = ops.cos(angle), ops.sin(angle)
-            R = self.radius
-            # The same products as written out, their constant factors once (Python floats).
-            centre_x, centre_y, speed, acceleration = self._constants
-            output.SetFromVector(np.array([
-                centre_x + R * c, centre_y + R * s,
-                -speed * s, speed * c,
-                -acceleration * c, -acceleration * s]))
 
     return Impl
 

@@ -30,17 +30,22 @@ def state_and_time(system) -> set:
 
 
 def declare_state_copy_port(system, name: str, size: int,
-                            read: Callable[..., np.ndarray]):
+                            read: Callable[..., np.ndarray] | None = None):
     """Declare a vector output port ``name`` of ``size`` entries that copies ``read(context)``
     (a view or copy of some of the system's state as an array, or the context's Drake vector
     itself, which is copied in one call: ``VectorBase.SetFrom``), with
     :func:`state_and_time` as its prerequisites, in place of Drake's
-    ``DeclareStateOutputPort`` (see the module)."""
-    def calc(context, output) -> None:
-        value = read(context)
-        if type(value) is np.ndarray:
-            output.SetFromVector(value)
-        else:
-            output.SetFrom(value)
+    ``DeclareStateOutputPort`` (see the module). ``read`` None: the whole continuous state
+    (``context.get_continuous_state_vector()``, read without a further Python call)."""
+    if read is None:
+        def calc(context, output) -> None:
+            output.SetFrom(context.get_continuous_state_vector())
+    else:
+        def calc(context, output) -> None:
+            value = read(context)
+            if type(value) is np.ndarray:
+                output.SetFromVector(value)
+            else:
+                output.SetFrom(value)
     return system.DeclareVectorOutputPort(name, size, calc,
                                           prerequisites_of_calc=state_and_time(system))

@@ -93,9 +93,15 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
     return torque
 
 
+# The inputs' entry names (for the finiteness messages), looked up once.
+_ALPHA_DESIRED_LABELS = ALPHA_DESIRED.labels
+_ALPHA_RATE_LABELS = ALPHA_RATE_DESIRED.labels
+_STATE_LABELS = STATE.labels
+
+
 def _port_indices(system, feedforward) -> tuple[int, ...]:
-    """Port indices of ``α_d``, ``α̇_d``, the state and ``α̈_d`` (-1 if absent), looked up
-    once per system."""
+    """Port indices of ``α_d``, ``α̇_d``, the state and ``α̈_d`` (``feedforward``, -1 if
+    None), looked up once per system (kept as ``system._actuator_loop_port_indices``)."""
     indices = system.__dict__.get("_actuator_loop_port_indices")
     if indices is None:
         ports = (system.alpha_desired_port, system.alpha_rate_port, system.state_port)
@@ -116,24 +122,26 @@ def pd_command(system, context, inputs: tuple | None = None) -> tuple[tuple, np.
 
     ``inputs``: the input ports' values by port index (None for a port without a value), as
     ``caching`` passes them; None: the ports are evaluated here."""
-    feedforward = getattr(system, "alpha_acceleration_port", None)
     if inputs is None:
+        feedforward = getattr(system, "alpha_acceleration_port", None)
         alpha_desired = system.alpha_desired_port.Eval(context)
         alpha_rate = system.alpha_rate_port.Eval(context)
         state = system.state_port.Eval(context)
         acceleration = (feedforward.Eval(context) if feedforward is not None
                         and feedforward.HasValue(context) else None)
     else:
-        indices = _port_indices(system, feedforward)
+        indices = system.__dict__.get("_actuator_loop_port_indices")
+        if indices is None:
+            indices = _port_indices(system, getattr(system, "alpha_acceleration_port", None))
         i, j, k, m = indices  # (no generator: a call less)
         alpha_desired, alpha_rate, state = inputs[i], inputs[j], inputs[k]
-        acceleration = inputs[m] if feedforward is not None else None
+        acceleration = inputs[m] if m >= 0 else None  # m < 0: the block has no such port
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
     desired_D, desired_P = finite_scalars("alpha_desired input", alpha_desired, context,
-                                          ALPHA_DESIRED.labels)
+                                          _ALPHA_DESIRED_LABELS)
     rate_D, rate_P = finite_scalars("alpha_rate_desired input", alpha_rate, context,
-                                    ALPHA_RATE_DESIRED.labels)
-    x = finite_scalars("state input", state, context, STATE.labels)
+                                    _ALPHA_RATE_LABELS)
+    x = finite_scalars("state input", state, context, _STATE_LABELS)
     alpha_D, alpha_P = x[StateIndex.ALPHA]
     alpha_D_dot, alpha_P_dot = x[StateIndex.ALPHA_DOT]
     kp, kd = system.kp, system.kd

@@ -38,6 +38,10 @@ __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MO
 
 MODES = ("velocity", "trajectory", "setpoint")
 
+# The inputs' entry names (for the finiteness messages), looked up once.
+_REFERENCE_LABELS = signals.REFERENCE.labels
+_STATE_LABELS = signals.STATE.labels
+
 
 # No `from __future__ import annotations` here: yaml_load_typed needs real (not string)
 # field types.
@@ -296,22 +300,19 @@ def TaskSpaceController_(T):
                             converter=converter)
 
         # --- control law ---------------------------------------------------------------
-        def _inputs(self, context, inputs):
-            """``(reference, state)`` as lists of scalars from the input values (``caching``
-            passes them), checked finite."""
-            i, j = self._port_indices
-            reference, state = inputs[i], inputs[j]
-            return (finite_scalars("reference input", reference, context,
-                                   signals.REFERENCE.labels),
-                    finite_scalars("state input", state, context, signals.STATE.labels))
-
         def _calc_law(self, context, inputs) -> _LawValues:
-            reference, state = self._inputs(context, inputs)
+            # The input values (``caching`` passes them) as lists of scalars, checked finite.
+            i, j = self._port_indices
+            reference = finite_scalars("reference input", inputs[i], context,
+                                       _REFERENCE_LABELS)
+            state = finite_scalars("state input", inputs[j], context, _STATE_LABELS)
             accel, error, velocity = self._law_acceleration(context, reference, state)
-            guard = self._guard(state)
+            # (The guard's gain tested here: a call less while it is disabled.)
+            guard = None if self.config.gimbal_guard_gain == 0.0 else self._guard(state)
             if guard is not None:
                 accel = np.asarray(accel) + guard
-            tilt, saturated = self._tilt(accel)
+            tilt, saturated = tilt_vector_pair(self.params, accel, self.config.max_tilt,
+                                               self._tilt_constants)
             if type(accel) is not np.ndarray:
                 accel = np.array(accel)
             # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
@@ -350,12 +351,6 @@ def TaskSpaceController_(T):
                 accel_estimate = (velocity - xc[2:4]) / tau
                 accel = accel + self.velocity_kd * (reference[4:6] - accel_estimate)
             return accel, error, velocity
-
-        def _tilt(self, accel):
-            """``(t, saturated)``: the tilt vector ``β1 â`` and whether β1 hit max_tilt
-            (``accel`` an array or a pair of scalars)."""
-            return tilt_vector_pair(self.params, accel, self.config.max_tilt,
-                                    self._tilt_constants)
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
