@@ -73,3 +73,19 @@ def test_jobs_zero_is_one_per_cpu_at_most_max_jobs_and_negative_is_bad_input():
     assert cli_demo.demo_jobs(3) == 3
     with pytest.raises(BadInput, match="--jobs = -1 is invalid"):
         cli_demo.demo_jobs(-1)
+
+
+@pytest.mark.parametrize(("command", "frozen"), [("demo", True), ("robots", False)])
+def test_program_freezes_the_heap_before_exiting_after_demo_only(monkeypatch, command, frozen):
+    import gc
+
+    from spherobot_drake import cli
+    monkeypatch.setattr(cli, "main", lambda argv: 3)
+    assert gc.get_freeze_count() == 0
+    try:
+        with pytest.raises(SystemExit) as exit_:
+            cli.program([command, "--out", "x"])
+        assert exit_.value.code == 3
+        assert (gc.get_freeze_count() > 0) == frozen
+    finally:
+        gc.unfreeze()
