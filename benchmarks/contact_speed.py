@@ -46,6 +46,9 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from run import PLANT_TORQUE, print_calibration, spread  # noqa: E402, I001  (benchmarks/run.py)
 
 CONTACT_DURATION = 20.0
+#: Issue 14's speed target: the contact plant's circle at 1 ms at least this many times real
+#: time (by CPU time).
+TARGET_FACTOR = 3.0
 
 #: glibc keeps up to 7 freed blocks of each small size per thread for reuse (its "tcache");
 #: SAP's step allocates and frees more than that (drake 1.51's SapSolver builds a SapModel
@@ -123,6 +126,13 @@ def print_contact_rows(runs: int) -> None:
         print(f"  {updates} plant updates, {stats['steps']} integrator steps, "
               f"{stats['derivative_evaluations']} derivative evaluations; CPU per plant "
               f"update {per_step[step]:.0f} µs; log {stats['log_scheme']}")
+        if step == 1e-3:
+            factor = CONTACT_DURATION / statistics.median(cpus)
+            print(f"  issue 14's target, >= {TARGET_FACTOR:g}x at 1 ms (<= "
+                  f"{1e3 / TARGET_FACTOR:.0f} µs per update): "
+                  f"{'met' if factor >= TARGET_FACTOR else 'not met'} by this process's CPU "
+                  f"({factor:.2f}x; CPU time moves with the machine's load: see the "
+                  f"calibration above)")
     alone = contact_plant_alone_us(runs)
     share = 100 * statistics.median(alone) / per_step[1e-3]
     print(f"contact plant alone, µs (CPU) per 1 ms step: {spread(alone)}; its share of the "

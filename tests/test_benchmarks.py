@@ -56,6 +56,27 @@ def test_run_measures_the_contact_plant(monkeypatch):
     assert child["updates"] == 50 and child["cpu"] > 0.0
 
 
+def test_contact_rows_say_whether_issue_14s_target_is_met(monkeypatch, capsys):
+    """``run.py --contact`` / ``contact_speed.py``: the 1 ms row says whether the real-time
+    factor by CPU reaches 3x (runs faked: 20 s simulated in the given CPU seconds)."""
+    contact = _load("contact_speed")
+
+    class Result:
+        statistics = {"plant_updates": 20000, "steps": 0, "derivative_evaluations": 0,
+                      "log_scheme": "periodic"}
+        position = np.zeros((3, 2))
+
+    for cpu, verdict in ((6.5, "met"), (7.0, "not met")):
+        monkeypatch.setattr(contact, "contact_circle_runs",
+                            lambda runs, step=1e-3, *a, cpu=cpu, **k: ([cpu], [cpu], Result()))
+        monkeypatch.setattr(contact, "contact_plant_alone_us", lambda runs: [100.0])
+        contact.print_contact_rows(1)
+        out = capsys.readouterr().out
+        assert (f"issue 14's target, >= 3x at 1 ms (<= 333 µs per update): {verdict} by "
+                f"this process's CPU ({20.0 / cpu:.2f}x;") in out
+        assert out.count("issue 14's target") == 1  # the 1 ms row only
+
+
 def test_contact_speed_compare_pairs_both_checkouts_at_each_time_step(monkeypatch, capsys,
                                                                      tmp_path):
     """``contact_speed.py --compare``: per time step, this checkout and the other one
