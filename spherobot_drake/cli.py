@@ -142,9 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="multiply both durations by F in (0, 1], for a quick smoke test "
                       "(the metrics need the full durations)")
     demo.add_argument("--jobs", type=int, default=0, metavar="N",
-                      help="worker processes for the two runs and the figures (forked; "
-                      f"default 0: one per CPU, at most {MAX_JOBS}); 1 runs everything in "
-                      "this process, one after the other")
+                      help="worker processes for the two runs and the figures (forked, "
+                      f"on Linux; elsewhere 1; default 0: one per CPU, at most {MAX_JOBS}); "
+                      "1 runs everything in this process, one after the other")
     demo.set_defaults(handler=cmd_demo)
 
     diagram = commands.add_parser(

@@ -41,11 +41,14 @@ MAX_JOBS = 4
 
 def demo_jobs(requested: int) -> int:
     """The number of processes for ``--jobs``: ``requested``, or for 0 the usable CPUs (at
-    most :data:`MAX_JOBS`); 1 (serial) where processes cannot be forked."""
+    most :data:`MAX_JOBS`); 1 (serial) off Linux: the workers are forked, which Windows
+    cannot do and macOS does not do safely (its system libraries; Python's own default
+    there is spawn, which would import Drake again in every worker)."""
     if requested < 0:
         raise BadInput(f"--jobs = {requested} is invalid; allowed: 0 (one per CPU, at most "
                        f"{MAX_JOBS}) or a number of processes >= 1")
-    if "fork" not in multiprocessing.get_all_start_methods():
+    if not sys.platform.startswith("linux") or \
+            "fork" not in multiprocessing.get_all_start_methods():
         return 1
     if requested == 0:
         cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \

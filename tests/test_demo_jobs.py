@@ -75,6 +75,13 @@ def test_jobs_zero_is_one_per_cpu_at_most_max_jobs_and_negative_is_bad_input():
         cli_demo.demo_jobs(-1)
 
 
+@pytest.mark.parametrize("platform", ["darwin", "win32"])
+def test_jobs_are_one_off_linux(monkeypatch, platform):
+    monkeypatch.setattr(sys, "platform", platform)
+    assert cli_demo.demo_jobs(0) == 1
+    assert cli_demo.demo_jobs(3) == 1
+
+
 @pytest.mark.parametrize(("command", "frozen"), [("demo", True), ("robots", False)])
 def test_program_freezes_the_heap_before_exiting_after_demo_only(monkeypatch, command, frozen):
     import gc
