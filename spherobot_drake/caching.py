@@ -104,6 +104,11 @@ class InputMemo:
         self._groups = (discrete, context.num_numeric_parameter_groups())
         self._prefixed = bool(self.uses_time or self._state or any(self._groups))
         self._read = _reader(self._evaluators) if self._memo else None
+        if self._read is not None and self._state == 3 and not (
+                self.uses_time or any(self._groups)):
+            # The key's one entry before the inputs' is the state port's: read with them
+            # (no _prefix call).
+            self._read, self._prefixed = _state_reader(self, self._read), False
 
     def inputs(self, context) -> tuple:
         """The value of every input port of the system (by port index; None without a
@@ -233,6 +238,19 @@ def _reader(evaluators: tuple) -> Callable:
             values = tuple([evaluate(context) for evaluate in evaluators])
             return values, tuple([value.tobytes() for value in values])
     return read
+
+
+def _state_reader(memo: InputMemo, read: Callable) -> Callable:
+    """``read`` (:func:`_reader`) with the bytes of ``memo.state_port``'s value before the
+    inputs' (the key :meth:`InputMemo._prefix` makes for a system whose key holds the state
+    alone), the value kept in ``memo.state``."""
+    evaluate = memo.state_port.Eval
+
+    def read_with_state(context) -> tuple:
+        inputs, key = read(context)
+        state = memo.state = evaluate(context)  # a copy, owned by the array
+        return inputs, (state.tobytes(), *key)
+    return read_with_state
 
 
 class _Slot:
