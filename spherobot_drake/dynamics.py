@@ -275,11 +275,14 @@ def planar_velocity_scalars(model: RobotModel, omega) -> tuple:
     return (model.radius * omega[1], -model.radius * omega[0])
 
 
-def state_derivatives(model: RobotModel, state, torque) -> np.ndarray:
-    """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m]."""
+def state_derivatives(model: RobotModel, state, torque, *, entries: list | None = None
+                      ) -> np.ndarray:
+    """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m].
+    ``entries``: ``state.tolist()`` when the caller has it (not computed again)."""
     state = np.asarray(state)
     nu_dot = _accelerations(model, state, torque)
-    _, _, w, qx, qy, qz, _, _, wx, wy, wz, alpha_D_dot, alpha_P_dot = state.tolist()
+    _, _, w, qx, qy, qz, _, _, wx, wy, wz, alpha_D_dot, alpha_P_dot = (
+        entries if entries is not None else state.tolist())
     # q̇ = ½ (0, ω) ⊗ q with ω in I, plus the norm stabilisation.
     norm_error = QUATERNION_STABILISATION * (w * w + qx * qx + qy * qy + qz * qz - 1.0)
     r = model.radius

@@ -10,6 +10,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from .control.port_values import finite_scalars
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
@@ -17,22 +18,25 @@ from .scalar_types import SCALAR_TYPES
 from .signals import ACTUATION, GAMMA, GAMMA_DOT, STATE
 from .state_tickets import declare_state_copy_port, state_and_time
 from .terrain import Terrain
-from .validation import check_finite, require_plant_state
+from .validation import require_plant_state
 
 __all__ = ["SphericalRobotPlant", "SphericalRobotPlant_", "STATE_NAMES"]
 
 #: Names of the 13 continuous-state entries, in order (units in brackets): ``signals.STATE``.
 STATE_NAMES = STATE.labels
+ACTUATION_LABELS = ACTUATION.labels
 
 
-def _motor_torque(torque: np.ndarray, limits: tuple[float, float]) -> np.ndarray:
-    """What the motors give: ``τ`` clipped to ``±RobotParams.torque_limits`` [N·m]."""
-    if torque.dtype == object:
-        return np.clip(torque, -np.asarray(limits), np.asarray(limits))
-    (tau_D, tau_P), (limit_D, limit_P) = torque.tolist(), limits
+def _motor_torque(torque: list, limits: tuple[float, float]):
+    """What the motors give: ``τ = (τ_D, τ_P)`` (a list of scalars) clipped to
+    ``±RobotParams.torque_limits`` [N·m]: floats as a pair (``torque`` itself inside the
+    limits), AutoDiffXd as an array."""
+    (tau_D, tau_P), (limit_D, limit_P) = torque, limits
+    if type(tau_D) is not float or type(tau_P) is not float:
+        return np.clip(np.array(torque), -np.asarray(limits), np.asarray(limits))
     if -limit_D <= tau_D <= limit_D and -limit_P <= tau_P <= limit_P:
         return torque
-    return np.array([min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P)])
+    return (min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P))
 
 
 @TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES)
@@ -130,11 +134,13 @@ def SphericalRobotPlant_(T):
             # state without marking state-only caches stale (state_tickets.py), but this
             # port depends on the time too, which the restore does change.
             state = self.state_port.Eval(context)
-            torque = self.actuation_port.Eval(context)
-            check_finite("plant state", state, context, STATE_NAMES)
-            check_finite("actuation", torque, context, ACTUATION.labels)
-            torque = _motor_torque(torque, self._torque_limits)
-            derivatives.SetFromVector(state_derivatives(self.model, state, torque))
+            # Checked finite on the way to Python scalars (one tolist() each, reused below).
+            entries = finite_scalars("plant state", state, context, STATE_NAMES)
+            torque = _motor_torque(finite_scalars("actuation", self.actuation_port.Eval(context),
+                                                  context, ACTUATION_LABELS),
+                                   self._torque_limits)
+            derivatives.SetFromVector(state_derivatives(self.model, state, torque,
+                                                        entries=entries))
 
     return Impl
 
