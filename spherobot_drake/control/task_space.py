@@ -139,7 +139,7 @@ class TaskSpaceConfig:
 class _LawValues(NamedTuple):
     """One evaluation of the task-space law (the block's cache entry)."""
 
-    acceleration: Any   # a_d incl. the gimbal guard [m/s²]
+    acceleration: Any   # a_d incl. the gimbal guard [m/s²] (a pair of scalars in trajectory mode)
     error: Any          # velocity error (velocity mode) or None [m/s]
     velocity: Any       # planar velocity [m/s] (a pair of scalars in trajectory mode)
     guard: Any          # the gimbal guard's acceleration [m/s²] or None
@@ -313,8 +313,8 @@ def TaskSpaceController_(T):
                 accel = np.asarray(accel) + guard
             tilt, saturated = tilt_vector_pair(self.params, accel, self.config.max_tilt,
                                                self._tilt_constants)
-            if type(accel) is not np.ndarray:
-                accel = np.array(accel)
+            # (a_d stays a pair in trajectory mode: only the acceleration_desired output, read
+            # at the loggers' publish, needs an array.)
             # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
             return tuple.__new__(_LawValues, (accel, error, velocity, guard, tilt, saturated))
 
@@ -362,7 +362,8 @@ def TaskSpaceController_(T):
             output.SetFromVector(self.law_cache.Eval(context).tilt)
 
         def _calc_acceleration(self, context, output) -> None:
-            output.SetFromVector(self.law_cache.Eval(context).acceleration)
+            accel = self.law_cache.Eval(context).acceleration
+            output.SetFromVector(accel if type(accel) is np.ndarray else np.array(accel))
 
         def _rates(self, context):
             """``(ξ̇, ż)`` (velocity mode): the velocity error weighted by the anti-windup
