@@ -4,6 +4,7 @@ Run from the repository root::
 
     python benchmarks/evaluation_cost.py                 # CPU µs per evaluation (~20 s)
     python benchmarks/evaluation_cost.py --instructions  # also instructions (valgrind, ~5 min)
+                                                         # and per step, with/without loggers
     python benchmarks/evaluation_cost.py --compare /tmp/old [--robot rt_g]  # CPU, two checkouts
 
 The loop is the one ``simulate("circle")`` builds (loggers at every step, as the default
@@ -47,19 +48,28 @@ MODES = ("fresh", "step")
 _CHILD = "SPHEROBOT_EVALUATION_COST_CHILD"
 
 
-def circle_loop_and_states(count: int = 40):
-    """The circle's closed loop (loggers at every step), a context of it and ``count``
-    ``(time, state)`` pairs from a run of it (every 0.1 s)."""
-    scenario = simulation.resolve_scenario("circle", 0.1 * count + 0.1)
+def circle_simulator(loggers: bool = True, duration: float = 10.0) -> Simulator:
+    """An initialised ``Simulator`` of the circle's closed loop at ``simulate``'s default
+    integrator, with the loggers at every step (``loggers``) or without any loggers: the
+    same steps, with or without a publish at the end of each."""
+    scenario = simulation.resolve_scenario("circle", duration)
     controller = closed_loop.controller_with_mode(
         None, closed_loop.task_space_mode_for(scenario.reference))
     diagram = closed_loop.build_closed_loop(RobotParams(),
                                             reference=closed_loop.make_reference(scenario),
-                                            controller=controller, log_period=0.0)
+                                            controller=controller, log_period=0.0,
+                                            with_loggers=loggers)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulation.default_simulator_config(), simulator)
-    context = simulator.get_mutable_context()
     simulator.Initialize()
+    return simulator
+
+
+def circle_loop_and_states(count: int = 40):
+    """The circle's closed loop (loggers at every step), a context of it and ``count``
+    ``(time, state)`` pairs from a run of it (every 0.1 s)."""
+    simulator = circle_simulator(True, 0.1 * count + 0.1)
+    diagram, context = simulator.get_system(), simulator.get_mutable_context()
     states = []
     for k in range(1, count + 1):
         simulator.AdvanceTo(0.1 * k)
@@ -100,6 +110,36 @@ def _child(mode: str, count: int) -> None:
     subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
     evaluate(diagram, context, states, mode, count)
     subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+
+
+def _steps_child(loggers: bool, start: float, end: float) -> None:
+    """Run under callgrind: the circle from ``start`` to ``end`` [s] instrumented; prints
+    the number of steps taken there."""
+    simulator = circle_simulator(loggers, end + 1.0)
+    simulator.AdvanceTo(start)
+    steps = simulator.get_num_steps_taken()
+    control = ["callgrind_control", "-i"]
+    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
+    simulator.AdvanceTo(end)
+    subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+    print(simulator.get_num_steps_taken() - steps)
+
+
+def instructions_per_step(loggers: bool, start: float = 1.0, end: float = 3.0) -> float:
+    """Instructions per integrator step of the circle between ``start`` and ``end`` [s]
+    (``circle_simulator``: with the loggers at every step or without loggers), counted by
+    callgrind; NaN without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return float("nan")
+    out = pathlib.Path(f"/tmp/evaluation_cost.{os.getpid()}.steps{int(loggers)}.callgrind")
+    completed = subprocess.run(
+        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
+         sys.executable, __file__, "--steps-child", str(int(loggers)), str(start), str(end)],
+        capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
+    out.unlink(missing_ok=True)
+    match = re.search(r"Collected : (\d+)", completed.stderr)
+    steps = int(completed.stdout.split()[-1])
+    return int(match.group(1)) / steps if match else float("nan")
 
 
 def instructions_per_evaluation(mode: str, count: int = 200) -> float:
@@ -173,9 +213,14 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=4, help="pairs for --compare (4)")
     parser.add_argument("--robot", default="", help="preset for --compare (default: none)")
     parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--steps-child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         _child(args.child[0], int(args.child[1]))
+        return 0
+    if args.steps_child:
+        loggers, start, end = args.steps_child
+        _steps_child(loggers == "1", float(start), float(end))
         return 0
     sys.path.insert(0, str(pathlib.Path(__file__).parent))
     import run  # noqa: PLC0415 (benchmarks/run.py: the machine calibration)
@@ -193,6 +238,13 @@ def main(argv=None) -> int:
         if args.instructions:
             line += f"; {instructions_per_evaluation(mode) / 1e3:7.1f} k instructions"
         print(line, flush=True)
+    if args.instructions:
+        # What the loggers' publish at every step costs, with the re-evaluation after it.
+        print("\n# a step of the circle's simulation (1 to 3 s, simulate's integrator)")
+        with_loggers, without = instructions_per_step(True), instructions_per_step(False)
+        print(f"with the loggers at every step {with_loggers / 1e3:7.1f} k instructions per "
+              f"step; without loggers {without / 1e3:7.1f} k "
+              f"({100.0 * (without / with_loggers - 1.0):+.1f} %)")
     return 0
 
 

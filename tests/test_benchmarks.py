@@ -160,6 +160,24 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     assert child["cpu"] > 0.0 and child["evaluations"] > 0
 
 
+def test_evaluation_cost_steps_are_the_same_with_and_without_loggers():
+    """--instructions' per-step rows compare the same steps: the loggers at every step only
+    add a publish to each (the resampled logging does not cut steps)."""
+    cost = _load("evaluation_cost")
+    runs = []
+    for loggers in (True, False):
+        simulator = cost.circle_simulator(loggers, duration=0.5)
+        simulator.AdvanceTo(0.3)
+        diagram = simulator.get_system()
+        runs.append((simulator.get_num_steps_taken(),
+                     simulator.get_context().get_continuous_state_vector().CopyToVector(),
+                     diagram.HasSubsystemNamed("state_log")))
+    (steps, state, logged), (steps_bare, state_bare, logged_bare) = runs
+    assert steps == steps_bare > 10
+    assert np.array_equal(state, state_bare)
+    assert logged and not logged_bare
+
+
 def test_step_limit_names_the_states_that_set_the_steps(capsys):
     """benchmarks/step_limit.py on 2 s of the circle at the former fixed 20 ms max step: the
     replay is Drake's step, and the steps below the max step are set by actuator rates."""
