@@ -308,13 +308,15 @@ def PendulumAngleMapper_(T):
                 return
             output.SetFromVector(np.array([self.mapping_cache.Eval(context).pointing_error]))
 
-        def _rates(self, context, state=None) -> np.ndarray:
-            """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode); ``state``: ``(α_d, α̇_d)``
-            when the caller has it (a sample: Drake's update buffer), else read here."""
+        def _rates(self, context, state=None):
+            """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode): an array, or with ``state``
+            (``(α_d, α̇_d)`` as a list, when the caller has it: a sample,
+            ``sampled_state.py``) a list."""
             # α̈_d from its output port, which Drake caches per context (no recomputation and
             # no memo look-up: stage 2 has evaluated it already).
-            rates = (self.state_output.Eval(context) if state is None  # a copy
-                     else state.copy())
+            if state is not None:
+                return [state[2], state[3], *self.acceleration_port.Eval(context).tolist()]
+            rates = self.state_output.Eval(context)  # a copy
             rates[0:2] = rates[2:4]
             rates[2:4] = self.acceleration_port.Eval(context)
             return rates

@@ -39,10 +39,10 @@ class ControllerState:
     constructed), continuous or sampled every ``sample_period`` [s] (see the module).
 
     ``rates(context)`` returns ``ż``. With ``rates_take_state`` it is called as
-    ``rates(context, z)`` at a sample, ``z`` the present ``z_k`` (an array the rates must
-    not modify or keep: Drake's update buffer), so that it need not read the state from
-    the context again (one call into Drake less); the block's own continuous-time
-    derivatives call it as ``rates(context, None)``."""
+    ``rates(context, z)`` at a sample, ``z`` the present ``z_k`` as a list of its entries
+    (Python floats on a float context), so that it need not read the state from the context
+    again (one call into Drake less), and returns ``ż`` as a sequence of ``size`` entries;
+    the block's own continuous-time derivatives call it as ``rates(context, None)``."""
 
     def __init__(self, system, size: int, rates: Callable, sample_period: float = 0.0, *,
                  rates_take_state: bool = False) -> None:
@@ -77,13 +77,20 @@ class ControllerState:
         # Drake fills ``discrete_state`` with the context's values before calling this
         # (LeafSystem::DispatchDiscreteVariableUpdateHandler), so ``z`` is z_k on entry and
         # is advanced where it is: no copy of z_k out of the context and back.
-        if self._in_place:
-            z = discrete_state.get_mutable_value(self.index)
-        else:  # AutoDiffXd/symbolic entries cannot be referenced from numpy (a copy)
+        h = self.sample_period
+        if not self._in_place:  # AutoDiffXd/symbolic entries cannot be referenced (a copy)
             z = discrete_state.value(self.index)
-        rates = np.asarray(self.rates(context, z) if self._pass_state
-                           else self.rates(context))
-        if self._in_place:
-            z += self.sample_period * rates
+            rates = self.rates(context, list(z)) if self._pass_state else self.rates(context)
+            discrete_state.set_value(self.index, z + h * np.asarray(rates))
+            return
+        z = discrete_state.get_mutable_value(self.index)
+        if self._pass_state:
+            # z_k and ż as Python floats, z_k + h ż entry by entry (the same IEEE operations
+            # as numpy's z += h * rates: bit for bit the same), each written into the buffer;
+            # numpy's arithmetic on a 4-vector, or a slice assignment from a list, costs more
+            # than these few float operations.
+            values = z.tolist()
+            for i, rate in enumerate(self.rates(context, values)):
+                z[i] = values[i] + h * rate
         else:
-            discrete_state.set_value(self.index, z + self.sample_period * rates)
+            z += h * np.asarray(self.rates(context))
