@@ -16,6 +16,10 @@ resampled logging has them), evaluated at 40 states taken from a run:
   once Drake has marked it changed (what an error-controlled step's first stage does): the
   extra work each integrator step costs on top of its fresh stages.
 
+``--instructions`` also counts a whole step of the circle (1 to 3 s) three ways: with the
+loggers at every step, without logging, and with ``simulate``'s step recorder, which takes
+the loggers' samples at each step's first stage (``spherobot_drake/step_log.py``).
+
 CPU time moves with the load of a shared machine (and with CPU steal in a VM), so the script
 prints the best of several repeats, and in units of the machine calibration's callback
 (``benchmarks/run.py``). ``--instructions`` counts the instructions the same loops execute
@@ -42,25 +46,42 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from spherobot_drake import closed_loop, simulation
+from spherobot_drake.monitor import RunMonitor
 from spherobot_drake.params import RobotParams
+from spherobot_drake.step_log import RECORDER_NAME
 
 MODES = ("fresh", "step")
 _CHILD = "SPHEROBOT_EVALUATION_COST_CHILD"
 
 
-def circle_simulator(loggers: bool = True, duration: float = 10.0) -> Simulator:
+#: ``circle_simulator``'s logging: Drake's loggers at every step, none, or the step
+#: recorder taking the loggers' samples at each step's first stage (``step_log.py``).
+LOGGING = ("loggers", "none", "first stage")
+
+
+def circle_simulator(loggers: bool | str = True, duration: float = 10.0) -> Simulator:
     """An initialised ``Simulator`` of the circle's closed loop at ``simulate``'s default
-    integrator, with the loggers at every step (``loggers``) or without any loggers: the
-    same steps, with or without a publish at the end of each."""
+    integrator with ``simulate``'s run monitor, logging as ``loggers`` says
+    (:data:`LOGGING`; True: ``"loggers"``, False: ``"none"``): the same steps, with or
+    without a publish at the end of each, or with the samples taken at first stages."""
+    logging = {True: "loggers", False: "none"}.get(loggers, loggers)
+    if logging not in LOGGING:
+        raise ValueError(f"logging = {logging!r} is unknown; allowed: {', '.join(LOGGING)}")
     scenario = simulation.resolve_scenario("circle", duration)
     controller = closed_loop.controller_with_mode(
         None, closed_loop.task_space_mode_for(scenario.reference))
     diagram = closed_loop.build_closed_loop(RobotParams(),
                                             reference=closed_loop.make_reference(scenario),
                                             controller=controller, log_period=0.0,
-                                            with_loggers=loggers)
+                                            with_loggers=logging != "none",
+                                            step_recorder=logging == "first stage")
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulation.default_simulator_config(), simulator)
+    recorder = None
+    if logging == "first stage":
+        recorder = diagram.GetSubsystemByName(RECORDER_NAME)
+        recorder.start(diagram, simulator.get_mutable_context())
+    simulator.set_monitor(RunMonitor(diagram.GetSubsystemByName("plant"), recorder=recorder))
     simulator.Initialize()
     return simulator
 
@@ -112,7 +133,7 @@ def _child(mode: str, count: int) -> None:
     subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
 
 
-def _steps_child(loggers: bool, start: float, end: float) -> None:
+def _steps_child(loggers: str, start: float, end: float) -> None:
     """Run under callgrind: the circle from ``start`` to ``end`` [s] instrumented; prints
     the number of steps taken there."""
     simulator = circle_simulator(loggers, end + 1.0)
@@ -125,16 +146,18 @@ def _steps_child(loggers: bool, start: float, end: float) -> None:
     print(simulator.get_num_steps_taken() - steps)
 
 
-def instructions_per_step(loggers: bool, start: float = 1.0, end: float = 3.0) -> float:
+def instructions_per_step(loggers: bool | str, start: float = 1.0, end: float = 3.0) -> float:
     """Instructions per integrator step of the circle between ``start`` and ``end`` [s]
-    (``circle_simulator``: with the loggers at every step or without loggers), counted by
+    (``circle_simulator``: logging as ``loggers`` says, :data:`LOGGING`), counted by
     callgrind; NaN without valgrind."""
     if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
         return float("nan")
-    out = pathlib.Path(f"/tmp/evaluation_cost.{os.getpid()}.steps{int(loggers)}.callgrind")
+    logging = {True: "loggers", False: "none"}.get(loggers, loggers)
+    tag = logging.replace(" ", "_")
+    out = pathlib.Path(f"/tmp/evaluation_cost.{os.getpid()}.steps_{tag}.callgrind")
     completed = subprocess.run(
         ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-         sys.executable, __file__, "--steps-child", str(int(loggers)), str(start), str(end)],
+         sys.executable, __file__, "--steps-child", logging, str(start), str(end)],
         capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
     out.unlink(missing_ok=True)
     match = re.search(r"Collected : (\d+)", completed.stderr)
@@ -220,7 +243,7 @@ def main(argv=None) -> int:
         return 0
     if args.steps_child:
         loggers, start, end = args.steps_child
-        _steps_child(loggers == "1", float(start), float(end))
+        _steps_child(loggers, float(start), float(end))
         return 0
     sys.path.insert(0, str(pathlib.Path(__file__).parent))
     import run  # noqa: PLC0415 (benchmarks/run.py: the machine calibration)
@@ -239,12 +262,17 @@ def main(argv=None) -> int:
             line += f"; {instructions_per_evaluation(mode) / 1e3:7.1f} k instructions"
         print(line, flush=True)
     if args.instructions:
-        # What the loggers' publish at every step costs, with the re-evaluation after it.
-        print("\n# a step of the circle's simulation (1 to 3 s, simulate's integrator)")
-        with_loggers, without = instructions_per_step(True), instructions_per_step(False)
-        print(f"with the loggers at every step {with_loggers / 1e3:7.1f} k instructions per "
-              f"step; without loggers {without / 1e3:7.1f} k "
-              f"({100.0 * (without / with_loggers - 1.0):+.1f} %)")
+        # What the loggers' publish at every step costs, with the re-evaluation after it,
+        # and the step recorder that takes the same samples at the first stages.
+        print("\n# a step of the circle's simulation (1 to 3 s, simulate's integrator and "
+              "run monitor)")
+        per_step = {logging: instructions_per_step(logging) for logging in LOGGING}
+        with_loggers = per_step["loggers"]
+        for logging, count in per_step.items():
+            label = {"loggers": "the loggers at every step", "none": "no logging",
+                     "first stage": "the step recorder (first stages)"}[logging]
+            print(f"{label:34s} {count / 1e3:7.1f} k instructions per step "
+                  f"({100.0 * (count / with_loggers - 1.0):+.1f} % against the loggers)")
     return 0
 
 

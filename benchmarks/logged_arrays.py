@@ -10,9 +10,13 @@ The runs: the 60 s circle, the direction run, the desk toy's 30 s circle, 30 s o
 gimbal-lock scenario and 10 s of the circle with periodic logging, all at one fixed
 integrator (RK3, accuracy 1e-2, max step 0.02 s: the default before the integrator was
 chosen per run), so that a change of the integrator choice does not hide or fake a change
-of the blocks; and 5 s of the circle and the direction run on the contact plant. ``compare``
-prints every array that differs with its largest relative difference (``np.array_equal``
-otherwise) and "all identical" when none does.
+of the blocks; 5 s of the circle and the direction run on the contact plant; 10 s of the
+circle on the paper robot and the desk toy with ``simulate``'s own integrator choice; the
+circle at RK5 and at radau3; and two runs the monitor stops (gimbal lock, normalisation
+drift). Besides the arrays: steps and evaluations, the stop (completed, message), keyhole
+passes, gimbal-lock time, saturation report and ``step_samples``. ``compare`` prints every
+array that differs with its largest relative difference (``np.array_equal`` otherwise) and
+"all identical" when none does.
 """
 
 from __future__ import annotations
@@ -24,9 +28,12 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 import spherobot_drake
+from spherobot_drake.monitor import MonitorConfig
 from spherobot_drake.presets import robot_from_argument
 
 RK3 = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.02, accuracy=1e-2)
+RK5 = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.02, accuracy=1e-3)
+RADAU3 = SimulatorConfig(integration_scheme="radau3", max_step_size=0.02, accuracy=1e-2)
 FIELDS = ("t", "state", "gamma", "gamma_dot", "beta", "acceleration_desired", "alpha_desired",
           "torque", "p_ref", "v_ref", "a_ref", "torque_demanded", "pointing_error",
           "slip_velocity", "normal_force")
@@ -44,6 +51,17 @@ def runs() -> dict[str, dict]:
                                         simulator_config=RK3, log_scheme="periodic"),
         "contact_circle": dict(scenario="circle", duration=5.0, plant="contact"),
         "contact_direction": dict(scenario="direction", duration=5.0, plant="contact"),
+        # simulate's own integrator choice (RK3 with the max step re-measured every 3 s):
+        "circle_chosen_integrator": dict(scenario="circle", duration=10.0),
+        "desk_toy_chosen_integrator": dict(scenario="circle", duration=10.0,
+                                           params=robot_from_argument("desk_toy")),
+        # other caller-given schemes, and runs stopped early by the monitor:
+        "circle_rk5": dict(scenario="circle", duration=5.0, simulator_config=RK5),
+        "circle_radau3": dict(scenario="circle", duration=2.0, simulator_config=RADAU3),
+        "gimbal_lock_stop": dict(scenario="gimbal_lock", duration=30.0,
+                                 monitor=MonitorConfig(stop_at_gimbal_lock=True)),
+        "norm_drift_stop": dict(scenario="circle", duration=2.0,
+                                monitor=MonitorConfig(quaternion_norm_tolerance=1e-7)),
     }
 
 
@@ -60,6 +78,17 @@ def save(path: str) -> None:
                 arrays[f"{name}.{field}"] = np.asarray(value)
         arrays[f"{name}.derivative_evaluations"] = np.array(
             statistics.get("derivative_evaluations", -1))
+        # What else a run reports from its steps: steps, stop, keyhole passes, saturation.
+        arrays[f"{name}.steps"] = np.array(statistics.get("steps", -1))
+        arrays[f"{name}.completed"] = np.array(result.completed)
+        arrays[f"{name}.message"] = np.array(result.message)
+        arrays[f"{name}.keyhole_pass_times"] = np.array(result.keyhole_pass_times, float)
+        arrays[f"{name}.gimbal_lock_time"] = np.array(
+            np.nan if result.gimbal_lock_time is None else result.gimbal_lock_time)
+        arrays[f"{name}.saturation"] = np.array([result.saturation[key]
+                                                 for key in sorted(result.saturation)])
+        for key, value in (result.step_samples or {}).items():
+            arrays[f"{name}.step_samples.{key}"] = np.asarray(value)
     np.savez(path, **arrays)
 
 
@@ -74,7 +103,11 @@ def compare(before: str, after: str) -> int:
         elif a[key].shape != b[key].shape:
             print(f"{key}: shape {a[key].shape} -> {b[key].shape}")
             differing += 1
-        elif not np.array_equal(a[key], b[key]):
+        elif a[key].dtype.kind == "U" or b[key].dtype.kind == "U":
+            if str(a[key]) != str(b[key]):
+                print(f"{key}: {str(a[key])!r} -> {str(b[key])!r}")
+                differing += 1
+        elif not np.array_equal(a[key], b[key], equal_nan=True):
             scale = max(float(np.max(np.abs(a[key]))), 1e-300)
             print(f"{key}: largest relative difference "
                   f"{float(np.max(np.abs(a[key] - b[key]))) / scale:.3g}")

@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, Multiplexer
 from pydrake.trajectories import Trajectory
 
 from . import signals
@@ -39,6 +39,7 @@ from .references import (
     WaypointReference,
 )
 from .scenarios import STAGE2_KINDS, ControllerConfig, Scenario
+from .step_log import RECORDER_NAME, StepRecorder
 from .terrain import Terrain
 
 # simulate, SimulationResult, default_simulator_config, saturation_report, resolve_scenario
@@ -138,7 +139,8 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       state_predictor: System | None = None,
                       plant: System | None = None,
                       terrain: Terrain | None = None,
-                      controller_sample_period: float | None = None) -> Diagram:
+                      controller_sample_period: float | None = None,
+                      step_recorder: bool = False) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -172,16 +174,22 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             (``plants.controller_sample_period``: 0 for the no-slip plant, the contact
             plant's time step unless its ``sample_controllers`` is off), so a discrete
             plant's loop is a controller sampled at the plant's rate.
+        step_recorder: with ``with_loggers``, log through a
+            :class:`~spherobot_drake.step_log.StepRecorder` (subsystem ``step_recorder``,
+            fed by a ``Multiplexer`` ``step_recorder_inputs`` of the same ports) instead of
+            the loggers: the samples of loggers at every step, taken at each step's first
+            stage once a run monitor arms it (``simulate``'s default logging, where
+            ``step_log.records_at_first_stage`` allows it); ``log_period`` is then unused.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
-        ``angle_mapper``, ``actuator_controller`` and ``<signal>_log``.
+        ``angle_mapper``, ``actuator_controller`` and ``<signal>_log`` (or the step
+        recorder).
     """
     params = params if params is not None else RobotParams()
     controller = controller if controller is not None else ControllerConfig()
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", plant if plant is not None
-                                   else SphericalRobotPlant(params))
+    plant = plant if plant is not None else SphericalRobotPlant(params)
     terrain = terrain if terrain is not None else getattr(plant, "terrain", None)
     period = (plant_sample_period(plant) if controller_sample_period is None
               else controller_sample_period)
@@ -192,6 +200,14 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
         "actuator_controller": actuator_controller or make_actuator_controller(
             params, controller, terrain),
     }
+    logged = _logged_ports({"plant": plant, **blocks}) if with_loggers else {}
+    recorder = None
+    if logged and step_recorder:
+        # First of all subsystems: its derivative callback runs before every other block's
+        # (step_log.py: the sample is taken before the plant's derivative is evaluated).
+        recorder = builder.AddNamedSystem(RECORDER_NAME, StepRecorder(
+            tuple((signal, port.size()) for signal, port in logged.items())))
+    builder.AddNamedSystem("plant", plant)
     for name, system in blocks.items():
         builder.AddNamedSystem(name, system)
     state = plant.GetOutputPort("state")
@@ -208,26 +224,36 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                         state_predictor.GetInputPort("actuation"))
         state = state_predictor.GetOutputPort("predicted_state")
     connect_loop(builder, plant, state, **blocks)
-    if with_loggers:
-        systems = {"plant": plant, **blocks}
-        split = (builder.GetSubsystemByName(_STATE_SPLIT)
-                 if builder.HasSubsystemNamed(_STATE_SPLIT) else None)
-        for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
-            system = systems[system_name]
-            if system.HasOutputPort(port_name):
-                port = system.GetOutputPort(port_name)
-                if split is not None and system is blocks["angle_mapper"] and (
-                        port_name in _SPLIT_OUTPUTS):
-                    # The same values, copied by Drake from the mapper's state: no Python
-                    # call at each publish (benchmarks/evaluation_cost.py, "step").
-                    port = split.get_output_port(_SPLIT_OUTPUTS.index(port_name))
-                logger = LogVectorOutput(port, builder, log_period)
-                logger.set_name(f"{signal}_log")
+    if builder.HasSubsystemNamed(_STATE_SPLIT):
+        split = builder.GetSubsystemByName(_STATE_SPLIT)
+        for signal in logged:
+            system_name, port_name = LOGGED_SIGNALS[signal]
+            if system_name == "angle_mapper" and port_name in _SPLIT_OUTPUTS:
+                # The same values, copied by Drake from the mapper's state: no Python call
+                # at each publish (benchmarks/evaluation_cost.py, "step").
+                logged[signal] = split.get_output_port(_SPLIT_OUTPUTS.index(port_name))
+    if recorder is not None:
+        inputs = builder.AddNamedSystem(f"{RECORDER_NAME}_inputs", Multiplexer(
+            [port.size() for port in logged.values()]))
+        for i, port in enumerate(logged.values()):
+            builder.Connect(port, inputs.get_input_port(i))
+        builder.Connect(inputs.get_output_port(), recorder.get_input_port())
+    else:
+        for signal, port in logged.items():
+            LogVectorOutput(port, builder, log_period).set_name(f"{signal}_log")
     if add_systems is not None:
         add_systems(builder, plant)
     diagram = builder.Build()
     diagram.set_name("spherobot_closed_loop")
     return diagram
+
+
+def _logged_ports(systems: dict[str, System]) -> dict:
+    """Signal name -> the output port its logger reads (:data:`LOGGED_SIGNALS`, in that
+    order), for the signals whose block has the port."""
+    return {signal: systems[name].GetOutputPort(port)
+            for signal, (name, port) in LOGGED_SIGNALS.items()
+            if systems[name].HasOutputPort(port)}
 
 
 def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: System | None,

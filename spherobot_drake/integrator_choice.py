@@ -254,7 +254,8 @@ class RateWatch:
         return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
-def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float):
+def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float,
+                          piece_end=None):
     """``simulator.AdvanceTo(end_time)``; if ``choice.follows_rate`` (the explicit RK3 chosen
     here), in pieces of :data:`REMEASURE_PERIOD`, after each of which the loop's
     fastest rate is measured (:class:`RateWatch`) and the integrator's max step set to
@@ -262,7 +263,9 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     status (a monitor's termination ends the run as without pieces) and a dict for
     ``SimulationResult.statistics["rate_watch"]`` (``"times"`` [s], ``"rates"`` [1/s],
     ``"max_steps"`` [s]; ``"note"`` if the loop is not linearised: a sensor's or a discrete
-    plant's state, or a block without ``AutoDiffXd``, e.g. a live viewer)."""
+    plant's state, or a block without ``AutoDiffXd``, e.g. a live viewer). ``piece_end()``,
+    if given, is called at the end of each piece but the last, before the rate is measured
+    (``simulate``: the step recorder's pending sample, ``step_log.py``)."""
     watch = {"times": [], "rates": [], "max_steps": [], "note": ""}
     context = simulator.get_context()
     rate_of = None
@@ -285,6 +288,8 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
         if (status.reason() != status.ReturnReason.kReachedBoundaryTime
                 or target >= end_time):
             return status, watch
+        if piece_end is not None:
+            piece_end()
         rate = rate_of(context)
         step = stable_max_step(rate)
         simulator.get_mutable_integrator().set_maximum_step_size(step)

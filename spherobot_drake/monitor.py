@@ -19,6 +19,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 from pydrake.systems.framework import EventStatus, System
@@ -130,12 +131,20 @@ class RunMonitor:
     ``gimbal_lock_margin``), sampled at each integrator step. Going through the keyhole is
     normal with the robust angle mapper; ``stop_at_gimbal_lock`` is for studies of the paper's
     mapper.
+
+    ``recorder``: a :class:`~spherobot_drake.step_log.StepRecorder` of the run's diagram,
+    armed at every step's end. What the monitor records there (progress, keyhole sample,
+    gimbal lock) waits until the recorder has taken that state's sample, and a stop takes
+    the sample first: as with loggers, which publish before the monitor runs, nothing of a
+    step is recorded when evaluating the loop at its end state raises.
     """
 
     def __init__(self, plant: System, config: MonitorConfig | None = None, *,
                  duration: float = math.inf,
-                 progress: Callable[[float, float], None] | None = None) -> None:
+                 progress: Callable[[float, float], None] | None = None,
+                 recorder=None) -> None:
         self.plant = plant
+        self.recorder = recorder
         self.state_port = plant.GetOutputPort("state")
         self.config = (config or MonitorConfig()).validate()
         self.duration = duration
@@ -158,8 +167,27 @@ class RunMonitor:
         self._start = time.perf_counter()
 
     def __call__(self, root_context) -> EventStatus:
-        if self.progress is not None:
-            self.progress(root_context.get_time(), self.duration)
+        reason, effects = self._check(root_context)
+        recorder = self.recorder
+        if recorder is None:
+            self._record(effects)
+        elif reason:
+            # The sample first: if the loop cannot be evaluated at this state, that error
+            # ends the run, as the loggers' publish would have before this call.
+            recorder.arm()
+            recorder.take_now()
+            self._record(effects)
+        else:
+            # Recorded once the step recorder has taken this state's sample (step_log.py).
+            recorder.arm(None if effects is None else partial(self._record, effects))
+        return self._stop(reason) if reason else self._succeeded
+
+    def _check(self, root_context) -> tuple[str, tuple | None]:
+        """``(why to stop or "", what to record)`` at the step's end state: the record is
+        None or ``(t, record progress, keyhole distance or None, α_P if gimbal lock is
+        first reached)`` for :meth:`_record`."""
+        progress = self.progress is not None
+        t = root_context.get_time() if progress else None
         # The plant's state output: its continuous state (no-slip plant) or the 13 entries
         # computed from the MultibodyPlant (contact plant). Its subcontext is looked up once
         # per root context (the simulator passes the same one at every step).
@@ -167,34 +195,47 @@ class RunMonitor:
             self._root_context = root_context
             self._plant_context = self.plant.GetMyContextFromRoot(root_context)
         values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
+        effects = (t, True, None, None) if progress else None
         # A sum of finite floats is finite unless it overflows; only then look at each entry.
         if not math.isfinite(sum(values)) and not all_finite(np.array(values)):
-            return self._stop(f"non-finite plant state at t = {root_context.get_time():.6g} "
-                              f"s: {non_finite_entries(np.array(values), STATE.labels)}")
+            return (f"non-finite plant state at t = {root_context.get_time():.6g} "
+                    f"s: {non_finite_entries(np.array(values), STATE.labels)}"), effects
         qw, qx, qy, qz = values[_QUATERNION]
         norm_error = abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0)
         if norm_error > self._norm_tolerance:
-            return self._stop(f"orientation normalisation drifted: | |q| - 1 | = "
-                              f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
-                              f" at t = {root_context.get_time():.4f} s")
+            return (f"orientation normalisation drifted: | |q| - 1 | = "
+                    f"{norm_error:.3g} > {self.config.quaternion_norm_tolerance:.3g}"
+                    f" at t = {root_context.get_time():.4f} s"), effects
         alpha_P = values[_ALPHA_P]
         distance = gimbal_distance(alpha_P)
         # The time is read only where a sample is recorded (a call into Drake less at the
         # other steps): in a keyhole pass, or within the margin (which starts one).
         if distance < self._margin or self.keyhole.inside:
-            t = root_context.get_time()
-            self.keyhole.take(t, distance)
-            if self.gimbal_lock_time is None and distance < self._margin:
-                self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, alpha_P
-                if self.config.stop_at_gimbal_lock:
-                    return self._stop(f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
-                                      f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
-                                      f"t = {t:.4f} s")
+            t = root_context.get_time() if t is None else t
+            first_lock = self.gimbal_lock_time is None and distance < self._margin
+            effects = (t, progress, distance, alpha_P if first_lock else None)
+            if first_lock and self.config.stop_at_gimbal_lock:
+                return (f"gimbal lock: alpha_P = {alpha_P:.4f} rad is within "
+                        f"{self.config.gimbal_lock_margin} rad of +-pi/2 at "
+                        f"t = {t:.4f} s"), effects
         limit = self._wall_limit
         if limit > 0.0 and time.perf_counter() - self._start > limit:
-            return self._stop(f"wall-clock limit of {limit:g} s reached at t = "
-                              f"{root_context.get_time():.4f} s of {self.duration:g} s")
-        return self._succeeded
+            return (f"wall-clock limit of {limit:g} s reached at t = "
+                    f"{root_context.get_time():.4f} s of {self.duration:g} s"), effects
+        return "", effects
+
+    def _record(self, effects: tuple | None) -> None:
+        """Apply what :meth:`_check` found at a step's end: the progress callback, a keyhole
+        sample, the first approach to gimbal lock."""
+        if effects is None:
+            return
+        t, progress, distance, lock_alpha_P = effects
+        if progress:
+            self.progress(t, self.duration)
+        if distance is not None:
+            self.keyhole.take(t, distance)
+        if lock_alpha_P is not None:
+            self.gimbal_lock_time, self.gimbal_lock_alpha_P = t, lock_alpha_P
 
     def _stop(self, reason: str) -> EventStatus:
         self.reason = reason

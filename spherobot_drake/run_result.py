@@ -21,6 +21,7 @@ from .feasibility import Verdict
 from .outcome import Outcome
 from .paper_model import gamma_from_state
 from .params import RobotParams
+from .step_log import RECORDER_NAME
 
 __all__ = ["SimulationResult", "collect_logs", "resample_logs", "LOG_SCHEMES"]
 
@@ -119,14 +120,17 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
                  resample_period: float = 0.0) -> SimulationResult:
     """The :class:`SimulationResult` of a run of a :func:`~closed_loop.build_closed_loop`
     diagram: its ``"<signal>_log"`` loggers (:data:`~closed_loop.LOGGED_SIGNALS`) read from
-    ``simulator``'s context, γ and γ̇ computed from the logged state with ``params``, the
-    integrator's statistics; ``completed`` and ``message`` as the run ended. Logs a run that
-    stopped early may leave one sample short are cut to their common samples. With
+    ``simulator``'s context (or its step recorder's samples, ``step_log.py``), γ and γ̇
+    computed from the logged state with ``params``, the integrator's statistics;
+    ``completed`` and ``message`` as the run ended. Logs a run that stopped early may leave
+    one sample short are cut to their common samples. With
     ``resample_period`` > 0 [s] the logs (taken at every step) are resampled onto that grid
     (:func:`resample_logs`) before γ is computed.
     """
     context = simulator.get_context()
     logs = {}
+    if diagram.HasSubsystemNamed(RECORDER_NAME):  # the loggers' samples, taken apart
+        logs = diagram.GetSubsystemByName(RECORDER_NAME).logs()
     for signal in LOGGED_SIGNALS:
         if not diagram.HasSubsystemNamed(f"{signal}_log"):
             continue

@@ -51,6 +51,7 @@ from .plants import (
 from .run_result import LOG_SCHEMES, SimulationResult, collect_logs, resample_logs
 from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
+from .step_log import RECORDER_NAME, records_at_first_stage
 from .validation import NonFiniteSignalError
 
 # SimulationResult, collect_logs, resample_logs and LOG_SCHEMES live in run_result.py and
@@ -196,6 +197,16 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     plant_system = make_plant(params, plant, TorqueLimits(*params.torque_limits))
     resampled = (log_scheme == "resample" and log_period > 0.0
                  and not samples_on_updates(plant_system, log_period))
+    choice = (given_integrator(simulator_config) if simulator_config is not None
+              else integrator_for_run(params, scenario, trajectory, controller, plant))
+    reference = make_reference(scenario, trajectory)
+    # Logged at every step's first stage (step_log.py) where that is the loggers' samples:
+    # an explicit scheme and a continuous loop (no sensor's samples, no discrete plant or
+    # reference, no caller's blocks).
+    first_stage = resampled and records_at_first_stage(
+        choice.config, continuous_only=(sensor is None and add_systems is None
+                                        and plant_time_step(plant_system) == 0.0
+                                        and _continuous(reference)))
     # The controllers' model is on the plant's ground (stage 2: build_closed_loop).
     # A discrete plant samples the predictor's model state with the controllers' states.
     predictor = predictor_for(params, sensor, model_scale=controller.model_scale,
@@ -203,17 +214,24 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                               update_period=controller_sample_period(plant_system))
     # Looked up on closed_loop at call time: a study or test may substitute it there.
     diagram = closed_loop.build_closed_loop(
-        params, reference=make_reference(scenario, trajectory), controller=controller,
+        params, reference=reference, controller=controller,
         log_period=0.0 if resampled else log_period, add_systems=add_systems,
         sensor=NoisySensor(sensor) if sensor is not None else None,
-        state_predictor=predictor, plant=plant_system)
+        state_predictor=predictor, plant=plant_system, step_recorder=first_stage)
     simulator = Simulator(diagram)
-    choice = (given_integrator(simulator_config) if simulator_config is not None
-              else integrator_for_run(params, scenario, trajectory, controller, plant))
     ApplySimulatorConfig(choice.config, simulator)
     simulator.set_target_realtime_rate(realtime_rate)
-    plant = _set_initial_state(diagram, simulator.get_mutable_context(), scenario)
-    run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress)
+    context = simulator.get_mutable_context()
+    plant = _set_initial_state(diagram, context, scenario)
+    recorder = None
+    if first_stage:
+        if not context.has_only_continuous_state():
+            raise RuntimeError("simulate: the loop logged at first stages has discrete or "
+                               "abstract state (step_log.records_at_first_stage)")
+        recorder = diagram.GetSubsystemByName(RECORDER_NAME)
+        recorder.start(diagram, context)
+    run_monitor = RunMonitor(plant, monitor, duration=scenario.duration, progress=progress,
+                             recorder=recorder)
     simulator.set_monitor(run_monitor)
     completed, message = True, ""
     initial_updates = 0
@@ -222,8 +240,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         simulator.Initialize()
         initial_updates = simulator.get_num_discrete_updates()
         run_monitor.restart_clock()
-        status, rate_watch = advance_watching_rate(simulator, diagram, choice,
-                                                   scenario.duration)
+        status, rate_watch = advance_watching_rate(
+            simulator, diagram, choice, scenario.duration,
+            piece_end=recorder.take_now if recorder is not None else None)
+        if recorder is not None:
+            recorder.take_now()  # the run's last state (as the loggers' last publish)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             completed, message = False, run_monitor.reason or status.FormatMessage()
     except RuntimeError as error:  # a NonFiniteSignalError, or Drake's wrapping of one
@@ -239,6 +260,10 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if rate_watch.get("max_steps"):
         result.statistics["max_step_size_final"] = rate_watch["max_steps"][-1]
     result.statistics["log_scheme"] = "resample" if resampled else "periodic"
+    # How the samples were taken: the loggers' publishes or the first stages (step_log.py),
+    # with the samples computed apart (zero unless a first stage was not at a step's end).
+    result.statistics["step_log"] = "first stage" if recorder is not None else "loggers"
+    result.statistics["step_log_fallbacks"] = recorder.fallbacks if recorder is not None else 0
     # A discrete plant's steps (MultibodyPlant's step is an unrestricted update in drake
     # 1.51), not counting initialisation events.
     result.statistics["plant_time_step"] = plant_time_step(plant)
@@ -260,6 +285,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     if result.outcome.status == "tracking lost":
         result.completed, result.message = False, f"tracking lost {result.outcome.reason}"
     return result
+
+
+def _continuous(system: System) -> bool:
+    """Whether ``system`` has no discrete or abstract state."""
+    context = system.CreateDefaultContext()
+    return context.is_stateless() or context.has_only_continuous_state()
 
 
 def _set_initial_state(diagram: Diagram, context, scenario: Scenario) -> System:

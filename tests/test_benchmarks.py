@@ -162,20 +162,31 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
 
 def test_evaluation_cost_steps_are_the_same_with_and_without_loggers():
     """--instructions' per-step rows compare the same steps: the loggers at every step only
-    add a publish to each (the resampled logging does not cut steps)."""
+    add a publish to each (the resampled logging does not cut steps), the step recorder
+    takes the same samples at the first stages."""
     cost = _load("evaluation_cost")
-    runs = []
-    for loggers in (True, False):
-        simulator = cost.circle_simulator(loggers, duration=0.5)
+    runs = {}
+    for logging in cost.LOGGING:
+        simulator = cost.circle_simulator(logging, duration=0.5)
         simulator.AdvanceTo(0.3)
         diagram = simulator.get_system()
-        runs.append((simulator.get_num_steps_taken(),
-                     simulator.get_context().get_continuous_state_vector().CopyToVector(),
-                     diagram.HasSubsystemNamed("state_log")))
-    (steps, state, logged), (steps_bare, state_bare, logged_bare) = runs
-    assert steps == steps_bare > 10
-    assert np.array_equal(state, state_bare)
-    assert logged and not logged_bare
+        runs[logging] = (simulator.get_num_steps_taken(),
+                         simulator.get_context().get_continuous_state_vector().CopyToVector(),
+                         diagram, simulator)
+    steps, state, logged, logged_simulator = runs["loggers"]
+    assert steps > 10 and logged.HasSubsystemNamed("state_log")
+    for logging in ("none", "first stage"):
+        assert runs[logging][0] == steps
+        assert np.array_equal(runs[logging][1], state)
+        assert not runs[logging][2].HasSubsystemNamed("state_log")
+    recorder = runs["first stage"][2].GetSubsystemByName("step_recorder")
+    recorder.take_now()  # the last step's end
+    log = logged.GetSubsystemByName("torque_log").FindLog(logged_simulator.get_context())
+    assert len(recorder.times) == steps + 1 and recorder.fallbacks == 0
+    np.testing.assert_array_equal(recorder.times, log.sample_times())
+    np.testing.assert_array_equal(recorder.logs()["torque"][1], log.data().T)
+    with pytest.raises(ValueError, match="logging = 'sometimes'"):
+        cost.circle_simulator("sometimes")
 
 
 def test_step_limit_names_the_states_that_set_the_steps(capsys):
