@@ -300,7 +300,10 @@ def PendulumAngleMapper_(T):
             if self.mode == "paper":
                 output.SetFromVector(np.zeros(2))
                 return
-            output.SetFromVector(np.array(self.mapping_cache.Eval(context).alpha_acceleration))
+            # The two entries set one by one: cheaper than an array for SetFromVector.
+            accel_D, accel_P = self.mapping_cache.Eval(context).alpha_acceleration
+            output.SetAtIndex(0, accel_D)
+            output.SetAtIndex(1, accel_P)
 
         def _calc_pointing_error(self, context, output) -> None:
             if self.mode == "paper":
