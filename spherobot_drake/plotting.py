@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # matplotlib is imported when a figure is drawn (it takes ~0.
 
 __all__ = ["velocity_figure", "path_figure", "position_velocity_figure", "alpha_p_figure",
            "torque_figure", "tilt_figure", "FIGURES", "MARGINS", "save_figure", "labels_fit",
-           "save_figures", "import_matplotlib"]
+           "save_figures", "import_matplotlib", "write_png", "PNG_COMPRESS_LEVEL"]
 
 _REFERENCE = dict(color="k", linestyle="--", linewidth=1.0, zorder=3)  # on top of the robot
 
@@ -42,6 +42,7 @@ def import_matplotlib() -> None:
     in a process that forks workers to draw them."""
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
+    import PIL.PngImagePlugin  # noqa: F401
 
 
 def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4.0),
@@ -158,20 +159,45 @@ FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {
 
 
 def save_figure(figure: Figure, path: pathlib.Path, *, dpi: int = 110) -> str:
-    """Save ``figure`` as PNG at ``dpi`` with the fixed layout (:data:`MARGINS`), or, when an
-    axis label would fall outside the figure or onto the axes to its left (tick labels wider
-    than the margins), again with matplotlib's constrained layout.
+    """Save ``figure`` as PNG at ``dpi`` (:func:`write_png`) with the fixed layout
+    (:data:`MARGINS`), or, when an axis label would fall outside the figure or onto the axes
+    to its left (tick labels wider than the margins), again with matplotlib's constrained
+    layout.
 
     Returns:
         The layout of the written file: ``"fixed"`` or ``"constrained"``.
     """
     figure.set_dpi(dpi)  # draw at the file's dpi, so the pixel positions below are the file's
-    figure.savefig(path, dpi=dpi)
+    write_png(figure, path)
     if labels_fit(figure):
         return "fixed"
     figure.set_layout_engine("constrained")
-    figure.savefig(path, dpi=dpi)
+    write_png(figure, path)
     return "constrained"
+
+
+#: zlib level of the figures' PNGs: 3 encodes in about half the time of PIL's default 6
+#: (0.15 against 0.27 s for the demo's 12 figures), and as RGB the files are still about 2 %
+#: smaller than the RGBA ones at level 6 that ``savefig`` wrote.
+PNG_COMPRESS_LEVEL = 3
+
+
+def write_png(figure: Figure, path: pathlib.Path) -> None:
+    """Draw ``figure`` on its Agg canvas at its dpi and write it to ``path`` as PNG: the
+    pixels ``figure.savefig(path)`` writes, as RGB when every pixel is opaque (a quarter less
+    to compress than RGBA), at zlib level :data:`PNG_COMPRESS_LEVEL`, with savefig's
+    ``Software`` text and dpi."""
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+    figure.canvas.draw()
+    rgba = np.asarray(figure.canvas.buffer_rgba())
+    pixels = rgba[..., :3] if bool(np.all(rgba[..., 3] == 255)) else rgba
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                  "https://matplotlib.org/")
+    dpi = figure.dpi
+    Image.fromarray(np.ascontiguousarray(pixels)).save(
+        path, format="png", pnginfo=info, dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
 
 
 def labels_fit(figure: Figure) -> bool:

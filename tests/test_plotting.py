@@ -64,3 +64,30 @@ def test_save_figures_writes_the_stems_asked_for(short_run, tmp_path):
     assert [p.name for p in paths] == ["d_tilt.png", "d_fig5_path.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d_fig5_path.png", "d_tilt.png"]
     assert np.all([p.stat().st_size > 5000 for p in paths])
+
+
+def test_write_png_writes_the_pixels_of_savefig_as_rgb(short_run, tmp_path):
+    from PIL import Image
+    figure = plotting.position_velocity_figure(short_run)
+    figure.set_dpi(110)
+    figure.savefig(tmp_path / "savefig.png", dpi=110)
+    plotting.write_png(figure, tmp_path / "mine.png")
+    theirs, mine = Image.open(tmp_path / "savefig.png"), Image.open(tmp_path / "mine.png")
+    assert (theirs.mode, mine.mode) == ("RGBA", "RGB")
+    pixels = np.asarray(theirs)
+    assert pixels[..., 3].min() == 255  # opaque: RGB loses nothing
+    assert np.array_equal(np.asarray(mine), pixels[..., :3])
+    assert mine.info == theirs.info  # Software (matplotlib's text) and dpi
+
+
+def test_write_png_keeps_the_alpha_of_a_transparent_figure(short_run, tmp_path):
+    from PIL import Image
+    figure = plotting.tilt_figure(short_run)
+    figure.set_dpi(100)
+    figure.patch.set_alpha(0.4)
+    figure.savefig(tmp_path / "savefig.png", dpi=100)
+    plotting.write_png(figure, tmp_path / "mine.png")
+    mine = Image.open(tmp_path / "mine.png")
+    assert mine.mode == "RGBA"
+    assert np.asarray(mine)[..., 3].min() < 255
+    assert np.array_equal(np.asarray(mine), np.asarray(Image.open(tmp_path / "savefig.png")))
