@@ -13,22 +13,57 @@ from .cli_output import DEFAULT_OUT, BadInput, RunFailed, staged_output
 from .cli_run import optional_function, robot_label, run_config_from_args
 
 __all__ = ["cmd_diagram", "cmd_demo", "cmd_analyze", "cmd_animate", "write_diagram",
+           "start_diagram", "DiagramExport",
            "demo_summary", "config_diagram", "DEMO_SCENARIOS"]
 
 
 def write_diagram(stage: pathlib.Path, diagram=None) -> list[str]:
     """closed_loop.dot (+ .svg, .png when Graphviz is there) into ``stage``; returns notes."""
-    from .diagram_export import graphviz_text, render
+    return start_diagram(stage, diagram).finish()
+
+
+def start_diagram(stage: pathlib.Path, diagram=None) -> DiagramExport:
+    """Write closed_loop.dot into ``stage`` and start Graphviz rendering the .svg and .png in
+    the background; :meth:`DiagramExport.finish` waits for it."""
+    from .diagram_export import graphviz_text, start_render
     dot_file = stage / "closed_loop.dot"
     dot_file.write_text(graphviz_text(diagram), encoding="utf-8")
     try:
-        rendered = render(dot_file)
-    except RuntimeError as error:
-        raise RunFailed(str(error)) from None
-    if rendered is None:
-        return ["Graphviz 'dot' is not on the PATH: wrote closed_loop.dot only; install "
-                "Graphviz (e.g. apt-get install graphviz) to get closed_loop.svg and .png"]
-    return []
+        return DiagramExport(dot_file, start_render(dot_file))
+    except OSError as error:  # dot on the PATH but not runnable: reported by finish()
+        return DiagramExport(dot_file, None, RunFailed(f"Graphviz 'dot' did not start: {error}"))
+
+
+class DiagramExport:
+    """The diagram files of :func:`start_diagram`: the .dot written, ``dot`` running."""
+
+    def __init__(self, dot_file: pathlib.Path, process, error: RunFailed | None = None):
+        self.dot_file, self.process, self.error = dot_file, process, error
+
+    def finish(self) -> list[str]:
+        """Wait for ``dot``; the notes for the user (no Graphviz: only the .dot).
+
+        Raises:
+            RunFailed: ``dot`` failed or did not start.
+        """
+        from .diagram_export import finish_render
+        if self.error is not None:
+            raise self.error
+        try:
+            rendered = finish_render(self.process, self.dot_file)
+        except RuntimeError as error:
+            raise RunFailed(str(error)) from None
+        if rendered is None:
+            return ["Graphviz 'dot' is not on the PATH: wrote closed_loop.dot only; install "
+                    "Graphviz (e.g. apt-get install graphviz) to get closed_loop.svg and .png"]
+        return []
+
+    def cancel(self) -> None:
+        """Stop ``dot`` (when the files will not be used) and reap it."""
+        if self.process is not None and self.process.poll() is None:
+            self.process.kill()
+        if self.process is not None:
+            self.process.communicate()
 
 
 def config_diagram(config):

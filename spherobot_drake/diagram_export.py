@@ -24,7 +24,7 @@ from .scenarios import ControllerConfig, Scenario, named_scenario
 from .sensors import NoisySensor, SensorConfig
 
 __all__ = ["closed_loop_diagram", "graphviz_text", "normalize_graphviz", "render",
-           "RENDER_FORMATS"]
+           "start_render", "finish_render", "RENDER_FORMATS"]
 
 RENDER_FORMATS = ("svg", "png")
 
@@ -86,9 +86,44 @@ def graphviz_text(diagram: Diagram | None = None, *, max_depth: int = 1) -> str:
     return normalize_graphviz(diagram.GetGraphvizString(max_depth=max_depth))
 
 
+def start_render(dot_file: pathlib.Path, formats: tuple[str, ...] = RENDER_FORMATS
+                 ) -> subprocess.Popen | None:
+    """Start Graphviz's ``dot`` rendering ``dot_file`` next to it in every format of
+    ``formats`` (``name.svg``, ``name.png``; one process writes them all) and return without
+    waiting: the caller goes on while ``dot`` works, and :func:`finish_render` waits.
+
+    Returns:
+        The running ``dot``, or None when ``dot`` is not on the PATH.
+    """
+    dot = shutil.which("dot")
+    if dot is None:
+        return None
+    outputs = [arg for fmt in formats for arg in (f"-T{fmt}", "-o", str(_target(dot_file, fmt)))]
+    return subprocess.Popen([dot, *outputs, str(dot_file)], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def finish_render(process: subprocess.Popen | None, dot_file: pathlib.Path,
+                  formats: tuple[str, ...] = RENDER_FORMATS) -> list[pathlib.Path] | None:
+    """Wait for the ``dot`` of :func:`start_render` (None: no ``dot``) and return the written
+    files, or None when there was no ``dot``.
+
+    Raises:
+        RuntimeError: ``dot`` failed (its error output in the message).
+    """
+    if process is None:
+        return None
+    _, errors = process.communicate()
+    if process.returncode != 0:
+        raise RuntimeError(f"dot {' '.join(f'-T{fmt}' for fmt in formats)} {dot_file} failed: "
+                           f"{errors.strip()}")
+    return [_target(dot_file, fmt) for fmt in formats]
+
+
 def render(dot_file: pathlib.Path, formats: tuple[str, ...] = RENDER_FORMATS
            ) -> list[pathlib.Path] | None:
-    """Render ``dot_file`` with Graphviz's ``dot`` next to it (``name.svg``, ``name.png``).
+    """Render ``dot_file`` with Graphviz's ``dot`` next to it (``name.svg``, ``name.png``)
+    and wait for it (:func:`start_render`, :func:`finish_render`).
 
     Returns:
         The written files, or None when ``dot`` is not on the PATH.
@@ -96,15 +131,8 @@ def render(dot_file: pathlib.Path, formats: tuple[str, ...] = RENDER_FORMATS
     Raises:
         RuntimeError: ``dot`` failed (its error output in the message).
     """
-    dot = shutil.which("dot")
-    if dot is None:
-        return None
-    written = []
-    for fmt in formats:
-        target = dot_file.with_suffix(f".{fmt}")
-        completed = subprocess.run([dot, f"-T{fmt}", str(dot_file), "-o", str(target)],
-                                   capture_output=True, text=True)
-        if completed.returncode != 0:
-            raise RuntimeError(f"dot -T{fmt} {dot_file} failed: {completed.stderr.strip()}")
-        written.append(target)
-    return written
+    return finish_render(start_render(dot_file, formats), dot_file, formats)
+
+
+def _target(dot_file: pathlib.Path, fmt: str) -> pathlib.Path:
+    return dot_file.with_suffix(f".{fmt}")

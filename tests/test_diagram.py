@@ -57,3 +57,21 @@ def test_graphviz_accepts_the_direction_diagram():
         closed_loop_diagram("direction")), capture_output=True, text=True, timeout=60)
     assert completed.returncode == 0, completed.stderr
     assert "ConstantVelocityReference" in completed.stdout
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz dot not installed")
+def test_background_render_writes_both_files_and_reports_dot_errors(tmp_path):
+    from spherobot_drake.cli_output import RunFailed
+    from spherobot_drake.cli_views import DiagramExport, start_diagram
+    from spherobot_drake.diagram_export import start_render
+    export = start_diagram(tmp_path, closed_loop_diagram("direction"))
+    assert export.finish() == []
+    for fmt in ("svg", "png"):  # one dot process writes both, as two would
+        alone = tmp_path / f"alone.{fmt}"
+        subprocess.run(["dot", f"-T{fmt}", str(tmp_path / "closed_loop.dot"), "-o", str(alone)],
+                       check=True, timeout=60)
+        assert (tmp_path / f"closed_loop.{fmt}").read_bytes() == alone.read_bytes()
+    broken = tmp_path / "broken.dot"
+    broken.write_text("digraph { a -> }")
+    with pytest.raises(RunFailed, match="dot -Tsvg -Tpng .*broken.dot failed: .*syntax error"):
+        DiagramExport(broken, start_render(broken)).finish()
