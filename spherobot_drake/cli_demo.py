@@ -1,32 +1,31 @@
 """``spherobot demo``: both paper scenarios, their figures, the block diagram and ``summary.md``,
 run one after the other (``--jobs 1``) or spread over forked worker processes.
 
-In parallel the two simulations run in two processes forked from this one: they start with
-Drake and the package imported and with the configs as they are here (a RunConfig does not
-pickle); only scenario names go to them, and SimulationResults (plain arrays) come back. The
-longer circle starts first. Meanwhile this process writes the diagram and imports matplotlib,
-and then forks ``jobs`` figure workers, which so start with matplotlib imported; a scenario's
-six figures are queued to them as soon as its run is back. A task's exception is raised
+In parallel (:mod:`~spherobot_drake.cli_demo_workers`) the circle runs in a process forked
+from this one, which starts with Drake and the package imported and with the configs as they
+are here (a RunConfig does not pickle); this process runs the direction run, imports
+matplotlib, and shares the twelve figures with ``jobs - 1`` figure workers forked after its
+first figure. No thread is started, so no fork happens in a multi-threaded process. Graphviz
+renders the diagram in the background meanwhile, in both modes. A task's exception is raised
 here as it was raised in the worker (``RunFailed`` with the run's own message, a
 ``ValueError``, ...), so both paths fail with the same one-line error; a worker that dies (a
-crash in native code) is reported as such. The outputs are the
-same either way: the runs are deterministic and each figure is drawn from the same arrays
-(``tests/test_demo_jobs.py`` compares summary.md and every file byte for byte).
+crash in native code) is reported as such. The outputs are the same either way: the runs are
+deterministic and each figure is drawn from the same arrays (``tests/test_demo_jobs.py``
+compares summary.md and every file byte for byte).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import multiprocessing
 import os
 import pathlib
 import sys
-from concurrent.futures import FIRST_COMPLETED, FIRST_EXCEPTION, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from .cli_output import DEFAULT_OUT, BadInput, RunFailed, check_output_dir, staged_output
+from .cli_output import DEFAULT_OUT, BadInput, check_output_dir, staged_output
 from .cli_run import robot_label, run_config_from_args, run_scenario
 
 __all__ = ["cmd_demo", "demo_summary", "demo_jobs", "run_demo", "DEMO_SCENARIOS", "MAX_JOBS"]
@@ -90,94 +89,44 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def run_demo(configs: dict[str, Any], stage: pathlib.Path, *,
              jobs: int = 1) -> tuple[dict[str, Any], list[str]]:
     """Run each config (a RunConfig per scenario name), write its figures
-    (``<name>_<stem>.png``) and the circle's closed-loop diagram into ``stage``.
+    (``<name>_<stem>.png``) and the circle's closed-loop diagram into ``stage``; with
+    ``jobs`` >= 2 over forked processes (:mod:`~spherobot_drake.cli_demo_workers`).
+
+    Graphviz renders the diagram in the background from the start; its errors come last, as
+    when it is drawn last.
 
     Returns:
-        The SimulationResults by name, and the diagram's notes (:func:`write_diagram`).
+        The SimulationResults by name, and the diagram's notes (:meth:`DiagramExport.finish`).
 
     Raises:
         RunFailed: a run failed (its message, as :func:`run_scenario` gives it) or a worker
             process died.
     """
-    from .cli_views import config_diagram, write_diagram
-    if jobs <= 1:
-        from .plotting import save_figures
-        results = {name: run_scenario(config) for name, config in configs.items()}
-        for name, result in results.items():
-            save_figures(result, stage, prefix=f"{name}_")
-        return results, write_diagram(stage, config_diagram(configs["circle"]))
-    return _run_in_workers(configs, stage, jobs, lambda: write_diagram(
-        stage, config_diagram(configs["circle"])))
-
-
-def _run_in_workers(configs: dict[str, Any], stage: pathlib.Path, jobs: int,
-                    write_diagram) -> tuple[dict[str, Any], list[str]]:
-    from .plotting import FIGURES, import_matplotlib
-    fork = multiprocessing.get_context("fork")
-    # the four-axes Fig. 6 takes about twice as long as the others: first, not last
-    figure_order = sorted(FIGURES, key=lambda stem: stem != "fig6_position_velocity")
-    # Forked workers get the configs as the initializer's arguments, which fork passes
-    # without pickling (a RunConfig's robot section is a class made at run time).
-    run_pool = ProcessPoolExecutor(max_workers=min(jobs, len(configs)), mp_context=fork,
-                                   initializer=_keep_configs, initargs=(configs,))
-    figure_pool: ProcessPoolExecutor | None = None
-    runs: dict[str, Future] = {}
-    figures: list[Future] = []
+    from .cli_views import config_diagram, start_diagram
+    from .plotting import FIGURES, save_figures
+    diagram = start_diagram(stage, config_diagram(configs["circle"]))
+    # The heap so far (Drake, the package, the configs) is never garbage: the collector
+    # skips it (about 0.06 s less CPU in the serial demo), and forked workers do not copy
+    # its pages by touching it.
+    gc.freeze()
     try:
-        # the longest run first: it is the critical path
-        for name in sorted(configs, key=lambda n: -configs[n].scenario.duration):
-            runs[name] = run_pool.submit(_run_quietly, name)
-        try:
-            notes, diagram_error = write_diagram(), None
-        except RunFailed as error:  # raised after any run's error, as the serial path does
-            notes, diagram_error = [], error
-        # Import matplotlib here while the runs go on, once: the figure workers are forked
-        # from this process at their first task, with it imported (0.3-0.5 s of CPU each).
-        import_matplotlib()
-        figure_pool = ProcessPoolExecutor(max_workers=jobs, mp_context=fork)
-        names = {future: name for name, future in runs.items()}
-        pending = set(runs.values())
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                if future.exception() is None and not any(
-                        f.done() and f.exception() is not None for f in runs.values()):
-                    name = names[future]
-                    figures += [figure_pool.submit(_save_figure, future.result(), stage,
-                                                   f"{name}_", stem) for stem in figure_order]
-        # errors in the serial path's order: the runs' in scenario order, figures, diagram
-        results = {name: runs[name].result() for name in configs}
-        for future in wait(figures, return_when=FIRST_EXCEPTION).done:
-            future.result()  # raises the first failure; without one, all are done
-        if diagram_error is not None:
-            raise diagram_error
-    except BrokenProcessPool as error:
-        raise RunFailed(f"a demo worker process died ({error}); run with --jobs 1 to see it "
-                        "fail in this process") from None
+        if jobs <= 1:
+            results = {name: run_scenario(config) for name, config in configs.items()}
+            for name, result in results.items():
+                save_figures(result, stage, prefix=f"{name}_")
+        else:
+            from .cli_demo_workers import run_in_workers
+            results = run_in_workers(
+                configs, jobs, run=run_scenario, stems=list(FIGURES),
+                slowest_stem="fig6_position_velocity",  # four axes: about twice the others
+                draw=lambda result, name, stem: save_figures(result, stage, prefix=f"{name}_",
+                                                             stems=[stem]))
+    except BaseException:
+        diagram.cancel()
+        raise
     finally:
-        for pool in (figure_pool, run_pool):
-            if pool is not None:
-                pool.shutdown(wait=True, cancel_futures=True)
-    return {name: results[name] for name in configs}, notes
-
-
-#: The worker's configs by scenario name (set by the pool's initializer).
-_WORKER_CONFIGS: dict[str, Any] = {}
-
-
-def _keep_configs(configs: dict[str, Any]) -> None:
-    _WORKER_CONFIGS.update(configs)
-
-
-def _run_quietly(name: str):
-    """:func:`run_scenario` of config ``name`` in a worker, without a progress bar (two would
-    share the terminal)."""
-    return run_scenario(_WORKER_CONFIGS[name], progress=False)
-
-
-def _save_figure(result, stage: pathlib.Path, prefix: str, stem: str) -> None:
-    from .plotting import save_figures
-    save_figures(result, stage, prefix=prefix, stems=[stem])
+        gc.unfreeze()
+    return results, diagram.finish()
 
 
 def demo_summary(table: str, configs: dict[str, Any], scale: float,

@@ -11,7 +11,7 @@ import sys
 import pytest
 from test_cli import DIVERGING, ENV  # a run the monitor stops within a fraction of a second
 
-from spherobot_drake import cli_demo
+from spherobot_drake import cli_demo, plotting
 from spherobot_drake.cli_output import BadInput, RunFailed
 from spherobot_drake.cli_run import run_config_from_args
 from spherobot_drake.plotting import FIGURES
@@ -53,19 +53,60 @@ def test_a_failing_run_is_the_same_one_line_error_serial_or_parallel(tmp_path, j
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
-def _die(config, **options):
-    os.kill(os.getpid(), signal.SIGKILL)  # as a crash in native code would end the worker
+def _dies_in_a_worker(function):
+    """``function``, except that it kills the process it runs in (as a crash in native code
+    would end it) when that is a forked worker, not this test's process."""
+    parent = os.getpid()
+
+    def wrapped(*args, **kwargs):
+        if os.getpid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return function(*args, **kwargs)
+    return wrapped
 
 
-def test_a_worker_that_dies_is_reported_as_such(tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def short_configs():
     args = argparse.Namespace(config=None, robot=None)
     configs = {name: run_config_from_args(args, scenario=name)
                for name in cli_demo.DEMO_SCENARIOS}
     for config in configs.values():
         config.scenario.duration = 0.2
-    monkeypatch.setattr(cli_demo, "run_scenario", _die)  # the forked workers inherit it
+    return configs
+
+
+@pytest.mark.parametrize("worker", ["run", "figure"])
+def test_a_worker_that_dies_is_reported_as_such(tmp_path, monkeypatch, short_configs, worker):
+    # the forked workers inherit the patched functions: the circle's run worker, or the figure
+    # worker (this process draws figures too: its own calls pass)
+    name = "run_scenario" if worker == "run" else "save_figures"
+    module = cli_demo if worker == "run" else plotting
+    monkeypatch.setattr(module, name, _dies_in_a_worker(getattr(module, name)))
     with pytest.raises(RunFailed, match="a demo worker process died .*--jobs 1"):
-        cli_demo.run_demo(configs, tmp_path, jobs=2)
+        cli_demo.run_demo(short_configs, tmp_path, jobs=2)
+
+
+def test_parallel_demo_forks_only_single_threaded(tmp_path, short_configs):
+    # Python 3.12+ warns when a multi-threaded process forks. It counts the threads as the
+    # kernel does, in the parent just after the fork (OpenBLAS stops its thread in the fork
+    # itself): so here, at every fork of the demo
+    counts: list[int] = []
+    recording = [True]  # the hook stays registered: it counts during this test only
+
+    def count_threads():
+        if recording[0]:
+            with open(f"/proc/{os.getpid()}/status") as status:
+                counts.append(int(status.read().split("Threads:")[1].split()[0]))
+    os.register_at_fork(after_in_parent=count_threads)
+    try:
+        results, _ = cli_demo.run_demo(short_configs, tmp_path, jobs=2)
+    finally:
+        recording[0] = False
+    assert len(counts) >= 2  # the circle's run worker and a figure worker
+    assert set(counts) == {1}, counts
+    assert set(results) == set(cli_demo.DEMO_SCENARIOS)
+    figures = {f"{name}_{stem}.png" for name in cli_demo.DEMO_SCENARIOS for stem in FIGURES}
+    assert figures <= {path.name for path in tmp_path.iterdir()}
 
 
 def test_jobs_zero_is_one_per_cpu_at_most_max_jobs_and_negative_is_bad_input():
