@@ -2,6 +2,7 @@
 and its errors."""
 
 import argparse
+import json
 import os
 import pathlib
 import signal
@@ -86,25 +87,37 @@ def test_a_worker_that_dies_is_reported_as_such(tmp_path, monkeypatch, short_con
         cli_demo.run_demo(short_configs, tmp_path, jobs=2)
 
 
-def test_parallel_demo_forks_only_single_threaded(tmp_path, short_configs):
+_COUNT_THREADS_AT_FORKS = """
+import argparse, json, os, pathlib, sys
+from spherobot_drake import cli_demo
+from spherobot_drake.cli_run import run_config_from_args
+configs = {name: run_config_from_args(argparse.Namespace(config=None, robot=None), scenario=name)
+           for name in cli_demo.DEMO_SCENARIOS}
+for config in configs.values():
+    config.scenario.duration = 0.2
+counts = []
+def count_threads():
+    with open(f"/proc/{os.getpid()}/status") as status:
+        counts.append(int(status.read().split("Threads:")[1].split()[0]))
+os.register_at_fork(after_in_parent=count_threads)
+results, _ = cli_demo.run_demo(configs, pathlib.Path(sys.argv[1]), jobs=2)
+print(json.dumps({"results": sorted(results), "counts": counts}))
+"""
+
+
+def test_parallel_demo_forks_only_single_threaded(tmp_path):
     # Python 3.12+ warns when a multi-threaded process forks. It counts the threads as the
     # kernel does, in the parent just after the fork (OpenBLAS stops its thread in the fork
-    # itself): so here, at every fork of the demo
-    counts: list[int] = []
-    recording = [True]  # the hook stays registered: it counts during this test only
-
-    def count_threads():
-        if recording[0]:
-            with open(f"/proc/{os.getpid()}/status") as status:
-                counts.append(int(status.read().split("Threads:")[1].split()[0]))
-    os.register_at_fork(after_in_parent=count_threads)
-    try:
-        results, _ = cli_demo.run_demo(short_configs, tmp_path, jobs=2)
-    finally:
-        recording[0] = False
+    # itself): so here, at every fork of the demo, in a fresh process (pytest-xdist's worker
+    # has a thread of its own)
+    completed = subprocess.run([sys.executable, "-c", _COUNT_THREADS_AT_FORKS, str(tmp_path)],
+                               env=ENV, capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    report = json.loads(completed.stdout.splitlines()[-1])
+    assert report["results"] == sorted(cli_demo.DEMO_SCENARIOS)
+    counts = report["counts"]
     assert len(counts) >= 2  # the circle's run worker and a figure worker
     assert set(counts) == {1}, counts
-    assert set(results) == set(cli_demo.DEMO_SCENARIOS)
     figures = {f"{name}_{stem}.png" for name in cli_demo.DEMO_SCENARIOS for stem in FIGURES}
     assert figures <= {path.name for path in tmp_path.iterdir()}
 
