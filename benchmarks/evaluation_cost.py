@@ -14,11 +14,15 @@ resampled logging has them), evaluated at 40 states taken from a run:
   cache can help;
 * ``step``: the loggers' publish at a step's end and then the derivative at that same state
   once Drake has marked it changed (what an error-controlled step's first stage does): the
-  extra work each integrator step costs on top of its fresh stages.
+  extra work each integrator step costs on top of its fresh stages;
+* ``logged``: a fresh evaluation and then the loggers' publish at the same state, with no
+  change in between: the logged outputs the loop itself does not evaluate (what the step
+  recorder's sample adds to a first stage).
 
-``--instructions`` also counts a whole step of the circle (1 to 3 s) three ways: with the
-loggers at every step, without logging, and with ``simulate``'s step recorder, which takes
-the loggers' samples at each step's first stage (``spherobot_drake/step_log.py``).
+``--instructions`` also counts a whole step of the circle (1 to 3 s) four ways: with the
+loggers at every step, without logging, with ``simulate``'s step recorder, which takes
+the loggers' samples at each step's first stage (``spherobot_drake/step_log.py``), and with
+the recorder never armed (its callbacks alone).
 
 CPU time moves with the load of a shared machine (and with CPU steal in a VM), so the script
 prints the best of several repeats, and in units of the machine calibration's callback
@@ -50,13 +54,14 @@ from spherobot_drake.monitor import RunMonitor
 from spherobot_drake.params import RobotParams
 from spherobot_drake.step_log import RECORDER_NAME
 
-MODES = ("fresh", "step")
+MODES = ("fresh", "step", "logged")
 _CHILD = "SPHEROBOT_EVALUATION_COST_CHILD"
 
 
-#: ``circle_simulator``'s logging: Drake's loggers at every step, none, or the step
-#: recorder taking the loggers' samples at each step's first stage (``step_log.py``).
-LOGGING = ("loggers", "none", "first stage")
+#: ``circle_simulator``'s logging: Drake's loggers at every step, none, the step recorder
+#: taking the loggers' samples at each step's first stage (``step_log.py``), or the recorder
+#: in the diagram but never armed (what its callback at every stage costs alone).
+LOGGING = ("loggers", "none", "first stage", "recorder unarmed")
 
 
 def circle_simulator(loggers: bool | str = True, duration: float = 10.0) -> Simulator:
@@ -74,7 +79,8 @@ def circle_simulator(loggers: bool | str = True, duration: float = 10.0) -> Simu
                                             reference=closed_loop.make_reference(scenario),
                                             controller=controller, log_period=0.0,
                                             with_loggers=logging != "none",
-                                            step_recorder=logging == "first stage")
+                                            step_recorder=logging.startswith(
+                                                ("first stage", "recorder")))
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulation.default_simulator_config(), simulator)
     recorder = None
@@ -109,6 +115,10 @@ def evaluate(diagram, context, states, mode: str, count: int) -> None:
             # The state written again with the same numbers: Drake invalidates its caches.
             context.get_mutable_continuous_state_vector().SetFromVector(x)
         diagram.CalcTimeDerivatives(context, derivatives)
+        if mode == "logged":
+            # The logged signals read right after, at the same state: what taking a sample
+            # adds to a first stage (the outputs the loop itself does not evaluate).
+            diagram.ForcedPublish(context)
 
 
 def cpu_us(mode: str, count: int = 300, repeats: int = 5) -> float:
@@ -270,7 +280,8 @@ def main(argv=None) -> int:
         with_loggers = per_step["loggers"]
         for logging, count in per_step.items():
             label = {"loggers": "the loggers at every step", "none": "no logging",
-                     "first stage": "the step recorder (first stages)"}[logging]
+                     "first stage": "the step recorder (first stages)",
+                     "recorder unarmed": "the step recorder, never armed"}[logging]
             print(f"{label:34s} {count / 1e3:7.1f} k instructions per step "
                   f"({100.0 * (count / with_loggers - 1.0):+.1f} % against the loggers)")
     return 0

@@ -154,6 +154,9 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     # The step's second evaluation, at the state Drake marked changed, is served.
     cost.evaluate(diagram, context, states, "step", 3)
     assert len(calls) == 6
+    # The logged signals read after a fresh evaluation at the same state: the law once each.
+    cost.evaluate(diagram, context, states, "logged", 3)
+    assert len(calls) == 9
     assert cost.cpu_us("fresh", count=3, repeats=1) > 0.0
     # --compare's fresh-process circle, on a preset.
     child = cost.circle_in_child(robot="desk_toy", duration=0.1)
@@ -175,7 +178,7 @@ def test_evaluation_cost_steps_are_the_same_with_and_without_loggers():
                          diagram, simulator)
     steps, state, logged, logged_simulator = runs["loggers"]
     assert steps > 10 and logged.HasSubsystemNamed("state_log")
-    for logging in ("none", "first stage"):
+    for logging in cost.LOGGING[1:]:
         assert runs[logging][0] == steps
         assert np.array_equal(runs[logging][1], state)
         assert not runs[logging][2].HasSubsystemNamed("state_log")
