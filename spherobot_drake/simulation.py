@@ -139,7 +139,11 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             grid (:func:`~spherobot_drake.run_result.resample_logs`), so logging does not
             cut the integrator's steps (24 % fewer evaluations on the circle, README
             "Performance"); the last sample is the last grid point at or before the end of
-            the run (a run stopped early ends on the grid point before the stop).
+            the run (a run stopped early ends on the grid point before the stop). The
+            samples at every step are taken at each step's first stage where that gives
+            the loggers' samples bit for bit (an explicit scheme, a continuous loop, no
+            sensor or ``add_systems``: :mod:`~spherobot_drake.step_log`), by loggers at
+            every step otherwise (``statistics["step_log"]``).
             ``"periodic"``: Drake's loggers publish every ``log_period``, each publish
             ending a step, so the samples are the integrator's own states (a run stopped
             early also keeps the last published sample). A discrete plant (the contact
