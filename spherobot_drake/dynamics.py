@@ -89,6 +89,7 @@ class StateIndex:
 
 
 _E_Z = np.array([0.0, 0.0, 1.0])
+_FLOAT64 = np.dtype(np.float64)
 
 
 class RobotModel:
@@ -203,7 +204,8 @@ def _float_key(array) -> bytes | None:
     AutoDiffXd state); None for anything else (symbolic)."""
     if type(array) is not np.ndarray:
         return None
-    if array.dtype == np.float64:
+    dtype = array.dtype
+    if dtype is _FLOAT64 or dtype == _FLOAT64:  # `is`: numpy's one float64 dtype, no compare
         return array.tobytes()
     if array.dtype != object or not array.size or not hasattr(array.flat[0], "derivatives"):
         return None

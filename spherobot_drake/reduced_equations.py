@@ -24,7 +24,14 @@ centre-of-mass acceleration bias)::
     f_D = −a₁·(h_D + h_P) − (a₁ × ρ)·L − friction_D,   f_P = −a₂·h_P − (a₂ × ρ)·L − friction_P
 
 (``m₀`` the shell and spar, whose centres of mass are at O; ``a₁ᵀ I_P a₂ = 0``). All
-quantities in the inertial frame I, SI units. The arithmetic is on Python floats, or on Drake
+quantities in the inertial frame I, SI units. The code uses the bodies' orthonormal axes to
+do fewer operations (each identity exact, so the result differs from the sums above only in
+the last bits): the lever arms are ``a₁ × ρ = d cos α_P a₂`` and ``a₂ × ρ = −d x_P`` (so
+``M_DP = 0`` and ``M_PP = I_Py + m_P d²``); each ``I_B = I_y 1 + (I_x − I_y) x xᵀ +
+(I_z − I_y) z zᵀ`` needs two of the body's axes; and a body with two equal moments (a sphere,
+a rod: every preset's shell, spar and pendulum) has the short ``h_B`` of
+:func:`symmetric_load`. ``tests/test_reduced_equations.py`` holds the result to the general
+route to 1e-13 for symmetric and asymmetric bodies. The arithmetic is on Python floats, or on Drake
 ``AutoDiffXd`` scalars (then numpy's ufuncs supply sin, cos, tanh), so the float path avoids
 numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
 """
@@ -36,14 +43,32 @@ from typing import NamedTuple
 from .rotations import rotation_rows
 from .scalar import scalar_math, value_of
 
-__all__ = ["reduced_equations", "joint_friction_scalar", "ActuatorReduction",
+__all__ = ["reduced_equations", "joint_friction_scalar", "body_load", "euler_load",
+           "symmetric_load", "ActuatorReduction",
            "actuator_reduction"]
 
 
-def _body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
-    """``h = I b + ω × (I ω)`` [N·m] in I, via the body's principal axes ``X, Y, Z`` (in I)
-    (Euler's equations): in body components ``h_x = I_x b_x + (I_z − I_y) ω_y ω_z`` and
-    cyclically."""
+def body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
+    """``h = I b + ω × (I ω)`` [N·m] in I of a body with principal moments ``moments``
+    [kg·m²] about its principal axes ``X, Y, Z`` (unit vectors in I), angular velocity
+    ``ω = (w0, w1, w2)`` [rad/s] and angular-acceleration bias ``b = bias`` [rad/s²] (None:
+    zero), both in I: the body's term of ``f`` in eq. 7.
+
+    A body with two equal moments (a sphere, a rod, a disc) takes the short form
+    :func:`symmetric_load`; any other one Euler's equations (:func:`euler_load`)."""
+    Ix, Iy, Iz = moments
+    if Iy == Iz:
+        return symmetric_load(Ix, Iy, X, w0, w1, w2, bias)
+    if Ix == Iz:
+        return symmetric_load(Iy, Ix, Y, w0, w1, w2, bias)
+    if Ix == Iy:
+        return symmetric_load(Iz, Ix, Z, w0, w1, w2, bias)
+    return euler_load(moments, X, Y, Z, w0, w1, w2, bias)
+
+
+def euler_load(moments, X, Y, Z, w0, w1, w2, bias=None):
+    """:func:`body_load` by Euler's equations in body components: ``h_x = I_x b_x +
+    (I_z − I_y) ω_y ω_z`` and cyclically, then back to I."""
     x0, x1, x2 = X
     y0, y1, y2 = Y
     z0, z1, z2 = Z
@@ -58,6 +83,30 @@ def _body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
         hz = hz + Iz * (z0 * b0 + z1 * b1 + z2 * b2)
     return (hx * x0 + hy * y0 + hz * z0, hx * x1 + hy * y1 + hz * z1,
             hx * x2 + hy * y2 + hz * z2)
+
+
+def symmetric_load(I_axis, I_across, A, w0, w1, w2, bias=None):
+    """:func:`body_load` of a body symmetric about its principal axis ``A`` (unit, in I):
+    moment ``I_axis`` about ``A``, ``I_across`` about every axis across it [kg·m²]. Then
+    ``I = I_across 1 + k A Aᵀ`` with ``k = I_axis − I_across``, and (``ω × ω = 0``)
+    ``h = I_across b + k (A·b) A + k (A·ω) ω × A``; a sphere (``k = 0``) has
+    ``h = I_across b``."""
+    k = I_axis - I_across
+    if k == 0.0:
+        if bias is None:
+            return 0.0, 0.0, 0.0
+        b0, b1, b2 = bias
+        return I_across * b0, I_across * b1, I_across * b2
+    a0, a1, a2 = A
+    spin = k * (a0 * w0 + a1 * w1 + a2 * w2)
+    h0, h1, h2 = spin * (w1 * a2 - w2 * a1), spin * (w2 * a0 - w0 * a2), \
+        spin * (w0 * a1 - w1 * a0)
+    if bias is None:
+        return h0, h1, h2
+    b0, b1, b2 = bias
+    along = k * (a0 * b0 + a1 * b1 + a2 * b2)
+    return (h0 + (I_across * b0 + along * a0), h1 + (I_across * b1 + along * a1),
+            h2 + (I_across * b2 + along * a2))
 
 
 def reduced_equations(model, state: list) -> tuple[list[list], list]:
@@ -96,48 +145,48 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     nd = -d
     rho0, rho1, rho2 = nd * pz0, nd * pz1, nd * pz2          # ρ = −d z_P
     u0, u1, u2 = rho0, rho1, rho2 + r                         # u = ρ + r e_z
-    e0, e1, e2 = sx1 * rho2 - sx2 * rho1, sx2 * rho0 - sx0 * rho2, sx0 * rho1 - sx1 * rho0
-    g0, g1, g2 = dy1 * rho2 - dy2 * rho1, dy2 * rho0 - dy0 * rho2, dy0 * rho1 - dy1 * rho0
-    # e = a1 × ρ, g = a2 × ρ.
+    # The joints' lever arms at the pendulum's centre of mass, from the right-handed axes
+    # (s_x × d_y = d_z, d_y × p_z = p_x) and p_z = sP s_x + cP d_z:
+    # a1 × ρ = d cP d_y and a2 × ρ = −d p_x (so (a1 × ρ)·(a2 × ρ) = 0).
+    mPd = mP * d
+    mPdd = mPd * d
 
     # --- mass matrix ---------------------------------------------------------------------
-    # Σ_B Σ_k I_Bk c_k c_kᵀ over the axes c_k of the shell, spar and pendulum.
-    xx = (0.0 + IS0 * sx0 * sx0 + IS1 * sy0 * sy0 + IS2 * sz0 * sz0 + ID0 * sx0 * sx0
-          + ID1 * dy0 * dy0 + ID2 * dz0 * dz0 + IP0 * px0 * px0 + IP1 * dy0 * dy0
-          + IP2 * pz0 * pz0)
-    yy = (0.0 + IS0 * sx1 * sx1 + IS1 * sy1 * sy1 + IS2 * sz1 * sz1 + ID0 * sx1 * sx1
-          + ID1 * dy1 * dy1 + ID2 * dz1 * dz1 + IP0 * px1 * px1 + IP1 * dy1 * dy1
-          + IP2 * pz1 * pz1)
-    zz = (0.0 + IS0 * sx2 * sx2 + IS1 * sy2 * sy2 + IS2 * sz2 * sz2 + ID0 * sx2 * sx2
-          + ID1 * dy2 * dy2 + ID2 * dz2 * dz2 + IP0 * px2 * px2 + IP1 * dy2 * dy2
-          + IP2 * pz2 * pz2)
-    xy = (0.0 + IS0 * sx0 * sx1 + IS1 * sy0 * sy1 + IS2 * sz0 * sz1 + ID0 * sx0 * sx1
-          + ID1 * dy0 * dy1 + ID2 * dz0 * dz1 + IP0 * px0 * px1 + IP1 * dy0 * dy1
-          + IP2 * pz0 * pz1)
-    xz = (0.0 + IS0 * sx0 * sx2 + IS1 * sy0 * sy2 + IS2 * sz0 * sz2 + ID0 * sx0 * sx2
-          + ID1 * dy0 * dy2 + ID2 * dz0 * dz2 + IP0 * px0 * px2 + IP1 * dy0 * dy2
-          + IP2 * pz0 * pz2)
-    yz = (0.0 + IS0 * sx1 * sx2 + IS1 * sy1 * sy2 + IS2 * sz1 * sz2 + ID0 * sx1 * sx2
-          + ID1 * dy1 * dy2 + ID2 * dz1 * dz2 + IP0 * px1 * px2 + IP1 * dy1 * dy2
-          + IP2 * pz1 * pz2)
-    uu = u0 * u0 + u1 * u1 + u2 * u2
-    m_xx = xx + m0 * r * r + mP * (uu - u0 * u0)
-    m_yy = yy + m0 * r * r + mP * (uu - u1 * u1)
-    m_zz = zz + mP * (uu - u2 * u2)
-    m_xy = xy - mP * u0 * u1
-    m_xz = xz - mP * u0 * u2
-    m_yz = yz - mP * u1 * u2
-    # (I_D + I_P) a1 with I_D a1 = I_Dx a1 and a1 = cP x_P + sP z_P; then m_P u × (a_i × ρ).
-    kx, kz = IP0 * cP, IP2 * sP
-    wD0 = ID0 * sx0 + (kx * px0 + kz * pz0) + mP * (u1 * e2 - u2 * e1)
-    wD1 = ID0 * sx1 + (kx * px1 + kz * pz1) + mP * (u2 * e0 - u0 * e2)
-    wD2 = ID0 * sx2 + (kx * px2 + kz * pz2) + mP * (u0 * e1 - u1 * e0)
-    wP0 = IP1 * dy0 + mP * (u1 * g2 - u2 * g1)
-    wP1 = IP1 * dy1 + mP * (u2 * g0 - u0 * g2)
-    wP2 = IP1 * dy2 + mP * (u0 * g1 - u1 * g0)
-    m_DD = ID0 + IP0 * cP * cP + IP2 * sP * sP + mP * (e0 * e0 + e1 * e1 + e2 * e2)
-    m_DP = mP * (e0 * g0 + e1 * g1 + e2 * g2)
-    m_PP = IP1 + mP * (g0 * g0 + g1 * g1 + g2 * g2)
+    # Σ_B I_B (in I) with each body's axes orthonormal (x xᵀ + y yᵀ + z zᵀ = 1), so that
+    # I_B = I_y 1 + (I_x − I_y) x xᵀ + (I_z − I_y) z zᵀ needs two of its three axes:
+    # shell I_Sy 1 + (I_Sx − I_Sy) s_x s_xᵀ + (I_Sz − I_Sy) s_z s_zᵀ,
+    # spar I_Dz 1 + (I_Dx − I_Dz) s_x s_xᵀ + (I_Dy − I_Dz) d_y d_yᵀ,
+    # pendulum I_Px 1 + (I_Py − I_Px) d_y d_yᵀ + (I_Pz − I_Px) p_z p_zᵀ (they share s_x, d_y).
+    # Then the masses about the contact point: m₀ r² diag(1, 1, 0) + m_P (|u|² 1 − u uᵀ),
+    # with u = −d p_z + r e_z: m_P (d² + r² − 2 d r p_z,z) 1 − m_P d² p_z p_zᵀ
+    # + m_P d r (p_z e_zᵀ + e_z p_zᵀ) − m_P r² e_z e_zᵀ.
+    a_x = (IS0 - IS1) + (ID0 - ID2)
+    a_y = (ID1 - ID2) + (IP1 - IP0)
+    a_sz, a_pz = IS2 - IS1, (IP2 - IP0) - mPdd
+    Ax0, Ax1, Ax2 = a_x * sx0, a_x * sx1, a_x * sx2
+    Ay0, Ay1, Ay2 = a_y * dy0, a_y * dy1, a_y * dy2
+    As0, As1, As2 = a_sz * sz0, a_sz * sz1, a_sz * sz2
+    Ap0, Ap1, Ap2 = a_pz * pz0, a_pz * pz1, a_pz * pz2
+    jr = mPd * r
+    spin = (IS1 + ID2 + IP0) + mPdd  # the e_z e_zᵀ terms cancel on m_zz
+    diagonal = spin + (m0 + mP) * r * r - 2.0 * jr * pz2
+    m_xx = diagonal + Ax0 * sx0 + Ay0 * dy0 + As0 * sz0 + Ap0 * pz0
+    m_yy = diagonal + Ax1 * sx1 + Ay1 * dy1 + As1 * sz1 + Ap1 * pz1
+    m_zz = spin + Ax2 * sx2 + Ay2 * dy2 + As2 * sz2 + Ap2 * pz2
+    m_xy = Ax0 * sx1 + Ay0 * dy1 + As0 * sz1 + Ap0 * pz1
+    m_xz = Ax0 * sx2 + Ay0 * dy2 + As0 * sz2 + Ap0 * pz2 + jr * pz0
+    m_yz = Ax1 * sx2 + Ay1 * dy2 + As1 * sz2 + Ap1 * pz2 + jr * pz1
+    # (I_D + I_P) a1 with I_D a1 = I_Dx a1 and a1 = cP x_P + sP z_P, plus m_P u × (a_i × ρ):
+    # u × d_y = d p_x + r e_z × d_y and u × p_x = −d d_y + r e_z × p_x (u = −d p_z + r e_z).
+    kx, kz, kr = cP * (IP0 + mPdd), IP2 * sP, mPd * cP * r
+    wD0 = ID0 * sx0 + (kx * px0 + kz * pz0) - kr * dy1
+    wD1 = ID0 * sx1 + (kx * px1 + kz * pz1) + kr * dy0
+    wD2 = ID0 * sx2 + (kx * px2 + kz * pz2)
+    m_PP = IP1 + mPdd
+    wP0, wP1, wP2 = m_PP * dy0 + jr * px1, m_PP * dy1 - jr * px0, m_PP * dy2
+    m_DD = ID0 + cP * kx + IP2 * sP * sP  # a1ᵀ (I_D + I_P) a1 + m_P d² cP²
+    m_DP = 0.0 * cP  # zero, of the state's scalar type
+    m_PP = m_PP + m_DP  # I_Py + m_P d², of the state's scalar type
     M = [[m_xx, m_xy, m_xz, wD0, wP0],
          [m_xy, m_yy, m_yz, wD1, wP1],
          [m_xz, m_yz, m_zz, wD2, wP2],
@@ -156,9 +205,9 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     bP2 = bD2 + rate_P * (oD0 * dy1 - oD1 * dy0)
     sx, sy, sz = (sx0, sx1, sx2), (sy0, sy1, sy2), (sz0, sz1, sz2)
     dy, dz = (dy0, dy1, dy2), (dz0, dz1, dz2)
-    hS0, hS1, hS2 = _body_load(IS, sx, sy, sz, wx, wy, wz)
-    hD0, hD1, hD2 = _body_load(ID, sx, dy, dz, oD0, oD1, oD2, (bD0, bD1, bD2))
-    hP0, hP1, hP2 = _body_load(IP, (px0, px1, px2), dy, (pz0, pz1, pz2), oP0, oP1, oP2,
+    hS0, hS1, hS2 = body_load(IS, sx, sy, sz, wx, wy, wz)
+    hD0, hD1, hD2 = body_load(ID, sx, dy, dz, oD0, oD1, oD2, (bD0, bD1, bD2))
+    hP0, hP1, hP2 = body_load(IP, (px0, px1, px2), dy, (pz0, pz1, pz2), oP0, oP1, oP2,
                                (bP0, bP1, bP2))
     # Pendulum centre of mass: a = J_v ν̇ + b_v, b_v = b_P × ρ + ω_P × (ω_P × ρ).
     c0, c1, c2 = oP1 * rho2 - oP2 * rho1, oP2 * rho0 - oP0 * rho2, oP0 * rho1 - oP1 * rho0
@@ -180,8 +229,10 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     hDP0, hDP1, hDP2 = hD0 + hP0, hD1 + hP1, hD2 + hP2
     friction_D, friction_P = joint_friction_scalar(model, rate_D, rate_P, ops)
     f = [-(hS0 + hDP0) - uL0, -(hS1 + hDP1) - uL1, -(hS2 + hDP2) - uL2,
-         -(sx0 * hDP0 + sx1 * hDP1 + sx2 * hDP2) - (e0 * L0 + e1 * L1 + e2 * L2) - friction_D,
-         -(dy0 * hP0 + dy1 * hP1 + dy2 * hP2) - (g0 * L0 + g1 * L1 + g2 * L2) - friction_P]
+         -(sx0 * hDP0 + sx1 * hDP1 + sx2 * hDP2) - d * cP * (dy0 * L0 + dy1 * L1 + dy2 * L2)
+         - friction_D,
+         -(dy0 * hP0 + dy1 * hP1 + dy2 * hP2) + d * (px0 * L0 + px1 * L1 + px2 * L2)
+         - friction_P]
     return M, f
 
 
@@ -225,32 +276,37 @@ def actuator_reduction(M: list, f: list) -> ActuatorReduction:
     Raises ``ValueError`` if ``M₁₁`` or ``S`` is not positive definite (a mass matrix always
     is; this catches corrupted input).
     """
-    (a, b, c, m03, m04), (_, d, e, m13, m14), (_, _, k, m23, m24) = M[0], M[1], M[2]
+    (a, b, c, m03, m04), (_, d, e, m13, m14), (_, _, k, m23, m24), (_, _, _, m33, m34), \
+        (_, _, _, _, m44) = M
+    f0, f1, f2, f3, f4 = f
     # G = M₁₁⁻¹ by cofactors (M₁₁ symmetric).
     A, B, C = d * k - e * e, c * e - b * k, b * e - c * d
     D, E, F = a * k - c * c, b * c - a * e, a * d - b * b
     det = a * A + b * B + c * C
-    if not value_of(det) > 0.0:
+    if not (det if type(det) is float else value_of(det)) > 0.0:  # NaN fails too
         raise ValueError(f"mass matrix block M11 is not positive definite: det = "
                          f"{value_of(det)!r}")
-    A, B, C, D, E, F = A / det, B / det, C / det, D / det, E / det, F / det
+    inverse = 1.0 / det  # one division: a float division costs more than a product
+    A, B, C, D, E, F = A * inverse, B * inverse, C * inverse, D * inverse, E * inverse, \
+        F * inverse
     # G = [[A, B, C], [B, D, E], [C, E, F]]; M₁₂ has columns (m03, m13, m23), (m04, m14, m24).
-    f0, f1, f2 = f[0], f[1], f[2]
-    g = (A * f0 + B * f1 + C * f2, B * f0 + D * f1 + E * f2, C * f0 + E * f1 + F * f2)
-    K = ((A * m03 + B * m13 + C * m23, A * m04 + B * m14 + C * m24),
-         (B * m03 + D * m13 + E * m23, B * m04 + D * m14 + E * m24),
-         (C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24))
-    (k0D, k0P), (k1D, k1P), (k2D, k2P) = K
-    s_DD = M[3][3] - (m03 * k0D + m13 * k1D + m23 * k2D)
-    s_DP = M[3][4] - (m03 * k0P + m13 * k1P + m23 * k2P)
-    s_PP = M[4][4] - (m04 * k0P + m14 * k1P + m24 * k2P)
-    S = ((s_DD, s_DP), (s_DP, s_PP))
-    h = (m03 * g[0] + m13 * g[1] + m23 * g[2] - f[3], m04 * g[0] + m14 * g[1] + m24 * g[2] - f[4])
+    g0, g1, g2 = A * f0 + B * f1 + C * f2, B * f0 + D * f1 + E * f2, C * f0 + E * f1 + F * f2
+    k0D, k0P = A * m03 + B * m13 + C * m23, A * m04 + B * m14 + C * m24
+    k1D, k1P = B * m03 + D * m13 + E * m23, B * m04 + D * m14 + E * m24
+    k2D, k2P = C * m03 + E * m13 + F * m23, C * m04 + E * m14 + F * m24
+    s_DD = m33 - (m03 * k0D + m13 * k1D + m23 * k2D)
+    s_DP = m34 - (m03 * k0P + m13 * k1P + m23 * k2P)
+    s_PP = m44 - (m04 * k0P + m14 * k1P + m24 * k2P)
+    h = (m03 * g0 + m13 * g1 + m23 * g2 - f3, m04 * g0 + m14 * g1 + m24 * g2 - f4)
     det_S = s_DD * s_PP - s_DP * s_DP
-    if not (value_of(det_S) > 0.0 and value_of(s_DD) > 0.0):
+    if not ((det_S if type(det_S) is float else value_of(det_S)) > 0.0
+            and (s_DD if type(s_DD) is float else value_of(s_DD)) > 0.0):
         raise ValueError(f"effective actuator inertia S is not positive definite: det = "
                          f"{value_of(det_S)!r}")
-    S_inverse = ((s_PP / det_S, -s_DP / det_S), (-s_DP / det_S, s_DD / det_S))
+    inverse = 1.0 / det_S
+    off_diagonal = -s_DP * inverse
+    g, K, S = (g0, g1, g2), ((k0D, k0P), (k1D, k1P), (k2D, k2P)), ((s_DD, s_DP), (s_DP, s_PP))
+    S_inverse = ((s_PP * inverse, off_diagonal), (off_diagonal, s_DD * inverse))
     # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less per
     # derivative evaluation).
     return tuple.__new__(ActuatorReduction, (g, K, S, S_inverse, h))

@@ -22,13 +22,32 @@ from spherobot_drake.dynamics import (
     velocity_derivatives,
 )
 from spherobot_drake.params import RobotParams
-from spherobot_drake.reduced_equations import actuator_reduction, reduced_equations
+from spherobot_drake.presets import presets
+from spherobot_drake.reduced_equations import (
+    actuator_reduction,
+    body_load,
+    euler_load,
+    reduced_equations,
+)
+from spherobot_drake.terrain import Terrain
 
 #: Unequal principal moments on every body and both friction kinds, so no term can hide
 #: behind a symmetry of the default robot (isotropic shell and pendulum).
 ASYMMETRIC = RobotParams(shell_inertia=(0.03, 0.04, 0.05), spar_inertia=(0.002, 0.003, 0.0045),
                          pendulum_inertia=(0.001, 0.0017, 0.0023), spar_viscous=0.003,
                          pendulum_viscous=0.004, spar_coulomb=0.01, pendulum_coulomb=0.02)
+
+
+#: Bodies with two equal moments about each of their axes in turn (a rod, a disc), so that
+#: every branch of the short symmetric-body form is compared with the general route.
+SYMMETRIC_ABOUT = {
+    "x": RobotParams(shell_inertia=(0.05, 0.04, 0.04), spar_inertia=(0.002, 0.004, 0.004),
+                     pendulum_inertia=(0.0018, 0.001, 0.001)),
+    "y": RobotParams(shell_inertia=(0.04, 0.05, 0.04), spar_inertia=(0.004, 0.002, 0.004),
+                     pendulum_inertia=(0.001, 0.0018, 0.001)),
+    "z": RobotParams(shell_inertia=(0.04, 0.04, 0.03), spar_inertia=(0.004, 0.004, 0.002),
+                     pendulum_inertia=(0.001, 0.001, 0.0018)),
+}
 
 
 def general_route(model: RobotModel, state: np.ndarray):
@@ -41,9 +60,18 @@ def general_route(model: RobotModel, state: np.ndarray):
                               (3, 4))
 
 
-@pytest.mark.parametrize("params", [RobotParams(), ASYMMETRIC], ids=["default", "asymmetric"])
-def test_closed_form_equals_general_body_jacobian_assembly(params):
-    model = RobotModel(params)
+@pytest.mark.parametrize("slope", [0.0, 0.2], ids=["flat", "slope"])
+@pytest.mark.parametrize("params", [RobotParams(), ASYMMETRIC]
+                         + [preset.params for preset in presets()]
+                         + list(SYMMETRIC_ABOUT.values()),
+                         ids=["default", "asymmetric"] + [preset.name for preset in presets()]
+                         + [f"symmetric_about_{axis}" for axis in SYMMETRIC_ABOUT])
+def test_closed_form_equals_general_body_jacobian_assembly(params, slope):
+    """The presets (isotropic shell and pendulum, a spar symmetric about its joint axis) and
+    bodies symmetric about each axis take the short forms of ``reduced_equations``, the
+    asymmetric robot the general ones; the general body-Jacobian assembly (no shortcut) must
+    agree to 1e-13 of M's and f's largest entries, on flat ground and on a slope."""
+    model = RobotModel(params, Terrain(slope=slope, downhill_direction=0.4))
     rng = np.random.default_rng(7)
     worst_M = worst_f = 0.0
     for _ in range(200):
@@ -54,6 +82,25 @@ def test_closed_form_equals_general_body_jacobian_assembly(params):
         worst_f = max(worst_f, np.max(np.abs(f - f_ref)) / np.max(np.abs(f_ref)))
         assert np.array_equal(M, M.T)
     assert worst_M < 1e-13 and worst_f < 1e-13, (worst_M, worst_f)
+
+
+@pytest.mark.parametrize("moments", [(0.3, 0.3, 0.3), (0.5, 0.2, 0.2), (0.2, 0.5, 0.2),
+                                     (0.2, 0.2, 0.5)],
+                         ids=["sphere", "about_x", "about_y", "about_z"])
+def test_symmetric_body_load_equals_eulers_equations(moments):
+    """``h = I b + ω × I ω`` of a body with two equal moments: the short form against Euler's
+    equations in body components, at random orientations, rates and biases."""
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        axes, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        axes *= np.sign(np.linalg.det(axes))  # right-handed
+        X, Y, Z = (tuple(axes[:, i].tolist()) for i in range(3))
+        omega, bias = rng.normal(scale=5.0, size=3).tolist(), rng.normal(size=3).tolist()
+        for b in (bias, None):
+            expected = np.array(euler_load(moments, X, Y, Z, *omega, b))
+            actual = np.array(body_load(moments, X, Y, Z, *omega, b))
+            scale = max(np.max(np.abs(expected)), np.linalg.norm(omega) ** 2 * max(moments))
+            np.testing.assert_allclose(actual, expected, rtol=0.0, atol=1e-15 * scale)
 
 
 def test_the_comparison_detects_a_missing_term():
@@ -85,8 +132,11 @@ def test_accelerations_and_pfl_from_the_reduction_match_a_dense_solve():
                                    atol=1e-12 * np.max(np.abs(tau)))
 
 
-def test_autodiff_closed_form_matches_values_and_central_differences():
-    model = RobotModel(ASYMMETRIC)
+@pytest.mark.parametrize("params", [ASYMMETRIC, RobotParams()], ids=["asymmetric", "default"])
+def test_autodiff_closed_form_matches_values_and_central_differences(params):
+    """Also for the default robot, whose symmetric bodies take the short forms and some of
+    whose entries are constants (``M_DP = 0``, ``M_PP``): still AutoDiffXd, same values."""
+    model = RobotModel(params)
     state = random_state(np.random.default_rng(11))
     ad_state = InitializeAutoDiff(state).reshape(-1)
     M_ad, f_ad = reduced_equations(model, ad_state.tolist())
@@ -94,6 +144,8 @@ def test_autodiff_closed_form_matches_values_and_central_differences():
     M_value, f_value = reduced_equations(model, state.tolist())
     np.testing.assert_array_equal(ExtractValue(f_ad).reshape(-1), f_value)
     assert all(isinstance(entry, AutoDiffXd) for row in M_ad for entry in row)
+    np.testing.assert_array_equal(
+        ExtractValue(np.array(M_ad, dtype=object).reshape(-1)).reshape(5, 5), M_value)
     gradient = ExtractGradient(f_ad)
     step = 1e-6
     for i in range(13):
