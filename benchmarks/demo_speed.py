@@ -6,12 +6,17 @@ Run from the repository root::
     python benchmarks/demo_speed.py                # 3 pairs: --jobs 1 and the default, ~1 min
     python benchmarks/demo_speed.py --pairs 5 --jobs 2
     python benchmarks/demo_speed.py --parts        # CPU of each part in one fresh process
+    python benchmarks/demo_speed.py --compare /tmp/base --idle 60   # against another tree
 
 Each run is a fresh ``python -m spherobot_drake demo`` process, the two settings alternating
 (which goes first alternates too). Every line gives the wall time, the CPU of the process and
-its workers (user + system), and the machine's calibration (``sum(range(1000))`` in µs, 14 µs
-on the quiet 2-core development machine) measured just before, with the load average: wall
-times on a shared machine are only comparable at a similar calibration and load.
+its workers (user + system), the CPU the machine gave other processes during the run
+(``/proc/stat``'s busy time minus the demo's: near 0 for a run on an idle machine), and the
+machine's calibration (``sum(range(1000))`` in µs, 14 µs on the quiet 2-core development
+machine) measured just before, with the load average: wall times on a shared machine are
+only comparable at a similar calibration and load. ``--compare TREE`` runs another tree's
+demo (an older commit's, from ``git archive``) instead of ``--jobs 1``, and ``--idle S``
+waits up to S seconds before each run for a second with the CPUs at least 95 % idle.
 
 ``--parts`` runs the demo's steps one after the other in one fresh process and prints the
 CPU [s] of each: importing the package (Drake), each simulation, importing matplotlib, each
@@ -45,20 +50,58 @@ def calibration_us() -> float:
     return min(timer.repeat(5, number)) / number * 1e6
 
 
-def demo_run(jobs: int) -> dict[str, float]:
-    """One ``spherobot demo --jobs jobs`` in a fresh process: wall [s], CPU [s] of it and
-    its workers, calibration [µs] and 1-minute load average just before."""
+def cpu_times() -> tuple[float, float]:
+    """The machine's busy and total CPU time so far [s], all cores (``/proc/stat``; zeros off
+    Linux)."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = [int(v) for v in stat.readline().split()[1:]]
+    except OSError:
+        return 0.0, 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    total = sum(fields[:8])  # user .. steal (guest time is counted in user already)
+    return (total - fields[3] - fields[4]) / tick, total / tick
+
+
+def idle_fraction(seconds: float = 1.0) -> float:
+    """The fraction of the machine's CPU time that was idle over the next ``seconds``
+    (``/proc/stat``, all cores; 1.0 off Linux)."""
+    busy0, total0 = cpu_times()
+    time.sleep(seconds)
+    busy1, total1 = cpu_times()
+    return 1.0 - (busy1 - busy0) / (total1 - total0) if total1 > total0 else 1.0
+
+
+def wait_until_idle(timeout: float, threshold: float = 0.95) -> float:
+    """Wait (at most ``timeout`` s) for a second in which the CPUs were ``threshold`` idle;
+    returns the last second's idle fraction."""
+    deadline = time.monotonic() + timeout
+    while True:
+        idle = idle_fraction()
+        if idle >= threshold or time.monotonic() >= deadline:
+            return idle
+
+
+def demo_run(jobs: int, tree: pathlib.Path = ROOT) -> dict[str, float]:
+    """One ``spherobot demo --jobs jobs`` of the package in ``tree`` in a fresh process: wall
+    [s], CPU [s] of it and its workers, calibration [µs] and 1-minute load average just
+    before."""
     calibration, load = calibration_us(), os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as out:
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        busy_before, _ = cpu_times()
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "spherobot_drake", "demo", "--out", out,
-                        "--jobs", str(jobs)], check=True, capture_output=True, env=ENV,
-                       cwd=ROOT)
+                        "--jobs", str(jobs)], check=True, capture_output=True,
+                       env={**ENV, "PYTHONPATH": str(tree)}, cwd=tree)
         wall = time.perf_counter() - start
+        busy_after, _ = cpu_times()
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"wall": wall, "cpu": cpu, "calibration": calibration, "load": load}
+    # the CPU the machine spent on other processes meanwhile (/proc/stat counts in ticks)
+    others = max(0.0, busy_after - busy_before - cpu)
+    return {"wall": wall, "cpu": cpu, "calibration": calibration, "load": load,
+            "others": others}
 
 
 _PARTS = """
@@ -123,23 +166,38 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=0,
                         help="--jobs of the parallel runs (default 0: the demo's default)")
     parser.add_argument("--parts", action="store_true", help="the CPU of each part instead")
+    parser.add_argument("--compare", type=pathlib.Path, metavar="TREE",
+                        help="against the demo of another tree (e.g. `git archive <commit> | "
+                        "tar -x -C TREE`) at the same --jobs, instead of --jobs 1")
+    parser.add_argument("--idle", type=float, default=0.0, metavar="SECONDS",
+                        help="before each run wait up to SECONDS for a second with the CPUs "
+                        ">= 95 %% idle (default 0: do not wait)")
     args = parser.parse_args()
     if args.parts:
         print_parts()
         return 0
-    print(f"# spherobot demo, fresh processes, --jobs 1 against --jobs {args.jobs}, "
+    other = (f"{args.compare} --jobs {args.jobs}", args.compare.resolve(), args.jobs) \
+        if args.compare else ("--jobs 1", ROOT, 1)
+    variants = [other, (f"--jobs {args.jobs}", ROOT, args.jobs)]
+    print(f"# spherobot demo, fresh processes, {variants[1][0]} against {variants[0][0]}, "
           f"{args.pairs} pairs, alternately")
-    walls: dict[int, list[float]] = {1: [], args.jobs: []}
+    walls: dict[str, list[float]] = {label: [] for label, _, _ in variants}
     for k in range(args.pairs):
-        for jobs in (1, args.jobs) if k % 2 == 0 else (args.jobs, 1):
-            run = demo_run(jobs)
-            walls[jobs].append(run["wall"])
-            print(f"  --jobs {jobs}: {run['wall']:5.2f} s wall, {run['cpu']:5.2f} s CPU "
-                  f"(calibration {run['calibration']:4.1f} µs, load {run['load']:.2f})",
-                  flush=True)
-    for jobs, values in walls.items():
-        print(f"--jobs {jobs}: median {statistics.median(values):.2f} s, best "
+        for label, tree, jobs in variants if k % 2 == 0 else variants[::-1]:
+            idle = wait_until_idle(args.idle) if args.idle > 0 else None
+            run = demo_run(jobs, tree)
+            walls[label].append(run["wall"])
+            print(f"  {label}: {run['wall']:5.2f} s wall, {run['cpu']:5.2f} s CPU, others' "
+                  f"CPU meanwhile {run['others']:4.2f} s (calibration "
+                  f"{run['calibration']:4.1f} µs, load {run['load']:.2f}"
+                  + (f", idle {idle:.0%} the second before" if idle is not None else "")
+                  + ")", flush=True)
+    for label, values in walls.items():
+        print(f"{label}: median {statistics.median(values):.2f} s, best "
               f"{min(values):.2f} s wall")
+    first, second = (walls[label] for label, _, _ in variants)
+    print(f"ratio of the medians {variants[1][0]} / {variants[0][0]}: "
+          f"{statistics.median(second) / statistics.median(first):.3f}")
     return 0
 
 
