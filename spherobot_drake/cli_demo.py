@@ -1,17 +1,16 @@
 """``spherobot demo``: both paper scenarios, their figures, the block diagram and ``summary.md``,
 run one after the other (``--jobs 1``) or spread over forked worker processes.
 
-In parallel (:mod:`~spherobot_drake.cli_demo_workers`) the circle runs in a process forked
-from this one, which starts with Drake and the package imported and with the configs as they
-are here (a RunConfig does not pickle); this process runs the direction run, imports
-matplotlib, and shares the twelve figures with ``jobs - 1`` figure workers forked after its
-first figure. No thread is started, so no fork happens in a multi-threaded process. Graphviz
-renders the diagram in the background meanwhile, in both modes. A task's exception is raised
-here as it was raised in the worker (``RunFailed`` with the run's own message, a
-``ValueError``, ...), so both paths fail with the same one-line error; a worker that dies (a
-crash in native code) is reported as such. The outputs are the same either way: the runs are
-deterministic and each figure is drawn from the same arrays (``tests/test_demo_jobs.py``
-compares summary.md and every file byte for byte).
+In parallel (:mod:`~spherobot_drake.cli_demo_workers`) the circle runs in a process forked from
+this one, which starts with Drake and the package imported and with the configs as they are
+here (a RunConfig does not pickle); this process runs the direction run, imports matplotlib,
+and shares the twelve figures with ``jobs - 1`` figure workers forked then. No thread is
+started, so no fork happens in a multi-threaded process. Graphviz renders the diagram in the
+background meanwhile, in both modes. A task's exception is raised here as it was raised in the
+worker (``RunFailed`` with the run's own message, a ``ValueError``, ...), so both paths fail
+with the same one-line error; a worker that dies (a crash in native code) is reported as such.
+The outputs are the same either way: the runs are deterministic and each figure is drawn from
+the same arrays (``tests/test_demo_jobs.py`` compares summary.md and every file byte for byte).
 """
 
 from __future__ import annotations

@@ -2,10 +2,11 @@
 forked processes, with no threads.
 
 This process forks one worker per long run (for the demo: the circle) as soon as it is called,
-runs the shortest run itself (the direction run), imports matplotlib and draws its first
-figure, which loads the fonts and parses the labels' mathtext once for every process. Then it
-forks ``jobs - 1`` figure workers, which start with all of that and with this process's
-results in memory. This process and the figure workers take the figures from one shared
+runs the shortest run itself (the direction run) and imports matplotlib. Then it forks
+``jobs - 1`` figure workers, which start with matplotlib imported and with this process's
+results in memory (forked before the circle's run ends, so that no core idles; drawing one
+figure first, to share the font and mathtext caches, would save less CPU, about 0.05 s, than
+the core would idle). This process and the figure workers take the figures from one shared
 list: the longest run's first, each scenario's slowest figure first, each process the next
 one whose run is done. A run worker hands its result (or its exception) over in a pickle
 file in a private temporary folder and then sets its run's flag in shared memory.
@@ -105,17 +106,15 @@ class _Demo:
                 self.board.set_run(name, FAILED)
 
     def draw_figures(self, workers: int) -> None:
-        """Draw the figures here and in ``workers`` figure workers (forked after the first)."""
+        """Draw the figures here and in ``workers`` figure workers, forked now (matplotlib
+        imported, this process's runs done)."""
         from .plotting import import_matplotlib
         if self.run_errors:
             return  # the serial path stops at a failed run: no figure at all
         import_matplotlib()
-        forked = False
+        self._fork_drawers(workers)
         while (index := self._next_task()) is not None:
             self._draw_here(index)
-            if not forked:
-                self._fork_drawers(workers)
-                forked = True
 
     def _fork_drawers(self, workers: int) -> None:
         for k in range(workers):
