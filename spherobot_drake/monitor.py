@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.systems.framework import EventStatus, System
 
 from .dynamics import StateIndex
+from .plant import SphericalRobotPlant
 from .signals import STATE
 from .validation import all_finite, non_finite_entries, require_positive_finite
 
@@ -146,6 +147,10 @@ class RunMonitor:
         self.plant = plant
         self.recorder = recorder
         self.state_port = plant.GetOutputPort("state")
+        # The no-slip plant's state output is its continuous state (plant.py): read from the
+        # context, no port evaluation (a Python callback when nothing has evaluated the port
+        # at this state yet, as with the step recorder: no publish before the monitor).
+        self._state_is_continuous = isinstance(plant, SphericalRobotPlant)
         self.config = (config or MonitorConfig()).validate()
         self.duration = duration
         self.progress = progress
@@ -188,13 +193,16 @@ class RunMonitor:
         first reached)`` for :meth:`_record`."""
         progress = self.progress is not None
         t = root_context.get_time() if progress else None
-        # The plant's state output: its continuous state (no-slip plant) or the 13 entries
-        # computed from the MultibodyPlant (contact plant). Its subcontext is looked up once
-        # per root context (the simulator passes the same one at every step).
+        # The plant's state: its continuous state (no-slip plant) or its state output's 13
+        # entries computed from the MultibodyPlant (contact plant). Its subcontext is looked
+        # up once per root context (the simulator passes the same one at every step).
         if root_context is not self._root_context:
             self._root_context = root_context
             self._plant_context = self.plant.GetMyContextFromRoot(root_context)
-        values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
+        if self._state_is_continuous:
+            values = self._plant_context.get_continuous_state_vector().CopyToVector().tolist()
+        else:
+            values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
         effects = (t, True, None, None) if progress else None
         # A sum of finite floats is finite unless it overflows; only then look at each entry.
         if not math.isfinite(sum(values)) and not all_finite(np.array(values)):
