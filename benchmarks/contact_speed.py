@@ -17,7 +17,8 @@ and with :data:`TCACHE_TUNABLE` (glibc's per-thread cache of freed blocks enlarg
 and frees a small system and context at every step, see :func:`print_tcache_rows`). With
 ``--instructions``: the instructions per 1 ms update of the whole run (``simulate``, loggers
 and monitor included) counted by valgrind's callgrind, which does not depend on the load
-(both settings on glibc).
+(both settings on glibc), and where they go (:func:`instructions_breakdown`: the SAP solve,
+the blocks, the log samples, the rest of the step, the allocator).
 """
 
 from __future__ import annotations
@@ -259,16 +260,88 @@ def _instrumented_circle(duration: float) -> None:
     subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
 
 
-def _instructions(duration: float, tunable: bool) -> int:
+def _instructions(duration: float, tunable: bool, parts: bool = False):
+    """Instructions of one instrumented ``simulate`` of ``duration`` [s]; with ``parts``
+    also ``{part: instructions}`` (:func:`parts_of_profile`)."""
     env = {**os.environ, _CHILD: "1"}
     with tempfile.TemporaryDirectory() as folder:
+        out = f"{folder}/callgrind.out"
         completed = subprocess.run(
             ["valgrind", "--tool=callgrind", "--instr-atstart=no",
-             f"--callgrind-out-file={folder}/callgrind.out", sys.executable, __file__,
-             "--child", str(duration)],
+             f"--callgrind-out-file={out}", sys.executable, __file__, "--child", str(duration)],
             capture_output=True, text=True, env=_with_tunable(env) if tunable else env,
             check=True)
-    return int(re.search(r"Collected : (\d+)", completed.stderr).group(1))
+        total = int(re.search(r"Collected : (\d+)", completed.stderr).group(1))
+        if not parts:
+            return total
+        profile = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100",
+                                  out], capture_output=True, text=True, check=True).stdout
+    return total, parts_of_profile(profile)
+
+
+#: Where an update's instructions go: part -> the function whose inclusive count it is (the
+#: first, outermost entry of ``callgrind_annotate --inclusive=yes`` whose name starts so).
+PROFILE_FUNCTIONS = {
+    "step": "drake::systems::Simulator<double>::AdvanceTo(",
+    "discrete updates": "drake::systems::Simulator<double>::HandleDiscreteUpdate(",
+    "MultibodyPlant step": "drake::multibody::MultibodyPlant<double>::CalcStepDiscrete(",
+    "SAP solve": "drake::multibody::contact_solvers::internal::SapSolver<double>::"
+                 "SolveWithGuess(",
+    "blocks (the plant's actuation)": "drake::multibody::MultibodyPlant<double>::"
+                                      "EvalActuationInput(",
+    "log samples": "drake::systems::Simulator<double>::HandlePublish(",
+    "malloc": "./malloc/./malloc/malloc.c:malloc ",
+    "free": "./malloc/./malloc/malloc.c:free ",
+}
+
+
+def parts_of_profile(profile: str) -> dict[str, int]:
+    """``{part: inclusive instructions}`` of :data:`PROFILE_FUNCTIONS` in the text of
+    ``callgrind_annotate --inclusive=yes`` (0 for a function that is not there). A name
+    followed by ``'2`` (a recursive entry, counted in the outer one) is skipped."""
+    counts = {}
+    for line in profile.splitlines():
+        match = re.match(r"\s*([\d,]+) \([ \d.]+%\)\s+(?:\?\?\?:)?(.*)$", line)
+        if match is None:
+            continue
+        name = match.group(2)
+        for part, function in PROFILE_FUNCTIONS.items():
+            if part not in counts and name.startswith(function) and "'" not in name.split(
+                    ")")[-1].split("[")[0]:
+                counts[part] = int(match.group(1).replace(",", ""))
+    return {part: counts.get(part, 0) for part in PROFILE_FUNCTIONS}
+
+
+def instructions_breakdown(short: float = 0.1, long: float = 0.5) -> dict[str, float]:
+    """Instructions per 1 ms update of the contact circle (as :func:`instructions_per_update`:
+    a ``long`` run minus a ``short`` one [s]) and of its parts: ``"total"``, the simulator's
+    step (``AdvanceTo``) and in it the discrete updates, the ``MultibodyPlant``'s step, its
+    SAP solve, the blocks' evaluation pulled by the plant's actuation (at a log sample the
+    loggers pull it first: that share is in the log samples'), the log samples;
+    ``"rest of the step"``: the step outside the updates and the log samples (the run
+    monitor, the next update time, the time advance); ``"malloc + free"``: glibc's
+    allocator, wherever it is called (overlaps the others). Empty without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_annotate") is None:
+        return {}
+    (total_long, long_parts), (total_short, short_parts) = (
+        _instructions(long, False, parts=True), _instructions(short, False, parts=True))
+    updates = round((long - short) / 1e-3)
+    per = {part: (long_parts[part] - short_parts[part]) / updates for part in long_parts}
+    return {"total": (total_long - total_short) / updates,
+            "step": per["step"], "discrete updates": per["discrete updates"],
+            "MultibodyPlant step": per["MultibodyPlant step"], "SAP solve": per["SAP solve"],
+            "blocks (the plant's actuation)": per["blocks (the plant's actuation)"],
+            "log samples": per["log samples"],
+            "rest of the step": per["step"] - per["discrete updates"] - per["log samples"],
+            "malloc + free": per["malloc"] + per["free"]}
+
+
+def print_breakdown() -> None:
+    """The rows of :func:`instructions_breakdown` (``--instructions``)."""
+    parts = instructions_breakdown()
+    if parts:
+        print("  per update (k instructions): " + "; ".join(
+            f"{part} {value / 1e3:.0f}" for part, value in parts.items()))
 
 
 def instructions_per_update(short: float = 0.1, long: float = 0.5,
@@ -311,6 +384,7 @@ def main(argv=None) -> int:
         if glibc():
             line += f"; with the tunable {instructions_per_update(tunable=True) / 1e3:.0f} k"
         print(line)
+        print_breakdown()
     return 0
 
 

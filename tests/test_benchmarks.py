@@ -99,6 +99,33 @@ def test_contact_speed_compare_pairs_both_checkouts_at_each_time_step(monkeypatc
     assert "2 ms, median of 2: other / this 1.200; real-time factor by CPU this 1.00x" in out
 
 
+def test_contact_speed_breakdown_reads_the_outermost_inclusive_counts():
+    """``contact_speed.py --instructions``' parts: each part's function's first (largest)
+    inclusive count in ``callgrind_annotate``'s listing, recursive entries (``'2``) skipped,
+    0 for a function that is missing."""
+    contact = _load("contact_speed")
+    profile = "\n".join([
+        "--------------------------------------------------------------------------------",
+        "9,000 (100.0%)  PROGRAM TOTALS",
+        "8,000 (88.89%)  ???:drake::systems::Simulator<double>::AdvanceTo(double const&) "
+        "[/lib/libdrake.so]",
+        "3,500 (38.89%)  ???:drake::multibody::MultibodyPlant<double>::EvalActuationInput("
+        "drake::systems::Context<double> const&, bool) const'2 [/lib/libdrake.so]",
+        "3,000 (33.33%)  ???:drake::multibody::MultibodyPlant<double>::EvalActuationInput("
+        "drake::systems::Context<double> const&, bool) const [/lib/libdrake.so]",
+        "2,900 (32.22%)  ???:drake::multibody::MultibodyPlant<double>::EvalActuationInput("
+        "drake::systems::Context<double> const&, bool) const [/lib/libdrake.so]",
+        "1,234 (13.71%)  ./malloc/./malloc/malloc.c:malloc [/usr/lib/libc.so.6]",
+        "   77 ( 0.86%)  ./malloc/./malloc/malloc.c:malloc_consolidate [/usr/lib/libc.so.6]",
+    ])
+    parts = contact.parts_of_profile(profile)
+    assert set(parts) == set(contact.PROFILE_FUNCTIONS)
+    assert parts["step"] == 8000
+    assert parts["blocks (the plant's actuation)"] == 3000
+    assert parts["malloc"] == 1234  # not malloc_consolidate
+    assert parts["SAP solve"] == parts["free"] == 0
+
+
 def test_accuracy_study_deviation_is_zero_against_itself_and_grows_when_looser():
     study = _load("integrator_accuracy")
     scenario = "direction"
