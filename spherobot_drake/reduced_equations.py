@@ -30,7 +30,7 @@ the last bits): the lever arms are ``a₁ × ρ = d cos α_P a₂`` and ``a₂ �
 ``M_DP = 0`` and ``M_PP = I_Py + m_P d²``); each ``I_B = I_y 1 + (I_x − I_y) x xᵀ +
 (I_z − I_y) z zᵀ`` needs two of the body's axes; and a body with two equal moments (a sphere,
 a rod: every preset's shell, spar and pendulum) has the short ``h_B`` of
-:func:`symmetric_load`. ``tests/test_reduced_equations.py`` holds the result to the general
+:func:`body_load`. ``tests/test_reduced_equations.py`` holds the result to the general
 route to 1e-13 for symmetric and asymmetric bodies. The arithmetic is on Python floats, or on Drake
 ``AutoDiffXd`` scalars (then numpy's ufuncs supply sin, cos, tanh), so the float path avoids
 numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
@@ -44,8 +44,7 @@ from .rotations import rotation_rows
 from .scalar import scalar_math, value_of
 
 __all__ = ["reduced_equations", "joint_friction_scalar", "body_load", "euler_load",
-           "symmetric_load", "ActuatorReduction",
-           "actuator_reduction"]
+           "ActuatorReduction", "actuator_reduction"]
 
 
 def body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
@@ -54,16 +53,35 @@ def body_load(moments, X, Y, Z, w0, w1, w2, bias=None):
     ``ω = (w0, w1, w2)`` [rad/s] and angular-acceleration bias ``b = bias`` [rad/s²] (None:
     zero), both in I: the body's term of ``f`` in eq. 7.
 
-    A body with two equal moments (a sphere, a rod, a disc) takes the short form
-    :func:`symmetric_load`; any other one Euler's equations (:func:`euler_load`)."""
+    A body with two equal moments (a sphere, a rod, a disc) is symmetric about its third
+    principal axis ``A``: ``I = I_across 1 + k A Aᵀ`` with ``k = I_axis − I_across``, so
+    (``ω × ω = 0``) ``h = I_across b + k (A·b) A + k (A·ω) ω × A``, and a sphere (``k = 0``)
+    has ``h = I_across b``. Any other body: Euler's equations (:func:`euler_load`)."""
     Ix, Iy, Iz = moments
     if Iy == Iz:
-        return symmetric_load(Ix, Iy, X, w0, w1, w2, bias)
-    if Ix == Iz:
-        return symmetric_load(Iy, Ix, Y, w0, w1, w2, bias)
-    if Ix == Iy:
-        return symmetric_load(Iz, Ix, Z, w0, w1, w2, bias)
-    return euler_load(moments, X, Y, Z, w0, w1, w2, bias)
+        k, I_across, A = Ix - Iy, Iy, X
+    elif Ix == Iz:
+        k, I_across, A = Iy - Ix, Ix, Y
+    elif Ix == Iy:
+        k, I_across, A = Iz - Ix, Ix, Z
+    else:
+        return euler_load(moments, X, Y, Z, w0, w1, w2, bias)
+    # Written here, not in a function of its own: a Python call costs more than this.
+    if k == 0.0:
+        if bias is None:
+            return 0.0, 0.0, 0.0
+        b0, b1, b2 = bias
+        return I_across * b0, I_across * b1, I_across * b2
+    a0, a1, a2 = A
+    spin = k * (a0 * w0 + a1 * w1 + a2 * w2)
+    h0, h1, h2 = spin * (w1 * a2 - w2 * a1), spin * (w2 * a0 - w0 * a2), \
+        spin * (w0 * a1 - w1 * a0)
+    if bias is None:
+        return h0, h1, h2
+    b0, b1, b2 = bias
+    along = k * (a0 * b0 + a1 * b1 + a2 * b2)
+    return (h0 + (I_across * b0 + along * a0), h1 + (I_across * b1 + along * a1),
+            h2 + (I_across * b2 + along * a2))
 
 
 def euler_load(moments, X, Y, Z, w0, w1, w2, bias=None):
@@ -83,30 +101,6 @@ def euler_load(moments, X, Y, Z, w0, w1, w2, bias=None):
         hz = hz + Iz * (z0 * b0 + z1 * b1 + z2 * b2)
     return (hx * x0 + hy * y0 + hz * z0, hx * x1 + hy * y1 + hz * z1,
             hx * x2 + hy * y2 + hz * z2)
-
-
-def symmetric_load(I_axis, I_across, A, w0, w1, w2, bias=None):
-    """:func:`body_load` of a body symmetric about its principal axis ``A`` (unit, in I):
-    moment ``I_axis`` about ``A``, ``I_across`` about every axis across it [kg·m²]. Then
-    ``I = I_across 1 + k A Aᵀ`` with ``k = I_axis − I_across``, and (``ω × ω = 0``)
-    ``h = I_across b + k (A·b) A + k (A·ω) ω × A``; a sphere (``k = 0``) has
-    ``h = I_across b``."""
-    k = I_axis - I_across
-    if k == 0.0:
-        if bias is None:
-            return 0.0, 0.0, 0.0
-        b0, b1, b2 = bias
-        return I_across * b0, I_across * b1, I_across * b2
-    a0, a1, a2 = A
-    spin = k * (a0 * w0 + a1 * w1 + a2 * w2)
-    h0, h1, h2 = spin * (w1 * a2 - w2 * a1), spin * (w2 * a0 - w0 * a2), \
-        spin * (w0 * a1 - w1 * a0)
-    if bias is None:
-        return h0, h1, h2
-    b0, b1, b2 = bias
-    along = k * (a0 * b0 + a1 * b1 + a2 * b2)
-    return (h0 + (I_across * b0 + along * a0), h1 + (I_across * b1 + along * a1),
-            h2 + (I_across * b2 + along * a2))
 
 
 def reduced_equations(model, state: list) -> tuple[list[list], list]:
@@ -164,18 +158,24 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     a_y = (ID1 - ID2) + (IP1 - IP0)
     a_sz, a_pz = IS2 - IS1, (IP2 - IP0) - mPdd
     Ax0, Ax1, Ax2 = a_x * sx0, a_x * sx1, a_x * sx2
-    Ay0, Ay1, Ay2 = a_y * dy0, a_y * dy1, a_y * dy2
-    As0, As1, As2 = a_sz * sz0, a_sz * sz1, a_sz * sz2
     Ap0, Ap1, Ap2 = a_pz * pz0, a_pz * pz1, a_pz * pz2
     jr = mPd * r
     spin = (IS1 + ID2 + IP0) + mPdd  # the e_z e_zᵀ terms cancel on m_zz
     diagonal = spin + (m0 + mP) * r * r - 2.0 * jr * pz2
-    m_xx = diagonal + Ax0 * sx0 + Ay0 * dy0 + As0 * sz0 + Ap0 * pz0
-    m_yy = diagonal + Ax1 * sx1 + Ay1 * dy1 + As1 * sz1 + Ap1 * pz1
-    m_zz = spin + Ax2 * sx2 + Ay2 * dy2 + As2 * sz2 + Ap2 * pz2
-    m_xy = Ax0 * sx1 + Ay0 * dy1 + As0 * sz1 + Ap0 * pz1
-    m_xz = Ax0 * sx2 + Ay0 * dy2 + As0 * sz2 + Ap0 * pz2 + jr * pz0
-    m_yz = Ax1 * sx2 + Ay1 * dy2 + As1 * sz2 + Ap1 * pz2 + jr * pz1
+    m_xx = diagonal + Ax0 * sx0 + Ap0 * pz0
+    m_yy = diagonal + Ax1 * sx1 + Ap1 * pz1
+    m_zz = spin + Ax2 * sx2 + Ap2 * pz2
+    m_xy = Ax0 * sx1 + Ap0 * pz1
+    m_xz = Ax0 * sx2 + Ap0 * pz2 + jr * pz0
+    m_yz = Ax1 * sx2 + Ap1 * pz2 + jr * pz1
+    # The d_y and s_z dyads vanish for a spar symmetric about its joint axis with an isotropic
+    # pendulum, and for an isotropic shell (every preset): added only when they do not.
+    if a_y or a_sz:
+        for a, c0, c1, c2 in ((a_y, dy0, dy1, dy2), (a_sz, sz0, sz1, sz2)):
+            if a:
+                k0, k1, k2 = a * c0, a * c1, a * c2
+                m_xx, m_yy, m_zz = m_xx + k0 * c0, m_yy + k1 * c1, m_zz + k2 * c2
+                m_xy, m_xz, m_yz = m_xy + k0 * c1, m_xz + k0 * c2, m_yz + k1 * c2
     # (I_D + I_P) a1 with I_D a1 = I_Dx a1 and a1 = cP x_P + sP z_P, plus m_P u × (a_i × ρ):
     # u × d_y = d p_x + r e_z × d_y and u × p_x = −d d_y + r e_z × p_x (u = −d p_z + r e_z).
     kx, kz, kr = cP * (IP0 + mPdd), IP2 * sP, mPd * cP * r
