@@ -7,6 +7,7 @@ Run from the repository root::
     python benchmarks/demo_speed.py --pairs 5 --jobs 2
     python benchmarks/demo_speed.py --parts        # CPU of each part in one fresh process
     python benchmarks/demo_speed.py --compare /tmp/base --idle 60   # against another tree
+    python benchmarks/demo_speed.py --png          # savefig's PNG against plotting.write_png
 
 Each run is a fresh ``python -m spherobot_drake demo`` process, the two settings alternating
 (which goes first alternates too). Every line gives the wall time, the CPU of the process and
@@ -141,6 +142,55 @@ print(json.dumps(parts))
 """
 
 
+_PNG = """
+import io, json, sys, time
+from spherobot_drake.cli import build_parser
+from spherobot_drake.cli_run import run_config_from_args, run_scenario
+from spherobot_drake.plotting import FIGURES, write_png
+args = build_parser().parse_args(["demo"])
+figures = []
+for name in ("direction", "circle"):
+    result = run_scenario(run_config_from_args(args, scenario=name), progress=False)
+    for stem, draw in FIGURES.items():
+        figure = draw(result)
+        figure.set_dpi(110)
+        figure.canvas.draw()
+        figures.append(figure)
+def savefig_png(figure, out):  # what savefig writes: the RGBA buffer at PIL's default level
+    figure.savefig(out, format="png", dpi=110)
+def written(save):
+    sizes, best = [], float("inf")
+    for _ in range(int(sys.argv[1])):
+        start, sizes = time.process_time(), []
+        for figure in figures:
+            out = io.BytesIO()
+            save(figure, out)
+            sizes.append(out.tell())
+        best = min(best, time.process_time() - start)
+    return best, sum(sizes)
+savefig = written(savefig_png)
+mine = written(write_png)
+draw = written(lambda figure, out: figure.canvas.draw())
+print(json.dumps({"savefig": savefig, "write_png": mine, "draw": draw}))
+"""
+
+
+def print_png(repeats: int = 5) -> None:
+    """CPU of writing the demo's 12 figures as PNG: savefig's RGBA at PIL's default level
+    against :func:`plotting.write_png`, each including a draw, best of ``repeats``."""
+    calibration, load = calibration_us(), os.getloadavg()[0]
+    completed = subprocess.run([sys.executable, "-c", _PNG, str(repeats)], check=True,
+                               capture_output=True, text=True, env=ENV, cwd=ROOT)
+    cpu = json.loads(completed.stdout.splitlines()[-1])
+    print(f"# the demo's 12 figures written as PNG, best of {repeats} (calibration "
+          f"{calibration:.1f} µs, load {load:.2f})")
+    draw = cpu["draw"][0]
+    for name in ("savefig", "write_png"):
+        seconds, size = cpu[name]
+        print(f"  {name:10s} {seconds:6.3f} s CPU ({seconds - draw:6.3f} s beyond the draw "
+              f"alone), {size / 1024:5.0f} kB")
+
+
 def print_parts() -> None:
     """CPU of the demo's parts in one fresh process (see the module docstring)."""
     calibration, load = calibration_us(), os.getloadavg()[0]
@@ -166,6 +216,9 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=0,
                         help="--jobs of the parallel runs (default 0: the demo's default)")
     parser.add_argument("--parts", action="store_true", help="the CPU of each part instead")
+    parser.add_argument("--png", action="store_true",
+                        help="the CPU of writing the 12 figures as PNG, savefig's against "
+                        "plotting.write_png, instead")
     parser.add_argument("--compare", type=pathlib.Path, metavar="TREE",
                         help="against the demo of another tree (e.g. `git archive <commit> | "
                         "tar -x -C TREE`) at the same --jobs, instead of --jobs 1")
@@ -175,6 +228,9 @@ def main() -> int:
     args = parser.parse_args()
     if args.parts:
         print_parts()
+        return 0
+    if args.png:
+        print_png()
         return 0
     other = (f"{args.compare} --jobs {args.jobs}", args.compare.resolve(), args.jobs) \
         if args.compare else ("--jobs 1", ROOT, 1)
