@@ -10,6 +10,8 @@ import spherobot_drake.closed_loop as closed_loop
 import spherobot_drake.simulation as simulation
 from spherobot_drake.monitor import MonitorConfig, RunMonitor
 from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import Scenario
+from spherobot_drake.sensors import SensorConfig
 from spherobot_drake.step_log import FIRST_STAGE_SCHEMES, RECORDER_NAME
 
 ARRAYS = ("t", "state", "gamma", "gamma_dot", "beta", "acceleration_desired", "alpha_desired",
@@ -74,6 +76,12 @@ def test_implicit_schemes_discrete_loops_and_added_blocks_keep_the_loggers():
     assert contact.statistics["step_log"] == "loggers"
     added = simulation.simulate("circle", duration=0.2, add_systems=lambda builder, plant: None)
     assert added.statistics["step_log"] == "loggers"
+    sensed = simulation.simulate("circle", duration=0.2, sensor=SensorConfig())
+    assert sensed.statistics["step_log"] == "loggers"
+    waypoints = simulation.simulate(Scenario(name="waypoints", reference="waypoints",
+                                             waypoints=[[0.5, 0.0]], duration=0.2))
+    assert waypoints.statistics["step_log"] == "loggers"
+    assert waypoints.statistics["log_scheme"] == "resample"
 
 
 def test_runs_the_monitor_stops_report_as_with_the_loggers(monkeypatch):
