@@ -6,6 +6,7 @@ Run from the repository root::
     python benchmarks/evaluation_cost.py --instructions  # also instructions (valgrind, ~5 min)
                                                          # and per step, with/without loggers
     python benchmarks/evaluation_cost.py --compare /tmp/old [--robot rt_g]  # CPU, two checkouts
+    python benchmarks/evaluation_cost.py --logged-ports  # CPU of each logged-only output
 
 The loop is the one ``simulate("circle")`` builds (loggers at every step, as the default
 resampled logging has them), evaluated at 40 states taken from a run:
@@ -133,6 +134,40 @@ def cpu_us(mode: str, count: int = 300, repeats: int = 5) -> float:
     return best
 
 
+#: The logged outputs the loop itself does not evaluate: (subsystem, output port).
+LOGGED_ONLY = (("task_space", "tilt"), ("task_space", "acceleration_desired"),
+               ("angle_mapper", "pointing_error"), ("actuator_controller", "actuation_demanded"))
+
+
+def logged_port_cpu_us(count: int = 300, repeats: int = 4) -> dict[str, float]:
+    """Best of ``repeats`` CPU µs of a fresh evaluation alone (``"none"``) and followed by
+    the evaluation of one logged-only output (:data:`LOGGED_ONLY`) at the same state, by
+    ``"subsystem.port"``: what each costs a sample, with loggers or the step recorder."""
+    diagram, context, states = circle_loop_and_states()
+    derivatives = diagram.AllocateTimeDerivatives()
+    ports = {f"{name}.{port}": diagram.GetSubsystemByName(name).GetOutputPort(port)
+             for name, port in LOGGED_ONLY}
+    subcontexts = {key: port.get_system().GetMyContextFromRoot(context)
+                   for key, port in ports.items()}
+
+    def run(key: str | None) -> None:
+        for i in range(count):
+            t, x = states[i % len(states)]
+            context.SetTimeAndContinuousState(t, x)
+            diagram.CalcTimeDerivatives(context, derivatives)
+            if key is not None:
+                ports[key].Eval(subcontexts[key])
+
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        for key in (None, *ports):
+            start = time.process_time()
+            run(key)
+            us = (time.process_time() - start) / count * 1e6
+            best[key or "none"] = min(best.get(key or "none", np.inf), us)
+    return best
+
+
 def _child(mode: str, count: int) -> None:
     """Run under callgrind: instrumentation switched on around the loop only."""
     diagram, context, states = circle_loop_and_states()
@@ -245,6 +280,8 @@ def main(argv=None) -> int:
                         help="CPU of the 60 s circle, this checkout against CHECKOUT")
     parser.add_argument("--pairs", type=int, default=4, help="pairs for --compare (4)")
     parser.add_argument("--robot", default="", help="preset for --compare (default: none)")
+    parser.add_argument("--logged-ports", action="store_true",
+                        help="CPU of each logged output the loop does not evaluate (~30 s)")
     parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--steps-child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -258,6 +295,15 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(pathlib.Path(__file__).parent))
     import run  # noqa: PLC0415 (benchmarks/run.py: the machine calibration)
 
+    if args.logged_ports:
+        unit = run.print_calibration()["drake+python callback [µs]"]
+        print("\n# each logged output the loop does not evaluate, after a fresh evaluation "
+              "at the same state (CPU µs, best of 4 x 300)")
+        costs = logged_port_cpu_us()
+        for key, us in costs.items():
+            extra = "" if key == "none" else f" (+{us - costs['none']:.1f} µs)"
+            print(f"{key:40s} {us:7.1f} µs = {us / unit:5.2f} calibration callbacks{extra}")
+        return 0
     if args.compare is not None:
         run.print_calibration()
         print_comparison(args.compare.resolve(), args.pairs, args.robot)

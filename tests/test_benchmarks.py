@@ -185,6 +185,9 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     cost.evaluate(diagram, context, states, "logged", 3)
     assert len(calls) == 9
     assert cost.cpu_us("fresh", count=3, repeats=1) > 0.0
+    ports = cost.logged_port_cpu_us(count=2, repeats=1)
+    assert list(ports) == ["none"] + [f"{name}.{port}" for name, port in cost.LOGGED_ONLY]
+    assert all(us > 0.0 for us in ports.values())
     # --compare's fresh-process circle, on a preset.
     child = cost.circle_in_child(robot="desk_toy", duration=0.1)
     assert child["cpu"] > 0.0 and child["evaluations"] > 0
