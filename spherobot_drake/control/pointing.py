@@ -160,7 +160,10 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     ops = (math if type(alpha_D) is float and type(alpha_P) is float
            else scalar_math(alpha_D + alpha_P))
     sD, cD, sP, cP = ops.sin(alpha_D), ops.cos(alpha_D), ops.sin(alpha_P), ops.cos(alpha_P)
-    m0, m1, m2 = sP, -sD * cP, cD * cP          # n(α_d)
+    # The four products of the angles' sines and cosines, each used up to six times below
+    # (computed once: the same operations, so the same values bit for bit).
+    cDcP, sDcP, sDsP, cDsP = cD * cP, sD * cP, sD * sP, cD * sP
+    m0, m1, m2 = sP, -sDcP, cDcP          # n(α_d)
     k = config.error_gain
     v0, v1, v2 = d0 + k * (n0 - m0), d1 + k * (n1 - m1), d2 + k * (n2 - m2)
     kv, a_limit = config.rate_gain, config.acceleration_limit
@@ -179,8 +182,8 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     else:
         damping_squared = 0.0
     denominator = cP * cP + damping_squared
-    rate_D = (-cD * cP * v1 - sD * cP * v2) / denominator
-    rate_P = cP * v0 + sD * sP * v1 - cD * sP * v2
+    rate_D = (-cDcP * v1 - sDcP * v2) / denominator
+    rate_P = cP * v0 + sDsP * v1 - cDsP * v2
     rate_now_D, rate_now_P = alpha_rate_desired
     if config.rate_feed_forward:
         # F = d/dt α̇_ref at a fixed target z_d and a fixed ω_S (their rates are unknown here):
@@ -188,20 +191,20 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
         e0, e1, e2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0
         u0 = r00 * e0 + r10 * e1 + r20 * e2 - k * cP * rate_now_P + k * d0
         u1 = (r01 * e0 + r11 * e1 + r21 * e2
-              + k * (d1 + cD * cP * rate_now_D - sD * sP * rate_now_P))
+              + k * (d1 + cDcP * rate_now_D - sDsP * rate_now_P))
         u2 = (r02 * e0 + r12 * e1 + r22 * e2
-              + k * (d2 + sD * cP * rate_now_D + cD * sP * rate_now_P))
+              + k * (d2 + sDcP * rate_now_D + cDsP * rate_now_P))
         # ċ_D·v + c_D·v̇, the denominator's rate (the taper's included), ċ_P·v + c_P·v̇.
-        cross = cD * sP * v1 + sD * sP * v2
+        cross = cDsP * v1 + sDsP * v2
         cos_rate = -sP * rate_now_P
         denominator_rate = 2.0 * cP * cos_rate
         if sigma < sigma0:
             denominator_rate = denominator_rate - (4.0 * damping * damping * taper * ratio
                                                    * cos_rate / sigma0)
-        feed_D = (rate_now_D * (sD * cP * v1 - cD * cP * v2) + rate_now_P * cross
-                  - cD * cP * u1 - sD * cP * u2 - rate_D * denominator_rate) / denominator
-        feed_P = (rate_now_D * cross + rate_now_P * (-sP * v0 + sD * cP * v1 - cD * cP * v2)
-                  + cP * u0 + sD * sP * u1 - cD * sP * u2)
+        feed_D = (rate_now_D * (sDcP * v1 - cDcP * v2) + rate_now_P * cross
+                  - cDcP * u1 - sDcP * u2 - rate_D * denominator_rate) / denominator
+        feed_P = (rate_now_D * cross + rate_now_P * (-sP * v0 + sDcP * v1 - cDcP * v2)
+                  + cP * u0 + sDsP * u1 - cDsP * u2)
         target_D, target_P = rate_D + feed_D / kv, rate_P + feed_P / kv
     else:
         target_D, target_P = rate_D, rate_P
