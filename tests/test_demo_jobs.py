@@ -87,6 +87,22 @@ def test_a_worker_that_dies_is_reported_as_such(tmp_path, monkeypatch, short_con
         cli_demo.run_demo(short_configs, tmp_path, jobs=2)
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_figure_is_the_serial_paths_first_error(tmp_path, monkeypatch, short_configs,
+                                                         jobs):
+    # both scenarios' torque figures fail, in whichever process draws them: the error raised
+    # is the direction's, the first the serial path meets
+    real = plotting.save_figures
+
+    def failing(result, directory, *, prefix="", stems=None, **options):
+        if "torques" in (stems or plotting.FIGURES):
+            raise ValueError(f"cannot draw {prefix}torques")
+        return real(result, directory, prefix=prefix, stems=stems, **options)
+    monkeypatch.setattr(plotting, "save_figures", failing)
+    with pytest.raises(ValueError, match="^cannot draw direction_torques$"):
+        cli_demo.run_demo(short_configs, tmp_path, jobs=jobs)
+
+
 _COUNT_THREADS_AT_FORKS = """
 import argparse, json, os, pathlib, sys
 from spherobot_drake import cli_demo
