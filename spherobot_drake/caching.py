@@ -20,6 +20,13 @@ behind a Drake cache entry, for a value that must be cached per context on every
 
 The memo evaluates every input port once per computation; with ``pass_inputs=True`` it hands
 those values to the computation, so a block does not evaluate its ports a second time.
+
+Within one :func:`logged_pass` (the step recorder's evaluation of the logged signals at a
+step's first stage, ``step_log.py``) a memo serves the value it last returned again without
+reading its inputs: during one ``Eval`` of a port in one root context nothing writes that
+context, and a system has one subcontext in it, so every ``Eval`` of a system's memo in the
+pass is at the same inputs. The logged outputs the loop itself never evaluates then cost
+their callback and their write, not a second read of the block's inputs.
 """
 
 from __future__ import annotations
@@ -30,7 +37,32 @@ from typing import Any
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import CacheEntry, PortDataType, ValueProducer
 
-__all__ = ["declare_python_cache_entry", "InputMemo"]
+__all__ = ["declare_python_cache_entry", "InputMemo", "logged_pass", "in_logged_pass"]
+
+#: The number of the :func:`logged_pass` under way, 0 outside one (a list: mutable, read by
+#: every :meth:`InputMemo.Eval` at one global look-up).
+_PASS = [0]
+_PASSES = [0]  # passes begun so far: each gets a new number
+
+
+class logged_pass:  # noqa: N801 (used as a function: ``with logged_pass(): ...``)
+    """Context manager around one ``Eval`` of an output port in one root context (and
+    nothing else): inside it every :class:`InputMemo` serves the value it last returned in
+    the pass without reading its inputs again (module docstring). Not reentrant."""
+
+    __slots__ = ()
+
+    def __enter__(self) -> None:
+        _PASSES[0] += 1
+        _PASS[0] = _PASSES[0]
+
+    def __exit__(self, *exc) -> None:
+        _PASS[0] = 0
+
+
+def in_logged_pass() -> bool:
+    """Whether a :func:`logged_pass` is under way."""
+    return _PASS[0] != 0
 
 
 class InputMemo:
@@ -80,6 +112,8 @@ class InputMemo:
         #: None: a computation may read the state from here instead of the context (one
         #: call into Drake less); set during a computation only.
         self.state = None
+        #: ``(pass number, value)`` last returned inside a :func:`logged_pass`.
+        self._in_pass: tuple = (0, None)
 
     def _resolve(self, context) -> None:
         system = self.system
@@ -166,9 +200,19 @@ class InputMemo:
                     for group in range(parameters)]
         return tuple(key)
 
+    def served_in_pass(self) -> bool:
+        """Whether :meth:`Eval` would now serve a value of this :func:`logged_pass` (no
+        input read, no call into Drake)."""
+        number = _PASS[0]
+        return number != 0 and self._in_pass[0] == number
+
     def Eval(self, context) -> Any:  # noqa: N802 (as Drake's CacheEntry.Eval)
         """The value of ``compute`` at ``context``: the memo's when every input is the same
-        as at the last computation (float contexts), else computed (and remembered)."""
+        as at the last computation (float contexts), else computed (and remembered); in a
+        :func:`logged_pass`, the value this memo last returned in it."""
+        number = _PASS[0]
+        if number and self._in_pass[0] == number:
+            return self._in_pass[1]
         read = self._read
         if read is not None and self._all_valued:
             try:  # the loop's case: a float context, every port with a value
@@ -187,6 +231,8 @@ class InputMemo:
             last = self.last
             if last is not None and last[0] == key:
                 self.state = None
+                if number:
+                    self._in_pass = (number, last[1])
                 return last[1]
         else:
             self.state = None
@@ -197,6 +243,8 @@ class InputMemo:
             self.state = None
         if key is not None:
             self.last = (key, value)
+        if number:
+            self._in_pass = (number, value)
         return value
 
     def __call__(self, context, value: AbstractValue) -> None:

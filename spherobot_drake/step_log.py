@@ -35,6 +35,9 @@ What keeps it exact:
   takes the pending sample at the run's end state (:meth:`StepRecorder.take_now`), and at
   the end of each ``advance_watching_rate`` piece before the loop is linearised.
 
+The evaluation is one :func:`caching.logged_pass`: a block's outputs after the first then
+serve its memo's value (the law of that stage) without reading its inputs again.
+
 The recorder is templated (``AutoDiffXd`` copies convert, so ``Linearize`` and the rate
 watch still work); a converted copy records nothing.
 """
@@ -47,6 +50,8 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
+
+from .caching import logged_pass
 
 __all__ = ["StepRecorder_", "StepRecorder", "FIRST_STAGE_SCHEMES", "RECORDER_NAME",
            "records_at_first_stage"]
@@ -125,7 +130,8 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             if (context is self._context and context.get_time() == time
                     and self._root.get_continuous_state_vector().CopyToVector().tobytes()
                     == state):
-                value = self.logged.Eval(context)
+                with logged_pass():  # (each block's law read once: caching.py)
+                    value = self.logged.Eval(context)
             else:
                 value = self._value_at(time, state)
             self._pending = None
@@ -143,7 +149,8 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             scratch.SetTime(time)
             scratch.SetContinuousState(np.frombuffer(state))
             self.fallbacks += 1
-            return self.logged.Eval(self.GetMyContextFromRoot(scratch))
+            with logged_pass():
+                return self.logged.Eval(self.GetMyContextFromRoot(scratch))
 
         def logs(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             """Signal name -> ``(sample times (N,) [s], values (N, size))``, as the

@@ -4,6 +4,7 @@ served again only when every input is bit for bit the same, never on AutoDiffXd.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -293,3 +294,38 @@ def test_a_state_port_of_the_one_discrete_group_keys_the_memo():
     context.SetDiscreteState([0.5, 0.5])
     assert system.memo.Eval(context) == 1.0 and system.seen[-1] == [0.5, 0.5]
     assert system.memo.state is None
+
+
+def test_a_logged_pass_serves_the_value_returned_in_it_without_reading_the_inputs():
+    """``logged_pass``: inside it a memo returns the value it last returned in that pass
+    without reading the inputs (a changed input is not seen: the pass's one ``Eval`` in one
+    context rules that out); outside, and in a new pass, the inputs key it again."""
+    from spherobot_drake.caching import in_logged_pass, logged_pass
+
+    system = Shared_[float]()
+    memo = system.memo
+    context = system.CreateDefaultContext()
+    system.u.FixValue(context, [1.0, 2.0])
+    SHARED_CALLS.clear()
+    a, b = system.GetOutputPort("a"), system.GetOutputPort("b")
+    assert a.Eval(context).tolist() == [3.0, 6.0]
+    reads, read = [], memo._read
+    memo._read = lambda c: (reads.append(c), read(c))[1]  # counts the memo's input reads
+    with logged_pass():
+        assert in_logged_pass() and not memo.served_in_pass()
+        assert b.Eval(context).tolist() == [-3.0, -6.0]  # keyed on the inputs: served
+        assert len(reads) == 1 and memo.served_in_pass()
+        system.u.FixValue(context, [1.0, 2.5])  # (never in a real pass: shows no read)
+        assert a.Eval(context).tolist() == [3.0, 6.0]
+        assert len(reads) == 1 and len(SHARED_CALLS) == 1
+    assert not in_logged_pass() and not memo.served_in_pass()
+    assert b.Eval(context).tolist() == [-3.0, -7.5]
+    assert len(reads) == 2 and len(SHARED_CALLS) == 2
+    with logged_pass():  # a new pass: its first evaluation reads the inputs again
+        system.u.FixValue(context, [2.0, 2.5])
+        assert a.Eval(context).tolist() == [6.0, 7.5]
+        assert b.Eval(context).tolist() == [-6.0, -7.5]
+    assert len(reads) == 3 and len(SHARED_CALLS) == 3
+    with pytest.raises(ValueError), logged_pass():  # the pass ends with an error, too
+        raise ValueError("in the pass")
+    assert not in_logged_pass()

@@ -78,6 +78,9 @@ def declare_actuation_outputs(system, demanded, limits: np.ndarray, *,
                                                                      limit_values)))
 
     def calc_demanded(context, output) -> None:
+        if torque.served_in_pass():  # the step recorder's pass: no call into Drake
+            output.SetFromVector(torque.Eval(context))
+            return
         # Strictly inside the limits the clip is the identity: the demand is the actuation,
         # whose value Drake caches per context (a logger of both reads it from there; the
         # memo would evaluate every input port again to find the same demand).

@@ -309,7 +309,7 @@ def PendulumAngleMapper_(T):
             if self.mode == "paper":
                 output.SetFromVector(np.zeros(1))
                 return
-            output.SetFromVector(np.array([self.mapping_cache.Eval(context).pointing_error]))
+            output.SetAtIndex(0, self.mapping_cache.Eval(context).pointing_error)
 
         def _rates(self, context, state=None):
             """``d/dt (α_d, α̇_d) = (α̇_d, α̈_d)`` (robust mode): an array, or with ``state``

@@ -12,7 +12,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
-from ..caching import InputMemo
+from ..caching import InputMemo, in_logged_pass
 from ..dynamics import STATE_SIZE, RobotModel, StateIndex, planar_velocity_scalars
 from ..params import RobotParams
 from ..scalar import value_of
@@ -257,16 +257,24 @@ def TaskSpaceController_(T):
 
         # --- outputs and dynamics ---------------------------------------------------------
         def _calc_tilt(self, context, output) -> None:
-            # From the tilt_vector port (the same values): Drake then caches that port's
-            # value, which the mapper reads next (a logger of `tilt` evaluates it first).
-            output.SetFromVector(tilt_from_vector(self.tilt_vector_port.Eval(context)))
+            # Logged only. From the tilt vector (the same values): in the step recorder's
+            # pass, the law's (the memo serves it to the tilt_vector port after: no call
+            # into Drake; caching.logged_pass); else the tilt_vector port's, which Drake
+            # then caches for the mapper (a logger of `tilt` evaluates it first).
+            vector = (self.law_cache.Eval(context).tilt if in_logged_pass()
+                      else self.tilt_vector_port.Eval(context))
+            output.SetFromVector(tilt_from_vector(vector))
 
         def _calc_tilt_vector(self, context, output) -> None:
             output.SetFromVector(self.law_cache.Eval(context).tilt)
 
         def _calc_acceleration(self, context, output) -> None:
-            accel = self.law_cache.Eval(context).acceleration
-            output.SetFromVector(accel if type(accel) is np.ndarray else np.array(accel))
+            # Logged only: in the step recorder's pass the memo serves the stage's law
+            # without reading the inputs (caching.logged_pass). The two entries set one by
+            # one: cheaper than an array for SetFromVector.
+            accel_x, accel_y = self.law_cache.Eval(context).acceleration
+            output.SetAtIndex(0, accel_x)
+            output.SetAtIndex(1, accel_y)
 
         def _rates(self, context):
             """``(ξ̇, ż)`` (velocity mode): the velocity error weighted by the anti-windup
