@@ -95,6 +95,9 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             self.rows: list[np.ndarray] = []
             #: Samples computed in a scratch context (the first stage was elsewhere).
             self.fallbacks = 0
+            # The armed class named as the recorder (the template names its class after
+            # it is defined).
+            Armed.__name__, Armed.__qualname__ = Impl.__name__, Impl.__qualname__
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, other.signals, converter=converter)
@@ -105,6 +108,7 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             self._diagram, self._root = diagram, root_context
             self._context = self.GetMyContextFromRoot(root_context)
             self._pending, self._scratch = None, None
+            self.__class__ = Impl
             self.times, self.rows, self.fallbacks = [], [], 0
 
         def arm(self, on_taken: Callable[[], None] | None = None) -> None:
@@ -114,16 +118,13 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             self._pending = (root.get_time(),
                              root.get_continuous_state_vector().CopyToVector().tobytes(),
                              on_taken)
+            self.__class__ = Armed
 
         def take_now(self) -> None:
             """Take the armed sample now (the simulator's context is still at its state),
             if there is one."""
             if self._pending is not None:
                 self._take(self._context)
-
-        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
-            if self._pending is not None:
-                self._take(context)
 
         def _take(self, context) -> None:
             time, state, on_taken = self._pending
@@ -135,6 +136,7 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             else:
                 value = self._value_at(time, state)
             self._pending = None
+            self.__class__ = Impl  # no derivative callback until armed again
             self.times.append(time)
             self.rows.append(value)
             if on_taken is not None:
@@ -164,6 +166,17 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
                 logs[name] = (times, data[:, start:start + size])
                 start += size
             return logs
+
+    class Armed(Impl):
+        """The recorder while armed: only this class has a ``DoCalcTimeDerivatives``, which
+        Drake calls at every stage of every step for an instance of a class that defines
+        one (pybind looks the override up on the instance's class at each call), so the
+        idle recorder costs no Python call per stage (:meth:`Impl.arm` and
+        :meth:`Impl._take` switch the class)."""
+
+        def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
+            if self._pending is not None:
+                self._take(context)
 
     return Impl
 

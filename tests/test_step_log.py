@@ -178,3 +178,28 @@ def test_the_recorder_converts_to_autodiff_and_records_nothing_there():
     assert copy.signals == recorder.signals and copy.logged.size() == 30
     converted.EvalTimeDerivatives(converted.CreateDefaultContext())
     assert copy.times == [] and recorder.times == []
+
+
+def test_only_an_armed_recorder_has_a_derivative_callback():
+    """Idle, the recorder's class has no ``DoCalcTimeDerivatives`` (Drake makes no Python
+    call for it at a stage); ``arm`` gives it one, the sample taken removes it again."""
+    diagram, simulator, context, recorder = _armed_loop()
+    idle = type(recorder)
+    assert "DoCalcTimeDerivatives" not in vars(idle)
+    simulator.set_monitor(RunMonitor(diagram.GetSubsystemByName("plant"), recorder=recorder))
+    simulator.Initialize()
+    simulator.AdvanceTo(0.2)  # the monitor armed it at the last step's end
+    armed = type(recorder)
+    assert "DoCalcTimeDerivatives" in vars(armed) and armed.__name__ == idle.__name__
+    count = len(recorder.times)
+    diagram.EvalTimeDerivatives(context)
+    assert len(recorder.times) == count + 1 and type(recorder) is idle
+    # A pending sample without the armed class is not seen by an evaluation (no callback).
+    recorder._pending = (context.get_time(),
+                         context.get_continuous_state_vector().CopyToVector().tobytes(), None)
+    context.SetTime(context.get_time())  # (invalidates: the loop is evaluated again)
+    diagram.EvalTimeDerivatives(context)
+    assert len(recorder.times) == count + 1
+    recorder.take_now()
+    assert len(recorder.times) == count + 2 and recorder.fallbacks == 0
+    assert recorder._pending is None and type(recorder) is idle
