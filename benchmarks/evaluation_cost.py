@@ -46,11 +46,13 @@ import shutil
 import subprocess
 import sys
 import time
+from contextlib import nullcontext
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from spherobot_drake import closed_loop, simulation
+from spherobot_drake.caching import logged_pass
 from spherobot_drake.monitor import RunMonitor
 from spherobot_drake.params import RobotParams
 from spherobot_drake.step_log import RECORDER_NAME
@@ -139,10 +141,13 @@ LOGGED_ONLY = (("task_space", "tilt"), ("task_space", "acceleration_desired"),
                ("angle_mapper", "pointing_error"), ("actuator_controller", "actuation_demanded"))
 
 
-def logged_port_cpu_us(count: int = 300, repeats: int = 4) -> dict[str, float]:
+def logged_port_cpu_us(count: int = 300, repeats: int = 4,
+                       in_pass: bool = False) -> dict[str, float]:
     """Best of ``repeats`` CPU µs of a fresh evaluation alone (``"none"``) and followed by
     the evaluation of one logged-only output (:data:`LOGGED_ONLY`) at the same state, by
-    ``"subsystem.port"``: what each costs a sample, with loggers or the step recorder."""
+    ``"subsystem.port"``: what each costs a sample with the loggers. ``in_pass``: both in
+    one ``caching.logged_pass`` (the step recorder's case: the blocks' memos serve the law
+    of the evaluation)."""
     diagram, context, states = circle_loop_and_states()
     derivatives = diagram.AllocateTimeDerivatives()
     ports = {f"{name}.{port}": diagram.GetSubsystemByName(name).GetOutputPort(port)
@@ -154,9 +159,10 @@ def logged_port_cpu_us(count: int = 300, repeats: int = 4) -> dict[str, float]:
         for i in range(count):
             t, x = states[i % len(states)]
             context.SetTimeAndContinuousState(t, x)
-            diagram.CalcTimeDerivatives(context, derivatives)
-            if key is not None:
-                ports[key].Eval(subcontexts[key])
+            with logged_pass() if in_pass else nullcontext():
+                diagram.CalcTimeDerivatives(context, derivatives)
+                if key is not None:
+                    ports[key].Eval(subcontexts[key])
 
     best: dict[str, float] = {}
     for _ in range(repeats):
@@ -281,7 +287,8 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=4, help="pairs for --compare (4)")
     parser.add_argument("--robot", default="", help="preset for --compare (default: none)")
     parser.add_argument("--logged-ports", action="store_true",
-                        help="CPU of each logged output the loop does not evaluate (~30 s)")
+                        help="CPU of each logged output the loop does not evaluate, without "
+                        "and within a logged pass (~60 s)")
     parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--steps-child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -299,10 +306,14 @@ def main(argv=None) -> int:
         unit = run.print_calibration()["drake+python callback [µs]"]
         print("\n# each logged output the loop does not evaluate, after a fresh evaluation "
               "at the same state (CPU µs, best of 4 x 300)")
-        costs = logged_port_cpu_us()
-        for key, us in costs.items():
-            extra = "" if key == "none" else f" (+{us - costs['none']:.1f} µs)"
-            print(f"{key:40s} {us:7.1f} µs = {us / unit:5.2f} calibration callbacks{extra}")
+        for in_pass in (False, True):
+            print("with the loggers (no pass)" if not in_pass else
+                  "in one caching.logged_pass (the step recorder's case)")
+            costs = logged_port_cpu_us(in_pass=in_pass)
+            for key, us in costs.items():
+                extra = "" if key == "none" else f" (+{us - costs['none']:.1f} µs)"
+                print(f"  {key:40s} {us:7.1f} µs = {us / unit:5.2f} calibration "
+                      f"callbacks{extra}")
         return 0
     if args.compare is not None:
         run.print_calibration()

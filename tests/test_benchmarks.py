@@ -188,6 +188,8 @@ def test_evaluation_cost_runs_both_modes_and_the_step_serves_from_the_memo(monke
     ports = cost.logged_port_cpu_us(count=2, repeats=1)
     assert list(ports) == ["none"] + [f"{name}.{port}" for name, port in cost.LOGGED_ONLY]
     assert all(us > 0.0 for us in ports.values())
+    in_pass = cost.logged_port_cpu_us(count=2, repeats=1, in_pass=True)
+    assert list(in_pass) == list(ports) and all(us > 0.0 for us in in_pass.values())
     # --compare's fresh-process circle, on a preset.
     child = cost.circle_in_child(robot="desk_toy", duration=0.1)
     assert child["cpu"] > 0.0 and child["evaluations"] > 0
