@@ -46,7 +46,7 @@ from .terrain import Terrain
 # and collect_logs are still importable from here (see the end of the module).
 __all__ = ["build_closed_loop", "connect_loop", "make_reference", "make_actuator_controller",
            "task_space_mode_for", "controller_with_mode", "LOGGED_SIGNALS",
-           "stage2_torque_limits", "make_angle_mapper"]
+           "stage2_torque_limits", "make_angle_mapper", "LOOP_LOG_NAME", "logged_layout"]
 
 #: Logged signals: name -> (subsystem, output port) (``signals.LOGGED``; names and units of
 #: their entries in ``signals``).
@@ -55,6 +55,10 @@ LOGGED_SIGNALS = signals.LOGGED
 #: The ``Demultiplexer`` of the robust mapper's state ``(α_d, α̇_d)`` (:func:`connect_loop`)
 #: and the mapper outputs its two outputs equal, in order.
 _STATE_SPLIT = "angle_mapper_state_split"
+
+#: Subsystem name of ``build_closed_loop(single_logger=True)``'s one logger (its Multiplexer:
+#: ``loop_log_inputs``).
+LOOP_LOG_NAME = "loop_log"
 _SPLIT_OUTPUTS = ("alpha_desired", "alpha_rate_desired")
 
 _MODE_FOR_REFERENCE = {"velocity": "velocity", "circle": "trajectory",
@@ -140,7 +144,7 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                       plant: System | None = None,
                       terrain: Terrain | None = None,
                       controller_sample_period: float | None = None,
-                      step_recorder: bool = False) -> Diagram:
+                      step_recorder: bool = False, single_logger: bool = False) -> Diagram:
     """Wire plant, reference and the three controller blocks into a Drake ``Diagram``.
 
     Args:
@@ -180,11 +184,18 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
             the loggers: the samples of loggers at every step, taken at each step's first
             stage once a run monitor arms it (``simulate``'s default logging, where
             ``step_log.records_at_first_stage`` allows it); ``log_period`` is then unused.
+        single_logger: with ``with_loggers`` and no ``step_recorder``, one
+            ``LogVectorOutput`` (subsystem ``loop_log``) of a ``Multiplexer``
+            (``loop_log_inputs``) of the same ports, in the order of :func:`logged_layout`,
+            instead of one logger per signal: the same samples, one periodic event instead of
+            ten (a discrete plant pays every logger's event at each of its updates:
+            ``benchmarks/contact_speed.py``). ``simulate`` uses it; ``run_result.collect_logs``
+            takes it apart.
 
     Returns:
         The diagram; subsystems by name: ``plant``, ``reference``, ``task_space``,
         ``angle_mapper``, ``actuator_controller`` and ``<signal>_log`` (or the step
-        recorder).
+        recorder, or ``loop_log``).
     """
     params = params if params is not None else RobotParams()
     controller = controller if controller is not None else ControllerConfig()
@@ -233,11 +244,11 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
                 # at each publish (benchmarks/evaluation_cost.py, "step").
                 logged[signal] = split.get_output_port(_SPLIT_OUTPUTS.index(port_name))
     if recorder is not None:
-        inputs = builder.AddNamedSystem(f"{RECORDER_NAME}_inputs", Multiplexer(
-            [port.size() for port in logged.values()]))
-        for i, port in enumerate(logged.values()):
-            builder.Connect(port, inputs.get_input_port(i))
-        builder.Connect(inputs.get_output_port(), recorder.get_input_port())
+        builder.Connect(_stacked(builder, f"{RECORDER_NAME}_inputs", logged),
+                        recorder.get_input_port())
+    elif logged and single_logger:
+        LogVectorOutput(_stacked(builder, f"{LOOP_LOG_NAME}_inputs", logged), builder,
+                        log_period).set_name(LOOP_LOG_NAME)
     else:
         for signal, port in logged.items():
             LogVectorOutput(port, builder, log_period).set_name(f"{signal}_log")
@@ -248,12 +259,30 @@ def build_closed_loop(params: RobotParams | None = None, *, reference: System,
     return diagram
 
 
+def _stacked(builder: DiagramBuilder, name: str, ports: dict):
+    """A ``Multiplexer`` called ``name`` of ``ports`` (in their order): its output port."""
+    stacked = builder.AddNamedSystem(name, Multiplexer([port.size() for port in ports.values()]))
+    for i, port in enumerate(ports.values()):
+        builder.Connect(port, stacked.get_input_port(i))
+    return stacked.get_output_port()
+
+
+def logged_layout(diagram: Diagram) -> tuple[tuple[str, int], ...]:
+    """``(signal, size)`` of each signal a :func:`build_closed_loop` diagram logs, in the order
+    its step recorder or ``loop_log`` stacks them (:data:`LOGGED_SIGNALS` whose block has the
+    port)."""
+    systems = {name: diagram.GetSubsystemByName(name)
+               for name in {source for source, _ in LOGGED_SIGNALS.values()}
+               if diagram.HasSubsystemNamed(name)}
+    return tuple((signal, port.size()) for signal, port in _logged_ports(systems).items())
+
+
 def _logged_ports(systems: dict[str, System]) -> dict:
     """Signal name -> the output port its logger reads (:data:`LOGGED_SIGNALS`, in that
     order), for the signals whose block has the port."""
     return {signal: systems[name].GetOutputPort(port)
             for signal, (name, port) in LOGGED_SIGNALS.items()
-            if systems[name].HasOutputPort(port)}
+            if name in systems and systems[name].HasOutputPort(port)}
 
 
 def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: System | None,

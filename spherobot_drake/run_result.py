@@ -15,7 +15,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram
 
 from . import signals
-from .closed_loop import LOGGED_SIGNALS
+from .closed_loop import LOGGED_SIGNALS, LOOP_LOG_NAME, logged_layout
 from .dynamics import RobotModel, StateIndex
 from .feasibility import Verdict
 from .outcome import Outcome
@@ -120,7 +120,8 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
                  resample_period: float = 0.0) -> SimulationResult:
     """The :class:`SimulationResult` of a run of a :func:`~closed_loop.build_closed_loop`
     diagram: its ``"<signal>_log"`` loggers (:data:`~closed_loop.LOGGED_SIGNALS`) read from
-    ``simulator``'s context (or its step recorder's samples, ``step_log.py``), γ and γ̇
+    ``simulator``'s context (or its one ``loop_log`` logger, or its step recorder's samples,
+    ``step_log.py``), γ and γ̇
     computed from the logged state with ``params``, the integrator's statistics;
     ``completed`` and ``message`` as the run ended. Logs a run that stopped early may leave
     one sample short are cut to their common samples. With
@@ -131,6 +132,9 @@ def collect_logs(diagram: Diagram, simulator: Simulator, params: RobotParams, na
     logs = {}
     if diagram.HasSubsystemNamed(RECORDER_NAME):  # the loggers' samples, taken apart
         logs = diagram.GetSubsystemByName(RECORDER_NAME).logs()
+    elif diagram.HasSubsystemNamed(LOOP_LOG_NAME):  # one logger of the stacked signals
+        log = diagram.GetSubsystemByName(LOOP_LOG_NAME).FindLog(context)
+        logs = signals.split_columns(log.sample_times(), log.data().T, logged_layout(diagram))
     for signal in LOGGED_SIGNALS:
         if not diagram.HasSubsystemNamed(f"{signal}_log"):
             continue

@@ -27,7 +27,7 @@ __all__ = ["Entry", "Signal", "TIME", "STATE", "GAMMA", "GAMMA_DOT", "REFERENCE"
            "TILT_VECTOR", "ACCELERATION_DESIRED", "ALPHA_DESIRED", "ALPHA_RATE_DESIRED",
            "ALPHA_ACCELERATION_DESIRED", "POINTING_ERROR", "ANGLE_MAPPER_STATE", "ACTUATION",
            "ACTUATION_DEMANDED", "TASK_SPACE_STATE", "SLIP_VELOCITY", "NORMAL_FORCE", "LOGGED",
-           "SIGNALS", "signal"]
+           "SIGNALS", "signal", "split_columns"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,3 +230,15 @@ def signal(name: str) -> Signal:
         return SIGNALS[name]
     except KeyError:
         raise KeyError(f"unknown signal {name!r}; signals: {', '.join(SIGNALS)}") from None
+
+
+def split_columns(times, data, layout: tuple[tuple[str, int], ...]) -> dict:
+    """Signal name -> ``(times (N,) [s], values (N, size))`` from samples of the logged signals
+    stacked side by side: ``data`` (N, Σ size) holds the signals of ``layout`` (``(name,
+    size)`` pairs) in that order, as a ``Multiplexer`` of their ports gives them (the step
+    recorder's samples, ``simulate``'s one logger)."""
+    logs, start = {}, 0
+    for name, size in layout:
+        logs[name] = (times, data[:, start:start + size])
+        start += size
+    return logs

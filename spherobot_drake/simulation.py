@@ -221,7 +221,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         params, reference=reference, controller=controller,
         log_period=0.0 if resampled else log_period, add_systems=add_systems,
         sensor=NoisySensor(sensor) if sensor is not None else None,
-        state_predictor=predictor, plant=plant_system, step_recorder=first_stage)
+        state_predictor=predictor, plant=plant_system, step_recorder=first_stage,
+        single_logger=True)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(choice.config, simulator)
     simulator.set_target_realtime_rate(realtime_rate)

@@ -52,6 +52,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .caching import logged_pass
+from .signals import split_columns
 
 __all__ = ["StepRecorder_", "StepRecorder", "FIRST_STAGE_SCHEMES", "RECORDER_NAME",
            "records_at_first_stage"]
@@ -161,11 +162,7 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             total = sum(size for _, size in self.signals)
             data = (np.array(self.rows, dtype=float) if self.rows
                     else np.zeros((0, total))).reshape(len(times), total)
-            logs, start = {}, 0
-            for name, size in self.signals:
-                logs[name] = (times, data[:, start:start + size])
-                start += size
-            return logs
+            return split_columns(times, data, self.signals)
 
     class Armed(Impl):
         """The recorder while armed: only this class has a ``DoCalcTimeDerivatives``, which

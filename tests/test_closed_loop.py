@@ -203,3 +203,40 @@ def test_waypoints_and_spline_at_their_achieved_level():
         result = cached_run(run)
         assert result.completed, result.message
         assert_at_achieved_level(run, result)
+
+
+@pytest.mark.parametrize("plant", ["no_slip", "contact"])
+def test_one_logger_gives_the_loggers_samples(plant):
+    """``single_logger=True`` (simulate's loggers): one ``loop_log`` of the stacked signals,
+    taken apart by ``collect_logs`` into the very arrays the ten loggers give."""
+    from pydrake.systems.analysis import Simulator
+
+    from spherobot_drake.closed_loop import LOGGED_SIGNALS, LOOP_LOG_NAME, logged_layout
+    from spherobot_drake.plants import make_plant
+    from spherobot_drake.run_result import collect_logs
+    from spherobot_drake.simulation import resolve_scenario
+
+    params = RobotParams()
+    scenario = resolve_scenario("circle", duration=0.3)
+    results = {}
+    for single in (False, True):
+        diagram = build_closed_loop(
+            params, reference=make_reference(scenario),
+            controller=ControllerConfig(task_space=TaskSpaceConfig(mode="trajectory")),
+            plant=make_plant(params, plant), log_period=0.01, single_logger=single)
+        assert diagram.HasSubsystemNamed(LOOP_LOG_NAME) == single
+        assert diagram.HasSubsystemNamed("state_log") != single
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(scenario.duration)
+        results[single] = collect_logs(diagram, simulator, params, "circle")
+    layout = dict(logged_layout(diagram))
+    expected = [s for s, (name, port) in LOGGED_SIGNALS.items()
+                if diagram.GetSubsystemByName(name).HasOutputPort(port)]
+    assert list(layout) == expected and ("slip_velocity" in layout) == (plant == "contact")
+    loggers, one = results[False], results[True]
+    assert len(one.t) == 31 and np.array_equal(loggers.t, one.t)
+    for field in ("state", "gamma", "gamma_dot", "beta", "acceleration_desired",
+                  "alpha_desired", "torque", "torque_demanded", "pointing_error", "p_ref",
+                  "slip_velocity", "normal_force"):
+        a, b = getattr(loggers, field), getattr(one, field)
+        assert (a is None and b is None) or np.array_equal(a, b), field
