@@ -226,7 +226,7 @@ def mass_matrix_and_forces(model: RobotModel, state) -> tuple[np.ndarray, np.nda
     return np.array(equations.mass), np.array(equations.forces)
 
 
-def _equations_at(model: RobotModel, state) -> _Equations:
+def _equations_at(model: RobotModel, state, entries: list | None = None) -> _Equations:
     """``M, f`` and their :class:`~.reduced_equations.ActuatorReduction`, from the model's
     one-entry cache when ``state`` is the same float64 array (bit for bit) as at the
     last call.
@@ -235,13 +235,15 @@ def _equations_at(model: RobotModel, state) -> _Equations:
     derivative evaluation; with equal parameters they share one model (:func:`shared_model`)
     and so compute and reduce it once; AutoDiffXd states are keyed by their values and
     gradients (the same computation, shared), symbolic ones never cached. The entries are
-    shared with the cache: callers must not modify them.
+    shared with the cache: callers must not modify them. ``entries``: ``state.tolist()``
+    when the caller has it (not computed again).
     """
     key = _float_key(state)
     last = model._last_equations
     if key is not None and last is not None and last[0] == key:
         return last[1]
-    mass, forces = reduced_equations(model, np.asarray(state).tolist())
+    mass, forces = reduced_equations(model, entries if entries is not None
+                                     else np.asarray(state).tolist())
     # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
     equations = tuple.__new__(_Equations, (mass, forces, actuator_reduction(mass, forces)))
     if key is not None:
@@ -321,7 +323,8 @@ def energy(model: RobotModel, state) -> tuple:
     return 0.5 * (nu @ M @ nu), potential
 
 
-def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
+def pfl_torque(model: RobotModel, state, alpha_ddot_desired, *, entries: list | None = None
+               ) -> np.ndarray:
     """Exact partial feedback linearisation (eq. 29–32, corrected as in MODEL.md).
 
     Returns the actuator torques ``(τ_D, τ_P)`` [N·m] that make ``α̈ = u`` for
@@ -329,8 +332,9 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired) -> np.ndarray:
     ``M ν̇ = f + [0; τ]`` (ν = [ω_S, α̇]), so the rolling constraint's force is kept:
     ``ω̇_S = M11⁻¹ (f1 − M12 u)``, ``τ = M21 ω̇_S + M22 u − f2``, i.e. ``τ = S u + h`` with
     the effective inertia ``S`` and bias ``h`` of :class:`~.reduced_equations.ActuatorReduction`.
+    ``entries``: ``state.tolist()`` when the caller has it (not computed again).
     """
-    _, _, S, _, h = _equations_at(model, state).reduction
+    _, _, S, _, h = _equations_at(model, state, entries).reduction
     u = alpha_ddot_desired
     u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
     return np.array([S[0][0] * u_D + S[0][1] * u_P + h[0], S[1][0] * u_D + S[1][1] * u_P + h[1]])

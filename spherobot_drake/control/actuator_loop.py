@@ -114,10 +114,12 @@ def _port_indices(system, feedforward) -> tuple[int, ...]:
     return indices
 
 
-def pd_command(system, context, inputs: tuple | None = None) -> tuple[tuple, np.ndarray]:
-    """``(u, state)``: ``u = Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d]`` [rad/s²] (eq. 33) as a
-    pair of scalars ``(u_D, u_P)``, from the ports of :func:`declare_actuator_loop_ports`
-    and the gains ``system.kp``, ``system.kd``; ``state`` the state input's value.
+def pd_command(system, context, inputs: tuple | None = None
+               ) -> tuple[tuple, np.ndarray, list]:
+    """``(u, state, entries)``: ``u = Kp (α_d − α) + Kd (α̇_d − α̇) [+ α̈_d]`` [rad/s²]
+    (eq. 33) as a pair of scalars ``(u_D, u_P)``, from the ports of
+    :func:`declare_actuator_loop_ports` and the gains ``system.kp``, ``system.kd``; ``state``
+    the state input's value and ``entries`` its ``tolist()`` (checked finite).
 
     If ``system.alpha_acceleration_port`` exists and is connected (or fixed), its value
     ``α̈_d`` [rad/s²] is added: ``u = α̈_d + Kd ė + Kp e``, so that ``α̈ = u`` gives the error
@@ -153,4 +155,4 @@ def pd_command(system, context, inputs: tuple | None = None) -> tuple[tuple, np.
     if acceleration is not None:
         accel_D, accel_P = acceleration.tolist()
         command_D, command_P = command_D + accel_D, command_P + accel_P
-    return (command_D, command_P), state
+    return (command_D, command_P), state, x

@@ -108,8 +108,8 @@ def PflController_(T):
             output.SetFromVector(np.array(pd_command(self, context)[0]))
 
         def _demanded(self, context, inputs):
-            u, state = pd_command(self, context, inputs)
-            return pfl_torque(self.model, state, u)
+            u, state, entries = pd_command(self, context, inputs)
+            return pfl_torque(self.model, state, u, entries=entries)
 
     return Impl
 
