@@ -121,6 +121,7 @@ print(json.dumps({"results": sorted(results), "counts": counts}))
 """
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc: Linux only")
 def test_parallel_demo_forks_only_single_threaded(tmp_path):
     # Python 3.12+ warns when a multi-threaded process forks. It counts the threads as the
     # kernel does, in the parent just after the fork (OpenBLAS stops its thread in the fork
