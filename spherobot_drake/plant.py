@@ -6,6 +6,8 @@ shell, no-slip constraint eliminated) and reports the paper's γ coordinates as 
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -39,7 +41,7 @@ def _motor_torque(torque: list, limits: tuple[float, float]):
     return (min(max(tau_D, -limit_D), limit_D), min(max(tau_P, -limit_P), limit_P))
 
 
-@TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("SphericalRobotPlant_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def SphericalRobotPlant_(T):
     """Templated plant; use :data:`SphericalRobotPlant` for ``float``."""
 

@@ -9,6 +9,7 @@ discrete state.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
@@ -33,7 +34,8 @@ __all__ = ["ConstantVelocityReference", "ConstantVelocityReference_", "CircleRef
 REFERENCE_SIZE = REFERENCE.size
 
 
-@TemplateSystem.define("ConstantVelocityReference_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("ConstantVelocityReference_", T_list=SCALAR_TYPES,
+                       scope=sys.modules[__name__])
 def ConstantVelocityReference_(T):
     """Templated step-velocity source; use :data:`ConstantVelocityReference` for ``float``."""
 
@@ -79,7 +81,7 @@ def ConstantVelocityReference_(T):
     return Impl
 
 
-@TemplateSystem.define("CircleReference_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("CircleReference_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def CircleReference_(T):
     """Templated circle source; use :data:`CircleReference` for ``float``."""
 
@@ -132,7 +134,7 @@ def CircleReference_(T):
     return Impl
 
 
-@TemplateSystem.define("TrajectoryReference_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("TrajectoryReference_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def TrajectoryReference_(T):
     """Templated trajectory source; use :data:`TrajectoryReference` for ``float``."""
 
@@ -185,7 +187,7 @@ def TrajectoryReference_(T):
     return Impl
 
 
-@TemplateSystem.define("WaypointReference_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("WaypointReference_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def WaypointReference_(T):
     """Templated waypoint sequencer; use :data:`WaypointReference` for ``float``."""
 

@@ -44,6 +44,7 @@ watch still work); a converted copy records nothing.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -75,7 +76,7 @@ def records_at_first_stage(config: SimulatorConfig, *, continuous_only: bool) ->
     return continuous_only and config.integration_scheme in FIRST_STAGE_SCHEMES
 
 
-@TemplateSystem.define("StepRecorder_")
+@TemplateSystem.define("StepRecorder_", scope=sys.modules[__name__])
 def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
 
     class Impl(LeafSystem_[T]):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -146,7 +147,7 @@ def _angles_for_axis(R_IS, omega_S, z_d, alpha_now, guard: float):
     return np.array([alpha_D, alpha_P]), np.array([rate_D, rate_P])
 
 
-@TemplateSystem.define("PendulumAngleMapper_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("PendulumAngleMapper_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def PendulumAngleMapper_(T):
     """Templated angle mapper; use :data:`PendulumAngleMapper` for ``float``."""
 

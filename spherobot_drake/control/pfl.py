@@ -14,6 +14,7 @@ about ``m_P g d (sin(β + s) − sin β) / (S ωn₂²)``.
 """
 
 import dataclasses
+import sys
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
@@ -55,7 +56,7 @@ class PflConfig:
         return second_order_gains(self.damping_ratio, self.natural_frequency)
 
 
-@TemplateSystem.define("PflController_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("PflController_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def PflController_(T):
     """Templated PFL block; use :data:`PflController` for ``float``."""
 

@@ -5,6 +5,7 @@ without knowledge of the dynamic parameters", e.g. the internal loop of a servo 
 """
 
 import dataclasses
+import sys
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
@@ -49,7 +50,7 @@ class ServoConfig:
         return inertia * kp, inertia * kd
 
 
-@TemplateSystem.define("ServoController_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("ServoController_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def ServoController_(T):
     """Templated servo block; use :data:`ServoController` for ``float``."""
 

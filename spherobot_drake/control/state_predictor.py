@@ -40,6 +40,8 @@ rest) the block passes the measurement through.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -74,7 +76,7 @@ def resolve_predict_state(predict_state: bool | None, sensor) -> bool:
     return predict_state
 
 
-@TemplateSystem.define("StatePredictor_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("StatePredictor_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def StatePredictor_(T):
     """Templated state predictor; use :data:`StatePredictor` for ``float``."""
 

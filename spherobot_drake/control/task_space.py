@@ -5,6 +5,7 @@ plane; the tilt then follows from the 1-D relation (``tilt.tilt_for_acceleration
 direction convention of ``tilt.tilt_direction``.
 """
 
+import sys
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -109,7 +110,7 @@ def integration_weight(accel: Any, error: Any, max_acceleration: float, band: fl
     return (1.0 + band - magnitude / max_acceleration) / band
 
 
-@TemplateSystem.define("TaskSpaceController_", T_list=SCALAR_TYPES)
+@TemplateSystem.define("TaskSpaceController_", T_list=SCALAR_TYPES, scope=sys.modules[__name__])
 def TaskSpaceController_(T):
     """Templated stage-1 controller; use :data:`TaskSpaceController` for ``float``."""
 
