@@ -180,7 +180,7 @@ def torque_limited_stage2_frequency(params: RobotParams, *,
     Raises:
         ValueError: ``design_step`` or ``max_tilt_cap`` not in range (named).
     """
-    from ..feasibility import FeasibilityConfig, holding_torque, robot_envelope
+    from ..envelope import FeasibilityConfig, holding_torque, robot_envelope
     if not (math.isfinite(design_step) and design_step > 0):
         raise ValueError(f"design_step = {design_step!r} is invalid; allowed: > 0 [rad]")
     if not (math.isfinite(max_tilt_cap) and 0 < max_tilt_cap <= 0.5 * math.pi):
