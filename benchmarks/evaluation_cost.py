@@ -53,6 +53,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from spherobot_drake import closed_loop, simulation
 from spherobot_drake.caching import logged_pass
+from spherobot_drake.context_views import hold_context_views
 from spherobot_drake.monitor import RunMonitor
 from spherobot_drake.params import RobotParams
 from spherobot_drake.step_log import RECORDER_NAME
@@ -65,6 +66,9 @@ _CHILD = "SPHEROBOT_EVALUATION_COST_CHILD"
 #: taking the loggers' samples at each step's first stage (``step_log.py``), or the recorder
 #: in the diagram but never armed (what its callback at every stage costs alone).
 LOGGING = ("loggers", "none", "first stage", "recorder unarmed")
+
+#: ``context_views.ContextViews`` of the simulators made here (see ``circle_simulator``).
+_HELD_VIEWS: list = []
 
 
 def circle_simulator(loggers: bool | str = True, duration: float = 10.0) -> Simulator:
@@ -91,6 +95,9 @@ def circle_simulator(loggers: bool | str = True, duration: float = 10.0) -> Simu
         recorder = diagram.GetSubsystemByName(RECORDER_NAME)
         recorder.start(diagram, simulator.get_mutable_context())
     simulator.set_monitor(RunMonitor(diagram.GetSubsystemByName("plant"), recorder=recorder))
+    # As simulate: one Python wrapper of each of the context's objects for the whole run
+    # (kept as long as the process: the benchmark's simulators are).
+    _HELD_VIEWS.append(hold_context_views(diagram, simulator.get_mutable_context()))
     simulator.Initialize()
     return simulator
 
@@ -104,7 +111,9 @@ def circle_loop_and_states(count: int = 40):
     for k in range(1, count + 1):
         simulator.AdvanceTo(0.1 * k)
         states.append((context.get_time(), context.get_continuous_state_vector().CopyToVector()))
-    return diagram, diagram.CreateDefaultContext(), states
+    evaluated = diagram.CreateDefaultContext()
+    _HELD_VIEWS.append(hold_context_views(diagram, evaluated))  # as simulate's context
+    return diagram, evaluated, states
 
 
 def evaluate(diagram, context, states, mode: str, count: int) -> None:

@@ -27,6 +27,7 @@ from .closed_loop import (
     stage2_torque_limits,
     task_space_mode_for,
 )
+from .context_views import hold_context_views
 from .control.actuator_loop import TorqueLimits
 from .control.state_predictor import predictor_for, resolve_predict_state
 from .feasibility import check_scenario
@@ -241,6 +242,9 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     completed, message = True, ""
     initial_updates = 0
     rate_watch = {}
+    # One Python wrapper of each subcontext, state vector and output value for the whole
+    # run, not one per call into a block (context_views.py): the same run, fewer instructions.
+    views = hold_context_views(diagram, context)
     try:
         simulator.Initialize()
         initial_updates = simulator.get_num_discrete_updates()
@@ -256,6 +260,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         if not isinstance(error, NonFiniteSignalError) and "non-finite" not in str(error):
             raise
         completed, message = False, str(error)
+    finally:
+        views.release()
     result = collect_logs(diagram, simulator, params, scenario.name, completed, message,
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
