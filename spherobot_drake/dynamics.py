@@ -238,7 +238,9 @@ def _equations_at(model: RobotModel, state, entries: list | None = None) -> _Equ
     shared with the cache: callers must not modify them. ``entries``: ``state.tolist()``
     when the caller has it (not computed again).
     """
-    key = _float_key(state)
+    # _float_key's float64 case written here (a call less per evaluation; the same key).
+    key = (state.tobytes() if type(state) is np.ndarray and state.dtype is _FLOAT64
+           else _float_key(state))
     last = model._last_equations
     if key is not None and last is not None and last[0] == key:
         return last[1]
@@ -261,12 +263,16 @@ def _accelerations(model: RobotModel, state, torque) -> list:
     ``α̈ = S⁻¹ (τ − h)``, ``ω̇_S = g − K α̈``."""
     g, K, _, S_inverse, h = _equations_at(model, state).reduction
     tau_D, tau_P = torque.tolist() if isinstance(torque, np.ndarray) else torque
-    e_D, e_P = tau_D - h[0], tau_P - h[1]
-    acc_D = S_inverse[0][0] * e_D + S_inverse[0][1] * e_P
-    acc_P = S_inverse[1][0] * e_D + S_inverse[1][1] * e_P
-    (k0D, k0P), (k1D, k1P), (k2D, k2P) = K  # written out: a comprehension is a call
-    return [g[0] - k0D * acc_D - k0P * acc_P, g[1] - k1D * acc_D - k1P * acc_P,
-            g[2] - k2D * acc_D - k2P * acc_P, acc_D, acc_P]
+    # Unpacked, not subscripted (fewer operations); a comprehension would be a call.
+    (i_DD, i_DP), (i_PD, i_PP) = S_inverse
+    h_D, h_P = h
+    e_D, e_P = tau_D - h_D, tau_P - h_P
+    acc_D = i_DD * e_D + i_DP * e_P
+    acc_P = i_PD * e_D + i_PP * e_P
+    (k0D, k0P), (k1D, k1P), (k2D, k2P) = K
+    g0, g1, g2 = g
+    return [g0 - k0D * acc_D - k0P * acc_P, g1 - k1D * acc_D - k1P * acc_P,
+            g2 - k2D * acc_D - k2P * acc_P, acc_D, acc_P]
 
 
 def planar_velocity(model: RobotModel, omega) -> np.ndarray:
@@ -334,8 +340,9 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired, *, entries: list | 
     the effective inertia ``S`` and bias ``h`` of :class:`~.reduced_equations.ActuatorReduction`.
     ``entries``: ``state.tolist()`` when the caller has it (not computed again).
     """
-    _, _, S, _, h = _equations_at(model, state, entries).reduction
+    _, _, ((s_DD, s_DP), (s_PD, s_PP)), _, (h_D, h_P) = _equations_at(model, state,
+                                                                      entries).reduction
     u = alpha_ddot_desired
     u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
-    return np.array([S[0][0] * u_D + S[0][1] * u_P + h[0], S[1][0] * u_D + S[1][1] * u_P + h[1]])
+    return np.array([s_DD * u_D + s_DP * u_P + h_D, s_PD * u_D + s_PP * u_P + h_P])
 

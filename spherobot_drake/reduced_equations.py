@@ -38,6 +38,7 @@ numpy's per-call cost on 3-vectors and the AutoDiff path is the same code.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 from .rotations import rotation_rows
@@ -116,7 +117,7 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     arithmetic. Vectors are named by their components ``<name>0..2`` (frame I).
     """
     _, _, qw, qx, qy, qz, alpha_D, alpha_P, wx, wy, wz, rate_D, rate_P = state
-    ops = scalar_math(alpha_D)
+    ops = math if type(alpha_D) is float else scalar_math(alpha_D)
     # The columns of R_IS (quaternion normalised) are the shell's axes in I: row i of R_IS
     # is (sx_i, sy_i, sz_i).
     (sx0, sy0, sz0), (sx1, sy1, sz1), (sx2, sy2, sz2) = rotation_rows((qw, qx, qy, qz))
@@ -203,9 +204,11 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     bP0 = bD0 + rate_P * (oD1 * dy2 - oD2 * dy1)
     bP1 = bD1 + rate_P * (oD2 * dy0 - oD0 * dy2)
     bP2 = bD2 + rate_P * (oD0 * dy1 - oD1 * dy0)
-    sx, sy, sz = (sx0, sx1, sx2), (sy0, sy1, sy2), (sz0, sz1, sz2)
-    dy, dz = (dy0, dy1, dy2), (dz0, dz1, dz2)
-    hS0, hS1, hS2 = body_load(IS, sx, sy, sz, wx, wy, wz)
+    sx, dy, dz = (sx0, sx1, sx2), (dy0, dy1, dy2), (dz0, dz1, dz2)
+    # The shell's load (b_S = 0) is zero for a spherical shell (every preset's): body_load's
+    # k = 0 case without the call.
+    hS0, hS1, hS2 = (0.0, 0.0, 0.0) if IS0 == IS1 == IS2 else body_load(
+        IS, sx, (sy0, sy1, sy2), (sz0, sz1, sz2), wx, wy, wz)
     hD0, hD1, hD2 = body_load(ID, sx, dy, dz, oD0, oD1, oD2, (bD0, bD1, bD2))
     hP0, hP1, hP2 = body_load(IP, (px0, px1, px2), dy, (pz0, pz1, pz2), oP0, oP1, oP2,
                                (bP0, bP1, bP2))

@@ -123,8 +123,17 @@ def euler_xyz_from_rotation(R) -> np.ndarray:
 
 def wrap_to_pi(angle):
     """``angle`` wrapped to ``[-π, π)`` [rad] (float or AutoDiffXd; derivative 1)."""
+    if type(angle) is float and -_FLOOR_EXACT < angle < _FLOOR_EXACT:
+        # A finite float: math.floor, a builtin call instead of value_of and numpy's ufunc
+        # (the same whole number of turns, so the same result bit for bit, as a float).
+        return angle - TWO_PI * math.floor((angle + math.pi) / TWO_PI)
     turns = np.floor((value_of(angle) + np.pi) / TWO_PI)
     return angle - TWO_PI * turns
+
+
+#: Angles [rad] below this magnitude take wrap_to_pi's float path (NaN and ±inf do not:
+#: math.floor raises on them where np.floor returns them).
+_FLOOR_EXACT = 1e300
 
 
 def nearest_branch(angle, reference):

@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 
 from ..caching import InputMemo
-from ..dynamics import StateIndex
 from ..signals import ALPHA_DESIRED, ALPHA_RATE_DESIRED, STATE
 from ..validation import require_positive_finite
 from .port_values import finite_scalars
@@ -147,8 +146,8 @@ def pd_command(system, context, inputs: tuple | None = None
     rate_D, rate_P = finite_scalars("alpha_rate_desired input", alpha_rate, context,
                                     _ALPHA_RATE_LABELS)
     x = finite_scalars("state input", state, context, _STATE_LABELS)
-    alpha_D, alpha_P = x[StateIndex.ALPHA]
-    alpha_D_dot, alpha_P_dot = x[StateIndex.ALPHA_DOT]
+    # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
+    _, _, _, _, _, _, alpha_D, alpha_P, _, _, _, alpha_D_dot, alpha_P_dot = x
     kp, kd = system.kp, system.kd
     command_D = kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot)
     command_P = kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)

@@ -209,8 +209,13 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
     else:
         target_D, target_P = rate_D, rate_P
     limit = config.rate_limit
-    rate_D, rate_P = _clip_pair(rate_D, rate_P, limit, limit)
-    target_D, target_P = _clip_pair(target_D, target_P, limit, limit)
+    # Float targets (so float rates: a target is its rate plus the feed-forward, or the
+    # rate) inside the box, the common case, need no clip: no call.
+    if not (type(target_D) is float and type(target_P) is float
+            and -limit <= rate_D <= limit and -limit <= rate_P <= limit
+            and -limit <= target_D <= limit and -limit <= target_P <= limit):
+        rate_D, rate_P = _clip_pair(rate_D, rate_P, limit, limit)
+        target_D, target_P = _clip_pair(target_D, target_P, limit, limit)
     inverse_gain = 1.0 / config.keyhole_acceleration_gain
     cos_squared = sigma * sigma
     a_limit_D = a_limit / (inverse_gain + (1.0 - inverse_gain) * cos_squared)

@@ -236,8 +236,10 @@ def TaskSpaceController_(T):
             """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None.
             ``reference`` and ``state`` are lists of scalars. Trajectory mode: ``a_d`` and
             ``v`` are pairs of scalars (no array on the hot path), else arrays."""
-            position = state[StateIndex.X:StateIndex.Y + 1]
-            velocity = planar_velocity_scalars(self.model, state[StateIndex.OMEGA])
+            # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
+            x, y, _, _, _, _, _, _, omega_x, omega_y, _, _, _ = state
+            position = (x, y)
+            velocity = planar_velocity_scalars(self.model, (omega_x, omega_y))
             if self.mode == "trajectory":
                 return _trajectory_acceleration(reference, position, velocity, self.kp,
                                                 self.kd), None, velocity

@@ -201,9 +201,13 @@ def tilt_direction(u_d: Any, v_d: Any) -> Any:
     (MODEL.md, Controller stage 1). For ``(u_d, v_d) = (0, 0)`` (no tilt, β2 irrelevant) the
     result is ``−π/2`` with zero derivatives.
     """
-    if value_of(u_d) == 0.0 and value_of(v_d) == 0.0:
+    if type(u_d) is float and type(v_d) is float:  # floats: no value_of or scalar_math call
+        at_origin, ops = u_d == 0.0 and v_d == 0.0, math
+    else:
+        at_origin, ops = value_of(u_d) == 0.0 and value_of(v_d) == 0.0, scalar_math(u_d)
+    if at_origin:
         return 0.0 * u_d - 0.5 * np.pi
-    return wrap_to_pi(scalar_math(u_d).atan2(v_d, u_d) - 0.5 * np.pi)
+    return wrap_to_pi(ops.atan2(v_d, u_d) - 0.5 * np.pi)
 
 
 def planar_magnitude(u: Any, v: Any) -> Any:
