@@ -159,12 +159,16 @@ def table(names, settings, repeats) -> None:
 
 def step_limit(stats, duration: float) -> str:
     """What set the run's steps: the mean step against the max step (a mean well below it:
-    accuracy-bound), and how many of the run's max-step measurements were the cap
-    (``integrator_choice.MAX_STEP``) rather than the loop's rate."""
+    accuracy-bound), how many of the run's max-step measurements were the cap
+    (``integrator_choice.MAX_STEP``) rather than the loop's rate, and when the run went to
+    fixed rolling steps (``integrator_choice.rolling_step``), if it did."""
     steps = stats.get("rate_watch", {}).get("max_steps", [])
     capped = sum(step >= MAX_STEP for step in steps)
     cap = f"; max step at the cap {capped}/{len(steps)}" if steps else ""
-    return f"mean step {duration / stats['steps'] * 1e3:.1f} ms{cap}"
+    fixed = [step for step in stats.get("rate_watch", {}).get("fixed_steps", []) if step == step]
+    rolling = (f"; fixed steps from {stats['fixed_step_from']:g} s "
+               f"({min(fixed) * 1e3:.1f}-{max(fixed) * 1e3:.1f} ms)" if fixed else "")
+    return f"mean step {duration / stats['steps'] * 1e3:.1f} ms{cap}{rolling}"
 
 
 def preset_rows(duration: float = 60.0, targets: bool = False) -> None:

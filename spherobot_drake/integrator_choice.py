@@ -44,6 +44,27 @@ modes, 98 1/s rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate` lin
 running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the integrator's max
 step from the latest rate (the paper circle now: 50 1/s at every measurement).
 
+**Fixed steps where the shell rolls fast** (:func:`rolling_step`, issue 17's "every preset
+>= 20x"). Drake's error norm holds every state to the same absolute accuracy (pydrake 1.51
+binds no state weights), and the entry that sets RK3's steps is an actuator rate's
+(``integrator_diagnosis.py``). The actuators turn at about the rolling rate ``v/r`` (the
+spar) and their motion repeats every turn of the shell (a keyhole pass every quarter turn),
+so a small robot on a fast path has large rates and the absolute 1e-2 rad/s asks it for
+finer steps than the path needs: the desk toy on the paper's circle (``v/r`` = 12.6 1/s)
+took 5 ms steps at 1e-2, with 15 % of its evaluations rejected, and a looser accuracy
+scaled with the rate (4e-2) still took 28400 evaluations and ended about 1 mm off its
+reference (README, issue 17, the desk toy). Fixed RK3 steps resolve the rolling itself:
+at each re-measurement, if :data:`ROLLING_PER_STEP` ``/ v/r`` is below the max step the
+loop's rate allows (:func:`stable_max_step`, so the fixed steps are stable) and above the
+error control's mean step over the piece just run (so they cost less), the next piece runs
+at that fixed step (``set_fixed_step_mode``), until the first condition fails. A start from
+rest and its transient stay under error control (the first piece at least). A run rolling
+slower than ``ROLLING_PER_STEP / MAX_STEP`` = 4.5 1/s is not touched: the paper robot's,
+RoboBall-II's and RT-G's circles and direction runs, every preset's issue-13 paths and the
+family's feasible paths (sized to roll at <= 2 1/s) run bit for bit as without the rule.
+Faster runs can switch: the desk toy's paper circle (its 20x), the family's infeasible
+circles, a preset's saturated 3 m/s command after 3 s (README, issue 17).
+
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
 ``"integrator_reason"``, ``"rate_watch"``, ...), with the accuracy Drake actually works at
 (``"accuracy_in_use"``, :func:`accuracy_in_use`: Drake 1.51 replaces a target looser than
@@ -62,7 +83,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import InputPortSelection, OutputPortSelection
 from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
-from .dynamics import RobotModel
+from .dynamics import RobotModel, StateIndex
 from .params import RobotParams
 from .reduced_equations import actuator_reduction, reduced_equations
 
@@ -70,7 +91,8 @@ __all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "STEP_FRACTI
            "REMEASURE_PERIOD", "LOOSEST_ACCURACY", "accuracy_in_use", "explicit_config",
            "stable_max_step", "stiff_config",
            "integrator_for_rate", "friction_rate", "closed_loop_rate", "choose_integrator",
-           "given_integrator", "RateWatch", "advance_watching_rate"]
+           "given_integrator", "RateWatch", "advance_watching_rate", "ROLLING_PER_STEP",
+           "rolling_rate", "rolling_step", "watch_statistics"]
 
 #: ``h |λ|`` at the end of RK3's stability interval on the negative real axis [-].
 RK3_STABILITY_LIMIT = 2.51
@@ -92,6 +114,11 @@ MAX_STEP = 0.022
 
 #: Simulated time between two measurements of the loop's rate in a run [s].
 REMEASURE_PERIOD = 3.0
+
+#: The shell's turn per fixed step [rad] (:func:`rolling_step`; module docstring, "Fixed
+#: steps"): 63 steps a turn, 16 per keyhole pass. The paper robot's circle turns 0.069 rad
+#: per step at :data:`MAX_STEP` (RoboBall-II 0.044, RT-G 0.035), so it never binds there.
+ROLLING_PER_STEP = 0.1
 
 
 #: The loosest accuracy [-] Drake 1.51's error-controlled integrators work at, per scheme:
@@ -254,6 +281,30 @@ class RateWatch:
         return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
+def rolling_rate(plant_context) -> float:
+    """The shell's rolling rate ``|ω_xy|`` [1/s]: the horizontal part of its angular velocity
+    (inertial frame, ``StateIndex.OMEGA``) in the plant's ``plant_context``; ``v / r`` when it
+    rolls without slipping."""
+    omega = plant_context.get_continuous_state_vector().CopyToVector()[StateIndex.OMEGA]
+    return math.hypot(omega[0], omega[1])
+
+
+def rolling_step(rolling: float, stable_step: float, mean_step: float) -> float:
+    """The fixed step [s] for the next piece of a run (module docstring, "Fixed steps"), or
+    NaN to keep (or return to) error control.
+
+    ``ROLLING_PER_STEP / rolling`` (``rolling`` [1/s], :func:`rolling_rate`) where that is
+    shorter than ``stable_step`` [s] (:func:`stable_max_step`) and longer than
+    ``mean_step`` [s], the error control's mean step over the piece just run (NaN if that
+    piece already ran at fixed steps: they go on while the first condition holds)."""
+    if not rolling > 0.0:
+        return math.nan
+    step = ROLLING_PER_STEP / rolling
+    if not step < stable_step or mean_step >= step:
+        return math.nan
+    return step
+
+
 def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float,
                           piece_end=None):
     """``simulator.AdvanceTo(end_time)``; if ``choice.follows_rate`` (the explicit RK3 chosen
@@ -262,7 +313,10 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     :func:`stable_max_step` of it. Returns ``(status, watch)``: the last ``AdvanceTo``'s
     status (a monitor's termination ends the run as without pieces) and a dict for
     ``SimulationResult.statistics["rate_watch"]`` (``"times"`` [s], ``"rates"`` [1/s],
-    ``"max_steps"`` [s]; ``"note"`` if the loop is not linearised: a sensor's or a discrete
+    ``"max_steps"`` [s], the shell's ``"rolling_rates"`` [1/s], the error control's
+    ``"mean_steps"`` over the piece [s] (NaN after fixed steps) and the ``"fixed_steps"``
+    [s] of :func:`rolling_step` that the next piece runs at (NaN: error control, at the max
+    step); ``"note"`` if the loop is not linearised: a sensor's or a discrete
     plant's state, or a block without ``AutoDiffXd``, e.g. a live viewer). ``piece_end()``,
     if given, is called at the end of each piece but the last, before the rate is measured
     (``simulate``: the step recorder's pending sample, ``step_log.py``)."""
@@ -282,8 +336,12 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
         watch["note"] = f"max step fixed: {choice.reason}"
     if rate_of is None:
         return simulator.AdvanceTo(end_time), watch
+    plant = diagram.GetSubsystemByName("plant")
+    integrator = simulator.get_mutable_integrator()
+    watch.update({"rolling_rates": [], "mean_steps": [], "fixed_steps": []})
     while True:
-        target = min(end_time, context.get_time() + REMEASURE_PERIOD)
+        start, steps = context.get_time(), integrator.get_num_steps_taken()
+        target = min(end_time, start + REMEASURE_PERIOD)
         status = simulator.AdvanceTo(target)
         if (status.reason() != status.ReturnReason.kReachedBoundaryTime
                 or target >= end_time):
@@ -292,6 +350,40 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
             piece_end()
         rate = rate_of(context)
         step = stable_max_step(rate)
-        simulator.get_mutable_integrator().set_maximum_step_size(step)
-        for key, value in (("times", target), ("rates", rate), ("max_steps", step)):
+        rolling = rolling_rate(plant.GetMyContextFromRoot(context))
+        mean = (math.nan if integrator.get_fixed_step_mode()
+                else (target - start) / max(integrator.get_num_steps_taken() - steps, 1))
+        fixed = rolling_step(rolling, step, mean)
+        integrator.set_fixed_step_mode(not math.isnan(fixed))
+        integrator.set_maximum_step_size(step if math.isnan(fixed) else fixed)
+        for key, value in (("times", target), ("rates", rate), ("max_steps", step),
+                           ("rolling_rates", rolling), ("mean_steps", mean),
+                           ("fixed_steps", fixed)):
             watch[key].append(value)
+
+
+def watch_statistics(choice: IntegratorChoice, watch: dict) -> dict:
+    """Entries for ``SimulationResult.statistics`` that a run's pieces change
+    (:func:`advance_watching_rate`'s ``watch``): ``"fixed_step_from"`` [s] (the first piece
+    at fixed steps; NaN if none), ``"fixed_step_final"`` [s] (the last piece's fixed step;
+    NaN if it ran under error control), ``"accuracy_in_use_final"`` (NaN if the run ended at
+    fixed steps, else ``"accuracy_in_use"``) and ``"integrator_reason"`` with the switch and
+    its reason appended."""
+    fixed = watch.get("fixed_steps", [])
+    first = next((k for k, step in enumerate(fixed) if not math.isnan(step)), None)
+    stats = {"fixed_step_from": math.nan, "fixed_step_final": math.nan,
+             "accuracy_in_use_final": accuracy_in_use(choice.config),
+             "integrator_reason": choice.reason}
+    if first is None:
+        return stats
+    stats["fixed_step_from"] = watch["times"][first]
+    if not math.isnan(fixed[-1]):
+        stats["fixed_step_final"] = fixed[-1]
+        stats["accuracy_in_use_final"] = math.nan
+    stats["integrator_reason"] += (
+        f"; fixed steps of {fixed[first] * 1e3:.3g} ms from t = {watch['times'][first]:g} s "
+        f"(the shell rolling at {watch['rolling_rates'][first]:.3g} 1/s, "
+        f"{ROLLING_PER_STEP:g} rad a step, longer than the error control's mean step "
+        f"{watch['mean_steps'][first] * 1e3:.3g} ms: Drake's error norm holds every actuator "
+        f"rate to the same absolute accuracy, finer than the rolling needs)")
+    return stats

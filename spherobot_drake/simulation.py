@@ -37,6 +37,7 @@ from .integrator_choice import (
     choose_integrator,
     explicit_config,
     given_integrator,
+    watch_statistics,
 )
 from .monitor import MonitorConfig, RunMonitor
 from .outcome import OutcomeConfig, classify_outcome
@@ -266,6 +267,7 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
                           resample_period=log_period if resampled else 0.0)
     result.statistics.update(choice.statistics())
     result.statistics["rate_watch"] = rate_watch
+    result.statistics.update(watch_statistics(choice, rate_watch))
     # Chosen to follow the rate, but the run's own loop may not allow it (a sensor, a viewer).
     result.statistics["max_step_follows_rate"] = bool(rate_watch) and not rate_watch["note"]
     if rate_watch.get("max_steps"):

@@ -2,9 +2,12 @@
 robot"): what sets their steps, counted in steps and evaluations (machine-independent), not
 timed."""
 
+import math
+
 import numpy as np
 import pytest
 
+from spherobot_drake import integrator_choice
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.integrator_choice import MAX_STEP
 from spherobot_drake.params import RobotParams
@@ -24,11 +27,14 @@ def test_presets_roll_at_the_max_step_cap(preset):
     assert stats["derivative_evaluations"] <= 3.1 * stats["steps"]
 
 
-def test_desk_toy_circle_is_accuracy_bound():
-    """The desk toy circles steadily from about 20 s on with steps far below its max step
-    (4.1 ms against 22 ms): set by the error control (its actuator rates), not by its modes
-    or the cap, which is why no max-step rule speeds it up."""
+def test_desk_toy_circle_is_accuracy_bound(monkeypatch):
+    """Under error control alone the desk toy circles steadily from about 20 s on with steps
+    far below its max step (4.1 ms against 22 ms): set by the error control (its actuator
+    rates), not by its modes or the cap, which is why no max-step rule speeds it up, and
+    why it runs at fixed rolling steps instead (``tests/test_rolling_steps.py``)."""
+    monkeypatch.setattr(integrator_choice, "ROLLING_PER_STEP", math.inf)
     result = simulate("circle", duration=25.0, params=RobotParams.preset("desk_toy"))
+    assert np.isnan(result.statistics["rate_watch"]["fixed_steps"]).all()
     assert result.statistics["rate_watch"]["max_steps"] == [MAX_STEP] * 8
     times = np.asarray(result.step_samples["t"])
     late = np.diff(times[times >= 20.0]).mean()
@@ -36,7 +42,7 @@ def test_desk_toy_circle_is_accuracy_bound():
     assert late < 0.25 * MAX_STEP
 
 
-@pytest.mark.parametrize("preset, ratio", [("paper", 1.0063), ("desk_toy", 1.3442)])
+@pytest.mark.parametrize("preset, ratio", [("paper", 1.0063), ("desk_toy", 1.3423)])
 def test_spar_turns_at_about_the_rolling_rate(preset, ratio):
     """Why the desk toy's actuator rates are large on the paper's circle: the spar turns at
     about the rolling rate v/r (RMS over 20-25 s: paper 3.16 rad/s at v/r 3.14 1/s, desk toy

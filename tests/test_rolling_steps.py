@@ -1,0 +1,113 @@
+"""Fixed RK3 steps where the shell rolls fast (issue 17's "every preset >= 20x";
+``integrator_choice.rolling_step``, README "Issue 17", the desk toy)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
+from spherobot_drake.dynamics import StateIndex
+from spherobot_drake.integrator_choice import (
+    MAX_STEP,
+    REMEASURE_PERIOD,
+    ROLLING_PER_STEP,
+    rolling_rate,
+    rolling_step,
+    stable_max_step,
+)
+from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import named_scenario
+from spherobot_drake.simulation import simulate
+
+
+def test_rolling_rate_is_the_horizontal_angular_velocity():
+    diagram = build_closed_loop(RobotParams(), reference=make_reference(named_scenario("circle")),
+                                controller=controller_with_mode(None, "trajectory"),
+                                with_loggers=False)
+    simulator = Simulator(diagram)
+    plant = diagram.GetSubsystemByName("plant")
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    state = plant_context.get_continuous_state_vector().CopyToVector()
+    state[StateIndex.OMEGA] = [3.0, -4.0, 12.0]  # the spin about the vertical does not count
+    plant_context.SetContinuousState(state)
+    assert rolling_rate(plant_context) == 5.0
+
+
+def test_rolling_step_only_where_stable_and_cheaper():
+    desk_toy = 2 * math.pi * 2.0 * 0.05 / 0.05  # the paper's circle: v / r [1/s] at r = 5 cm
+    step = ROLLING_PER_STEP / desk_toy
+    assert step == pytest.approx(7.958e-3, rel=1e-4)
+    assert rolling_step(desk_toy, MAX_STEP, 0.0077) == step        # error control finer
+    assert math.isnan(rolling_step(desk_toy, MAX_STEP, 0.0090))    # error control coarser
+    assert rolling_step(desk_toy, MAX_STEP, math.nan) == step      # already fixed: go on
+    assert math.isnan(rolling_step(desk_toy, 0.9 * step, 0.001))   # beyond the stable step
+    assert math.isnan(rolling_step(0.0, MAX_STEP, 0.001))          # at rest
+    # The paper robot's circle (v / r = pi 1/s): 31.8 ms, above the 22 ms cap; so for any
+    # robot rolling slower than 0.1 / 22 ms = 4.55 1/s.
+    assert math.isnan(rolling_step(math.pi, MAX_STEP, 0.001))
+    assert math.isnan(rolling_step(ROLLING_PER_STEP / MAX_STEP, MAX_STEP, 0.001))
+
+
+def test_desk_toy_circle_switches_to_fixed_rolling_steps():
+    """The desk toy on the paper's circle: the error control's mean step shrinks as it
+    settles into circling (12.4, 12.2, 10.6, 9.0, 7.7 ms over the first five 3 s pieces);
+    once it is below 0.1 rad of rolling (7.9 ms at 12.6 1/s), the next pieces run at fixed
+    steps of that length, re-sized to the rolling rate at each re-measurement."""
+    duration = 24.5
+    result = simulate("circle", duration=duration, params=RobotParams.preset("desk_toy"))
+    stats = result.statistics
+    watch = stats["rate_watch"]
+    times = np.asarray(watch["times"])
+    np.testing.assert_array_equal(times, REMEASURE_PERIOD * np.arange(1, 9))
+    assert watch["max_steps"] == [stable_max_step(r) for r in watch["rates"]] == [MAX_STEP] * 8
+    fixed, mean = np.asarray(watch["fixed_steps"]), np.asarray(watch["mean_steps"])
+    np.testing.assert_allclose(mean[:5], [12.45e-3, 12.24e-3, 10.60e-3, 9.04e-3, 7.65e-3],
+                               rtol=1e-3)
+    assert np.isnan(fixed[:4]).all() and np.isnan(mean[5:]).all()
+    rolling = np.asarray(watch["rolling_rates"])
+    np.testing.assert_array_equal(fixed[4:], ROLLING_PER_STEP / rolling[4:])
+    # v / r = 12.57 1/s, but the shell's rate wobbles as it circles (10.5 1/s at 24 s)
+    np.testing.assert_allclose(rolling[:7], 12.57, rtol=0.01)
+    assert rolling[7] == pytest.approx(10.53, rel=1e-3)
+    assert stats["fixed_step_from"] == 15.0
+    assert stats["fixed_step_final"] == fixed[-1]
+    assert stats["accuracy_in_use"] == 1e-2 and math.isnan(stats["accuracy_in_use_final"])
+    assert f"fixed steps of {fixed[4] * 1e3:.3g} ms from t = 15 s" in stats["integrator_reason"]
+    # Drake took those steps: every step of a fixed piece has its length but the last, cut
+    # at the piece's end.
+    steps = np.asarray(result.step_samples["t"])
+    for k, start in enumerate(times[4:], start=4):
+        end = min(start + REMEASURE_PERIOD, duration)
+        piece = np.diff(steps[(steps >= start - 1e-12) & (steps <= end + 1e-12)])
+        np.testing.assert_allclose(piece[:-1], fixed[k], rtol=1e-9)
+        assert 0.0 < piece[-1] <= fixed[k] * (1 + 1e-9)
+    assert stats["derivative_evaluations"] == 8502
+
+
+def test_benchmark_sets_and_restores_the_rule(monkeypatch):
+    """``benchmarks/rolling_steps.py`` runs the circle with the rule's constant (and the chosen
+    RK3's accuracy) replaced, and restores both."""
+    import importlib.util
+    import pathlib
+
+    from spherobot_drake import integrator_choice
+    folder = pathlib.Path(__file__).parent.parent / "benchmarks"
+    monkeypatch.syspath_prepend(str(folder))
+    spec = importlib.util.spec_from_file_location("benchmark_rolling_steps",
+                                                  folder / "rolling_steps.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    explicit = integrator_choice.explicit_config
+    desk_toy = RobotParams.preset("desk_toy")
+    # 0.2 rad a step: 15.9 ms at 12.6 1/s, longer than the first piece's mean step (12.4 ms)
+    fixed, cpu = module.run_with_rolling(0.2, None, None, desk_toy, duration=3.5)
+    watch = fixed.statistics["rate_watch"]
+    assert watch["fixed_steps"] == [0.2 / watch["rolling_rates"][0]] and cpu > 0.0
+    assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
+    looser, _ = module.run_with_rolling(math.inf, None, 3.77e-2, desk_toy, duration=3.5)
+    assert looser.statistics["accuracy_in_use"] == 3.77e-2
+    assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
+    assert integrator_choice.explicit_config is explicit
+    assert simulate("circle", duration=0.2).statistics["accuracy_in_use"] == 1e-2
