@@ -89,7 +89,9 @@ class StateIndex:
 
 
 _E_Z = np.array([0.0, 0.0, 1.0])
-_FLOAT64 = np.dtype(np.float64)
+#: numpy's names for the per-evaluation functions, read once (a read of numpy's module
+#: attributes costs about 4 times one of ``math``'s in CPython 3.11).
+_FLOAT64, _NDARRAY, _array, _asarray = np.dtype(np.float64), np.ndarray, np.array, np.asarray
 
 
 class RobotModel:
@@ -239,7 +241,7 @@ def _equations_at(model: RobotModel, state, entries: list | None = None) -> _Equ
     when the caller has it (not computed again).
     """
     # _float_key's float64 case written here (a call less per evaluation; the same key).
-    key = (state.tobytes() if type(state) is np.ndarray and state.dtype is _FLOAT64
+    key = (state.tobytes() if type(state) is _NDARRAY and state.dtype is _FLOAT64
            else _float_key(state))
     last = model._last_equations
     if key is not None and last is not None and last[0] == key:
@@ -262,7 +264,7 @@ def _accelerations(model: RobotModel, state, torque) -> list:
     """``ν̇`` as a list, from ``M ν̇ = f + [0, 0, 0, τ_D, τ_P]`` via the actuator reduction:
     ``α̈ = S⁻¹ (τ − h)``, ``ω̇_S = g − K α̈``."""
     g, K, _, S_inverse, h = _equations_at(model, state).reduction
-    tau_D, tau_P = torque.tolist() if isinstance(torque, np.ndarray) else torque
+    tau_D, tau_P = torque.tolist() if isinstance(torque, _NDARRAY) else torque
     # Unpacked, not subscripted (fewer operations); a comprehension would be a call.
     (i_DD, i_DP), (i_PD, i_PP) = S_inverse
     h_D, h_P = h
@@ -289,14 +291,14 @@ def state_derivatives(model: RobotModel, state, torque, *, entries: list | None 
                       ) -> np.ndarray:
     """Time derivative of the 13-element state under actuator torques ``(τ_D, τ_P)`` [N·m].
     ``entries``: ``state.tolist()`` when the caller has it (not computed again)."""
-    state = np.asarray(state)
+    state = _asarray(state)
     nu_dot = _accelerations(model, state, torque)
     _, _, w, qx, qy, qz, _, _, wx, wy, wz, alpha_D_dot, alpha_P_dot = (
         entries if entries is not None else state.tolist())
     # q̇ = ½ (0, ω) ⊗ q with ω in I, plus the norm stabilisation.
     norm_error = QUATERNION_STABILISATION * (w * w + qx * qx + qy * qy + qz * qz - 1.0)
     r = model.radius
-    derivatives = np.array([
+    derivatives = _array([
         r * wy, -r * wx,                                           # planar_velocity (eq. 9)
         -0.5 * (wx * qx + wy * qy + wz * qz) - norm_error * w,
         0.5 * (w * wx + (wy * qz - wz * qy)) - norm_error * qx,
@@ -343,6 +345,6 @@ def pfl_torque(model: RobotModel, state, alpha_ddot_desired, *, entries: list | 
     _, _, ((s_DD, s_DP), (s_PD, s_PP)), _, (h_D, h_P) = _equations_at(model, state,
                                                                       entries).reduction
     u = alpha_ddot_desired
-    u_D, u_P = u.tolist() if isinstance(u, np.ndarray) else u
-    return np.array([s_DD * u_D + s_DP * u_P + h_D, s_PD * u_D + s_PP * u_P + h_P])
+    u_D, u_P = u.tolist() if isinstance(u, _NDARRAY) else u
+    return _array([s_DD * u_D + s_DP * u_P + h_D, s_PD * u_D + s_PP * u_P + h_P])
 

@@ -12,6 +12,10 @@ from .port_values import finite_scalars
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
            "pd_command", "saturate_torque", "effective_torque_limits"]
 
+#: numpy's names read once (a read of numpy's module attributes costs about 4 times one of
+#: ``math``'s in CPython 3.11).
+_NDARRAY, _FLOAT64 = np.ndarray, np.dtype(np.float64)
+
 
 @dataclasses.dataclass
 class TorqueLimits:
@@ -46,10 +50,11 @@ def declare_actuator_loop_ports(system, state_size: int = 13):
 def saturate_torque(torque, limits):
     """``clip(τ, −limit, +limit)`` per actuator [N·m] (AutoDiffXd-safe); ``limits`` an
     array or a tuple of the two limits."""
-    torque = np.asarray(torque)
-    if torque.dtype == object:
-        limits = np.asarray(limits)
-        return np.clip(torque, -limits, limits)
+    if not (type(torque) is _NDARRAY and torque.dtype is _FLOAT64):  # (floats: no calls)
+        torque = np.asarray(torque)
+        if torque.dtype == object:
+            limits = np.asarray(limits)
+            return np.clip(torque, -limits, limits)
     tau_D, tau_P = torque.tolist()
     limit_D, limit_P = limits if type(limits) is tuple else limits.tolist()
     if -limit_D <= tau_D <= limit_D and -limit_P <= tau_P <= limit_P:
@@ -101,16 +106,20 @@ _ALPHA_RATE_LABELS = ALPHA_RATE_DESIRED.labels
 _STATE_LABELS = STATE.labels
 
 
-def _port_indices(system, feedforward) -> tuple[int, ...]:
-    """Port indices of ``α_d``, ``α̇_d``, the state and ``α̈_d`` (``feedforward``, -1 if
-    None), looked up once per system (kept as ``system._actuator_loop_port_indices``)."""
-    indices = system.__dict__.get("_actuator_loop_port_indices")
-    if indices is None:
+def _loop_constants(system) -> tuple:
+    """Port indices of ``α_d``, ``α̇_d``, the state and ``α̈_d`` (-1 if the system has no such
+    port) and the gains ``(Kp, Kd)``, read once per system (kept as
+    ``system._actuator_loop_constants``: each attribute read of a Drake system goes through
+    pybind, about 6 times a plain object's read)."""
+    constants = system.__dict__.get("_actuator_loop_constants")
+    if constants is None:  # (the first call)
+        feedforward = getattr(system, "alpha_acceleration_port", None)
         ports = (system.alpha_desired_port, system.alpha_rate_port, system.state_port)
-        indices = tuple(int(port.get_index()) for port in ports) + (
-            int(feedforward.get_index()) if feedforward is not None else -1,)
-        system._actuator_loop_port_indices = indices
-    return indices
+        constants = tuple(int(port.get_index()) for port in ports) + (
+            int(feedforward.get_index()) if feedforward is not None else -1,
+            system.kp, system.kd)
+        system._actuator_loop_constants = constants
+    return constants
 
 
 def pd_command(system, context, inputs: tuple | None = None
@@ -126,6 +135,10 @@ def pd_command(system, context, inputs: tuple | None = None
 
     ``inputs``: the input ports' values by port index (None for a port without a value), as
     ``caching`` passes them; None: the ports are evaluated here."""
+    try:  # (an attribute read: no call; try costs nothing unless it raises)
+        i, j, k, m, kp, kd = system._actuator_loop_constants
+    except AttributeError:
+        i, j, k, m, kp, kd = _loop_constants(system)
     if inputs is None:
         feedforward = getattr(system, "alpha_acceleration_port", None)
         alpha_desired = system.alpha_desired_port.Eval(context)
@@ -134,10 +147,6 @@ def pd_command(system, context, inputs: tuple | None = None
         acceleration = (feedforward.Eval(context) if feedforward is not None
                         and feedforward.HasValue(context) else None)
     else:
-        indices = system.__dict__.get("_actuator_loop_port_indices")
-        if indices is None:
-            indices = _port_indices(system, getattr(system, "alpha_acceleration_port", None))
-        i, j, k, m = indices  # (no generator: a call less)
         alpha_desired, alpha_rate, state = inputs[i], inputs[j], inputs[k]
         acceleration = inputs[m] if m >= 0 else None  # m < 0: the block has no such port
     # On Python scalars (floats or AutoDiffXd): numpy's per-call cost dominates on 2-vectors.
@@ -148,7 +157,6 @@ def pd_command(system, context, inputs: tuple | None = None
     x = finite_scalars("state input", state, context, _STATE_LABELS)
     # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
     _, _, _, _, _, _, alpha_D, alpha_P, _, _, _, alpha_D_dot, alpha_P_dot = x
-    kp, kd = system.kp, system.kd
     command_D = kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot)
     command_P = kp * (desired_P - alpha_P) + kd * (rate_P - alpha_P_dot)
     if acceleration is not None:

@@ -184,8 +184,13 @@ def TaskSpaceController_(T):
             # inputs (float contexts); the law reads inputs and state, no time.
             self.law_cache = InputMemo(self, self._calc_law, pass_inputs=True,
                                        uses_time=False)
-            self._port_indices = (int(self.reference_port.get_index()),
-                                  int(self.state_port.get_index()))
+            # What the law reads at every evaluation, as one tuple: each attribute read of a
+            # Drake system goes through pybind (about 6 times a plain object's read).
+            self._law_constants = (int(self.reference_port.get_index()),
+                                   int(self.state_port.get_index()), self.model,
+                                   self.mode == "trajectory", self.kp,
+                                   self.kd if c.mode != "velocity" else None, self.params,
+                                   c.max_tilt, self._tilt_constants, c.gimbal_guard_gain)
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
             self.tilt_vector_port = self.DeclareVectorOutputPort("tilt_vector", 2,
                                                                  self._calc_tilt_vector)
@@ -205,18 +210,26 @@ def TaskSpaceController_(T):
 
         # --- control law ---------------------------------------------------------------
         def _calc_law(self, context, inputs) -> _LawValues:
+            i, j, model, trajectory, kp, kd, params, max_tilt, tilt_constants, guard_gain = (
+                self._law_constants)
             # The input values (``caching`` passes them) as lists of scalars, checked finite.
-            i, j = self._port_indices
             reference = finite_scalars("reference input", inputs[i], context,
                                        _REFERENCE_LABELS)
             state = finite_scalars("state input", inputs[j], context, _STATE_LABELS)
-            accel, error, velocity = self._law_acceleration(context, reference, state)
+            # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
+            x, y, _, _, _, _, _, _, omega_x, omega_y, _, _, _ = state
+            velocity = planar_velocity_scalars(model, (omega_x, omega_y))
+            if trajectory:  # eq. 19 on the pairs of scalars (no array on the hot path)
+                accel = _trajectory_acceleration(reference, (x, y), velocity, kp, kd)
+                error = None
+            else:
+                accel, error, velocity = self._law_acceleration(context, reference, (x, y),
+                                                                velocity)
             # (The guard's gain tested here: a call less while it is disabled.)
-            guard = None if self.config.gimbal_guard_gain == 0.0 else self._guard(state)
+            guard = None if guard_gain == 0.0 else self._guard(state)
             if guard is not None:
                 accel = np.asarray(accel) + guard
-            tilt, saturated = tilt_vector_pair(self.params, accel, self.config.max_tilt,
-                                               self._tilt_constants)
+            tilt, saturated = tilt_vector_pair(params, accel, max_tilt, tilt_constants)
             # (a_d stays a pair in trajectory mode: only the acceleration_desired output, read
             # at the loggers' publish, needs an array.)
             # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
@@ -231,18 +244,12 @@ def TaskSpaceController_(T):
             return gimbal_guard_acceleration(quaternion, c.gimbal_guard_gain,
                                              c.gimbal_guard_margin, c.gimbal_guard_width)
 
-        def _law_acceleration(self, context, reference, state
+        def _law_acceleration(self, context, reference, position, velocity
                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """``(a_d, e, v)``; ``e`` is the velocity error (velocity mode) or None.
-            ``reference`` and ``state`` are lists of scalars. Trajectory mode: ``a_d`` and
-            ``v`` are pairs of scalars (no array on the hot path), else arrays."""
-            # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
-            x, y, _, _, _, _, _, _, omega_x, omega_y, _, _, _ = state
-            position = (x, y)
-            velocity = planar_velocity_scalars(self.model, (omega_x, omega_y))
-            if self.mode == "trajectory":
-                return _trajectory_acceleration(reference, position, velocity, self.kp,
-                                                self.kd), None, velocity
+            """``(a_d, e, v)`` of the setpoint and velocity modes (arrays; the trajectory
+            mode's eq. 19 is in ``_calc_law``); ``e`` is the velocity error (velocity mode)
+            or None. ``reference`` a list of scalars, ``position`` and ``velocity`` (eq. 9)
+            pairs of scalars."""
             reference, position = np.array(reference), np.array(position)
             velocity = np.array(velocity)
             if self.mode == "setpoint":

@@ -30,6 +30,9 @@ __all__ = ["tilt_acceleration", "tilt_for_acceleration", "TiltSolution", "tilt_d
            "TiltConstants", "tilt_constants", "tilt_vector_pair"]
 
 _AXES = ("x", "y")
+#: numpy's names for the per-evaluation functions, read once (a read of numpy's module
+#: attributes costs about 4 times one of ``math``'s in CPython 3.11).
+_NDARRAY, _array = np.ndarray, np.array
 
 
 def rolling_inertia(params: RobotParams, axis: str = "y") -> float:
@@ -166,14 +169,14 @@ def tilt_vector_pair(params: RobotParams, accel: Any, max_tilt: float,
     controller's hot path (no NamedTuple to build); ``accel`` an array or a pair of
     scalars."""
     # On Python scalars (numpy's per-call cost dominates on a 2-vector); same operations.
-    a_x, a_y = accel.tolist() if type(accel) is np.ndarray else accel
+    a_x, a_y = accel.tolist() if type(accel) is _NDARRAY else accel
     magnitude = planar_magnitude(a_x, a_y)
     if (magnitude if type(magnitude) is float else value_of(magnitude)) < 1e-12:
         slope = tilt_slope(params)
         return np.array([a_x / slope, a_y / slope]), False
     beta1, saturated = _tilt_pair(params, constants, magnitude, max_tilt)
     scale = beta1 / magnitude
-    return np.array([a_x * scale, a_y * scale]), saturated
+    return _array([a_x * scale, a_y * scale]), saturated
 
 
 def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
@@ -183,8 +186,8 @@ def tilt_vector(beta1: Any, beta2: Any) -> np.ndarray:
 
 def tilt_from_vector(vector: Any) -> np.ndarray:
     """``(β1, β2)`` [rad] of a tilt vector (inverse of :func:`tilt_vector`)."""
-    t_x, t_y = vector.tolist() if type(vector) is np.ndarray else (vector[0], vector[1])
-    return np.array([planar_magnitude(t_x, t_y), tilt_direction(t_x, t_y)])
+    t_x, t_y = vector.tolist() if type(vector) is _NDARRAY else (vector[0], vector[1])
+    return _array([planar_magnitude(t_x, t_y), tilt_direction(t_x, t_y)])
 
 
 def tilt_direction(u_d: Any, v_d: Any) -> Any:
@@ -206,8 +209,8 @@ def tilt_direction(u_d: Any, v_d: Any) -> Any:
     else:
         at_origin, ops = value_of(u_d) == 0.0 and value_of(v_d) == 0.0, scalar_math(u_d)
     if at_origin:
-        return 0.0 * u_d - 0.5 * np.pi
-    return wrap_to_pi(ops.atan2(v_d, u_d) - 0.5 * np.pi)
+        return 0.0 * u_d - 0.5 * math.pi
+    return wrap_to_pi(ops.atan2(v_d, u_d) - 0.5 * math.pi)
 
 
 def planar_magnitude(u: Any, v: Any) -> Any:
