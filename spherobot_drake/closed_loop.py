@@ -126,11 +126,14 @@ def make_angle_mapper(params: RobotParams, controller: ControllerConfig,
                       sample_period: float = 0.0) -> System:
     """The β → α stage of ``controller.angle_mapper`` for this robot (an automatic
     acceleration limit comes from ``params``, stage 2's torque limits and the largest tilt);
-    ``sample_period`` [s]: 0 for a continuous state, > 0 sampled with a discrete plant."""
+    ``sample_period`` [s]: 0 for a continuous state, > 0 sampled with a discrete plant (the
+    robust mode's state then held by Drake: ``held_state``, wired by :func:`connect_loop`)."""
     return PendulumAngleMapper(config=controller.angle_mapper, params=params,
                                torque_limits=stage2_torque_limits(params, controller).tolist(),
                                max_tilt=controller.task_space.max_tilt,
-                               sample_period=sample_period)
+                               sample_period=sample_period,
+                               held_state=sample_period > 0.0 and (
+                                   controller.angle_mapper.mode == "robust"))
 
 
 def build_closed_loop(params: RobotParams | None = None, *, reference: System,
@@ -295,7 +298,9 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
     → plant (``actuation``). A mapper with a state output ``angle_mapper_state``
     (``(α_d, α̇_d)``, the robust mode) feeds the first two through a ``Demultiplexer``
     (subsystem ``"angle_mapper_state_split"``): Drake copies the state, where the mapper's
-    Python outputs of the same values would cost a callback each per evaluation.
+    Python outputs of the same values would cost a callback each per evaluation. A mapper
+    with that state as an input instead (``held_state``, sampled) gets its Drake holder
+    (``add_state_holder``: subsystem ``"angle_mapper_state"``), which feeds both.
 
     With ``reference=None`` the task-space block's ``reference`` input is left open (for the
     caller to export, as ``analysis.linearization.make_analysis_closed_loop`` does)."""
@@ -310,10 +315,16 @@ def connect_loop(builder: DiagramBuilder, plant: System, state, *, reference: Sy
                     angle_mapper.GetInputPort("tilt_vector"))
     ports = [*_SPLIT_OUTPUTS, "alpha_acceleration_desired"]
     mapper_state = signals.ANGLE_MAPPER_STATE
-    if angle_mapper.HasOutputPort(mapper_state.name) and all(
+    if angle_mapper.HasInputPort(mapper_state.name):  # a sampled state Drake holds
+        mapper_state_port = angle_mapper.add_state_holder(builder)
+    elif angle_mapper.HasOutputPort(mapper_state.name):
+        mapper_state_port = angle_mapper.GetOutputPort(mapper_state.name)
+    else:
+        mapper_state_port = None
+    if mapper_state_port is not None and all(
             actuator_controller.HasInputPort(port) for port in _SPLIT_OUTPUTS):
         split = builder.AddNamedSystem(_STATE_SPLIT, Demultiplexer(mapper_state.size, 2))
-        builder.Connect(angle_mapper.GetOutputPort(mapper_state.name), split.get_input_port())
+        builder.Connect(mapper_state_port, split.get_input_port())
         for i, port in enumerate(_SPLIT_OUTPUTS):
             builder.Connect(split.get_output_port(i), actuator_controller.GetInputPort(port))
         ports = ports[2:]

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractValue
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
 from spherobot_drake.contact_plant import ContactPlantConfig
@@ -97,6 +99,61 @@ def test_a_sample_under_autodiff_equals_the_double_one():
     assert np.max(np.abs(updates[0] - z0)) > 1e-4
 
 
+def _held_mapper_diagram(options: dict, tilt, state):
+    """The held-state mapper with its Drake holder (``add_state_holder``), fixed inputs."""
+    builder = DiagramBuilder()
+    mapper = builder.AddNamedSystem("angle_mapper", PendulumAngleMapper(**options,
+                                                                          held_state=True))
+    tilt_source = builder.AddSystem(ConstantVectorSource(tilt))
+    state_source = builder.AddSystem(ConstantVectorSource(state))
+    builder.Connect(tilt_source.get_output_port(), mapper.GetInputPort("tilt_vector"))
+    builder.Connect(state_source.get_output_port(), mapper.GetInputPort("state"))
+    mapper.add_state_holder(builder)
+    return builder.Build(), mapper
+
+
+def test_a_held_mapper_state_is_the_python_sampled_one_bit_for_bit():
+    """Drake's LinearSystem holding (α_d, α̇_d) starts where the block's own sampled state
+    does (the plant's α, α̇ clipped to the rate limit) and takes the same forward-Euler
+    samples, bit for bit; the outputs read it."""
+    state, rng = _state(6), np.random.default_rng(6)
+    state[11:13] = [0.4, -45.0]  # α̇_P beyond the rate limit: clipped at the start
+    tilt = rng.uniform(-0.4, 0.4, 2)
+    options = dict(params=RobotParams(), torque_limits=(5.0, 5.0), max_tilt=0.5,
+                   sample_period=PERIOD)
+    own = PendulumAngleMapper(**options)
+    simulator = Simulator(own)
+    own.GetInputPort("tilt_vector").FixValue(simulator.get_mutable_context(), tilt)
+    own.GetInputPort("state").FixValue(simulator.get_mutable_context(), state)
+    diagram, mapper = _held_mapper_diagram(options, tilt, state)
+    held_simulator = Simulator(diagram)
+    holder = diagram.GetSubsystemByName("angle_mapper_state")
+    trajectories = []
+    for sim, read in ((simulator, lambda c: c.get_discrete_state(0).CopyToVector()),
+                      (held_simulator, lambda c: holder.GetMyContextFromRoot(c)
+                       .get_discrete_state(0).CopyToVector())):
+        sim.Initialize()
+        values = [read(sim.get_context())]
+        for k in range(1, 6):
+            sim.AdvanceTo((k - 0.5) * PERIOD)
+            values.append(read(sim.get_context()))
+        trajectories.append(np.array(values))
+    np.testing.assert_array_equal(trajectories[1], trajectories[0])
+    limit = own.config.rate_limit
+    np.testing.assert_array_equal(trajectories[0][0], np.r_[state[6:8], 0.4, -limit])
+    assert np.max(np.abs(trajectories[0][-1] - trajectories[0][0])) > 1e-4
+    context = mapper.GetMyContextFromRoot(held_simulator.get_context())
+    np.testing.assert_array_equal(mapper.GetOutputPort("alpha_desired").Eval(context),
+                                  trajectories[1][-1][:2])
+    np.testing.assert_array_equal(mapper.GetOutputPort("alpha_rate_desired").Eval(context),
+                                  trajectories[1][-1][2:])
+    assert mapper.ToAutoDiffXd().held_state
+    with pytest.raises(ValueError, match="held_state=True needs"):
+        PendulumAngleMapper(held_state=True)
+    with pytest.raises(ValueError, match="held_state=True"):
+        own.add_state_holder(DiagramBuilder())
+
+
 def test_the_contact_plants_loop_samples_its_controllers_at_the_plants_step():
     controller = controller_with_mode(None, "velocity")
     reference = make_reference(named_scenario("direction"))
@@ -105,9 +162,13 @@ def test_the_contact_plants_loop_samples_its_controllers_at_the_plants_step():
                                     kind="contact",
                                     contact=ContactPlantConfig(time_step=PERIOD))),
                                 with_loggers=False)
-    for name in ("task_space", "angle_mapper"):
-        block = contact.GetSubsystemByName(name)
-        assert block.controller_state.sampled and block.sample_period == PERIOD
+    task_space = contact.GetSubsystemByName("task_space")
+    assert task_space.controller_state.sampled and task_space.sample_period == PERIOD
+    # The mapper's sampled state is held by Drake (sampled_state.add_held_state).
+    mapper = contact.GetSubsystemByName("angle_mapper")
+    assert mapper.held_state and mapper.sample_period == PERIOD
+    holder = contact.GetSubsystemByName("angle_mapper_state")
+    assert holder.time_period() == PERIOD and holder.num_continuous_states() == 0
     assert contact.CreateDefaultContext().num_continuous_states() == 0
     no_slip = build_closed_loop(RobotParams(), reference=make_reference(
         named_scenario("direction")), controller=controller, with_loggers=False)

@@ -20,18 +20,26 @@ A block whose state ``z`` obeys ``ż = rates(context)`` declares it here once:
   at every update.)
 
 The rates function is the block's own (one implementation for both forms).
+
+:func:`add_held_state` is a third form for a sampled state whose rates are linear in the
+state and in signals the loop computes anyway, ``ż = S z + R u`` (the angle mapper's
+``(α̇_d, α̈_d)``: ``α̇_d`` is part of ``z``, ``α̈_d`` its own output): Drake's C++
+``LinearSystem`` holds ``z`` and advances it, ``z ← (I + h S) z + h R u``, the same forward
+Euler step bit for bit (the matrices' entries are 0, 1 and ``h``, so each entry is
+``z_i + h ż_i`` as the Python update computes it), without a Python call at each update.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import LinearSystem
 
 from ..validation import require_positive_finite
 
-__all__ = ["ControllerState"]
+__all__ = ["ControllerState", "add_held_state"]
 
 
 class ControllerState:
@@ -94,3 +102,35 @@ class ControllerState:
                 z[i] = values[i] + h * rate
         else:
             z += h * np.asarray(self.rates(context))
+
+
+def add_held_state(builder, name: str, period: float, state_rates: np.ndarray,
+                   input_rates: np.ndarray, rate_input, initial: Callable[[], Sequence[float]]):
+    """Add to ``builder`` a sampled state ``z`` held by Drake (module docstring): a discrete
+    ``LinearSystem`` named ``name``, ``z_{k+1} = z_k + h (S z_k + R u_k)`` every ``period``
+    ``h`` [s] at offset 0 (the event kind and times of :class:`ControllerState`'s sampled
+    form), ``S = state_rates`` (n × n), ``R = input_rates`` (n × m), ``u`` the output port
+    ``rate_input`` (m); output ``z`` (no direct feedthrough). Returns that output port.
+
+    ``Simulator.Initialize`` sets ``z_0 = initial()`` in an initialization event of the
+    holder (a discrete one: after every unrestricted initialization event, so a block's own
+    one can have computed the value, from its inputs as they are before any
+    initialization). Float contexts only: ``ToAutoDiffXd`` copies the ``LinearSystem``
+    without that event (its ``z_0`` is then 0)."""
+    state_rates, input_rates = np.asarray(state_rates, float), np.asarray(input_rates, float)
+    size, width = state_rates.shape[0], rate_input.size()
+    if state_rates.shape != (size, size) or input_rates.shape != (size, width):
+        raise ValueError(f"add_held_state({name!r}): rates of shapes {state_rates.shape} and "
+                         f"{input_rates.shape}; allowed: ({size}, {size}) and ({size}, "
+                         f"{width}) for an input of {width} entries")
+    period = require_positive_finite("period", period)
+    holder = builder.AddNamedSystem(name, LinearSystem(
+        np.eye(size) + period * state_rates, period * input_rates, np.eye(size),
+        np.zeros((size, width)), period))
+    builder.Connect(rate_input, holder.get_input_port())
+
+    def initialise(context, discrete_state) -> None:
+        discrete_state.set_value(0, np.asarray(initial(), dtype=float))
+
+    holder.DeclareInitializationDiscreteUpdateEvent(initialise)
+    return holder.get_output_port()
