@@ -3,12 +3,17 @@
 
 from __future__ import annotations
 
+import pathlib
+import sys
+
 import numpy as np
-from test_benchmarks import _load
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+import function_cost  # noqa: E402 (benchmarks/function_cost.py)
 
 
 def test_one_fresh_evaluation_calls_each_function_as_the_table_says(monkeypatch, capsys):
-    cost = _load("function_cost")
+    cost = function_cost
     diagram, context, states = cost.evaluation_cost.circle_loop_and_states(3)
     derivatives = diagram.AllocateTimeDerivatives()
     calls = cost.captured_calls(diagram, context, derivatives, states[1])
