@@ -57,13 +57,15 @@ reference (README, issue 17, the desk toy). Fixed RK3 steps resolve the rolling 
 at each re-measurement, if :data:`ROLLING_PER_STEP` ``/ v/r`` is below the max step the
 loop's rate allows (:func:`stable_max_step`, so the fixed steps are stable) and above the
 error control's mean step over the piece just run (so they cost less), the next piece runs
-at that fixed step (``set_fixed_step_mode``), until the first condition fails. A start from
-rest and its transient stay under error control (the first piece at least). A run rolling
+at that fixed step (``set_fixed_step_mode``), until the first condition fails; ``v/r`` is
+the shell's rolling rate, extrapolated to the piece's end where it rises
+(:func:`expected_rolling`), so a start from rest, its transient and a shell still speeding
+up (a saturated command) stay under error control. A run rolling
 slower than ``ROLLING_PER_STEP / MAX_STEP`` = 4.5 1/s is not touched: the paper robot's,
 RoboBall-II's and RT-G's circles and direction runs, every preset's issue-13 paths and the
 family's feasible paths (sized to roll at <= 2 1/s) run bit for bit as without the rule.
 Faster runs can switch: the desk toy's paper circle (its 20x), the family's infeasible
-circles, a preset's saturated 3 m/s command after 3 s (README, issue 17).
+circles (README, issue 17).
 
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
 ``"integrator_reason"``, ``"rate_watch"``, ...), with the accuracy Drake actually works at
@@ -92,7 +94,7 @@ __all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "STEP_FRACTI
            "stable_max_step", "stiff_config",
            "integrator_for_rate", "friction_rate", "closed_loop_rate", "choose_integrator",
            "given_integrator", "RateWatch", "advance_watching_rate", "ROLLING_PER_STEP",
-           "rolling_rate", "rolling_step", "watch_statistics"]
+           "rolling_rate", "expected_rolling", "rolling_step", "watch_statistics"]
 
 #: ``h |λ|`` at the end of RK3's stability interval on the negative real axis [-].
 RK3_STABILITY_LIMIT = 2.51
@@ -289,11 +291,20 @@ def rolling_rate(plant_context) -> float:
     return math.hypot(omega[0], omega[1])
 
 
+def expected_rolling(previous: float, now: float) -> float:
+    """The rolling rate [1/s] a piece is sized for: ``now``'s, or the rate extrapolated to the
+    piece's end, ``2 now - previous`` (``previous`` one piece earlier), if that is larger. A
+    shell that speeds up (a start from rest, a saturated command) thus gets finer steps,
+    which the error control's mean step usually beats (:func:`rolling_step`)."""
+    return max(now, 2.0 * now - previous)
+
+
 def rolling_step(rolling: float, stable_step: float, mean_step: float) -> float:
     """The fixed step [s] for the next piece of a run (module docstring, "Fixed steps"), or
     NaN to keep (or return to) error control.
 
-    ``ROLLING_PER_STEP / rolling`` (``rolling`` [1/s], :func:`rolling_rate`) where that is
+    ``ROLLING_PER_STEP / rolling`` (``rolling`` [1/s]: :func:`expected_rolling` of
+    :func:`rolling_rate` at the last two measurements) where that is
     shorter than ``stable_step`` [s] (:func:`stable_max_step`) and longer than
     ``mean_step`` [s], the error control's mean step over the piece just run (NaN if that
     piece already ran at fixed steps: they go on while the first condition holds)."""
@@ -313,7 +324,8 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     :func:`stable_max_step` of it. Returns ``(status, watch)``: the last ``AdvanceTo``'s
     status (a monitor's termination ends the run as without pieces) and a dict for
     ``SimulationResult.statistics["rate_watch"]`` (``"times"`` [s], ``"rates"`` [1/s],
-    ``"max_steps"`` [s], the shell's ``"rolling_rates"`` [1/s], the error control's
+    ``"max_steps"`` [s], the shell's ``"rolling_rates"`` [1/s] and the
+    ``"expected_rolling"`` [1/s] of :func:`expected_rolling`, the error control's
     ``"mean_steps"`` over the piece [s] (NaN after fixed steps) and the ``"fixed_steps"``
     [s] of :func:`rolling_step` that the next piece runs at (NaN: error control, at the max
     step); ``"note"`` if the loop is not linearised: a sensor's or a discrete
@@ -338,7 +350,9 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
         return simulator.AdvanceTo(end_time), watch
     plant = diagram.GetSubsystemByName("plant")
     integrator = simulator.get_mutable_integrator()
-    watch.update({"rolling_rates": [], "mean_steps": [], "fixed_steps": []})
+    watch.update({"rolling_rates": [], "expected_rolling": [], "mean_steps": [],
+                  "fixed_steps": []})
+    previous = rolling_rate(plant.GetMyContextFromRoot(context))
     while True:
         start, steps = context.get_time(), integrator.get_num_steps_taken()
         target = min(end_time, start + REMEASURE_PERIOD)
@@ -353,12 +367,14 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
         rolling = rolling_rate(plant.GetMyContextFromRoot(context))
         mean = (math.nan if integrator.get_fixed_step_mode()
                 else (target - start) / max(integrator.get_num_steps_taken() - steps, 1))
-        fixed = rolling_step(rolling, step, mean)
+        expected = expected_rolling(previous, rolling)
+        previous = rolling
+        fixed = rolling_step(expected, step, mean)
         integrator.set_fixed_step_mode(not math.isnan(fixed))
         integrator.set_maximum_step_size(step if math.isnan(fixed) else fixed)
         for key, value in (("times", target), ("rates", rate), ("max_steps", step),
-                           ("rolling_rates", rolling), ("mean_steps", mean),
-                           ("fixed_steps", fixed)):
+                           ("rolling_rates", rolling), ("expected_rolling", expected),
+                           ("mean_steps", mean), ("fixed_steps", fixed)):
             watch[key].append(value)
 
 

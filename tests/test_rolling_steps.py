@@ -13,6 +13,7 @@ from spherobot_drake.integrator_choice import (
     MAX_STEP,
     REMEASURE_PERIOD,
     ROLLING_PER_STEP,
+    expected_rolling,
     rolling_rate,
     rolling_step,
     stable_max_step,
@@ -50,11 +51,19 @@ def test_rolling_step_only_where_stable_and_cheaper():
     assert math.isnan(rolling_step(ROLLING_PER_STEP / MAX_STEP, MAX_STEP, 0.001))
 
 
+def test_expected_rolling_extrapolates_only_upwards():
+    assert expected_rolling(0.0, 12.5) == 25.0     # from rest: twice the rate
+    assert expected_rolling(10.5, 13.0) == 15.5    # speeding up
+    assert expected_rolling(13.0, 10.5) == 10.5    # slowing down: the present rate
+    assert expected_rolling(12.5, 12.5) == 12.5
+
+
 def test_desk_toy_circle_switches_to_fixed_rolling_steps():
     """The desk toy on the paper's circle: the error control's mean step shrinks as it
     settles into circling (12.4, 12.2, 10.6, 9.0, 7.7 ms over the first five 3 s pieces);
-    once it is below 0.1 rad of rolling (7.9 ms at 12.6 1/s), the next pieces run at fixed
-    steps of that length, re-sized to the rolling rate at each re-measurement."""
+    once it is below 0.1 rad of rolling (7.9 ms at 12.6 1/s; the rate extrapolated to the
+    next piece's end where it rises), the next pieces run at fixed steps of that length,
+    re-sized at each re-measurement."""
     duration = 24.5
     result = simulate("circle", duration=duration, params=RobotParams.preset("desk_toy"))
     stats = result.statistics
@@ -66,11 +75,13 @@ def test_desk_toy_circle_switches_to_fixed_rolling_steps():
     np.testing.assert_allclose(mean[:5], [12.45e-3, 12.24e-3, 10.60e-3, 9.04e-3, 7.65e-3],
                                rtol=1e-3)
     assert np.isnan(fixed[:4]).all() and np.isnan(mean[5:]).all()
-    rolling = np.asarray(watch["rolling_rates"])
-    np.testing.assert_array_equal(fixed[4:], ROLLING_PER_STEP / rolling[4:])
-    # v / r = 12.57 1/s, but the shell's rate wobbles as it circles (10.5 1/s at 24 s)
+    rolling, expected = np.asarray(watch["rolling_rates"]), np.asarray(watch["expected_rolling"])
+    previous = np.r_[0.0, rolling[:-1]]  # a start from rest
+    np.testing.assert_array_equal(expected, np.maximum(rolling, 2 * rolling - previous))
+    np.testing.assert_array_equal(fixed[4:], ROLLING_PER_STEP / expected[4:])
+    # v / r = 12.57 1/s, but the shell's rate wobbles as it circles (10.55 1/s at 24 s)
     np.testing.assert_allclose(rolling[:7], 12.57, rtol=0.01)
-    assert rolling[7] == pytest.approx(10.53, rel=1e-3)
+    assert rolling[7] == pytest.approx(10.551, rel=1e-3)
     assert stats["fixed_step_from"] == 15.0
     assert stats["fixed_step_final"] == fixed[-1]
     assert stats["accuracy_in_use"] == 1e-2 and math.isnan(stats["accuracy_in_use_final"])
@@ -83,7 +94,7 @@ def test_desk_toy_circle_switches_to_fixed_rolling_steps():
         piece = np.diff(steps[(steps >= start - 1e-12) & (steps <= end + 1e-12)])
         np.testing.assert_allclose(piece[:-1], fixed[k], rtol=1e-9)
         assert 0.0 < piece[-1] <= fixed[k] * (1 + 1e-9)
-    assert stats["derivative_evaluations"] == 8502
+    assert stats["derivative_evaluations"] == 8514
 
 
 def test_benchmark_sets_and_restores_the_rule(monkeypatch):
@@ -101,10 +112,12 @@ def test_benchmark_sets_and_restores_the_rule(monkeypatch):
     spec.loader.exec_module(module)
     explicit = integrator_choice.explicit_config
     desk_toy = RobotParams.preset("desk_toy")
-    # 0.2 rad a step: 15.9 ms at 12.6 1/s, longer than the first piece's mean step (12.4 ms)
-    fixed, cpu = module.run_with_rolling(0.2, None, None, desk_toy, duration=3.5)
+    # 0.4 rad a step: 15.9 ms at the 25.1 1/s extrapolated from rest to 12.6 1/s at 3 s,
+    # longer than the first piece's mean step (12.4 ms)
+    fixed, cpu = module.run_with_rolling(0.4, None, None, desk_toy, duration=3.5)
     watch = fixed.statistics["rate_watch"]
-    assert watch["fixed_steps"] == [0.2 / watch["rolling_rates"][0]] and cpu > 0.0
+    assert watch["expected_rolling"] == [2 * watch["rolling_rates"][0]]
+    assert watch["fixed_steps"] == [0.4 / watch["expected_rolling"][0]] and cpu > 0.0
     assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
     looser, _ = module.run_with_rolling(math.inf, None, 3.77e-2, desk_toy, duration=3.5)
     assert looser.statistics["accuracy_in_use"] == 3.77e-2
