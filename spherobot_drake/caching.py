@@ -112,6 +112,12 @@ class InputMemo:
         #: None: a computation may read the state from here instead of the context (one
         #: call into Drake less); set during a computation only.
         self.state = None
+        #: The value of ``state_port`` that the last :meth:`Eval` read for its key, or None
+        #: if it read none (served in a :func:`logged_pass`, no ``state_port``, a context
+        #: the memo does not key): the state the returned value is for, a copy the memo
+        #: keeps only the bytes of, so the caller may take and modify it (the angle
+        #: mapper's derivative, ``control/angle_mapper.py``).
+        self.key_state = None
         #: ``(pass number, value)`` last returned inside a :func:`logged_pass`.
         self._in_pass: tuple = (0, None)
 
@@ -184,7 +190,7 @@ class InputMemo:
         parameters (each only if the system has it); sets :attr:`state`."""
         key = [context.get_time()] if self.uses_time else []
         if self._state == 3:
-            self.state = self.state_port.Eval(context)  # a copy, owned by the array
+            self.state = self.key_state = self.state_port.Eval(context)  # a copy (owned)
             key.append(self.state.tobytes())
         elif self._state:
             # A view into the context's state, for its bytes only: a view must not outlive
@@ -210,6 +216,7 @@ class InputMemo:
         """The value of ``compute`` at ``context``: the memo's when every input is the same
         as at the last computation (float contexts), else computed (and remembered); in a
         :func:`logged_pass`, the value this memo last returned in it."""
+        self.key_state = None
         number = _PASS[0]
         if number and self._in_pass[0] == number:
             return self._in_pass[1]
@@ -296,7 +303,7 @@ def _state_reader(memo: InputMemo, read: Callable) -> Callable:
 
     def read_with_state(context) -> tuple:
         inputs, key = read(context)
-        state = memo.state = evaluate(context)  # a copy, owned by the array
+        state = memo.state = memo.key_state = evaluate(context)  # a copy, owned by the array
         return inputs, (state.tobytes(), *key)
     return read_with_state
 

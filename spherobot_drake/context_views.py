@@ -45,7 +45,13 @@ def hold_context_views(diagram: Diagram, root_context) -> ContextViews:
     ``diagram`` (nested diagrams included) its subcontext, its continuous state vector and
     each vector output port's cache value (the ``BasicVector`` its calc writes). Read
     without evaluating anything: a cache value up to date is taken as it is, one out of
-    date as the storage the next calc writes."""
+    date as the storage the next calc writes.
+
+    Release the views (or drop them) before ``root_context`` is destroyed: each held
+    wrapper keeps the root's wrapper alive (pydrake's keep-alive), and the root's wrapper
+    must keep the context alive (a context the caller owns, or a simulator's). A wrapper
+    kept past its object's life would be handed out by pybind for a new object at the same
+    address."""
     views: list = [root_context]
     if root_context.num_continuous_states():
         views.append(root_context.get_continuous_state_vector())

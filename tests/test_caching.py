@@ -10,6 +10,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from spherobot_drake.caching import declare_python_cache_entry
+from spherobot_drake.context_views import hold_context_views
 
 CALLS = {float: 0, AutoDiffXd: 0}
 
@@ -329,3 +330,83 @@ def test_a_logged_pass_serves_the_value_returned_in_it_without_reading_the_input
     with pytest.raises(ValueError), logged_pass():  # the pass ends with an error, too
         raise ValueError("in the pass")
     assert not in_logged_pass()
+
+
+def _circle_loop():
+    from spherobot_drake import closed_loop, simulation
+    scenario = simulation.resolve_scenario("circle", 1.0)
+    controller = closed_loop.controller_with_mode(
+        None, closed_loop.task_space_mode_for(scenario.reference))
+    return closed_loop.build_closed_loop(reference=closed_loop.make_reference(scenario),
+                                         controller=controller, with_loggers=False)
+
+
+def test_the_angle_mappers_derivative_is_its_acceleration_calcs_while_that_is_cached():
+    """The robust mapper's derivative ``(α̇_d, α̈_d)`` is kept by the calc of
+    ``alpha_acceleration_desired`` (its memo's ``key_state``) and used only in that context
+    while Drake's cache of the output is up to date: bit for bit what the two port Evals
+    give, which are taken whenever it is not."""
+    diagram = _circle_loop()
+    mapper = diagram.GetSubsystemByName("angle_mapper")
+    calls = []
+    evaluated = mapper._rates
+
+    def counted(context, state=None):
+        calls.append(context)
+        return evaluated(context, state)
+
+    mapper._rates = counted
+    root, other = diagram.CreateDefaultContext(), diagram.CreateDefaultContext()
+    state = root.get_continuous_state_vector().CopyToVector()
+    state[[13, 14, 15, 16]] = [0.1, -0.2, 0.3, 0.05]  # (α_d, α̇_d): not the plant's α
+    state[[8, 9]] = [0.4, -0.3]  # the shell turning: a non-zero α̈_d
+    for context in (root, other):
+        context.SetTimeAndContinuousState(0.5, state)
+    mapper_context = mapper.GetMyContextFromRoot(root)
+    reference = np.concatenate([state[15:17],
+                                mapper.acceleration_port.Eval(mapper_context)])
+    assert np.abs(reference[2:]).min() > 0.0
+    derivatives = diagram.AllocateTimeDerivatives()
+    diagram.CalcTimeDerivatives(root, derivatives)  # the plant's Evals run the calc first
+    mapper_part = derivatives.CopyToVector()[13:17]
+    assert calls == [] and np.array_equal(mapper_part, reference)  # the calc's rates
+    # Another context with no wrapper of its subcontexts alive: the calc's context wrapper
+    # is gone when the mapper's derivative is asked (a weak reference), so the Evals.
+    other_derivatives = diagram.AllocateTimeDerivatives()
+    diagram.CalcTimeDerivatives(other, other_derivatives)
+    assert len(calls) == 1
+    assert np.array_equal(other_derivatives.CopyToVector(), derivatives.CopyToVector())
+    # With its wrappers held (as simulate holds them: context_views.py), the calc's rates.
+    views = hold_context_views(diagram, other)
+    other.SetContinuousState(state)
+    calls.clear()
+    diagram.CalcTimeDerivatives(other, other_derivatives)
+    assert calls == []
+    assert np.array_equal(other_derivatives.CopyToVector(), derivatives.CopyToVector())
+    # Another context's calc ran last: the root's output is still cached, but the kept
+    # rates are the other context's, so the root's derivative takes the port Evals.
+    alone = mapper.AllocateTimeDerivatives()
+    mapper.CalcTimeDerivatives(mapper_context, alone)
+    assert len(calls) == 1 and np.array_equal(alone.CopyToVector(), reference)
+    views.release()
+    # The root's calc last (the state written again: Drake recomputes), then the same state
+    # written once more: the output is invalidated, so the Evals again.
+    root.SetContinuousState(state)
+    calls.clear()
+    diagram.CalcTimeDerivatives(root, derivatives)
+    assert calls == [] and np.array_equal(derivatives.CopyToVector()[13:17], reference)
+    root.SetContinuousState(state)
+    mapper.CalcTimeDerivatives(mapper_context, alone)
+    assert len(calls) == 1 and np.array_equal(alone.CopyToVector(), reference)
+    # A different time: the output's cache is stale too (rejected steps restore the state
+    # with a new time, state_tickets.py).
+    diagram.CalcTimeDerivatives(root, derivatives)
+    calls.clear()
+    root.SetTime(0.75)
+    mapper.CalcTimeDerivatives(mapper_context, alone)
+    assert len(calls) == 1
+    # The kept rates hold no wrapper of the context (a weak reference): once the last one
+    # is dropped, none is left that pybind could hand out for a later object at its address.
+    calls.clear()
+    del mapper_context, root
+    assert mapper._calc_rates is not None and mapper._calc_rates[0]() is None

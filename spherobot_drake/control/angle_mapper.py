@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import LeafSystem, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from .. import signals
@@ -166,6 +167,14 @@ def PendulumAngleMapper_(T):
             self.acceleration_port = self.DeclareVectorOutputPort(
                 "alpha_acceleration_desired", 2, self._calc_alpha_acceleration)
             self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
+            # (weak reference to the context, d/dt (α_d, α̇_d)) of the last calc of
+            # alpha_acceleration_desired
+            # (float contexts, robust continuous mode): the derivative, while Drake's cache of
+            # that output is up to date in that context (DoCalcTimeDerivatives).
+            self._calc_rates = None
+            self._acceleration_entry = self.acceleration_port.cache_entry()
+            self._keeps_rates = (isinstance(self, LeafSystem) and self.state_output is not None
+                                 and not self.controller_state.sampled)
 
         def _construct_copy(self, other, converter=None) -> None:
             Impl._construct(self, config=other.config, sample_period=other.sample_period,
@@ -268,9 +277,22 @@ def PendulumAngleMapper_(T):
                 output.SetFromVector(np.zeros(2))
                 return
             # The two entries set one by one: cheaper than an array for SetFromVector.
-            accel_D, accel_P = self.mapping_cache.Eval(context).alpha_acceleration
+            memo = self.mapping_cache
+            accel_D, accel_P = memo.Eval(context).alpha_acceleration
             output.SetAtIndex(0, accel_D)
             output.SetAtIndex(1, accel_P)
+            if self._keeps_rates:
+                # (α̇_d, α̈_d) at this context: the state the memo's key has just read, and
+                # the value written (what _rates would read back through two port Evals).
+                state = memo.key_state
+                if state is None:
+                    self._calc_rates = None
+                else:
+                    state[0:2] = state[2:4]
+                    state[2:4] = (accel_D, accel_P)
+                    # A weak reference: a kept wrapper could outlive its context, and pybind
+                    # would hand it out for a new object at the same address.
+                    self._calc_rates = (weakref.ref(context), state)
 
         def _calc_pointing_error(self, context, output) -> None:
             if self.mode == "paper":
@@ -293,6 +315,16 @@ def PendulumAngleMapper_(T):
 
         def DoCalcTimeDerivatives(self, context, derivatives) -> None:  # noqa: N802
             if self.controller_state is None or self.controller_state.sampled:
+                return
+            # The derivative the last calc of alpha_acceleration_desired kept, if that calc
+            # was in this context and Drake has not invalidated the output there since (its
+            # prerequisites are all sources: time, state, inputs): the output's cached value
+            # and the state are then those of the calc (one Drake call instead of two port
+            # Evals; the same numbers).
+            kept = self._calc_rates
+            if (kept is not None and kept[0]() is context
+                    and not self._acceleration_entry.is_out_of_date(context)):
+                derivatives.SetFromVector(kept[1])
                 return
             derivatives.SetFromVector(self._rates(context))
 
