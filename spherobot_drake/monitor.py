@@ -166,6 +166,10 @@ class RunMonitor:
         self._wall_limit = self.config.max_wall_time
         self._succeeded = EventStatus.Succeeded()
         self._root_context = self._plant_context = None
+        # With a recorder of the same context: the plant's state as a slice of the root's
+        # whole continuous state, which arm() takes too (one read of the state a step).
+        self._plant_slice = None
+        self._root_state = None
 
     def restart_clock(self) -> None:
         """Start the wall-clock limit now."""
@@ -184,7 +188,8 @@ class RunMonitor:
             self._record(effects)
         else:
             # Recorded once the step recorder has taken this state's sample (step_log.py).
-            recorder.arm(None if effects is None else partial(self._record, effects))
+            recorder.arm(None if effects is None else partial(self._record, effects),
+                         self._root_state)
         return self._stop(reason) if reason else self._succeeded
 
     def _check(self, root_context) -> tuple[str, tuple | None]:
@@ -199,7 +204,14 @@ class RunMonitor:
         if root_context is not self._root_context:
             self._root_context = root_context
             self._plant_context = self.plant.GetMyContextFromRoot(root_context)
-        if self._state_is_continuous:
+            recorder = self.recorder
+            self._plant_slice = (recorder.state_slice(self.plant)
+                                 if recorder is not None and self._state_is_continuous
+                                 and recorder.records_in(root_context) else None)
+        if self._plant_slice is not None:
+            self._root_state = root_context.get_continuous_state_vector().CopyToVector()
+            values = self._root_state[self._plant_slice].tolist()
+        elif self._state_is_continuous:
             values = self._plant_context.get_continuous_state_vector().CopyToVector().tolist()
         else:
             values = self.state_port.Eval(self._plant_context).tolist()  # Python floats

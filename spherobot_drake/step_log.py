@@ -113,14 +113,43 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             self.__class__ = Impl
             self.times, self.rows, self.fallbacks = [], [], 0
 
-        def arm(self, on_taken: Callable[[], None] | None = None) -> None:
+        def arm(self, on_taken: Callable[[], None] | None = None,
+                state: np.ndarray | None = None) -> None:
             """Take the next sample at the simulator context's present time and state (a
-            step's end); ``on_taken()`` is called once it is taken."""
+            step's end); ``on_taken()`` is called once it is taken. ``state``: that
+            context's whole continuous state, if the caller has just copied it (the run
+            monitor: one read instead of two), else read here."""
             root = self._root
-            self._pending = (root.get_time(),
-                             root.get_continuous_state_vector().CopyToVector().tobytes(),
-                             on_taken)
+            if state is None:
+                state = root.get_continuous_state_vector().CopyToVector()
+            self._pending = (root.get_time(), state.tobytes(), on_taken)
             self.__class__ = Armed
+
+        def records_in(self, root_context) -> bool:
+            """Whether ``root_context`` is the context this recorder records in."""
+            return root_context is self._root
+
+        def state_slice(self, system) -> slice | None:
+            """Where ``system``'s continuous state sits in the recording context's whole
+            continuous state vector, or None (``system`` not a subsystem of the recorded
+            diagram, or with q or v entries). Drake stacks every subsystem's q, then every
+            v, then every z, in the order they were added; checked against the
+            subsystem's own vector."""
+            diagram, root = self._diagram, self._root
+            sizes, index = [], None
+            for i, subsystem in enumerate(diagram.GetSystems()):
+                state = subsystem.GetMyContextFromRoot(root).get_continuous_state()
+                sizes.append((state.num_q(), state.num_v(), state.num_z()))
+                if subsystem is system:
+                    index = i
+            if index is None or sizes[index][0] or sizes[index][1]:
+                return None
+            start = (sum(q for q, _, _ in sizes) + sum(v for _, v, _ in sizes)
+                     + sum(z for _, _, z in sizes[:index]))
+            part = slice(start, start + sizes[index][2])
+            whole = root.get_continuous_state_vector().CopyToVector()
+            own = system.GetMyContextFromRoot(root).get_continuous_state_vector()
+            return part if np.array_equal(whole[part], own.CopyToVector()) else None
 
         def take_now(self) -> None:
             """Take the armed sample now (the simulator's context is still at its state),

@@ -203,3 +203,25 @@ def test_only_an_armed_recorder_has_a_derivative_callback():
     recorder.take_now()
     assert len(recorder.times) == count + 2 and recorder.fallbacks == 0
     assert recorder._pending is None and type(recorder) is idle
+
+
+def test_the_monitor_reads_the_state_once_for_its_checks_and_the_recorder():
+    """``StepRecorder.state_slice``: where a subsystem's state sits in the root's vector
+    (q, v, z stacked; here all z: the plant's 13, then the mapper's 4); the run monitor
+    then reads the root's state once a step and hands the copy to ``arm``."""
+    diagram, simulator, context, recorder = _armed_loop()
+    plant, mapper = (diagram.GetSubsystemByName(name) for name in ("plant", "angle_mapper"))
+    assert recorder.state_slice(plant) == slice(0, 13)
+    assert recorder.state_slice(mapper) == slice(13, 17)
+    # (Stateless, added between the two: an empty slice there.)
+    assert recorder.state_slice(diagram.GetSubsystemByName("task_space")) == slice(13, 13)
+    assert recorder.state_slice(closed_loop.SphericalRobotPlant()) is None  # not in it
+    monitor = RunMonitor(plant, recorder=recorder)
+    simulator.set_monitor(monitor)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.2)
+    assert monitor._plant_slice == slice(0, 13) and recorder.records_in(context)
+    # The pending sample is at the state the monitor read: the root's whole state, now.
+    np.testing.assert_array_equal(np.frombuffer(recorder._pending[1]),
+                                  context.get_continuous_state_vector().CopyToVector())
+    assert recorder.fallbacks == 0
