@@ -168,9 +168,9 @@ def PendulumAngleMapper_(T):
                 "alpha_acceleration_desired", 2, self._calc_alpha_acceleration)
             self.DeclareVectorOutputPort("pointing_error", 1, self._calc_pointing_error)
             # (weak reference to the context, d/dt (α_d, α̇_d)) of the last calc of
-            # alpha_acceleration_desired
-            # (float contexts, robust continuous mode): the derivative, while Drake's cache of
-            # that output is up to date in that context (DoCalcTimeDerivatives).
+            # alpha_acceleration_desired (float contexts, robust continuous mode): the
+            # derivative, while Drake's cache of that output is up to date in that context
+            # (DoCalcTimeDerivatives).
             self._calc_rates = None
             self._acceleration_entry = self.acceleration_port.cache_entry()
             self._keeps_rates = (isinstance(self, LeafSystem) and self.state_output is not None
