@@ -112,14 +112,16 @@ class InputMemo:
         #: None: a computation may read the state from here instead of the context (one
         #: call into Drake less); set during a computation only.
         self.state = None
-        #: The value of ``state_port`` that the last :meth:`Eval` read for its key, or None
-        #: if it read none (served in a :func:`logged_pass`, no ``state_port``, a context
-        #: the memo does not key): the state the returned value is for, a copy the memo
-        #: keeps only the bytes of, so the caller may take and modify it (the angle
-        #: mapper's derivative, ``control/angle_mapper.py``).
+        #: The value of ``state_port`` that the last :meth:`Eval` read for its key (served
+        #: in a :func:`logged_pass`: a copy of the one read in the pass), or None if it read
+        #: none (no ``state_port``, a context the memo does not key): the state the
+        #: returned value is for, an array the memo keeps only the bytes of, so the caller
+        #: may take and modify it (the angle mapper's derivative,
+        #: ``control/angle_mapper.py``).
         self.key_state = None
-        #: ``(pass number, value)`` last returned inside a :func:`logged_pass`.
-        self._in_pass: tuple = (0, None)
+        #: ``(pass number, value, key_state)`` last returned inside a :func:`logged_pass`
+        #: (``key_state`` a copy of the state the value is for, or None).
+        self._in_pass: tuple = (0, None, None)
 
     def _resolve(self, context) -> None:
         system = self.system
@@ -219,7 +221,10 @@ class InputMemo:
         self.key_state = None
         number = _PASS[0]
         if number and self._in_pass[0] == number:
-            return self._in_pass[1]
+            _, value, state = self._in_pass
+            # (A copy of the pass's key state: a caller may take and modify key_state.)
+            self.key_state = None if state is None else state.copy()
+            return value
         read = self._read
         if read is not None and self._all_valued:
             try:  # the loop's case: a float context, every port with a value
@@ -239,7 +244,7 @@ class InputMemo:
             if last is not None and last[0] == key:
                 self.state = None
                 if number:
-                    self._in_pass = (number, last[1])
+                    self._in_pass = (number, last[1], _copy(self.key_state))
                 return last[1]
         else:
             self.state = None
@@ -251,12 +256,17 @@ class InputMemo:
         if key is not None:
             self.last = (key, value)
         if number:
-            self._in_pass = (number, value)
+            self._in_pass = (number, value, _copy(self.key_state))
         return value
 
     def __call__(self, context, value: AbstractValue) -> None:
         """A Drake ``ValueProducer`` calc: ``value.set_value(self.Eval(context))``."""
         value.set_value(self.Eval(context))
+
+
+def _copy(state):
+    """A copy of a key state (an array) or None."""
+    return None if state is None else state.copy()
 
 
 def _reader(evaluators: tuple) -> Callable:

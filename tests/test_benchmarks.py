@@ -268,3 +268,21 @@ def test_speed_table_overheads_count_the_parts_and_restore_them(capsys):
     assert "| build the loop (closed_loop.build_closed_loop) | 2 |" in out
     assert "| everything outside the integrator's steps | |" in out
     assert (simulation.collect_logs, integrator_choice.RateWatch.__call__) == originals
+
+
+def test_crossings_counts_every_evaluation_alike_and_the_monitor_once_a_step():
+    crossings = _load("crossings")
+    tally, count = crossings.per_evaluation(count=6)
+    plant = "plant.SphericalRobotPlant_.<locals>.Impl.DoCalcTimeDerivatives"
+    # Every fresh evaluation makes the same calls: each kind a whole number per evaluation.
+    assert tally.calls_in[plant] == count
+    assert all(calls % count == 0 for calls in tally.calls_in.values())
+    assert all(calls % count == 0 for calls in tally.calls_out.values())
+    assert sum(tally.calls_out.values()) > sum(tally.calls_in.values()) > 2 * count
+    steps_tally, steps = crossings.per_step(1.0, 1.2)
+    assert steps > 5 and steps_tally.calls_in["monitor.RunMonitor.__call__"] == steps
+    # RK3: three stages a step, the recorder armed once a step.
+    assert steps_tally.calls_in[plant] >= 3 * steps
+    assert steps_tally.calls_in["step_log.StepRecorder_.<locals>.Armed.DoCalcTimeDerivatives"] \
+        == steps
+    assert crossings.KINDS[0] == "loop" and len(set(crossings.KINDS)) == len(crossings.KINDS)

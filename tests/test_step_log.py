@@ -8,6 +8,7 @@ from pydrake.systems.framework import LeafSystem
 
 import spherobot_drake.closed_loop as closed_loop
 import spherobot_drake.simulation as simulation
+from spherobot_drake.context_views import hold_context_views
 from spherobot_drake.monitor import MonitorConfig, RunMonitor
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import Scenario
@@ -225,3 +226,22 @@ def test_the_monitor_reads_the_state_once_for_its_checks_and_the_recorder():
     np.testing.assert_array_equal(np.frombuffer(recorder._pending[1]),
                                   context.get_continuous_state_vector().CopyToVector())
     assert recorder.fallbacks == 0
+
+
+def test_the_mappers_derivative_takes_its_calcs_rates_at_every_stage_with_the_recorder():
+    """At a first stage the recorder's pass evaluates the mapper's pointing error before
+    stage 2 asks for ``alpha_acceleration_desired``: the memo serves that calc in the pass,
+    with a copy of the pass's key state (``InputMemo.key_state``), so the mapper's
+    derivative needs no port Evals there either."""
+    diagram, simulator, context, recorder = _armed_loop()
+    mapper = diagram.GetSubsystemByName("angle_mapper")
+    fallbacks = []
+    evaluated = mapper._rates
+    mapper._rates = lambda context, state=None: fallbacks.append(1) or evaluated(context, state)
+    simulator.set_monitor(RunMonitor(diagram.GetSubsystemByName("plant"), recorder=recorder))
+    views = hold_context_views(diagram, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.3)
+    assert simulator.get_num_steps_taken() > 10 and len(recorder.times) > 10
+    assert fallbacks == []
+    views.release()
