@@ -124,3 +124,22 @@ def test_benchmark_sets_and_restores_the_rule(monkeypatch):
     assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
     assert integrator_choice.explicit_config is explicit
     assert simulate("circle", duration=0.2).statistics["accuracy_in_use"] == 1e-2
+
+
+def test_a_run_that_keeps_error_control_says_so():
+    """The paper robot's circle: at 3 s, rolling at about pi 1/s after a start from rest, it
+    is expected at 2 pi 1/s (0.1 rad in 15.7 ms), but the error control's first piece
+    stepped longer (19.5 ms); from 6 s on 0.1 rad takes 31.8 ms, beyond the 22 ms max step.
+    Every piece stays under error control."""
+    stats = simulate("circle", duration=2 * REMEASURE_PERIOD + 0.5).statistics
+    watch = stats["rate_watch"]
+    assert np.isnan(watch["fixed_steps"]).all() and len(watch["fixed_steps"]) == 2
+    rolling, expected = watch["rolling_rates"], watch["expected_rolling"]
+    np.testing.assert_allclose(rolling, math.pi, rtol=0.02)
+    assert expected[0] == 2 * rolling[0]  # a start from rest
+    assert watch["mean_steps"][0] == pytest.approx(19.48e-3, rel=1e-3)
+    assert ROLLING_PER_STEP / expected[0] < watch["mean_steps"][0]
+    assert ROLLING_PER_STEP / expected[1] > MAX_STEP == watch["max_steps"][1]
+    assert math.isnan(stats["fixed_step_from"]) and math.isnan(stats["fixed_step_final"])
+    assert stats["accuracy_in_use_final"] == stats["accuracy_in_use"] == 1e-2
+    assert "fixed steps" not in stats["integrator_reason"]
