@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from spherobot_drake import closed_loop
 from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
 from spherobot_drake.contact_plant import ContactPlantConfig
 from spherobot_drake.control import pointing
@@ -152,6 +153,39 @@ def test_a_held_mapper_state_is_the_python_sampled_one_bit_for_bit():
         PendulumAngleMapper(held_state=True)
     with pytest.raises(ValueError, match="held_state=True"):
         own.add_state_holder(DiagramBuilder())
+
+
+def test_the_loop_with_the_held_state_is_the_loop_with_the_blocks_own_bit_for_bit():
+    """build_closed_loop's contact loop (the mapper's state held by Drake) against the same
+    loop with a mapper that samples its own state (a Python update): the same plant states
+    and torques, bit for bit, over 0.1 s of the circle."""
+    params = RobotParams()
+    controller = controller_with_mode(None, "trajectory")
+    runs = []
+    for own in (False, True):
+        plant = make_plant(params, PlantConfig(kind="contact"))
+        mapper = None
+        if own:
+            mapper = PendulumAngleMapper(
+                config=controller.angle_mapper, params=params,
+                torque_limits=closed_loop.stage2_torque_limits(params, controller).tolist(),
+                max_tilt=controller.task_space.max_tilt, sample_period=1e-3)
+        diagram = build_closed_loop(params, reference=make_reference(named_scenario("circle")),
+                                    controller=controller, plant=plant, angle_mapper=mapper,
+                                    with_loggers=False)
+        assert diagram.HasSubsystemNamed("angle_mapper_state") != own
+        simulator = Simulator(diagram)
+        context = simulator.get_mutable_context()  # the robot at rest at the origin
+        simulator.Initialize()
+        samples = []
+        for k in range(1, 11):
+            simulator.AdvanceTo(0.01 * k)
+            plant_context = plant.GetMyContextFromRoot(context)
+            samples.append(np.r_[plant.get_state(plant_context),
+                                 plant.GetInputPort("actuation").Eval(plant_context)])
+        runs.append(np.array(samples))
+    np.testing.assert_array_equal(runs[1], runs[0])
+    assert np.max(np.abs(runs[0][-1, 11:13])) > 0.1  # the actuators moved
 
 
 def test_the_contact_plants_loop_samples_its_controllers_at_the_plants_step():
