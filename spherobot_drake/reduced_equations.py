@@ -185,7 +185,7 @@ def reduced_equations(model, state: list) -> tuple[list[list], list]:
     wD2 = ID0 * sx2 + (kx * px2 + kz * pz2)
     m_PP = IP1 + mPdd
     wP0, wP1, wP2 = m_PP * dy0 + jr * px1, m_PP * dy1 - jr * px0, m_PP * dy2
-    m_DD = ID0 + cP * kx + IP2 * sP * sP  # a1ᵀ (I_D + I_P) a1 + m_P d² cP²
+    m_DD = ID0 + cP * kx + kz * sP  # a1ᵀ (I_D + I_P) a1 + m_P d² cP² (kz sP = I_Pz sP²)
     m_DP = 0.0 * cP  # zero, of the state's scalar type
     m_PP = m_PP + m_DP  # I_Py + m_P d², of the state's scalar type
     M = [[m_xx, m_xy, m_xz, wD0, wP0],

@@ -76,14 +76,18 @@ def rotation_from_quaternion(q) -> np.ndarray:
 def rotation_rows(q) -> tuple[tuple, tuple, tuple]:
     """The rows of :func:`rotation_from_quaternion` as tuples of Python scalars (no array)."""
     w, x, y, z = q.tolist() if isinstance(q, _NDARRAY) else q  # Python scalars: fast
-    n2 = w * w + x * x + y * y + z * z
+    # Each product once (each is used twice below; the same operations in the same order,
+    # so the same values bit for bit).
+    xx, yy, zz = x * x, y * y, z * z
+    n2 = w * w + xx + yy + zz
     if not (n2 if type(n2) is float else value_of(n2)) > 0.0:
         raise ValueError(f"quaternion {(value_of(w), value_of(x), value_of(y), value_of(z))} "
                          "has no rotation; allowed: a non-zero, finite quaternion")
     s = 2.0 / n2
-    return ((1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)),
-            (s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x)),
-            (s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y)))
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    return ((1.0 - s * (yy + zz), s * (xy - wz), s * (xz + wy)),
+            (s * (xy + wz), 1.0 - s * (xx + zz), s * (yz - wx)),
+            (s * (xz - wy), s * (yz + wx), 1.0 - s * (xx + yy)))
 
 
 def quaternion_from_rotation(R) -> np.ndarray:

@@ -201,9 +201,10 @@ def pointing_law(R_IS, omega_S, z_d, alpha_desired, alpha_rate_desired,
         if sigma < sigma0:
             denominator_rate = denominator_rate - (4.0 * damping * damping * taper * ratio
                                                    * cos_rate / sigma0)
-        feed_D = (rate_now_D * (sDcP * v1 - cDcP * v2) + rate_now_P * cross
+        sDcP_v1, cDcP_v2 = sDcP * v1, cDcP * v2  # (each used twice)
+        feed_D = (rate_now_D * (sDcP_v1 - cDcP_v2) + rate_now_P * cross
                   - cDcP * u1 - sDcP * u2 - rate_D * denominator_rate) / denominator
-        feed_P = (rate_now_D * cross + rate_now_P * (-sP * v0 + sDcP * v1 - cDcP * v2)
+        feed_P = (rate_now_D * cross + rate_now_P * (-sP * v0 + sDcP_v1 - cDcP_v2)
                   + cP * u0 + sDsP * u1 - cDsP * u2)
         target_D, target_P = rate_D + feed_D / kv, rate_P + feed_P / kv
     else:
