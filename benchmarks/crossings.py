@@ -22,11 +22,7 @@ from __future__ import annotations
 
 import argparse
 import collections
-import os
 import pathlib
-import re
-import shutil
-import subprocess
 import sys
 
 import numpy as np
@@ -165,25 +161,16 @@ def _kind_child(kind: str, count: int) -> None:
     body = bodies[kind]
     for k in range(100):
         body(k)
-    control = ["callgrind_control", "-i"]
-    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
-    for k in range(count):
-        body(k)
-    subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+    with evaluation_cost.instrumented():
+        for k in range(count):
+            body(k)
 
 
 def instructions_per_crossing(kind: str, count: int = 2000) -> float:
     """Instructions per repetition of ``kind`` (:data:`KINDS`), NaN without valgrind."""
-    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
-        return float("nan")
-    out = pathlib.Path(f"/tmp/crossings.{os.getpid()}.callgrind")
-    completed = subprocess.run(
-        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-         sys.executable, __file__, "--kind-child", kind, str(count)],
-        capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
-    out.unlink(missing_ok=True)
-    match = re.search(r"Collected : (\d+)", completed.stderr)
-    return int(match.group(1)) / count if match else float("nan")
+    instructions, _ = evaluation_cost.callgrind_instructions(
+        __file__, ["--kind-child", kind, str(count)], _CHILD)
+    return float("nan") if instructions is None else instructions / count
 
 
 def main(argv=None) -> int:

@@ -38,6 +38,7 @@ each run and the change of the best runs (the load drifts: compare runs made bac
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import pathlib
@@ -183,14 +184,43 @@ def logged_port_cpu_us(count: int = 300, repeats: int = 4,
     return best
 
 
+@contextlib.contextmanager
+def instrumented():
+    """In a process run by :func:`callgrind_instructions`: callgrind's instrumentation on
+    for the ``with`` block only."""
+    control = ["callgrind_control", "-i"]
+    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
+    try:
+        yield
+    finally:
+        subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+
+
+def callgrind_instructions(script: str, arguments: list[str], flag: str
+                           ) -> tuple[int | None, str]:
+    """``(instructions, stdout)`` of ``python script *arguments`` under ``valgrind
+    --tool=callgrind`` with the instrumentation off at the start (the script counts the
+    part it wraps in :func:`instrumented`), ``flag`` set in its environment; ``(None, "")``
+    without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return None, ""
+    tag = "_".join(arguments).replace(" ", "_").replace("/", "_")
+    out = pathlib.Path(f"/tmp/{pathlib.Path(script).stem}.{os.getpid()}.{tag}.callgrind")
+    completed = subprocess.run(
+        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
+         sys.executable, script, *arguments],
+        capture_output=True, text=True, env={**os.environ, flag: "1"}, check=True)
+    out.unlink(missing_ok=True)
+    match = re.search(r"Collected : (\d+)", completed.stderr)
+    return (int(match.group(1)) if match else None), completed.stdout
+
+
 def _child(mode: str, count: int) -> None:
     """Run under callgrind: instrumentation switched on around the loop only."""
     diagram, context, states = circle_loop_and_states()
     evaluate(diagram, context, states, mode, 20)
-    control = ["callgrind_control", "-i"]
-    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
-    evaluate(diagram, context, states, mode, count)
-    subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+    with instrumented():
+        evaluate(diagram, context, states, mode, count)
 
 
 def _steps_child(loggers: str, start: float, end: float) -> None:
@@ -199,10 +229,8 @@ def _steps_child(loggers: str, start: float, end: float) -> None:
     simulator = circle_simulator(loggers, end + 1.0)
     simulator.AdvanceTo(start)
     steps = simulator.get_num_steps_taken()
-    control = ["callgrind_control", "-i"]
-    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
-    simulator.AdvanceTo(end)
-    subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
+    with instrumented():
+        simulator.AdvanceTo(end)
     print(simulator.get_num_steps_taken() - steps)
 
 
@@ -210,33 +238,16 @@ def instructions_per_step(loggers: bool | str, start: float = 1.0, end: float = 
     """Instructions per integrator step of the circle between ``start`` and ``end`` [s]
     (``circle_simulator``: logging as ``loggers`` says, :data:`LOGGING`), counted by
     callgrind; NaN without valgrind."""
-    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
-        return float("nan")
     logging = {True: "loggers", False: "none"}.get(loggers, loggers)
-    tag = logging.replace(" ", "_")
-    out = pathlib.Path(f"/tmp/evaluation_cost.{os.getpid()}.steps_{tag}.callgrind")
-    completed = subprocess.run(
-        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-         sys.executable, __file__, "--steps-child", logging, str(start), str(end)],
-        capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
-    out.unlink(missing_ok=True)
-    match = re.search(r"Collected : (\d+)", completed.stderr)
-    steps = int(completed.stdout.split()[-1])
-    return int(match.group(1)) / steps if match else float("nan")
+    count, stdout = callgrind_instructions(
+        __file__, ["--steps-child", logging, str(start), str(end)], _CHILD)
+    return float("nan") if count is None else count / int(stdout.split()[-1])
 
 
 def instructions_per_evaluation(mode: str, count: int = 200) -> float:
     """Instructions per evaluation in ``mode`` counted by callgrind (NaN without valgrind)."""
-    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
-        return float("nan")
-    out = pathlib.Path(f"/tmp/evaluation_cost.{os.getpid()}.{mode}.callgrind")
-    completed = subprocess.run(
-        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-         sys.executable, __file__, "--child", mode, str(count)],
-        capture_output=True, text=True, env={**os.environ, _CHILD: "1"}, check=True)
-    out.unlink(missing_ok=True)
-    match = re.search(r"Collected : (\d+)", completed.stderr)
-    return int(match.group(1)) / count if match else float("nan")
+    instructions, _ = callgrind_instructions(__file__, ["--child", mode, str(count)], _CHILD)
+    return float("nan") if instructions is None else instructions / count
 
 
 #: A fresh process's CPU [s] and evaluations of the circle, as JSON. Arguments: the robot
