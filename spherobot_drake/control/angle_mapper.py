@@ -130,7 +130,7 @@ def PendulumAngleMapper_(T):
                 # (α_d, α̇_d) held by Drake outside the block (add_state_holder), read here.
                 self.held_state_port = self.DeclareVectorInputPort(
                     signals.ANGLE_MAPPER_STATE.name, 4)
-                self._port_indices += (int(self.held_state_port.get_index()),)
+                self._held_index = int(self.held_state_port.get_index())
                 held = {self.input_port_ticket(self.held_state_port.get_index())}
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_held_alpha,
                                              prerequisites_of_calc=held)
@@ -183,7 +183,7 @@ def PendulumAngleMapper_(T):
         def _inputs(self, context, inputs):
             """``(tilt, state)`` as lists from the input values (``caching`` passes them),
             checked finite."""
-            i, j = self._port_indices[:2]
+            i, j = self._port_indices
             tilt, state = inputs[i], inputs[j]
             return (finite_scalars("tilt_vector input", tilt, context,
                                    signals.TILT_VECTOR.labels),
@@ -194,11 +194,11 @@ def PendulumAngleMapper_(T):
             R_IS = rotation_rows(x[StateIndex.QUATERNION])
             z_d = axis_from_tilt(*tilt)
             if self.mode == "paper":
-                return angles_for_axis_rows(R_IS, x[StateIndex.OMEGA], z_d, x[StateIndex.ALPHA],
-                                        self.gimbal_lock_guard)
+                return angles_for_axis_rows(R_IS, x[StateIndex.OMEGA], z_d,
+                                            x[StateIndex.ALPHA], self.gimbal_lock_guard)
             if self.held_state:
                 xc = finite_scalars("angle_mapper_state input",
-                                    inputs[self._port_indices[2]], context,
+                                    inputs[self._held_index], context,
                                     signals.ANGLE_MAPPER_STATE.labels)
             else:
                 xc = self.mapping_cache.state  # the state the memo has read (float contexts)
