@@ -1,6 +1,6 @@
 """Issue 17's "every preset >= 20x" on the desk toy's 60 s circle: what the error control
 alone gives, and the fixed rolling steps ``simulate`` switches to
-(``integrator_choice.rolling_step``; README "Issue 17", the desk toy).
+(``fixed_steps.rolling_step``; README "Issue 17", the desk toy).
 
 Run from the repository root (~2 min)::
 
@@ -26,8 +26,8 @@ import sys
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from spherobot_drake import integrator_choice
-from spherobot_drake.integrator_choice import ROLLING_PER_STEP
+from spherobot_drake import fixed_steps, integrator_choice
+from spherobot_drake.fixed_steps import ROLLING_PER_STEP
 from spherobot_drake.metrics import circle_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -38,7 +38,7 @@ from machine import print_calibration  # noqa: E402  (benchmarks/machine.py)
 from speed_table import (  # noqa: E402
     SATURATED_REFERENCE, SCENARIOS, SMOOTH_REFERENCE, deviations, metric_values)
 
-#: (label, integrator_choice.ROLLING_PER_STEP [rad], SimulatorConfig or None for the run's
+#: (label, fixed_steps.ROLLING_PER_STEP [rad], SimulatorConfig or None for the run's
 #: own choice, accuracy of the chosen RK3 or None for its own).
 SETTINGS = (
     ("error control only (session 9's choice)", math.inf, None, None),
@@ -57,22 +57,22 @@ SETTINGS = (
 
 
 def run_with_rolling(per_step: float, config, accuracy, params, duration: float = 60.0):
-    """``integrator_study.run`` of the circle with ``integrator_choice.ROLLING_PER_STEP =
+    """``integrator_study.run`` of the circle with ``fixed_steps.ROLLING_PER_STEP =
     per_step`` (``math.inf``: error control throughout) and, if ``accuracy`` is given, the
     chosen RK3 at that accuracy; both restored afterwards."""
-    saved = integrator_choice.ROLLING_PER_STEP, integrator_choice.explicit_config
+    saved = fixed_steps.ROLLING_PER_STEP, integrator_choice.explicit_config
 
     def explicit(rate=math.nan):
         chosen = saved[1](rate)
         chosen.accuracy = accuracy
         return chosen
-    integrator_choice.ROLLING_PER_STEP = per_step
+    fixed_steps.ROLLING_PER_STEP = per_step
     if accuracy is not None:
         integrator_choice.explicit_config = explicit
     try:
         return run("circle", duration, config, params=params)
     finally:
-        integrator_choice.ROLLING_PER_STEP, integrator_choice.explicit_config = saved
+        fixed_steps.ROLLING_PER_STEP, integrator_choice.explicit_config = saved
 
 
 def rows(preset: str = "desk_toy", settings=SETTINGS, duration: float = 60.0) -> None:
@@ -115,12 +115,12 @@ def saturated_rows(duration: float = 5.0) -> None:
         params = RobotParams.preset(preset)
         reference, _ = run(scenario, duration, SATURATED_REFERENCE, params=params)
         for label, per_step in (("off", math.inf), ("on", ROLLING_PER_STEP)):
-            saved = integrator_choice.ROLLING_PER_STEP
-            integrator_choice.ROLLING_PER_STEP = per_step
+            saved = fixed_steps.ROLLING_PER_STEP
+            fixed_steps.ROLLING_PER_STEP = per_step
             try:
                 result, _ = run(scenario, duration, None, params=params)
             finally:
-                integrator_choice.ROLLING_PER_STEP = saved
+                fixed_steps.ROLLING_PER_STEP = saved
             stats, watch = result.statistics, result.statistics["rate_watch"]
             path, worst, name = deviations(result, reference, None)
             start = stats["fixed_step_from"]

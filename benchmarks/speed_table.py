@@ -161,7 +161,7 @@ def step_limit(stats, duration: float) -> str:
     """What set the run's steps: the mean step against the max step (a mean well below it:
     accuracy-bound), how many of the run's max-step measurements were the cap
     (``integrator_choice.MAX_STEP``) rather than the loop's rate, and when the run went to
-    fixed rolling steps (``integrator_choice.rolling_step``), if it did."""
+    fixed rolling steps (``fixed_steps.rolling_step``), if it did."""
     steps = stats.get("rate_watch", {}).get("max_steps", [])
     capped = sum(step >= MAX_STEP for step in steps)
     cap = f"; max step at the cap {capped}/{len(steps)}" if steps else ""

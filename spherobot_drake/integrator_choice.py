@@ -44,28 +44,9 @@ modes, 98 1/s rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate` lin
 running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the integrator's max
 step from the latest rate (the paper circle now: 50 1/s at every measurement).
 
-**Fixed steps where the shell rolls fast** (:func:`rolling_step`, issue 17's "every preset
->= 20x"). Drake's error norm holds every state to the same absolute accuracy (pydrake 1.51
-binds no state weights), and the entry that sets RK3's steps is an actuator rate's
-(``integrator_diagnosis.py``). The actuators turn at about the rolling rate ``v/r`` (the
-spar) and their motion repeats every turn of the shell (a keyhole pass every quarter turn),
-so a small robot on a fast path has large rates and the absolute 1e-2 rad/s asks it for
-finer steps than the path needs: the desk toy on the paper's circle (``v/r`` = 12.6 1/s)
-took 5 ms steps at 1e-2, with 15 % of its evaluations rejected, and a looser accuracy
-scaled with the rate (4e-2) still took 28400 evaluations and ended about 1 mm off its
-reference (README, issue 17, the desk toy). Fixed RK3 steps resolve the rolling itself:
-at each re-measurement, if :data:`ROLLING_PER_STEP` ``/ v/r`` is below the max step the
-loop's rate allows (:func:`stable_max_step`, so the fixed steps are stable) and above the
-error control's mean step over the piece just run (so they cost less), the next piece runs
-at that fixed step (``set_fixed_step_mode``), until the first condition fails; ``v/r`` is
-the shell's rolling rate, extrapolated to the piece's end where it rises
-(:func:`expected_rolling`), so a start from rest, its transient and a shell still speeding
-up (a saturated command) stay under error control. A run rolling
-slower than ``ROLLING_PER_STEP / MAX_STEP`` = 4.5 1/s is not touched: the paper robot's,
-RoboBall-II's and RT-G's circles and direction runs, every preset's issue-13 paths and the
-family's feasible paths (sized to roll at <= 2 1/s) run bit for bit as without the rule.
-Faster runs can switch: the desk toy's paper circle (its 20x), the family's infeasible
-circles (README, issue 17).
+**Fixed steps where the shell rolls fast**: at each re-measurement the run may go to fixed
+RK3 steps of :data:`~spherobot_drake.fixed_steps.ROLLING_PER_STEP` of rolling
+(:mod:`~spherobot_drake.fixed_steps`, issue 17's "every preset >= 20x").
 
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
 ``"integrator_reason"``, ``"rate_watch"``, ...), with the accuracy Drake actually works at
@@ -85,7 +66,9 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import InputPortSelection, OutputPortSelection
 from pydrake.systems.primitives import FirstOrderTaylorApproximation
 
-from .dynamics import RobotModel, StateIndex
+from . import fixed_steps
+from .dynamics import RobotModel
+from .fixed_steps import expected_rolling, rolling_rate, rolling_step
 from .params import RobotParams
 from .reduced_equations import actuator_reduction, reduced_equations
 
@@ -93,8 +76,7 @@ __all__ = ["IntegratorChoice", "STIFF_RATE", "RK3_STABILITY_LIMIT", "STEP_FRACTI
            "REMEASURE_PERIOD", "LOOSEST_ACCURACY", "accuracy_in_use", "explicit_config",
            "stable_max_step", "stiff_config",
            "integrator_for_rate", "friction_rate", "closed_loop_rate", "choose_integrator",
-           "given_integrator", "RateWatch", "advance_watching_rate", "ROLLING_PER_STEP",
-           "rolling_rate", "expected_rolling", "rolling_step", "watch_statistics"]
+           "given_integrator", "RateWatch", "advance_watching_rate", "watch_statistics"]
 
 #: ``h |λ|`` at the end of RK3's stability interval on the negative real axis [-].
 RK3_STABILITY_LIMIT = 2.51
@@ -116,11 +98,6 @@ MAX_STEP = 0.022
 
 #: Simulated time between two measurements of the loop's rate in a run [s].
 REMEASURE_PERIOD = 3.0
-
-#: The shell's turn per fixed step [rad] (:func:`rolling_step`; module docstring, "Fixed
-#: steps"): 63 steps a turn, 16 per keyhole pass. The paper robot's circle turns 0.069 rad
-#: per step at :data:`MAX_STEP` (RoboBall-II 0.044, RT-G 0.035), so it never binds there.
-ROLLING_PER_STEP = 0.1
 
 
 #: The loosest accuracy [-] Drake 1.51's error-controlled integrators work at, per scheme:
@@ -283,39 +260,6 @@ class RateWatch:
         return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
 
 
-def rolling_rate(plant_context) -> float:
-    """The shell's rolling rate ``|ω_xy|`` [1/s]: the horizontal part of its angular velocity
-    (inertial frame, ``StateIndex.OMEGA``) in the plant's ``plant_context``; ``v / r`` when it
-    rolls without slipping."""
-    omega = plant_context.get_continuous_state_vector().CopyToVector()[StateIndex.OMEGA]
-    return math.hypot(omega[0], omega[1])
-
-
-def expected_rolling(previous: float, now: float) -> float:
-    """The rolling rate [1/s] a piece is sized for: ``now``'s, or the rate extrapolated to the
-    piece's end, ``2 now - previous`` (``previous`` one piece earlier), if that is larger. A
-    shell that speeds up (a start from rest, a saturated command) thus gets finer steps,
-    which the error control's mean step usually beats (:func:`rolling_step`)."""
-    return max(now, 2.0 * now - previous)
-
-
-def rolling_step(rolling: float, stable_step: float, mean_step: float) -> float:
-    """The fixed step [s] for the next piece of a run (module docstring, "Fixed steps"), or
-    NaN to keep (or return to) error control.
-
-    ``ROLLING_PER_STEP / rolling`` (``rolling`` [1/s]: :func:`expected_rolling` of
-    :func:`rolling_rate` at the last two measurements) where that is
-    shorter than ``stable_step`` [s] (:func:`stable_max_step`) and longer than
-    ``mean_step`` [s], the error control's mean step over the piece just run (NaN if that
-    piece already ran at fixed steps: they go on while the first condition holds)."""
-    if not rolling > 0.0:
-        return math.nan
-    step = ROLLING_PER_STEP / rolling
-    if not step < stable_step or mean_step >= step:
-        return math.nan
-    return step
-
-
 def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float,
                           piece_end=None):
     """``simulator.AdvanceTo(end_time)``; if ``choice.follows_rate`` (the explicit RK3 chosen
@@ -399,7 +343,7 @@ def watch_statistics(choice: IntegratorChoice, watch: dict) -> dict:
     stats["integrator_reason"] += (
         f"; fixed steps of {fixed[first] * 1e3:.3g} ms from t = {watch['times'][first]:g} s "
         f"(the shell rolling at {watch['rolling_rates'][first]:.3g} 1/s, "
-        f"{ROLLING_PER_STEP:g} rad a step, longer than the error control's mean step "
+        f"{fixed_steps.ROLLING_PER_STEP:g} rad a step, longer than the error control's mean step "
         f"{watch['mean_steps'][first] * 1e3:.3g} ms: Drake's error norm holds every actuator "
         f"rate to the same absolute accuracy, finer than the rolling needs)")
     return stats

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from spherobot_drake import integrator_choice
+from spherobot_drake import fixed_steps
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.integrator_choice import MAX_STEP
 from spherobot_drake.params import RobotParams
@@ -32,7 +32,7 @@ def test_desk_toy_circle_is_accuracy_bound(monkeypatch):
     far below its max step (4.1 ms against 22 ms): set by the error control (its actuator
     rates), not by its modes or the cap, which is why no max-step rule speeds it up, and
     why it runs at fixed rolling steps instead (``tests/test_rolling_steps.py``)."""
-    monkeypatch.setattr(integrator_choice, "ROLLING_PER_STEP", math.inf)
+    monkeypatch.setattr(fixed_steps, "ROLLING_PER_STEP", math.inf)
     result = simulate("circle", duration=25.0, params=RobotParams.preset("desk_toy"))
     assert np.isnan(result.statistics["rate_watch"]["fixed_steps"]).all()
     assert result.statistics["rate_watch"]["max_steps"] == [MAX_STEP] * 8

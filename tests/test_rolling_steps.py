@@ -1,5 +1,5 @@
 """Fixed RK3 steps where the shell rolls fast (issue 17's "every preset >= 20x";
-``integrator_choice.rolling_step``, README "Issue 17", the desk toy)."""
+``fixed_steps.rolling_step``, README "Issue 17", the desk toy)."""
 
 import math
 
@@ -9,15 +9,13 @@ from pydrake.systems.analysis import Simulator
 
 from spherobot_drake.closed_loop import build_closed_loop, controller_with_mode, make_reference
 from spherobot_drake.dynamics import StateIndex
-from spherobot_drake.integrator_choice import (
-    MAX_STEP,
-    REMEASURE_PERIOD,
+from spherobot_drake.fixed_steps import (
     ROLLING_PER_STEP,
     expected_rolling,
     rolling_rate,
     rolling_step,
-    stable_max_step,
 )
+from spherobot_drake.integrator_choice import MAX_STEP, REMEASURE_PERIOD, stable_max_step
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import named_scenario
 from spherobot_drake.simulation import simulate
@@ -103,7 +101,7 @@ def test_benchmark_sets_and_restores_the_rule(monkeypatch):
     import importlib.util
     import pathlib
 
-    from spherobot_drake import integrator_choice
+    from spherobot_drake import fixed_steps, integrator_choice
     folder = pathlib.Path(__file__).parent.parent / "benchmarks"
     monkeypatch.syspath_prepend(str(folder))
     spec = importlib.util.spec_from_file_location("benchmark_rolling_steps",
@@ -118,10 +116,10 @@ def test_benchmark_sets_and_restores_the_rule(monkeypatch):
     watch = fixed.statistics["rate_watch"]
     assert watch["expected_rolling"] == [2 * watch["rolling_rates"][0]]
     assert watch["fixed_steps"] == [0.4 / watch["expected_rolling"][0]] and cpu > 0.0
-    assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
+    assert fixed_steps.ROLLING_PER_STEP == ROLLING_PER_STEP
     looser, _ = module.run_with_rolling(math.inf, None, 3.77e-2, desk_toy, duration=3.5)
     assert looser.statistics["accuracy_in_use"] == 3.77e-2
-    assert integrator_choice.ROLLING_PER_STEP == ROLLING_PER_STEP
+    assert fixed_steps.ROLLING_PER_STEP == ROLLING_PER_STEP
     assert integrator_choice.explicit_config is explicit
     assert simulate("circle", duration=0.2).statistics["accuracy_in_use"] == 1e-2
 
