@@ -95,19 +95,24 @@ def test_desk_toy_circle_switches_to_fixed_rolling_steps():
     assert stats["derivative_evaluations"] == 8514
 
 
-def test_benchmark_sets_and_restores_the_rule(monkeypatch):
-    """``benchmarks/rolling_steps.py`` runs the circle with the rule's constant (and the chosen
-    RK3's accuracy) replaced, and restores both."""
+def rolling_steps_benchmark(monkeypatch):
+    """``benchmarks/rolling_steps.py`` as a module (its folder on the path)."""
     import importlib.util
     import pathlib
-
-    from spherobot_drake import fixed_steps, integrator_choice
     folder = pathlib.Path(__file__).parent.parent / "benchmarks"
     monkeypatch.syspath_prepend(str(folder))
     spec = importlib.util.spec_from_file_location("benchmark_rolling_steps",
                                                   folder / "rolling_steps.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+def test_benchmark_sets_and_restores_the_rule(monkeypatch):
+    """``benchmarks/rolling_steps.py`` runs the circle with the rule's constant (and the chosen
+    RK3's accuracy) replaced, and restores both."""
+    from spherobot_drake import fixed_steps, integrator_choice
+    module = rolling_steps_benchmark(monkeypatch)
     explicit = integrator_choice.explicit_config
     desk_toy = RobotParams.preset("desk_toy")
     # 0.4 rad a step: 15.9 ms at the 25.1 1/s extrapolated from rest to 12.6 1/s at 3 s,
@@ -141,3 +146,27 @@ def test_a_run_that_keeps_error_control_says_so():
     assert math.isnan(stats["fixed_step_from"]) and math.isnan(stats["fixed_step_final"])
     assert stats["accuracy_in_use_final"] == stats["accuracy_in_use"] == 1e-2
     assert "fixed steps" not in stats["integrator_reason"]
+
+
+@pytest.mark.slow
+def test_a_small_robot_on_a_fast_circle_within_the_bounds(monkeypatch):
+    """Robot 34 of the family (r = 0.131 m) on a feasible circle rolling at 10 1/s
+    (``rolling_steps.fast_circle``: 2.93 m, from rest over 3.2 s, then 30 s): the rule
+    switches at 24 s and saves 5 % of the evaluations; the path stays within 1 mm of the
+    RK5 1e-8 reference and every metric within 2 %, as under error control alone, and both
+    meet issue 13's targets. (Other fast circles miss these bounds: README, issue 17.)"""
+    module = rolling_steps_benchmark(monkeypatch)
+    (_, params), = module.small_robots(["34"])
+    case = module.family_case(params, 10.0)
+    assert case["verdict"] == "feasible" and case["radius"] == pytest.approx(2.93, abs=5e-3)
+    off, on = case["off"], case["on"]
+    assert math.isnan(off["result"].statistics["fixed_step_from"])
+    assert on["result"].statistics["fixed_step_from"] == 24.0
+    evaluations = [r["result"].statistics["derivative_evaluations"] for r in (off, on)]
+    assert evaluations == [9555, 8991]
+    for run in (off, on):
+        assert run["path"] < 1e-3 and run["worst"][0] < 0.02
+        assert run["metrics"]["met"] and run["result"].status == "ok"
+        assert run["torque_share_change"] == 0.0
+    assert on["path"] == pytest.approx(103e-6, abs=1e-6)
+    assert off["path"] == pytest.approx(107e-6, abs=1e-6)
