@@ -15,7 +15,8 @@ Python and is not counted here (``--instructions``: its cost per stage).
 
 ``--instructions`` counts, under ``valgrind --tool=callgrind``, 2000 of each kind of
 crossing on a two-block diagram, with the context's wrappers held as ``simulate`` holds them
-(``spherobot_drake/context_views.py``), and prints instructions per crossing.
+(``spherobot_drake/context_views.py``) and with none held (pybind then makes and frees the
+wrappers at each call), and prints instructions per crossing.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import evaluation_cost  # noqa: E402 (benchmarks/evaluation_cost.py)
+from callgrind import callgrind_instructions, instrumented  # noqa: E402
 
 from spherobot_drake.context_views import hold_context_views  # noqa: E402
 
@@ -131,45 +133,53 @@ KINDS = ("loop", "SetTime", "Eval (cached)", "SetTime + Eval (empty calc)",
          "SetAtIndex", "is_out_of_date")
 
 
-def _kind_child(kind: str, count: int) -> None:
-    """Run under callgrind: ``count`` crossings of ``kind``, instrumented."""
+def _kind_child(kind: str, count: int, held: bool) -> None:
+    """Run under callgrind: ``count`` crossings of ``kind``, instrumented; ``held``: the
+    context's wrappers held (``context_views``)."""
     builder = DiagramBuilder()
     source, sink = builder.AddSystem(_Source()), builder.AddSystem(_Sink())
     builder.Connect(source.written, sink.written)
     builder.Connect(source.empty, sink.empty)
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
-    views = hold_context_views(diagram, root)  # noqa: F841 (held, as simulate holds them)
-    sink_context, source_context = (system.GetMyContextFromRoot(root) for system in
-                                    (sink, source))
-    vector = source_context.get_continuous_state_vector()
-    output = source.written.Allocate().get_mutable_value()
-    values, entry = np.zeros(13), source.written.cache_entry()
-    bodies = {
-        "loop": lambda k: None,
-        "SetTime": lambda k: root.SetTime(k * 1e-3),
-        "Eval (cached)": lambda k: sink.written.Eval(sink_context),
-        "SetTime + Eval (empty calc)": lambda k: (root.SetTime(k * 1e-3),
-                                                  sink.empty.Eval(sink_context)),
-        "get_time": lambda k: sink_context.get_time(),
-        "get_continuous_state_vector": lambda k: source_context.get_continuous_state_vector(),
-        "CopyToVector": lambda k: vector.CopyToVector(),
-        "SetFromVector (13)": lambda k: output.SetFromVector(values),
-        "SetAtIndex": lambda k: output.SetAtIndex(0, 1.0),
-        "is_out_of_date": lambda k: entry.is_out_of_date(source_context),
-    }
+    views = hold_context_views(diagram, root) if held else None  # noqa: F841 (kept)
+    sink_context = sink.GetMyContextFromRoot(root)
+    if kind in ("loop", "SetTime", "Eval (cached)", "SetTime + Eval (empty calc)"):
+        # (No wrapper of the source's context here: only what the views hold, if any.)
+        bodies = {
+            "loop": lambda k: None,
+            "SetTime": lambda k: root.SetTime(k * 1e-3),
+            "Eval (cached)": lambda k: sink.written.Eval(sink_context),
+            "SetTime + Eval (empty calc)": lambda k: (root.SetTime(k * 1e-3),
+                                                      sink.empty.Eval(sink_context)),
+        }
+    else:
+        source_context = source.GetMyContextFromRoot(root)
+        vector = source_context.get_continuous_state_vector()
+        output = source.written.Allocate().get_mutable_value()
+        values, entry = np.zeros(13), source.written.cache_entry()
+        bodies = {
+            "get_time": lambda k: sink_context.get_time(),
+            "get_continuous_state_vector":
+                lambda k: source_context.get_continuous_state_vector(),
+            "CopyToVector": lambda k: vector.CopyToVector(),
+            "SetFromVector (13)": lambda k: output.SetFromVector(values),
+            "SetAtIndex": lambda k: output.SetAtIndex(0, 1.0),
+            "is_out_of_date": lambda k: entry.is_out_of_date(source_context),
+        }
     body = bodies[kind]
     for k in range(100):
         body(k)
-    with evaluation_cost.instrumented():
+    with instrumented():
         for k in range(count):
             body(k)
 
 
-def instructions_per_crossing(kind: str, count: int = 2000) -> float:
-    """Instructions per repetition of ``kind`` (:data:`KINDS`), NaN without valgrind."""
-    instructions, _ = evaluation_cost.callgrind_instructions(
-        __file__, ["--kind-child", kind, str(count)], _CHILD)
+def instructions_per_crossing(kind: str, count: int = 2000, held: bool = True) -> float:
+    """Instructions per repetition of ``kind`` (:data:`KINDS`; ``held``: the context's
+    wrappers held), NaN without valgrind."""
+    instructions, _ = callgrind_instructions(
+        __file__, ["--kind-child", kind, str(count), "held" if held else "none"], _CHILD)
     return float("nan") if instructions is None else instructions / count
 
 
@@ -177,20 +187,22 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--instructions", action="store_true",
                         help="also each crossing's instructions (valgrind, ~2 min)")
-    parser.add_argument("--kind-child", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--kind-child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.kind_child:
-        _kind_child(args.kind_child[0], int(args.kind_child[1]))
+        _kind_child(args.kind_child[0], int(args.kind_child[1]), args.kind_child[2] == "held")
         return 0
     print_tally("one fresh derivative evaluation of the circle's loop",
                 *per_evaluation())
     print_tally("one integrator step of the circle (1 to 3 s, simulate's integrator, run "
                 "monitor and step recorder)", *per_step())
     if args.instructions:
-        print("\n# instructions per crossing (callgrind, 2000 each, wrappers held; "
-              "the loop's own cost included)")
+        print("\n# instructions per crossing (callgrind, 2000 each, the loop's own cost "
+              "included): the context's wrappers held / none held")
         for kind in KINDS:
-            print(f"  {kind:32s} {instructions_per_crossing(kind) / 1e3:6.2f} k", flush=True)
+            held, free = (instructions_per_crossing(kind, held=held) / 1e3
+                          for held in (True, False))
+            print(f"  {kind:32s} {held:6.2f} k / {free:6.2f} k", flush=True)
     return 0
 
 

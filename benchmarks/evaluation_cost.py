@@ -7,6 +7,7 @@ Run from the repository root::
                                                          # and per step, with/without loggers
     python benchmarks/evaluation_cost.py --compare /tmp/old [--robot rt_g]  # CPU, two checkouts
     python benchmarks/evaluation_cost.py --logged-ports  # CPU of each logged-only output
+    python benchmarks/evaluation_cost.py --whole-runs    # instructions of whole simulate() runs
 
 The loop is the one ``simulate("circle")`` builds (loggers at every step, as the default
 resampled logging has them), evaluated at 40 states taken from a run:
@@ -38,12 +39,9 @@ each run and the change of the best runs (the load drifts: compare runs made bac
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import pathlib
-import re
-import shutil
 import subprocess
 import sys
 import time
@@ -57,7 +55,11 @@ from spherobot_drake.caching import logged_pass
 from spherobot_drake.context_views import hold_context_views
 from spherobot_drake.monitor import RunMonitor
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import robot_from_argument
 from spherobot_drake.step_log import RECORDER_NAME
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from callgrind import callgrind_instructions, instrumented  # noqa: E402, I001 (benchmarks/)
 
 MODES = ("fresh", "step", "logged")
 _CHILD = "SPHEROBOT_EVALUATION_COST_CHILD"
@@ -184,37 +186,6 @@ def logged_port_cpu_us(count: int = 300, repeats: int = 4,
     return best
 
 
-@contextlib.contextmanager
-def instrumented():
-    """In a process run by :func:`callgrind_instructions`: callgrind's instrumentation on
-    for the ``with`` block only."""
-    control = ["callgrind_control", "-i"]
-    subprocess.run([*control, "on", str(os.getpid())], check=True, capture_output=True)
-    try:
-        yield
-    finally:
-        subprocess.run([*control, "off", str(os.getpid())], check=True, capture_output=True)
-
-
-def callgrind_instructions(script: str, arguments: list[str], flag: str
-                           ) -> tuple[int | None, str]:
-    """``(instructions, stdout)`` of ``python script *arguments`` under ``valgrind
-    --tool=callgrind`` with the instrumentation off at the start (the script counts the
-    part it wraps in :func:`instrumented`), ``flag`` set in its environment; ``(None, "")``
-    without valgrind."""
-    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
-        return None, ""
-    tag = "_".join(arguments).replace(" ", "_").replace("/", "_")
-    out = pathlib.Path(f"/tmp/{pathlib.Path(script).stem}.{os.getpid()}.{tag}.callgrind")
-    completed = subprocess.run(
-        ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-         sys.executable, script, *arguments],
-        capture_output=True, text=True, env={**os.environ, flag: "1"}, check=True)
-    out.unlink(missing_ok=True)
-    match = re.search(r"Collected : (\d+)", completed.stderr)
-    return (int(match.group(1)) if match else None), completed.stdout
-
-
 def _child(mode: str, count: int) -> None:
     """Run under callgrind: instrumentation switched on around the loop only."""
     diagram, context, states = circle_loop_and_states()
@@ -242,6 +213,24 @@ def instructions_per_step(loggers: bool | str, start: float = 1.0, end: float = 
     count, stdout = callgrind_instructions(
         __file__, ["--steps-child", logging, str(start), str(end)], _CHILD)
     return float("nan") if count is None else count / int(stdout.split()[-1])
+
+
+def _run_child(robot: str, duration: float) -> None:
+    """Run under callgrind: ``simulate("circle")`` (``robot`` a preset, "" the defaults)
+    instrumented, after a short run (imports, first calls); prints its evaluations."""
+    params = robot_from_argument(robot) if robot else None
+    simulation.simulate("circle", duration=0.5, params=params)
+    with instrumented():
+        result = simulation.simulate("circle", duration=duration, params=params)
+    print(result.statistics["derivative_evaluations"])
+
+
+def instructions_per_run(robot: str = "", duration: float = 60.0) -> tuple[float, int]:
+    """``(instructions, evaluations)`` of one ``simulate("circle", duration)`` on ``robot``
+    ("" for the defaults), counted by callgrind; ``(NaN, 0)`` without valgrind."""
+    count, stdout = callgrind_instructions(
+        __file__, ["--run-child", robot or "-", str(duration)], _CHILD)
+    return (float("nan"), 0) if count is None else (float(count), int(stdout.split()[-1]))
 
 
 def instructions_per_evaluation(mode: str, count: int = 200) -> float:
@@ -311,9 +300,24 @@ def main(argv=None) -> int:
                         "and within a logged pass (~60 s)")
     parser.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--steps-child", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--run-child", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--whole-runs", action="store_true",
+                        help="instructions of whole simulate() runs: the 60 s circle and the "
+                        "desk toy's 10 s (valgrind, ~3 min)")
     args = parser.parse_args(argv)
     if args.child:
         _child(args.child[0], int(args.child[1]))
+        return 0
+    if args.run_child:
+        _run_child("" if args.run_child[0] == "-" else args.run_child[0],
+                   float(args.run_child[1]))
+        return 0
+    if args.whole_runs:
+        for robot, duration in (("", 60.0), ("desk_toy", 10.0)):
+            count, evaluations = instructions_per_run(robot, duration)
+            print(f"simulate('circle', {duration:g} s) {robot or 'defaults':9s} "
+                  f"{count / 1e6:8.1f} M instructions, {evaluations} evaluations "
+                  f"({count / max(evaluations, 1) / 1e3:.1f} k each, all-in)", flush=True)
         return 0
     if args.steps_child:
         loggers, start, end = args.steps_child
