@@ -183,12 +183,59 @@ def instructions_per_crossing(kind: str, count: int = 2000, held: bool = True) -
     return float("nan") if instructions is None else instructions / count
 
 
+class _Stateless(LeafSystem):
+    """A Python block with no state and no ports: what Drake's derivative evaluation of a
+    diagram costs for it is pybind's trampoline (the GIL, the override look-up)."""
+
+
+def _stateless_child(blocks: int, steps: int) -> None:
+    """Run under callgrind: ``steps`` fixed steps of Drake's default integrator (RK3) on a
+    diagram of one C++ integrator and ``blocks`` stateless Python blocks, as a ``Simulator``
+    makes them (the GIL released), instrumented; prints the derivative evaluations."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource, Integrator
+
+    builder = DiagramBuilder()
+    integrator = builder.AddSystem(Integrator(1))
+    builder.Connect(builder.AddSystem(ConstantVectorSource([1.0])).get_output_port(),
+                    integrator.get_input_port())
+    for _ in range(blocks):
+        builder.AddSystem(_Stateless())
+    simulator = Simulator(builder.Build())
+    integrator_object = simulator.get_mutable_integrator()
+    integrator_object.set_fixed_step_mode(True)
+    integrator_object.set_maximum_step_size(1e-3)
+    simulator.AdvanceTo(0.01)
+    before = integrator_object.get_num_derivative_evaluations()
+    with instrumented():
+        simulator.AdvanceTo(0.01 + 1e-3 * steps)
+    print(integrator_object.get_num_derivative_evaluations() - before)
+
+
+def stateless_block_instructions(steps: int = 700) -> float:
+    """Instructions per derivative evaluation that one stateless Python block adds (10
+    blocks against none, ``steps`` fixed RK3 steps), NaN without valgrind."""
+    counts, evaluations = [], []
+    for blocks in (0, 10):
+        count, stdout = callgrind_instructions(
+            __file__, ["--stateless-child", str(blocks), str(steps)], _CHILD)
+        if count is None:
+            return float("nan")
+        counts.append(count)
+        evaluations.append(int(stdout.split()[-1]))
+    return (counts[1] - counts[0]) / 10 / evaluations[1]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--instructions", action="store_true",
                         help="also each crossing's instructions (valgrind, ~2 min)")
     parser.add_argument("--kind-child", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--stateless-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.stateless_child:
+        _stateless_child(int(args.stateless_child[0]), int(args.stateless_child[1]))
+        return 0
     if args.kind_child:
         _kind_child(args.kind_child[0], int(args.kind_child[1]), args.kind_child[2] == "held")
         return 0
@@ -203,6 +250,8 @@ def main(argv=None) -> int:
             held, free = (instructions_per_crossing(kind, held=held) / 1e3
                           for held in (True, False))
             print(f"  {kind:32s} {held:6.2f} k / {free:6.2f} k", flush=True)
+        print(f"  {'a stateless Python block':32s} {stateless_block_instructions() / 1e3:6.2f} k "
+              "per derivative evaluation in a Simulator (its DoCalcTimeDerivatives trampoline)")
     return 0
 
 
