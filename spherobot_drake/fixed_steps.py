@@ -24,8 +24,23 @@ A run rolling slower than ``ROLLING_PER_STEP / integrator_choice.MAX_STEP`` = 4.
 touched: the paper robot's, RoboBall-II's and RT-G's circles and direction runs, every
 preset's issue-13 paths and the family's feasible paths (sized to roll at <= 2 1/s) run bit
 for bit as without the rule. Faster runs can switch: the desk toy's paper circle (its 20x),
-the family's infeasible circles (README, issue 17). The statistics are
-``integrator_choice.watch_statistics``'s.
+the family's infeasible circles, and the small robots' fast feasible circles, where the rule
+is **not** proven (below). The statistics are ``integrator_choice.watch_statistics``'s.
+
+**The constant is chosen, not derived.** RK3 on a rotation at rate ``w`` with step ``h``
+damps the amplitude by ``(hw)^4/24`` a step (the phase is off by about ``(hw)^5/30``),
+``2 pi (hw)^3 / 24`` a turn: 4.2e-6 a step and 2.6e-4 a turn at ``ROLLING_PER_STEP`` =
+0.1 rad. The error control allows the paper robot's circle 0.069 rad a step (its 22 ms cap
+at pi 1/s), 8.6e-5 a turn. Holding every robot to that would be 0.069 rad a step, finer
+than the desk toy's own error-controlled steps (its first piece's mean step, 12.45 ms at
+12.6 1/s, is 0.156 rad, 1.0e-3 a turn; 0.096 rad when it switches): the error control's
+steps are not set by the rolling's resolution, and that bound does not give the constant.
+0.1 rad was chosen on the desk toy's paper circle (the round value that gives it 20x within
+1 mm of its reference).
+On the small robots' fast feasible circles (``benchmarks/rolling_steps.py --family``) the
+rule does not hold a changed run's bounds (path within 1 mm, every metric within 2 %) in
+general, and error control alone misses them on several of those runs too (README, issue
+17, "Other small robots on fast circles").
 """
 
 from __future__ import annotations

@@ -170,3 +170,25 @@ def test_a_small_robot_on_a_fast_circle_within_the_bounds(monkeypatch):
         assert run["torque_share_change"] == 0.0
     assert on["path"] == pytest.approx(103e-6, abs=1e-6)
     assert off["path"] == pytest.approx(107e-6, abs=1e-6)
+
+
+@pytest.mark.slow
+def test_a_small_robot_on_a_fast_circle_where_the_rule_misses_the_bounds(monkeypatch):
+    """A known miss, kept as a test so that it cannot be forgotten: robot 38 (r = 0.091 m) on
+    a feasible circle rolling at 6 1/s (1.41 m). Error control alone stays 36 µm and 0.14 %
+    from the RK5 1e-8 reference; the rule switches at 21 s to fixed 16.7 ms steps (0.1 rad)
+    while the error control's mean step was still falling (21.9 -> 16.5 ms, 9.9 ms by the
+    end under error control alone) and ends 0.98 mm and 3.4 % (max_error) off. A rule that
+    fixes this should update this test and README issue 17."""
+    module = rolling_steps_benchmark(monkeypatch)
+    (_, params), = module.small_robots(["38"])
+    case = module.family_case(params, 6.0)
+    off, on = case["off"], case["on"]
+    assert case["verdict"] == "feasible"
+    assert on["result"].statistics["fixed_step_from"] == 21.0
+    evaluations = [r["result"].statistics["derivative_evaluations"] for r in (off, on)]
+    assert evaluations == [8178, 5964]
+    assert off["path"] < 50e-6 and off["worst"][0] < 0.002
+    assert on["path"] == pytest.approx(975e-6, abs=1e-6)
+    assert on["worst"] == (pytest.approx(0.0344, abs=1e-4), "max_error")
+    assert on["metrics"]["met"] and off["metrics"]["met"]
