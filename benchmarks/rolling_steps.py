@@ -71,7 +71,8 @@ SETTINGS = (
 def run_with_rolling(per_step: float, config, accuracy, params, duration: float = 60.0,
                      scenario="circle", **options):
     """``integrator_study.run`` of ``scenario`` (default the paper's circle) with
-    ``fixed_steps.ROLLING_PER_STEP = per_step`` (``math.inf``: error control throughout)
+    ``fixed_steps.ROLLING_PER_STEP = per_step`` and ``simulate``'s opt-in
+    ``fixed_rolling_steps`` (``math.inf``: off, error control throughout)
     and, if ``accuracy`` is given, the chosen RK3 at that accuracy; both restored
     afterwards. ``options``: more of ``simulate``'s (a trajectory)."""
     saved = fixed_steps.ROLLING_PER_STEP, integrator_choice.explicit_config
@@ -81,6 +82,7 @@ def run_with_rolling(per_step: float, config, accuracy, params, duration: float 
         chosen.accuracy = accuracy
         return chosen
     fixed_steps.ROLLING_PER_STEP = per_step
+    options.setdefault("fixed_rolling_steps", math.isfinite(per_step) and config is None)
     if accuracy is not None:
         integrator_choice.explicit_config = explicit
     try:
@@ -132,7 +134,8 @@ def saturated_rows(duration: float = 5.0) -> None:
             saved = fixed_steps.ROLLING_PER_STEP
             fixed_steps.ROLLING_PER_STEP = per_step
             try:
-                result, _ = run(scenario, duration, None, params=params)
+                result, _ = run(scenario, duration, None, params=params,
+                                fixed_rolling_steps=math.isfinite(per_step))
             finally:
                 fixed_steps.ROLLING_PER_STEP = saved
             stats, watch = result.statistics, result.statistics["rate_watch"]

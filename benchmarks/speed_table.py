@@ -171,14 +171,17 @@ def step_limit(stats, duration: float) -> str:
     return f"mean step {duration / stats['steps'] * 1e3:.1f} ms{cap}{rolling}"
 
 
-def preset_rows(duration: float = 60.0, targets: bool = False) -> None:
+def preset_rows(duration: float = 60.0, targets: bool = False,
+                fixed_rolling_steps: bool = False) -> None:
     """Every preset's circle with the integrator chosen for it and resampled logging: CPU
     time and real-time factor (issue 17: each >= 20x), the runs back to back between two
     machine calibrations (``run.py``); with ``targets``, then issue 13's rows of each preset
-    (``robot_family.py --family 0``: five paths) and how many meet their targets."""
+    (``robot_family.py --family 0``: five paths) and how many meet their targets. With
+    ``fixed_rolling_steps``, ``simulate``'s opt-in fixed rolling steps (``fixed_steps.py``)."""
     import run  # noqa: PLC0415  (benchmarks/run.py imports this module)
     run.print_calibration()
-    print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot, resampled logging")
+    print(f"\n## presets: circle, {duration:g} s, integrator chosen per robot, resampled logging"
+          f"{', fixed rolling steps (opt-in)' if fixed_rolling_steps else ''}")
     print("| preset | integrator | accuracy | fastest rate [1/s] | max step | steps set by | "
           "evaluations | steps | CPU [s] | wall [s] | x real time (CPU) | x real time (wall) "
           "| outcome |")
@@ -186,7 +189,8 @@ def preset_rows(duration: float = 60.0, targets: bool = False) -> None:
     for name in PRESET_NAMES:
         params = RobotParams.preset(name)
         c, w = time.process_time(), time.perf_counter()
-        result = simulate("circle", duration=duration, params=params, log_scheme="resample")
+        result = simulate("circle", duration=duration, params=params, log_scheme="resample",
+                          fixed_rolling_steps=fixed_rolling_steps)
         cpu, wall = time.process_time() - c, time.perf_counter() - w
         stats = result.statistics
         print(f"| {name} | {stats['integrator']} | {stats['accuracy']:g} | "
@@ -300,6 +304,8 @@ def main(argv=None) -> int:
                         default=None)
     parser.add_argument("--targets", action="store_true",
                         help="with the presets' rows: issue 13's targets of each preset")
+    parser.add_argument("--fixed-rolling-steps", action="store_true",
+                        help="the presets' rows with simulate's opt-in fixed rolling steps")
     args = parser.parse_args(argv)
     if args.only == "saturated":   # the table's 3 m/s rows alone
         table(["3 m/s (saturated)"], list(SETTINGS), args.repeats)
@@ -309,7 +315,7 @@ def main(argv=None) -> int:
         else:
             table(list(SCENARIOS), list(SETTINGS), args.repeats)
     if args.only in (None, "presets"):
-        preset_rows(targets=args.targets)
+        preset_rows(targets=args.targets, fixed_rolling_steps=args.fixed_rolling_steps)
     if args.only in (None, "contact"):
         contact_row()
     if args.only == "overheads":

@@ -1,4 +1,5 @@
-"""Fixed RK3 steps where the shell rolls fast (issue 17's "every preset >= 20x").
+"""Fixed RK3 steps where the shell rolls fast (issue 17's "every preset >= 20x"), opt-in:
+``simulate(..., fixed_rolling_steps=True)`` (off by default: see the end of this docstring).
 
 Drake's error norm holds every state to the same absolute accuracy (pydrake 1.51 binds no
 state weights), and the entry that sets RK3's steps is an actuator rate's

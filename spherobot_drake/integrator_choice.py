@@ -44,9 +44,13 @@ modes, 98 1/s rolling; RT-G 8 and 153 1/s), so :func:`advance_watching_rate` lin
 running loop every :data:`REMEASURE_PERIOD` of simulated time and sets the integrator's max
 step from the latest rate (the paper circle now: 50 1/s at every measurement).
 
-**Fixed steps where the shell rolls fast**: at each re-measurement the run may go to fixed
+**Fixed steps where the shell rolls fast** (opt-in: ``simulate(..., fixed_rolling_steps=True)``,
+``IntegratorChoice.fixed_rolling_steps``): at each re-measurement the run may go to fixed
 RK3 steps of :data:`~spherobot_drake.fixed_steps.ROLLING_PER_STEP` of rolling
-(:mod:`~spherobot_drake.fixed_steps`, issue 17's "every preset >= 20x").
+(:mod:`~spherobot_drake.fixed_steps`). It gives the desk toy's paper circle 20x, but on other
+small robots' fast circles it can end further from the reference than error control alone
+(4 of the 31 measured runs that error control keeps within the bounds), so it is off by
+default.
 
 The choice and both rates are reported in ``SimulationResult.statistics`` (``"integrator"``,
 ``"integrator_reason"``, ``"rate_watch"``, ...), with the accuracy Drake actually works at
@@ -156,6 +160,11 @@ class IntegratorChoice:
         follows_rate: the run sets RK3's max step from the loop's rate as it goes
             (:func:`advance_watching_rate`); False for a caller's config, radau3, or a loop
             that could not be linearised.
+        fixed_rolling_steps: with ``follows_rate``, a piece may run at fixed steps of
+            :data:`~spherobot_drake.fixed_steps.ROLLING_PER_STEP` of rolling
+            (:mod:`~spherobot_drake.fixed_steps`). Off by default: opt-in, since off the
+            desk toy's paper circle it can end a run further from the reference than error
+            control alone (README, issue 17, "Other small robots on fast circles").
     """
 
     config: SimulatorConfig
@@ -163,6 +172,7 @@ class IntegratorChoice:
     friction_rate: float
     reason: str
     follows_rate: bool = False
+    fixed_rolling_steps: bool = False
 
     def statistics(self) -> dict:
         """Entries for ``SimulationResult.statistics``."""
@@ -313,7 +323,8 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
                 else (target - start) / max(integrator.get_num_steps_taken() - steps, 1))
         expected = expected_rolling(previous, rolling)
         previous = rolling
-        fixed = rolling_step(expected, step, mean)
+        fixed = (rolling_step(expected, step, mean) if choice.fixed_rolling_steps
+                 else math.nan)
         integrator.set_fixed_step_mode(not math.isnan(fixed))
         integrator.set_maximum_step_size(step if math.isnan(fixed) else fixed)
         for key, value in (("times", target), ("rates", rate), ("max_steps", step),

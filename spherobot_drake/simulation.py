@@ -119,7 +119,8 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
              sensor: SensorConfig | None = None,
              predict_state: bool | None = None,
              plant: str | PlantConfig | None = None,
-             outcome: OutcomeConfig | None = None) -> SimulationResult:
+             outcome: OutcomeConfig | None = None,
+             fixed_rolling_steps: bool = False) -> SimulationResult:
     """Run a scenario in closed loop and return the logged signals.
 
     Args:
@@ -134,6 +135,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
             scales (:mod:`~spherobot_drake.integrator_choice`: RK3 as in
             :func:`default_simulator_config`, or ``radau3`` for a stiff robot). The choice is
             in ``result.statistics`` (``"integrator"``, ``"integrator_reason"``, ...).
+        fixed_rolling_steps: opt-in, with the chosen RK3 only (``simulator_config`` None):
+            where the shell rolls fast, run pieces at fixed steps of 0.1 rad of rolling
+            (:mod:`~spherobot_drake.fixed_steps`; ``statistics["fixed_step_from"]``). About
+            half the evaluations on the desk toy's paper circle (20x), but on other small
+            robots' fast circles it can end further from the reference than error control
+            alone (README, issue 17), so it is off by default.
         log_period: logging period [s]: the spacing of the result's samples (0: every
             integrator step).
         log_scheme: how the samples are taken (:data:`LOG_SCHEMES`): ``"resample"``
@@ -203,8 +210,13 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
     plant_system = make_plant(params, plant, TorqueLimits(*params.torque_limits))
     resampled = (log_scheme == "resample" and log_period > 0.0
                  and not samples_on_updates(plant_system, log_period))
+    if fixed_rolling_steps and simulator_config is not None:
+        raise ValueError("simulate: fixed_rolling_steps = True needs the chosen integrator "
+                         "(simulator_config = None); a given SimulatorConfig runs unchanged")
     choice = (given_integrator(simulator_config) if simulator_config is not None
               else integrator_for_run(params, scenario, trajectory, controller, plant))
+    if fixed_rolling_steps:
+        choice = dataclasses.replace(choice, fixed_rolling_steps=True)
     reference = make_reference(scenario, trajectory)
     # Logged at every step's first stage (step_log.py) where that is the loggers' samples:
     # an explicit scheme and a continuous loop (no sensor's samples, no discrete plant or

@@ -2,12 +2,10 @@
 robot"): what sets their steps, counted in steps and evaluations (machine-independent), not
 timed."""
 
-import math
 
 import numpy as np
 import pytest
 
-from spherobot_drake import fixed_steps
 from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.integrator_choice import MAX_STEP
 from spherobot_drake.params import RobotParams
@@ -27,12 +25,12 @@ def test_presets_roll_at_the_max_step_cap(preset):
     assert stats["derivative_evaluations"] <= 3.1 * stats["steps"]
 
 
-def test_desk_toy_circle_is_accuracy_bound(monkeypatch):
-    """Under error control alone the desk toy circles steadily from about 20 s on with steps
-    far below its max step (4.1 ms against 22 ms): set by the error control (its actuator
-    rates), not by its modes or the cap, which is why no max-step rule speeds it up, and
-    why it runs at fixed rolling steps instead (``tests/test_rolling_steps.py``)."""
-    monkeypatch.setattr(fixed_steps, "ROLLING_PER_STEP", math.inf)
+def test_desk_toy_circle_is_accuracy_bound():
+    """Under error control alone (the default: the fixed rolling steps are opt-in,
+    ``tests/test_rolling_steps.py``) the desk toy circles steadily from about 20 s on with
+    steps far below its max step (4.1 ms against 22 ms): set by the error control (its
+    actuator rates), not by its modes or the cap, which is why no max-step rule speeds it
+    up."""
     result = simulate("circle", duration=25.0, params=RobotParams.preset("desk_toy"))
     assert np.isnan(result.statistics["rate_watch"]["fixed_steps"]).all()
     assert result.statistics["rate_watch"]["max_steps"] == [MAX_STEP] * 8
@@ -42,7 +40,7 @@ def test_desk_toy_circle_is_accuracy_bound(monkeypatch):
     assert late < 0.25 * MAX_STEP
 
 
-@pytest.mark.parametrize("preset, ratio", [("paper", 1.0063), ("desk_toy", 1.3423)])
+@pytest.mark.parametrize("preset, ratio", [("paper", 1.0063), ("desk_toy", 1.3442)])
 def test_spar_turns_at_about_the_rolling_rate(preset, ratio):
     """Why the desk toy's actuator rates are large on the paper's circle: the spar turns at
     about the rolling rate v/r (RMS over 20-25 s: paper 3.16 rad/s at v/r 3.14 1/s, desk toy

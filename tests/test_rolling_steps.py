@@ -18,7 +18,7 @@ from spherobot_drake.fixed_steps import (
 from spherobot_drake.integrator_choice import MAX_STEP, REMEASURE_PERIOD, stable_max_step
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import named_scenario
-from spherobot_drake.simulation import simulate
+from spherobot_drake.simulation import default_simulator_config, simulate
 
 
 def test_rolling_rate_is_the_horizontal_angular_velocity():
@@ -63,7 +63,8 @@ def test_desk_toy_circle_switches_to_fixed_rolling_steps():
     next piece's end where it rises), the next pieces run at fixed steps of that length,
     re-sized at each re-measurement."""
     duration = 24.5
-    result = simulate("circle", duration=duration, params=RobotParams.preset("desk_toy"))
+    result = simulate("circle", duration=duration, params=RobotParams.preset("desk_toy"),
+                      fixed_rolling_steps=True)
     stats = result.statistics
     watch = stats["rate_watch"]
     times = np.asarray(watch["times"])
@@ -93,6 +94,20 @@ def test_desk_toy_circle_switches_to_fixed_rolling_steps():
         np.testing.assert_allclose(piece[:-1], fixed[k], rtol=1e-9)
         assert 0.0 < piece[-1] <= fixed[k] * (1 + 1e-9)
     assert stats["derivative_evaluations"] == 8514
+
+
+def test_fixed_rolling_steps_are_opt_in():
+    """By default the desk toy's circle stays under error control where the opt-in would
+    switch (at 15 s: ``test_desk_toy_circle_switches_to_fixed_rolling_steps``), and the
+    opt-in with a caller's ``SimulatorConfig`` is an error, not silently ignored."""
+    stats = simulate("circle", duration=16.5, params=RobotParams.preset("desk_toy")).statistics
+    assert math.isnan(stats["fixed_step_from"]) and math.isnan(stats["fixed_step_final"])
+    assert np.isnan(stats["rate_watch"]["fixed_steps"]).all()
+    assert stats["accuracy_in_use_final"] == 1e-2 and "fixed steps" not in \
+        stats["integrator_reason"]
+    with pytest.raises(ValueError, match="fixed_rolling_steps = True needs the chosen"):
+        simulate("circle", duration=0.1, simulator_config=default_simulator_config(),
+                 fixed_rolling_steps=True)
 
 
 def rolling_steps_benchmark(monkeypatch):
