@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                       "--duration, --plant, --predict-state and --robot override it")
     out_option(simulate, "<scenario>")
     simulate.add_argument("--no-plots", action="store_true", help="skip the figures")
+    simulate.add_argument("--fixed-rolling-steps", action="store_true",
+                          help="fixed RK3 steps of 0.1 rad of rolling where the shell rolls "
+                          "fast (opt-in: faster on a small robot's fast path, not proven "
+                          "accurate on every robot; needs the chosen integrator)")
     simulate.add_argument("--plant", choices=("no_slip", "contact"),
                           help="the no-slip plant or Drake's contact engine (overrides the "
                           "config's plant.kind)")

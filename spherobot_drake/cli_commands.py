@@ -33,6 +33,7 @@ CONFIG_HEADER = """\
 # scenario.reference (velocity -> velocity, circle -> trajectory, waypoints -> setpoint).
 # angle_mapper.acceleration_limit, keyhole_acceleration_gain: 0 = from the robot.
 # predict_state: true | false (left out: on when the sensor has a delay; needs a sensor).
+# fixed_rolling_steps: true = fixed RK3 steps where the shell rolls fast (opt-in; no simulator).
 # These are the gains this run uses: a controller section given is kept as written; without
 # one the gains come from the robot (--robot or a robot section) and the sensor's latency.
 """

@@ -25,7 +25,8 @@ def run_config_from_args(args: argparse.Namespace, *, need_scenario: bool = True
     1. the defaults (the ``paper`` robot, the default gains, the circle);
     2. ``--config FILE.yaml``: the keys the file gives;
     3. SCENARIO (or ``scenario``, e.g. demo's), ``--duration`` [s], ``--plant``,
-       ``--predict-state``/``--no-predict-state``: those parts of the config;
+       ``--predict-state``/``--no-predict-state``, ``--fixed-rolling-steps``: those parts of
+       the config;
     4. ``--robot NAME|FILE.yaml``: replaces the file's whole ``robot`` section (a robot file's
        missing keys are the defaults, not the config file's).
 
@@ -57,6 +58,11 @@ def run_config_from_args(args: argparse.Namespace, *, need_scenario: bool = True
         if args.predict_state and config.sensor is None:
             raise BadInput("--predict-state needs a sensor: give --config FILE.yaml with a "
                            "sensor section (sample_period, delay)")
+    if getattr(args, "fixed_rolling_steps", False):
+        if config.simulator is not None:
+            raise BadInput("--fixed-rolling-steps needs the chosen integrator: the config's "
+                           "simulator section sets one")
+        config.fixed_rolling_steps = True
     config.scenario.validate()
     robot = getattr(args, "robot", None)
     if robot:

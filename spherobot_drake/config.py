@@ -54,6 +54,9 @@ class RunConfig:
         predict_state: a state predictor between the sensor and the controllers
             (``control/state_predictor.py``): true, false, or omitted (None): on exactly
             when the sensor has a delay. True needs a ``sensor`` section.
+        fixed_rolling_steps: ``simulate``'s opt-in fixed RK3 steps where the shell rolls fast
+            (``fixed_steps.py``; default false). True needs the chosen integrator: no
+            ``simulator`` section.
     """
 
     robot: RobotParamsYaml = dataclasses.field(default_factory=RobotParamsYaml)
@@ -65,6 +68,7 @@ class RunConfig:
     sensor: SensorConfig | None = None
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     predict_state: bool | None = None
+    fixed_rolling_steps: bool = False
 
 
 def default_run_config(scenario: str | None = None) -> RunConfig:
@@ -86,7 +90,8 @@ def simulate_options(config: RunConfig) -> dict[str, typing.Any]:
     return {"params": robot_params(config), "controller": config.controller,
             "simulator_config": config.simulator, "log_period": config.log_period,
             "monitor": config.monitor, "sensor": config.sensor, "plant": config.plant,
-            "predict_state": config.predict_state}
+            "predict_state": config.predict_state,
+            "fixed_rolling_steps": config.fixed_rolling_steps}
 
 
 def derive_gains(config: RunConfig, *, robot_given: bool) -> RunConfig:
@@ -162,6 +167,7 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
         ("", lambda: require_positive_finite("controller.model_scale",
                                                        controller.model_scale)),
         ("", lambda: config.simulator is None or _check_simulator(config.simulator)),
+        ("", lambda: _check_fixed_rolling_steps(config)),
         ("", lambda: require_positive_finite("log_period", config.log_period,
                                                        allow_zero=True)),
     ]
@@ -177,6 +183,12 @@ def validate_run_config(config: RunConfig, source: str = "config") -> RunConfig:
 def _check_choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ValueError(f"{name} = {value!r} is unknown; allowed: {', '.join(allowed)}")
+
+
+def _check_fixed_rolling_steps(config: RunConfig) -> None:
+    if config.fixed_rolling_steps and config.simulator is not None:
+        raise ValueError("fixed_rolling_steps = true needs the chosen integrator; allowed: "
+                         "leave out the simulator section, or fixed_rolling_steps: false")
 
 
 def _check_simulator(simulator: SimulatorConfig) -> None:

@@ -70,7 +70,7 @@ def _sample_reference(reference: System, duration: float, samples: int = 400) ->
 
 #: The keyword arguments of ``simulate`` that :func:`animate`'s ``config`` may give.
 SIMULATE_OPTIONS = ("params", "controller", "simulator_config", "trajectory", "monitor",
-                    "plant", "sensor", "predict_state", "outcome")
+                    "plant", "sensor", "predict_state", "outcome", "fixed_rolling_steps")
 
 
 def simulate_options(config: RunConfig | Mapping[str, Any] | None) -> dict[str, Any]:

@@ -144,6 +144,27 @@ def test_predict_state_flag_and_config_key(capsys, tmp_path):
     assert code == 2 and "predict_state = 'maybe': expected true or false" in err
 
 
+def test_fixed_rolling_steps_flag_and_config_key(capsys, tmp_path):
+    """``fixed_rolling_steps`` (simulate's opt-in): off by default, on from the config key or
+    ``--fixed-rolling-steps``, passed to ``simulate``; with a ``simulator`` section it is an
+    error naming the key, from the file and from the flag."""
+    assert printed_config(capsys).fixed_rolling_steps is False
+    assert simulate_options(load_run_config(text="{}"))["fixed_rolling_steps"] is False
+    flagged = printed_config(capsys, "--fixed-rolling-steps")
+    assert flagged.fixed_rolling_steps is True
+    assert simulate_options(flagged)["fixed_rolling_steps"] is True
+    (tmp_path / "on.yaml").write_text("fixed_rolling_steps: true\n")
+    assert printed_config(capsys, "--config", tmp_path / "on.yaml").fixed_rolling_steps is True
+    (tmp_path / "both.yaml").write_text("fixed_rolling_steps: true\nsimulator:\n"
+                                         "  accuracy: 0.001\n")
+    code, _, err = run(["simulate", "--config", tmp_path / "both.yaml"], capsys)
+    assert code == 2 and "fixed_rolling_steps = true needs the chosen integrator" in err
+    (tmp_path / "given.yaml").write_text("simulator:\n  accuracy: 0.001\n")
+    code, _, err = run(["simulate", "circle", "--config", tmp_path / "given.yaml",
+                        "--fixed-rolling-steps"], capsys)
+    assert code == 2 and "--fixed-rolling-steps needs the chosen integrator" in err
+
+
 def test_diagram_draws_the_configs_robot_sensor_and_predictor(capsys, tmp_path):
     from spherobot_drake.diagram_export import graphviz_text
     (tmp_path / "sensor.yaml").write_text(SENSOR)

@@ -229,7 +229,9 @@ def test_run_config_objects_give_simulate_options():
     simulator = SimulatorConfig()
     config = RunConfig(robot=RobotParamsYaml(radius=0.25), simulator=simulator, log_period=0.5)
     options = simulate_options(config)
-    assert set(options) == {"params", "controller", "simulator_config", "monitor", "plant"}
+    assert set(options) == {"params", "controller", "simulator_config", "monitor", "plant",
+                            "fixed_rolling_steps"}
+    assert options["fixed_rolling_steps"] is False
     assert options["plant"] is config.plant
     assert options["params"] == RobotParams(radius=0.25)
     assert options["simulator_config"] is simulator
