@@ -209,10 +209,11 @@ def family_metrics(result, params, controller, duration: float) -> dict[str, flo
     return values | {"met": targets["met"], "target": targets["target"]}
 
 
-def family_case(params, rolling: float) -> dict:
+def family_case(params, rolling: float, labels=("off", "on")) -> dict:
     """The fast circle (:func:`fast_circle`) with the rule, with error control alone and at the
     RK5 1e-8 reference: evaluations, path gap [m], each metric's deviation from the
-    reference (relative; the torque share's absolute), targets met, outcome."""
+    reference (relative; the torque share's absolute), targets met, outcome. ``labels``: the
+    runs besides the reference (``"off"``: error control alone, ``"on"``: the rule)."""
     scenario, trajectory, controller, verdict, radius, ramp = fast_circle(params, rolling)
     duration = scenario.duration
     reference, _ = run(scenario, duration, SMOOTH_REFERENCE, params=params,
@@ -220,7 +221,8 @@ def family_case(params, rolling: float) -> dict:
     theirs = family_metrics(reference, params, controller, duration)
     case = {"scenario": scenario, "verdict": verdict.verdict, "reference": reference,
             "reference_metrics": theirs, "radius": radius, "ramp": ramp}
-    for label, per_step in (("off", math.inf), ("on", ROLLING_PER_STEP)):
+    for label in labels:
+        per_step = {"off": math.inf, "on": ROLLING_PER_STEP}[label]
         result, cpu = run_with_rolling(per_step, None, None, params, duration, scenario,
                                        trajectory=trajectory)
         ours = family_metrics(result, params, controller, duration)

@@ -14,6 +14,9 @@ What is here (issue 4):
   ``Simulator`` and loggers, against the linear model (Drake ``LinearSystem`` in a Simulator)
   and the second-order formulas (:func:`step_metrics`, :func:`second_order_step_metrics`).
 * :func:`write_analysis_report`: figures and a markdown report (``spherobot analyze``).
+* :func:`rolling_modes`: the closed loop's exponents about steady rolling, in the frame that
+  rolls with the shell (the snapshot's eigenvalues are not the motion's), and
+  :func:`rolling_run`, the perturbed nonlinear run they predict (README, "Fast rolling").
 
 **Jacobians come from Drake's AutoDiff** (``Linearize`` at equilibria,
 ``FirstOrderTaylorApproximation`` elsewhere). This works at rest because the task-space block
@@ -49,6 +52,7 @@ from .models import (
 )
 from .modes import designed_poles
 from .report import write_analysis_report
+from .rolling_modes import RollingModes, misalignment, rolling_modes, rolling_run
 from .steps import (
                                    alpha_step,
                                    second_order_step,
@@ -67,4 +71,5 @@ __all__ = [
     "steady_rolling_state", "TANGENT_STATE_NAMES", "step_metrics", "second_order_step_metrics",
     "second_order_step", "designed_poles", "alpha_step", "velocity_step",
     "simulate_linear_step", "write_analysis_report", "REFERENCE_NAMES",
+    "RollingModes", "rolling_modes", "rolling_run", "misalignment",
 ]

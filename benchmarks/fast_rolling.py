@@ -1,0 +1,265 @@
+"""What goes wrong when a small robot's shell rolls fast (session 11): the spar axis's
+misalignment with the rolling axis is an unstable mode of the closed loop, growing at a
+rate the co-moving linearisation gives (``analysis.rolling_modes``; README, "Fast rolling:
+the wobble").
+
+Run from the repository root::
+
+    python benchmarks/fast_rolling.py                   # exponents against the rolling rate
+    python benchmarks/fast_rolling.py --lines           # the nonlinear cross-check (~1 min)
+    python benchmarks/fast_rolling.py --cases           # five fast circles' histories (~3 min)
+    python benchmarks/fast_rolling.py --family          # the 75 fast circles (~20 min)
+    python benchmarks/fast_rolling.py --gains           # which gains move the exponent
+
+Parts:
+
+* exponents: for the presets and the family's small robots (``rolling_steps.SMALL_ROBOTS``),
+  each with ``ControllerConfig.for_robot``, the least-damped co-moving exponent σ ± jω [1/s]
+  of steady straight rolling about the spar axis at 1-15 1/s, the snapshot's least-damped
+  real part (Drake's ``FirstOrderTaylorApproximation`` at the same state, not the motion's
+  exponent), and the open-loop plant's largest co-moving real part (zero friction, zero
+  torque: a conservative system, so neutral).
+* ``--lines``: the nonlinear run that the exponent must predict: straight rolling from the
+  steady state with the shell turned ``δ0`` = 0.02 rad about the vertical (RK5 1e-8), the
+  misalignment ``sin δ`` (``rolling_modes.misalignment``) each second, and its growth rate
+  (a least-squares line through ``log max sin δ`` per second while it is below 0.3).
+* ``--cases``: fast circles (``rolling_steps.fast_circle``) with the run's default integrator
+  (RK3 1e-2, error control) and the RK5 1e-8 reference, recorded at every step: per 3 s, the
+  error control's mean step, the state whose replayed error set most steps
+  (``integrator_diagnosis.limiting_shares``), the reference's largest ``sin δ`` and ``α_P``'s
+  peak-to-peak, the path error, and ``h (sin δ)^(1/3)`` (constant if the error control
+  resolves an oscillation of amplitude ``δ`` at a fixed rate: RK3's error ~ ``δ (wh)^3``).
+* ``--family``: every fast circle of ``rolling_steps.py --family`` (error control alone and
+  the reference; the same runs as session 10's ``off`` and ``ref``) with σ at its rolling rate
+  and the growth ``exp(σ T)`` over its 30 s at full rate.
+* ``--gains``: σ at 6 1/s for one robot with one gain scaled at a time (stage 2's ωn₂ and ζ₂,
+  the mapper's ``K_e``, stage 1's ωn₁).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import pathlib
+import sys
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig
+
+from spherobot_drake.analysis import linearize_plant
+from spherobot_drake.analysis.rolling_modes import (
+    FREE_MODE,
+    comoving_generator,
+    envelope_growth,
+    misalignment,
+    rolling_modes,
+    rolling_run,
+)
+from spherobot_drake.closed_loop import controller_with_mode
+from spherobot_drake.dynamics import STATE_SIZE, StateIndex
+from spherobot_drake.integrator_diagnosis import (
+    limiting_shares,
+    record_steps,
+    replay_errors,
+    state_labels,
+)
+from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
+from spherobot_drake.scenarios import ControllerConfig
+from spherobot_drake.simulation import integrator_for_run, loop_simulator, resolve_scenario
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from machine import print_calibration  # noqa: E402, I001  (benchmarks/machine.py)
+from rolling_steps import FAMILY_ROLLING, family_case, fast_circle, small_robots  # noqa: E402
+from speed_table import SMOOTH_REFERENCE  # noqa: E402
+
+RATES = (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0)
+#: (robot, rolling rate [1/s]) of the nonlinear cross-check.
+LINES = (("38", 2.0), ("38", 6.0), ("38", 10.0), ("paper", 6.0), ("desk_toy", 12.6))
+#: (robot, rolling rate [1/s] or None for the robot's own 60 s paper circle) of ``--cases``.
+CASES = (("38", 6.0), ("38", 8.0), ("36", 6.0), ("34", 10.0), ("desk_toy", None))
+
+
+def robot(name: str) -> RobotParams:
+    """A preset by name or a family robot by index (``"38"``, ``"#38"``)."""
+    if name in PRESET_NAMES:
+        return RobotParams.preset(name)
+    (_, params), = small_robots([name])
+    return params
+
+
+def plant_exponent(params: RobotParams, rate: float) -> float:
+    """Largest real part [1/s] of the open-loop plant's co-moving exponents (zero torque,
+    zero friction: ``linearize_plant(..., "rolling")``) at ``rate`` [1/s]."""
+    model = linearize_plant(params, operating_point="rolling", speed=rate * params.radius)
+    values = np.linalg.eigvals(model.A - comoving_generator(np.array([-rate, 0.0, 0.0]),
+                                                            STATE_SIZE))
+    return float(values[np.abs(values) >= FREE_MODE].real.max())
+
+
+def exponent_rows(names, rates=RATES) -> None:
+    """Print σ ± jω of each robot at each rate, and the snapshot's and the plant's at 6 1/s."""
+    print("\n## least-damped co-moving exponent of steady rolling about the spar axis, "
+          "sigma +- j omega [1/s]\n| robot | r [m] | " + " | ".join(f"{w:g} 1/s" for w in rates)
+          + " | snapshot's largest Re at 6 1/s | plant alone, largest Re at 6 1/s |\n|"
+          + "---|" * (len(rates) + 4))
+    for name in names:
+        params = robot(name)
+        cells = []
+        for rate in rates:
+            lam = rolling_modes(params, rate).least_damped
+            cells.append(f"{lam.real:+.4f} ± {abs(lam.imag):.2f}j")
+        snapshot = rolling_modes(params, 6.0).snapshot
+        snapshot = snapshot[np.abs(snapshot) >= FREE_MODE].real.max()
+        print(f"| {name} | {params.radius:.3f} | " + " | ".join(cells)
+              + f" | {snapshot:+.4f} | {plant_exponent(params, 6.0):+.1e} |", flush=True)
+
+
+def line_rows(cases=LINES, duration: float = 20.0) -> None:
+    """Print the nonlinear cross-check (module docstring) against σ."""
+    print(f"\n## straight rolling from the steady state, shell turned 0.02 rad, RK5 1e-8, "
+          f"{duration:g} s\n| robot | v/r [1/s] | sigma (co-moving) [1/s] | snapshot's largest "
+          "Re [1/s] | measured growth of sin(delta) [1/s] | sin(delta) at 0 s / at the end |"
+          "\n|---|---|---|---|---|---|")
+    for name, rate in cases:
+        params = robot(name)
+        modes = rolling_modes(params, rate)
+        record = rolling_run(params, rate, duration, SMOOTH_REFERENCE)
+        amplitude = misalignment(record.states[:, :STATE_SIZE])
+        growth, peaks = envelope_growth(record.times, amplitude)
+        snapshot = modes.snapshot[np.abs(modes.snapshot) >= FREE_MODE].real.max()
+        print(f"| {name} | {rate:g} | {modes.least_damped.real:+.4f} | {snapshot:+.4f} | "
+              f"{growth:+.4f} | {peaks[0]:.4f} / {peaks[-1]:.4f} |", flush=True)
+
+
+def recorded(params, scenario, trajectory, controller, config=None):
+    """``(diagram, scratch context, record)``: the run's loop with ``config`` (None: the
+    run's own integrator), every accepted step recorded."""
+    diagram, simulator, _ = loop_simulator(params, scenario, trajectory, controller)
+    chosen = config or integrator_for_run(params, scenario, trajectory, controller).config
+    ApplySimulatorConfig(chosen, simulator)
+    simulator.Initialize()
+    record = record_steps(simulator, scenario.duration)
+    scratch = diagram.CreateDefaultContext()
+    scratch.SetTimeStateAndParametersFrom(simulator.get_context())
+    return diagram, scratch, record
+
+
+def case_rows(cases=CASES, window: float = 3.0) -> None:
+    """Print, per robot and rate, the 3 s windows of the default run and its reference."""
+    for name, rate in cases:
+        params = robot(name)
+        if rate is None:
+            scenario = resolve_scenario("circle", 60.0)
+            controller = controller_with_mode(ControllerConfig.for_run(params), "trajectory")
+            trajectory, ramp = None, 0.0
+        else:
+            scenario, trajectory, controller, _, _, ramp = fast_circle(params, rate)
+            controller = controller_with_mode(controller, "trajectory")
+        diagram, scratch, record = recorded(params, scenario, trajectory, controller)
+        _, _, reference = recorded(params, scenario, trajectory, controller, SMOOTH_REFERENCE)
+        errors, mismatch = replay_errors(diagram, scratch, record)
+        labels = state_labels(diagram)
+        rolling = np.linalg.norm(reference.states[:, StateIndex.OMEGA][:, :2], axis=1)
+        full = float(np.median(rolling[reference.times >= ramp]))
+        sigma = rolling_modes(params, full, controller).least_damped.real
+        amplitude = misalignment(reference.states[:, :STATE_SIZE])
+        growth, _ = envelope_growth(reference.times, amplitude, start=math.ceil(ramp))
+        ours = np.interp(reference.times, record.times, record.states[:, StateIndex.X]), \
+            np.interp(reference.times, record.times, record.states[:, StateIndex.Y])
+        gap = np.hypot(ours[0] - reference.states[:, StateIndex.X],
+                       ours[1] - reference.states[:, StateIndex.Y])
+        print(f"\n## {name} {scenario.name} {scenario.duration:g} s (rolling {full:.2f} 1/s "
+              f"after {ramp:.1f} s): sigma {sigma:+.4f} 1/s (co-moving), sin(delta) grows at "
+              f"{growth:+.4f} 1/s in the reference; default run {len(record.steps)} steps, hand "
+              f"step vs Drake {mismatch:.1e}\n| t [s] | rolling [1/s] | mean step [ms] | "
+              "step set by (share) | max sin(delta) | alpha_P peak-to-peak [rad] | "
+              "h sin(delta)^(1/3) [ms] | path vs reference [mm] |\n|" + "---|" * 8)
+        for start in np.arange(0.0, scenario.duration - 1e-9, window):
+            mine = (record.times[1:] > start) & (record.times[1:] <= start + window)
+            theirs = (reference.times >= start) & (reference.times < start + window)
+            shares = limiting_shares(errors[mine], labels)
+            top = next(iter(shares.items()))
+            step = float(record.steps[mine].mean())
+            peak = float(np.nanmax(amplitude[theirs]))
+            print(f"| {start:g}-{start + window:g} | {rolling[theirs].mean():.2f} | "
+                  f"{step * 1e3:.2f} | {top[0].split(' ')[0]} ({top[1] * 100:.0f} %) | "
+                  f"{peak:.4f} | {np.ptp(reference.states[theirs, StateIndex.ALPHA_P]):.3f} | "
+                  f"{step * peak ** (1 / 3) * 1e3:.2f} | {gap[theirs].max() * 1e3:.3f} |",
+                  flush=True)
+
+
+def family_rows(names=None, rates=FAMILY_ROLLING) -> list[dict]:
+    """Print σ, ``exp(σ 30 s)`` and the outcome of error control alone against the
+    reference for every fast circle (module docstring; bounds: path 1 mm, metrics 2 %)."""
+    print_calibration()
+    print("\n## fast circles (rolling_steps.fast_circle): error control alone against RK5 1e-8"
+          "\n| robot | v/r [1/s] | sigma [1/s] | exp(sigma 30 s) | path [µm] | worst metric | "
+          "within the bounds | targets ref / off | outcome ref |\n|---|---|---|---|---|---|---|"
+          "---|---|")
+    rows = []
+    for name, params in small_robots(names):
+        for rate in rates:
+            case = family_case(params, rate, labels=("off",))
+            sigma = rolling_modes(params, rate).least_damped.real
+            off = case["off"]
+            within = off["path"] <= 1e-3 and off["worst"][0] <= 0.02
+            met = ["yes" if m["met"] else "no" for m in (case["reference_metrics"],
+                                                          off["metrics"])]
+            rows.append({"robot": name, "rate": rate, "sigma": sigma, "within": within,
+                         "path": off["path"], "worst": off["worst"][0],
+                         "reference_met": case["reference_metrics"]["met"]})
+            print(f"| {name} | {rate:g} | {sigma:.4f} | {math.exp(30.0 * sigma):.3g} | "
+                  f"{off['path'] * 1e6:.0f} | {off['worst'][0] * 100:.2f} % "
+                  f"({off['worst'][1]}) | {'yes' if within else 'no'} | {' / '.join(met)} | "
+                  f"{case['reference'].status} |", flush=True)
+    print_calibration()
+    return rows
+
+
+def gain_rows(name: str = "38", rate: float = 6.0) -> None:
+    """Print σ at ``rate`` for ``name`` with one gain of ``ControllerConfig.for_robot`` scaled
+    at a time."""
+    params = robot(name)
+    base = ControllerConfig.for_robot(params)
+
+    def scaled(block: str, field: str, factor: float) -> ControllerConfig:
+        part = getattr(base, block)
+        return dataclasses.replace(base, **{block: dataclasses.replace(
+            part, **{field: getattr(part, field) * factor})})
+    print(f"\n## robot {name} at {rate:g} 1/s: sigma [1/s] with one gain scaled\n"
+          "| gain | value | x 0.25 | x 0.5 | x 1 | x 2 | x 4 |\n|---|---|---|---|---|---|---|")
+    for block, field in (("pfl", "natural_frequency"), ("pfl", "damping_ratio"),
+                         ("angle_mapper", "error_gain"), ("task_space", "natural_frequency")):
+        cells = [f"{rolling_modes(params, rate, scaled(block, field, f)).least_damped.real:+.4f}"
+                 for f in (0.25, 0.5, 1.0, 2.0, 4.0)]
+        print(f"| {block}.{field} | {getattr(getattr(base, block), field):.4g} | "
+              + " | ".join(cells) + " |", flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--lines", action="store_true", help="the nonlinear cross-check")
+    parser.add_argument("--cases", action="store_true", help="five fast circles' histories")
+    parser.add_argument("--family", action="store_true", help="the 75 fast circles")
+    parser.add_argument("--gains", action="store_true", help="which gains move sigma")
+    parser.add_argument("--robots", default="", metavar="I,J,...",
+                        help="with --family or the exponents: only these robots")
+    args = parser.parse_args(argv)
+    names = args.robots.split(",") if args.robots else None
+    if args.lines:
+        line_rows()
+    elif args.cases:
+        case_rows()
+    elif args.family:
+        family_rows(names)
+    elif args.gains:
+        gain_rows()
+    else:
+        exponent_rows(names or list(PRESET_NAMES) + [str(i) for i in (1, 11, 33, 34, 36, 38)])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
