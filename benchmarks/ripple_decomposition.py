@@ -1,0 +1,276 @@
+"""What sets the 22 ms cap (issue 17): the direction run's ripple error decomposed.
+
+``integrator_choice.MAX_STEP`` (22 ms) is set by the direction run's steady-state metric,
+``metrics.direction_metrics(...).steady_max_error`` (the largest ``|v_i − v_cmd,i|`` over the
+50 Hz samples from 10 s on), which must stay within 2 % of the reference's. Its error against
+the reference is split here, exactly, into three parts (each in % of the reference's value
+``m_ref``, the reference's continuous maximum: its samples every 1 ms):
+
+* **logging**: the run's metric on its 50 Hz samples (every step, linearly resampled:
+  ``run_result.resample_logs``) less the same metric on the run's own step instants;
+* **state**: that less the reference's metric at the same step instants (the reference
+  interpolated there): the integrated state's own error;
+* **sampling** (the metric's definition): the reference's metric at the run's step instants
+  less its continuous maximum (a maximum over samples of a rippling signal depends on where
+  the samples fall).
+
+Then the ripple itself (its period against the shell's rolling period ``2π r / |v_cmd|``), and
+whether the error is the transient's or the step's in force: runs whose max step changes at a
+given time (:func:`scheduled_advance`). And each scheme at the max step where it still meets
+the 2 %, with the circle's cost at that setting.
+
+Run from the repository root (~2 min)::
+
+    python benchmarks/ripple_decomposition.py
+    python benchmarks/ripple_decomposition.py --steps 0.022 0.03   # other max steps [s]
+    python benchmarks/ripple_decomposition.py --preset rt_g --no-schemes   # another robot
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import pathlib
+import sys
+
+import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
+
+from spherobot_drake import simulation
+from spherobot_drake.metrics import circle_metrics, direction_metrics
+from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
+from spherobot_drake.simulation import simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from speed_table import METRIC_BOUND, SMOOTH_REFERENCE, deviations, rk3  # noqa: E402, I001
+
+#: The direction scenario's command [m/s] and its steady window's start [s]
+#: (``metrics.direction_metrics``' defaults).
+COMMAND = np.array([0.15, 0.15])
+STEADY_FROM = 10.0
+#: Sample period of the dense reference [s] (its linear interpolation errs by
+#: ``h² |v̈| / 8``: below 1e-3 µm/s on the paper robot's direction run).
+DENSE_PERIOD = 1e-3
+
+
+def steady_max(t: np.ndarray, velocity: np.ndarray, steady_from: float = STEADY_FROM,
+               command: np.ndarray = COMMAND) -> float:
+    """``steady_max_error`` [m/s] of samples ``velocity`` (N, 2) at ``t`` (N,) [s]: the
+    largest ``|v_i − v_cmd,i|`` at ``t >= steady_from`` (``metrics.direction_metrics``)."""
+    window = t >= steady_from
+    return float(np.max(np.abs(velocity[window] - command)))
+
+
+def at(t: np.ndarray, times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` (N, k) sampled at ``times`` (N,) [s], linearly interpolated at ``t``."""
+    return np.column_stack([np.interp(t, times, values[:, i]) for i in range(values.shape[1])])
+
+
+def decompose(resampled, steps, dense, steady_from: float = STEADY_FROM,
+              command: np.ndarray = COMMAND) -> dict[str, float]:
+    """The metric's error split into its parts (module docstring), each relative to the
+    dense reference's value ``m_ref``; ``resampled``, ``steps``, ``dense``: ``(t [s],
+    velocity (N, 2) [m/s])`` of the run on its 50 Hz grid, the same run at its step instants
+    and the reference every :data:`DENSE_PERIOD`. Returns ``"reference"`` (``m_ref`` [m/s]),
+    ``"total"``, ``"logging"``, ``"state"``, ``"sampling"`` ([-]; the last three add up to
+    the total) and ``"velocity_gap"`` (the largest ``|v − v_ref|`` at the step instants from
+    ``steady_from`` [m/s])."""
+    m_ref = steady_max(*dense, steady_from, command)
+    m_run = steady_max(*resampled, steady_from, command)
+    m_steps = steady_max(*steps, steady_from, command)
+    t_steps = steps[0]
+    reference_at_steps = at(t_steps, *dense)
+    m_ref_steps = steady_max(t_steps, reference_at_steps, steady_from, command)
+    late = t_steps >= steady_from
+    gap = np.linalg.norm(steps[1][late] - reference_at_steps[late], axis=1)
+    return {"reference": m_ref, "total": (m_run - m_ref) / m_ref,
+            "logging": (m_run - m_steps) / m_ref, "state": (m_steps - m_ref_steps) / m_ref,
+            "sampling": (m_ref_steps - m_ref) / m_ref, "velocity_gap": float(np.max(gap))}
+
+
+#: Start [s] of the ripple's period fit: half the steady window's start, for a baseline of
+#: more than one period on the larger robots (RT-G rolls once in 11.9 s).
+PERIOD_FROM = 5.0
+
+
+def ripple_period(t: np.ndarray, velocity: np.ndarray, steady_from: float = PERIOD_FROM,
+                  command: np.ndarray = COMMAND) -> float:
+    """The period [s] of the sinusoid (plus a constant) that fits ``v − v_cmd`` from
+    ``steady_from`` best (least squares over both components; periods 0.5-30 s, 0.01 s
+    apart)."""
+    window = t >= steady_from
+    time, error = t[window], velocity[window] - command
+    periods = np.arange(0.5, 30.0, 0.01)
+    residuals = []
+    for period in periods:
+        basis = np.column_stack([np.ones_like(time), np.cos(2 * np.pi * time / period),
+                                 np.sin(2 * np.pi * time / period)])
+        fit, *_ = np.linalg.lstsq(basis, error, rcond=None)
+        residuals.append(float(np.sum((error - basis @ fit) ** 2)))
+    return float(periods[int(np.argmin(residuals))])
+
+
+#: The robot of every run (``--preset``; None: the paper robot's defaults).
+ROBOT: RobotParams | None = None
+
+
+def run(config: SimulatorConfig, log_scheme: str = "resample", log_period: float = 0.02,
+        scenario: str = "direction", duration: float = 20.0):
+    """``simulate`` of :data:`ROBOT` with ``config`` and the given logging."""
+    return simulate(scenario, duration=duration, simulator_config=config, params=ROBOT,
+                    log_scheme=log_scheme, log_period=log_period)
+
+
+def scheduled_advance(schedule: list[tuple[float, float]]):
+    """A stand-in for ``simulation.advance_watching_rate`` that sets the integrator's max
+    step to ``step`` [s] from each ``(time [s], step)`` of ``schedule`` on (times increasing;
+    the config's own max step before the first)."""
+    def advance(simulator, diagram, choice, end_time, piece_end=None):
+        watch = {"times": [], "max_steps": [], "note": "max step scheduled (benchmark)"}
+        integrator = simulator.get_mutable_integrator()
+        for time, step in [*schedule, (end_time, math.nan)]:
+            status = simulator.AdvanceTo(min(time, end_time))
+            if (status.reason() != status.ReturnReason.kReachedBoundaryTime
+                    or time >= end_time):
+                return status, watch
+            if piece_end is not None:
+                piece_end()
+            integrator.set_maximum_step_size(step)
+            watch["times"].append(time)
+            watch["max_steps"].append(step)
+        return status, watch
+    return advance
+
+
+@contextlib.contextmanager
+def schedule_of_steps(schedule: list[tuple[float, float]]):
+    """``simulate`` with :func:`scheduled_advance` of ``schedule`` inside the block."""
+    original = simulation.advance_watching_rate
+    simulation.advance_watching_rate = scheduled_advance(schedule)
+    try:
+        yield
+    finally:
+        simulation.advance_watching_rate = original
+
+
+def decomposition_rows(dense, steps: tuple[float, ...]) -> None:
+    print("\n## direction 20 s, RK3 1e-2: the ripple metric's error against the reference "
+          f"(RK5 1e-8, max step 5 ms, sampled every {DENSE_PERIOD * 1e3:g} ms), split")
+    print("| max step [ms] | evaluations | metric [mm/s] | off the reference | logging | "
+          "state | sampling | largest velocity difference at the steps, t >= 10 s [µm/s] |")
+    print("|" + "---|" * 8)
+    for step in steps:
+        resampled = run(rk3(1e-2, step))
+        every = run(rk3(1e-2, step), log_scheme="periodic", log_period=0.0)
+        assert (every.statistics["steps"] == resampled.statistics["steps"]), "same steps"
+        parts = decompose((resampled.t, resampled.velocity), (every.t, every.velocity),
+                          dense)
+        print(f"| {step * 1e3:g} | {resampled.statistics['derivative_evaluations']} | "
+              f"{steady_max(resampled.t, resampled.velocity) * 1e3:.4f} | "
+              f"{parts['total'] * 100:+.2f} % | {parts['logging'] * 100:+.3f} % | "
+              f"{parts['state'] * 100:+.2f} % | {parts['sampling'] * 100:+.3f} % | "
+              f"{parts['velocity_gap'] * 1e6:.1f} |", flush=True)
+
+
+def schedule_rows(dense, first: float, second: float, switch_times=(3.0, 9.0)) -> None:
+    """Runs at ``first`` [s] until a switch time, then ``second``, and back: is the error
+    after 10 s the start's transient carried on, or the step in force then?"""
+    m_ref = steady_max(*dense)
+    print(f"\n## direction 20 s, RK3 1e-2, max step changed during the run: metric off the "
+          f"reference ({m_ref * 1e3:.4f} mm/s), largest velocity difference from 10 s")
+    print("| max step | evaluations | off the reference | velocity difference [µm/s] |")
+    print("|---|---|---|---|")
+    rows = [(f"{first * 1e3:g} ms throughout", first, []),
+            (f"{second * 1e3:g} ms throughout", second, [])]
+    rows += [(f"{first * 1e3:g} ms, {second * 1e3:g} ms from {s:g} s", first, [(s, second)])
+             for s in switch_times]
+    rows += [(f"{second * 1e3:g} ms, {first * 1e3:g} ms from {switch_times[-1]:g} s", second,
+              [(switch_times[-1], first)])]
+    for label, start, schedule in rows:
+        with schedule_of_steps(schedule):
+            result = run(rk3(1e-2, start))
+        late = result.t >= STEADY_FROM
+        gap = np.linalg.norm(result.velocity - at(result.t, *dense), axis=1)[late]
+        off = steady_max(result.t, result.velocity) / m_ref - 1.0
+        print(f"| {label} | {result.statistics['derivative_evaluations']} | "
+              f"{off * 100:+.2f} % | {np.max(gap) * 1e6:.1f} |", flush=True)
+
+
+#: (label, SimulatorConfig) of :func:`scheme_rows`: RK3 at today's cap and one step above;
+#: RK3 under error control alone (max step 50 ms, at its stability bound at 50 1/s) at
+#: tighter accuracies; the other explicit schemes near the largest step at which they keep
+#: the ripple within 2 %.
+SCHEMES = (
+    ("RK3 1e-2, 22 ms (today's cap)", rk3(1e-2, 0.022)),
+    ("RK3 1e-2, 25 ms", rk3(1e-2, 0.025)),
+    ("RK3 1e-2, 50 ms", rk3(1e-2, 0.05)),
+    ("RK3 3e-3, 50 ms", rk3(3e-3, 0.05)),
+    ("RK3 1e-3, 50 ms", rk3(1e-3, 0.05)),
+    ("Bogacki-Shampine 3 1e-1, 22 ms", SimulatorConfig(
+        integration_scheme="bogacki_shampine3", accuracy=1e-1, max_step_size=0.022)),
+    ("RK5 1e-3, 50 ms", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-3,
+                                        max_step_size=0.05)),
+    ("RK5 fixed 50 ms", SimulatorConfig(integration_scheme="runge_kutta5",
+                                        max_step_size=0.05, use_error_control=False)),
+)
+
+
+def scheme_rows() -> None:
+    """Each setting of :data:`SCHEMES` on the direction run and the 60 s circle, against
+    ``speed_table``'s reference (issue 17's bounds: path 0.5 mm, metrics 2 %), with each
+    run's mean step [ms] over the time it ran (evaluations per step: RK3 3,
+    Bogacki-Shampine 4, RK5 7)."""
+    runs = (("direction", 20.0), ("circle", 60.0))
+    references = {name: run(SMOOTH_REFERENCE, "periodic", scenario=name, duration=duration)
+                  for name, duration in runs}
+    print("\n## other settings and schemes: direction 20 s and circle 60 s against the "
+          "reference (RK5 1e-8, 5 ms)")
+    print("| setting | direction evaluations | mean step [ms] | ripple off | circle "
+          "evaluations | mean step [ms] | path [µm] | worst metric | outcome |")
+    print("|" + "---|" * 9)
+    for label, config in SCHEMES:
+        cells = []
+        for name, duration in runs:
+            result = run(config, scenario=name, duration=duration)
+            metrics_of = direction_metrics if name == "direction" else circle_metrics
+            path, worst, metric = deviations(result, references[name], metrics_of)
+            stats = result.statistics
+            cells += [f"{stats['derivative_evaluations']}",
+                      f"{stats['final_time'] / stats['steps'] * 1e3:.1f}"]
+            missed = "" if worst <= METRIC_BOUND else " (missed)"
+            cells += ([f"{worst * 100:.2f} %{missed}"] if name == "direction" else
+                      [f"{path * 1e6:.0f}", f"{worst * 100:.2f} % ({metric}){missed}",
+                       result.outcome.status])
+        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=float, nargs="+", default=[0.022, 0.03, 0.04],
+                        help="max steps of the decomposition rows [s]")
+    parser.add_argument("--no-schemes", action="store_true", help="skip the schemes' rows")
+    parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                        help="another robot (its own gains; default: the paper robot)")
+    args = parser.parse_args(argv)
+    global ROBOT
+    ROBOT = RobotParams.preset(args.preset) if args.preset else None
+    reference = run(SMOOTH_REFERENCE, "periodic", log_period=DENSE_PERIOD)
+    dense = (reference.t, reference.velocity)
+    grid = np.isclose(np.mod(reference.t + 1e-9, 0.02), 0.0, atol=1e-6)
+    rolling = 2 * np.pi * (ROBOT or RobotParams()).radius / float(np.linalg.norm(COMMAND))
+    print(f"reference: {reference.statistics['derivative_evaluations']} evaluations; ripple "
+          f"metric {steady_max(*dense) * 1e3:.5f} mm/s every {DENSE_PERIOD * 1e3:g} ms, "
+          f"{steady_max(reference.t[grid], reference.velocity[grid]) * 1e3:.5f} mm/s at 50 Hz; "
+          f"ripple period {ripple_period(*dense):.2f} s from {PERIOD_FROM:g} s (shell's "
+          f"rolling period 2π r/|v_cmd| = {rolling:.2f} s)")
+    decomposition_rows(dense, tuple(args.steps))
+    schedule_rows(dense, 0.022, 0.04)
+    if not args.no_schemes:
+        scheme_rows()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
