@@ -33,6 +33,7 @@ import contextlib
 import math
 import pathlib
 import sys
+import types
 
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
@@ -58,9 +59,10 @@ DENSE_PERIOD = 1e-3
 def steady_max(t: np.ndarray, velocity: np.ndarray, steady_from: float = STEADY_FROM,
                command: np.ndarray = COMMAND) -> float:
     """``steady_max_error`` [m/s] of samples ``velocity`` (N, 2) at ``t`` (N,) [s]: the
-    largest ``|v_i − v_cmd,i|`` at ``t >= steady_from`` (``metrics.direction_metrics``)."""
-    window = t >= steady_from
-    return float(np.max(np.abs(velocity[window] - command)))
+    largest ``|v_i − v_cmd,i|`` at ``t >= steady_from`` (``metrics.direction_metrics`` on
+    those samples)."""
+    samples = types.SimpleNamespace(t=t, velocity=velocity)
+    return direction_metrics(samples, tuple(command), steady_from=steady_from).steady_max_error
 
 
 def at(t: np.ndarray, times: np.ndarray, values: np.ndarray) -> np.ndarray:
