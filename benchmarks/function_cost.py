@@ -32,6 +32,8 @@ import shutil
 import subprocess
 import sys
 
+from spherobot_drake.control import port_values
+
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 import evaluation_cost  # noqa: E402 (benchmarks/: the circle's loop and its states)
 
@@ -55,11 +57,19 @@ FUNCTIONS = (
     ("spherobot_drake.control.tilt", "tilt_vector_pair"),
     ("spherobot_drake.control.tilt", "_tilt_pair"),
     ("spherobot_drake.control.port_values", "finite_scalars"),
+    ("spherobot_drake.control.port_values", "shared_finite_scalars"),
 )
 
 #: Block methods (by name, any block that has one): the memos' computations (``_calc_law``,
 #: ``_calc_mapping``, ``_demanded``) and the plant's derivative.
 METHODS = ("_calc_law", "_calc_mapping", "_demanded", "DoCalcTimeDerivatives")
+
+#: Functions with a one-entry cache that the evaluation's first call fills and its later
+#: calls hit: label -> what empties it (given the first call's keyword arguments).
+_ONE_ENTRY_CACHES = {
+    "dynamics._equations_at": lambda kwargs: setattr(kwargs["model"], "_last_equations", None),
+    "port_values.shared_finite_scalars": lambda kwargs: port_values.forget_shared_scalars(),
+}
 
 #: Rows whose replay reads values the loop computes (Drake's caches, the block memos).
 _CACHED = ("DoCalcTimeDerivatives",)
@@ -125,11 +135,12 @@ def _replays(diagram, context, states) -> list[tuple[str, int, object]]:
     rows = [("fresh evaluation (whole loop)", 1, fresh)]
     for label, (function, arguments) in captured_calls(diagram, context, derivatives,
                                                        states[2]).items():
-        if label.endswith("._equations_at"):
-            (first, *later), model = arguments, arguments[0]["model"]
+        forget = _ONE_ENTRY_CACHES.get(label)
+        if forget is not None:  # the first call misses the cache, the later ones hit it
+            (first, *later) = arguments
 
-            def miss(function=function, kwargs=first, model=model) -> None:
-                model._last_equations = None
+            def miss(function=function, kwargs=first, forget=forget) -> None:
+                forget(kwargs)
                 function(**kwargs)
 
             rows.append((f"{label} (miss)", 1, miss))

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from .control.port_values import finite_scalars
+from .control.port_values import finite_scalars, shared_finite_scalars
 from .dynamics import STATE_SIZE, StateIndex, shared_model, state_derivatives
 from .paper_model import gamma_from_state, state_from_gamma
 from .params import RobotParams
@@ -137,7 +137,7 @@ def SphericalRobotPlant_(T):
             # port depends on the time too, which the restore does change.
             state = self.state_port.Eval(context)
             # Checked finite on the way to Python scalars (one tolist() each, reused below).
-            entries = finite_scalars("plant state", state, context, STATE_NAMES)
+            entries = shared_finite_scalars("plant state", state, context, STATE_NAMES)
             torque = _motor_torque(finite_scalars("actuation", self.actuation_port.Eval(context),
                                                   context, ACTUATION_LABELS),
                                    self._torque_limits)

@@ -20,13 +20,15 @@ def test_one_fresh_evaluation_calls_each_function_as_the_table_says(monkeypatch,
     counts = {label: len(arguments) for label, (_, arguments) in calls.items()}
     # M, f computed once for the plant and the PFL block (the second call a hit); the
     # quaternion's rows by the plant's equations and by the mapper; every block checks
-    # its inputs (plant 2, PFL 3, task space 2, mapper 2).
+    # its inputs (plant 2, PFL 3, task space 2, mapper 2), the plant state through one
+    # shared conversion (4 calls: the first converts, the three others are served).
     assert counts["dynamics._equations_at"] == 2
     assert counts["reduced_equations.reduced_equations"] == 1
     assert counts["reduced_equations.actuator_reduction"] == 1
     assert counts["rotations.rotation_rows"] == 2
     assert counts["pointing.pointing_law"] == 1
-    assert counts["port_values.finite_scalars"] == 9
+    assert counts["port_values.shared_finite_scalars"] == 4
+    assert counts["port_values.finite_scalars"] == 6
     for method in ("plant.DoCalcTimeDerivatives", "task_space._calc_law",
                    "actuator_controller._demanded", "angle_mapper._calc_mapping"):
         assert counts[method] == 1
@@ -40,6 +42,7 @@ def test_one_fresh_evaluation_calls_each_function_as_the_table_says(monkeypatch,
     assert rows[0][0].startswith("fresh evaluation")
     labels = [label for label, _, _ in rows]
     assert "dynamics._equations_at (miss)" in labels and "dynamics._equations_at (hit)" in labels
+    assert "port_values.shared_finite_scalars (hit)" in labels
     assert "plant.DoCalcTimeDerivatives (inputs cached)" in labels
     for _, _, replay in rows:
         replay()

@@ -7,7 +7,7 @@ import numpy as np
 from ..caching import InputMemo
 from ..signals import ALPHA_DESIRED, ALPHA_RATE_DESIRED, STATE
 from ..validation import require_positive_finite
-from .port_values import finite_scalars
+from .port_values import finite_scalars, shared_finite_scalars
 
 __all__ = ["TorqueLimits", "declare_actuator_loop_ports", "declare_actuation_outputs",
            "pd_command", "saturate_torque", "effective_torque_limits"]
@@ -154,7 +154,7 @@ def pd_command(system, context, inputs: tuple | None = None
                                           _ALPHA_DESIRED_LABELS)
     rate_D, rate_P = finite_scalars("alpha_rate_desired input", alpha_rate, context,
                                     _ALPHA_RATE_LABELS)
-    x = finite_scalars("state input", state, context, _STATE_LABELS)
+    x = shared_finite_scalars("state input", state, context, _STATE_LABELS)
     # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
     _, _, _, _, _, _, alpha_D, alpha_P, _, _, _, alpha_D_dot, alpha_P_dot = x
     command_D = kp * (desired_D - alpha_D) + kd * (rate_D - alpha_D_dot)

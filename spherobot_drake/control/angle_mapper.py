@@ -35,7 +35,7 @@ from .axis_angles import (
     pendulum_axis_from_tilt_vector,
 )
 from .pointing import AngleMapperConfig, pointing_law, resolved_config
-from .port_values import finite_scalars, scalars
+from .port_values import finite_scalars, scalars, shared_finite_scalars
 from .sampled_state import ControllerState, add_held_state
 
 __all__ = ["actuator_angles_for_tilt", "actuator_angles_for_axis", "pendulum_axis_desired",
@@ -187,7 +187,7 @@ def PendulumAngleMapper_(T):
             tilt, state = inputs[i], inputs[j]
             return (finite_scalars("tilt_vector input", tilt, context,
                                    signals.TILT_VECTOR.labels),
-                    finite_scalars("state input", state, context, signals.STATE.labels))
+                    shared_finite_scalars("state input", state, context, signals.STATE.labels))
 
         def _calc_mapping(self, context, inputs):
             tilt, x = self._inputs(context, inputs)

@@ -20,7 +20,7 @@ from ..scalar import value_of
 from ..scalar_types import SCALAR_TYPES
 from .gains import second_order_gains
 from .gimbal_guard import gimbal_guard_acceleration
-from .port_values import finite_scalars, scalars
+from .port_values import finite_scalars, scalars, shared_finite_scalars
 from .sampled_state import ControllerState
 from .task_space_config import MODES, TaskSpaceConfig
 from .tilt import (
@@ -215,7 +215,7 @@ def TaskSpaceController_(T):
             # The input values (``caching`` passes them) as lists of scalars, checked finite.
             reference = finite_scalars("reference input", inputs[i], context,
                                        _REFERENCE_LABELS)
-            state = finite_scalars("state input", inputs[j], context, _STATE_LABELS)
+            state = shared_finite_scalars("state input", inputs[j], context, _STATE_LABELS)
             # Unpacked (dynamics.StateIndex order): cheaper than two slices of the list.
             x, y, _, _, _, _, _, _, omega_x, omega_y, _, _, _ = state
             velocity = planar_velocity_scalars(model, (omega_x, omega_y))
