@@ -14,6 +14,10 @@ the reference is split here, exactly, into three parts (each in % of the referen
   less its continuous maximum (a maximum over samples of a rippling signal depends on where
   the samples fall).
 
+With it, the swing of the actuators' and the shell's rates in the steady rolling and each
+run's error in them (:func:`state_rows`): the velocity's ripple is a small residual of a large
+motion of the actuators.
+
 Then the ripple itself (its period against the shell's rolling period ``2π r / |v_cmd|``), and
 whether the error is the transient's or the step's in force: runs whose max step changes at a
 given time (:func:`scheduled_advance`). And each scheme at the max step where it still meets
@@ -39,6 +43,7 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake import simulation
+from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
@@ -157,16 +162,29 @@ def schedule_of_steps(schedule: list[tuple[float, float]]):
         simulation.advance_watching_rate = original
 
 
-def decomposition_rows(dense, steps: tuple[float, ...]) -> None:
+#: (label, index into the plant's state) of :func:`state_rows`: the actuators' angle and
+#: rates and the shell's rates.
+STATES = (("α_P [rad]", StateIndex.ALPHA_P), ("α̇_D [rad/s]", StateIndex.ALPHA_D_DOT),
+          ("α̇_P [rad/s]", StateIndex.ALPHA_P_DOT),
+          ("ω_x [rad/s]", StateIndex.OMEGA.start), ("ω_y [rad/s]", StateIndex.OMEGA.start + 1),
+          ("ω_z [rad/s]", StateIndex.OMEGA.start + 2))
+
+
+def decomposition_rows(reference, steps: tuple[float, ...]) -> None:
+    """The split (:func:`decompose`) at each max step of ``steps`` [s], against
+    ``reference`` (sampled every :data:`DENSE_PERIOD`), then :func:`state_rows`."""
+    dense = (reference.t, reference.velocity)
     print("\n## direction 20 s, RK3 1e-2: the ripple metric's error against the reference "
           f"(RK5 1e-8, max step 5 ms, sampled every {DENSE_PERIOD * 1e3:g} ms), split")
     print("| max step [ms] | evaluations | metric [mm/s] | off the reference | logging | "
           "state | sampling | largest velocity difference at the steps, t >= 10 s [µm/s] |")
     print("|" + "---|" * 8)
+    runs = []
     for step in steps:
         resampled = run(rk3(1e-2, step))
         every = run(rk3(1e-2, step), log_scheme="periodic", log_period=0.0)
         assert (every.statistics["steps"] == resampled.statistics["steps"]), "same steps"
+        runs.append(every)
         parts = decompose((resampled.t, resampled.velocity), (every.t, every.velocity),
                           dense)
         print(f"| {step * 1e3:g} | {resampled.statistics['derivative_evaluations']} | "
@@ -174,6 +192,29 @@ def decomposition_rows(dense, steps: tuple[float, ...]) -> None:
               f"{parts['total'] * 100:+.2f} % | {parts['logging'] * 100:+.3f} % | "
               f"{parts['state'] * 100:+.2f} % | {parts['sampling'] * 100:+.3f} % | "
               f"{parts['velocity_gap'] * 1e6:.1f} |", flush=True)
+    state_rows(reference, runs, steps)
+
+
+def state_rows(reference, runs, steps: tuple[float, ...]) -> None:
+    """For each state of :data:`STATES`: its mean and swing (peak to peak) from 10 s in
+    ``reference`` and each run's largest difference from it at the run's step instants (the
+    run at every step: ``runs``, one per max step of ``steps`` [s]), absolute and in % of
+    the swing: how large the motion is whose residual the ripple metric measures."""
+    late = reference.t >= STEADY_FROM
+    print("\n| state | mean from 10 s (reference) | swing (peak to peak) | "
+          + " | ".join(f"largest difference at {step * 1e3:g} ms" for step in steps)
+          + " |\n|" + "---|" * (3 + len(steps)))
+    for label, index in STATES:
+        swing = float(np.ptp(reference.state[late, index]))
+        cells = []
+        for result in runs:
+            mine = result.t >= STEADY_FROM
+            theirs = np.interp(result.t[mine], reference.t, reference.state[:, index])
+            gap = float(np.max(np.abs(result.state[mine, index] - theirs)))
+            cells.append(f"{gap:.2e} ({gap / swing * 100:.2g} %)")
+        mean = float(np.mean(reference.state[late, index]))
+        print(f"| {label} | {mean:.4g} | {swing:.4g} | " + " | ".join(cells) + " |",
+              flush=True)
 
 
 def schedule_rows(dense, first: float, second: float, switch_times=(3.0, 9.0)) -> None:
@@ -267,7 +308,7 @@ def main(argv=None) -> int:
           f"{steady_max(reference.t[grid], reference.velocity[grid]) * 1e3:.5f} mm/s at 50 Hz; "
           f"ripple period {ripple_period(*dense):.2f} s from {PERIOD_FROM:g} s (shell's "
           f"rolling period 2π r/|v_cmd| = {rolling:.2f} s)")
-    decomposition_rows(dense, tuple(args.steps))
+    decomposition_rows(reference, tuple(args.steps))
     schedule_rows(dense, 0.022, 0.04)
     if not args.no_schemes:
         scheme_rows()
