@@ -211,7 +211,8 @@ def state_rows(reference, runs, steps: tuple[float, ...]) -> None:
             mine = result.t >= STEADY_FROM
             theirs = np.interp(result.t[mine], reference.t, reference.state[:, index])
             gap = float(np.max(np.abs(result.state[mine, index] - theirs)))
-            cells.append(f"{gap:.2e} ({gap / swing * 100:.2g} %)")
+            share = gap / swing * 100 if swing > 0.0 else math.nan
+            cells.append(f"{gap:.2e} ({share:.2g} %)")
         mean = float(np.mean(reference.state[late, index]))
         print(f"| {label} | {mean:.4g} | {swing:.4g} | " + " | ".join(cells) + " |",
               flush=True)

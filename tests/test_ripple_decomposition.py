@@ -105,3 +105,20 @@ def test_the_paper_robots_ripple_error_at_40_ms_is_the_states_and_the_steps_in_f
     m_ref = parts["reference"]
     later = decomposition.steady_max(switched.t, switched.velocity) / m_ref - 1.0
     assert later == pytest.approx(parts["total"], abs=0.002)
+
+
+def test_the_state_rows_give_each_states_swing_and_the_runs_error(decomposition, capsys):
+    t = np.arange(0.0, 20.0 + 1e-9, 0.01)
+    state = np.zeros((t.size, 13))
+    state[:, decomposition.StateIndex.ALPHA_P] = 0.8 * np.sin(t)
+    reference = decomposition.types.SimpleNamespace(t=t, state=state)
+    shifted = state.copy()
+    shifted[:, decomposition.StateIndex.ALPHA_P] += 4e-3  # 0.25 % of the 1.6 rad swing
+    runs = [decomposition.types.SimpleNamespace(t=t, state=s) for s in (state, shifted)]
+    decomposition.state_rows(reference, runs, (0.02, 0.04))
+    row = next(line for line in capsys.readouterr().out.splitlines()
+               if line.startswith("| α_P"))
+    mean, swing, *cells = (cell.strip() for cell in row.strip("|").split("|")[1:])
+    assert float(swing) == pytest.approx(1.6, rel=1e-3)
+    assert float(mean) == pytest.approx(np.mean(0.8 * np.sin(t[t >= 10.0])), rel=1e-3)
+    assert cells == ["0.00e+00 (0 %)", "4.00e-03 (0.25 %)"]
