@@ -258,13 +258,16 @@ SCHEMES = (
                                         max_step_size=0.05)),
     ("RK5 fixed 50 ms", SimulatorConfig(integration_scheme="runge_kutta5",
                                         max_step_size=0.05, use_error_control=False)),
+    *((f"RK2 fixed {step * 1e3:g} ms", SimulatorConfig(
+        integration_scheme="runge_kutta2", max_step_size=step, use_error_control=False))
+      for step in (0.015, 0.017)),
 )
 
 
 def scheme_rows() -> None:
     """Each setting of :data:`SCHEMES` on the direction run and the 60 s circle, against
     ``speed_table``'s reference (issue 17's bounds: path 0.5 mm, metrics 2 %), with each
-    run's mean step [ms] over the time it ran (evaluations per step: RK3 3,
+    run's mean step [ms] over the time it ran (evaluations per step: RK2 2, RK3 3,
     Bogacki-Shampine 4, RK5 7)."""
     runs = (("direction", 20.0), ("circle", 60.0))
     references = {name: run(SMOOTH_REFERENCE, "periodic", scenario=name, duration=duration)
