@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import importlib.util
 import pathlib
-import sys
 
 import numpy as np
 import pytest
@@ -18,7 +17,6 @@ BENCHMARKS = pathlib.Path(__file__).resolve().parents[1] / "benchmarks"
 
 @pytest.fixture(scope="module")
 def decomposition():
-    sys.path.insert(0, str(BENCHMARKS))
     spec = importlib.util.spec_from_file_location("ripple_decomposition",
                                                   BENCHMARKS / "ripple_decomposition.py")
     module = importlib.util.module_from_spec(spec)
