@@ -20,8 +20,9 @@ motion of the actuators.
 
 Then the ripple itself (its period against the shell's rolling period ``2π r / |v_cmd|``), and
 whether the error is the transient's or the step's in force: runs whose max step changes at a
-given time (:func:`scheduled_advance`). And each scheme at the max step where it still meets
-the 2 %, with the circle's cost at that setting.
+given time (:func:`scheduled_advance`). Last, other settings and schemes (RK3 under error
+control alone at tighter accuracies, Bogacki–Shampine 3, RK5, fixed-step RK2) on the direction
+run and the 60 s circle (:func:`scheme_rows`).
 
 Run from the repository root (~2 min)::
 
