@@ -20,7 +20,8 @@ motion of the actuators.
 
 Then the ripple itself (its period against the shell's rolling period ``2π r / |v_cmd|``), and
 whether the error is the transient's or the step's in force: runs whose max step changes at a
-given time (:func:`scheduled_advance`). Last, other settings and schemes (RK3 under error
+given time (:func:`scheduled_advance`); the metric for the same speed commanded along x and
+along y (:func:`command_rows`). Last, other settings and schemes (RK3 under error
 control alone at tighter accuracies, Bogacki–Shampine 3, RK5, fixed-step RK2) on the direction
 run and the 60 s circle (:func:`scheme_rows`).
 
@@ -48,6 +49,7 @@ from spherobot_drake.dynamics import StateIndex
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.presets import PRESET_NAMES
+from spherobot_drake.scenarios import Scenario
 from spherobot_drake.simulation import simulate
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -125,7 +127,7 @@ ROBOT: RobotParams | None = None
 
 
 def run(config: SimulatorConfig, log_scheme: str = "resample", log_period: float = 0.02,
-        scenario: str = "direction", duration: float = 20.0):
+        scenario: str | Scenario = "direction", duration: float = 20.0):
     """``simulate`` of :data:`ROBOT` with ``config`` and the given logging."""
     return simulate(scenario, duration=duration, simulator_config=config, params=ROBOT,
                     log_scheme=log_scheme, log_period=log_period)
@@ -243,6 +245,37 @@ def schedule_rows(dense, first: float, second: float, switch_times=(3.0, 9.0)) -
               f"{off * 100:+.2f} % | {np.max(gap) * 1e6:.1f} |", flush=True)
 
 
+#: Velocity commands [m/s] of :func:`command_rows`: the direction run's (Fig. 4, 45° to the
+#: spar at the start) and the same speed along x and along y.
+COMMANDS = ((0.15, 0.15), (0.2121, 0.0), (0.0, 0.2121))
+
+
+def command_rows(steps: tuple[float, ...] = (0.022, 0.04)) -> None:
+    """The ripple metric for each command of :data:`COMMANDS` (a 20 s velocity run from
+    rest): the reference's value, the swing of ``α_P`` from 10 s, and the runs' error at
+    RK3 1e-2 with each max step of ``steps`` [s], relative and absolute. A bound relative to
+    the reference's value needs a ripple to be relative to."""
+    print("\n## the ripple metric by command direction (20 s from rest): reference (RK5 1e-8, "
+          "50 Hz) and RK3 1e-2")
+    print("| command [m/s] | reference metric [mm/s] | α_P swing from 10 s [rad] | "
+          + " | ".join(f"off at {step * 1e3:g} ms" for step in steps) + " |\n|"
+          + "---|" * (3 + len(steps)))
+    for command in COMMANDS:
+        scenario = Scenario(name="velocity", reference="velocity", velocity=list(command),
+                            duration=20.0)
+        reference = run(SMOOTH_REFERENCE, "periodic", scenario=scenario)
+        theirs = steady_max(reference.t, reference.velocity, command=np.array(command))
+        swing = float(np.ptp(reference.state[reference.t >= STEADY_FROM, StateIndex.ALPHA_P]))
+        cells = []
+        for step in steps:
+            result = run(rk3(1e-2, step), scenario=scenario)
+            ours = steady_max(result.t, result.velocity, command=np.array(command))
+            cells.append(f"{(ours / theirs - 1) * 100:+.4g} % ({(ours - theirs) * 1e6:+.2f} "
+                         "µm/s)")
+        print(f"| ({command[0]:g}, {command[1]:g}) | {theirs * 1e3:.3g} | {swing:.3f} | "
+              + " | ".join(cells) + " |", flush=True)
+
+
 #: (label, SimulatorConfig) of :func:`scheme_rows`: RK3 at today's cap and one step above;
 #: RK3 under error control alone (max step 50 ms, at its stability bound at 50 1/s) at
 #: tighter accuracies; the other explicit schemes near the largest step at which they keep
@@ -315,6 +348,7 @@ def main(argv=None) -> int:
           f"rolling period 2π r/|v_cmd| = {rolling:.2f} s)")
     decomposition_rows(reference, tuple(args.steps))
     schedule_rows(dense, 0.022, 0.04)
+    command_rows()
     if not args.no_schemes:
         scheme_rows()
     return 0
