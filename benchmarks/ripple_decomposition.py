@@ -137,11 +137,11 @@ def scheduled_advance(schedule: list[tuple[float, float]]):
     """A stand-in for ``simulation.advance_watching_rate`` that sets the integrator's max
     step to ``step`` [s] from each ``(time [s], step)`` of ``schedule`` on (times increasing;
     the config's own max step before the first)."""
-    def advance(simulator, diagram, choice, end_time, piece_end=None):
+    def advance(simulator, diagram, choice, end_time, piece_end=None, *, interruptible=True):
         watch = {"times": [], "max_steps": [], "note": "max step scheduled (benchmark)"}
         integrator = simulator.get_mutable_integrator()
         for time, step in [*schedule, (end_time, math.nan)]:
-            status = simulator.AdvanceTo(min(time, end_time))
+            status = simulator.AdvanceTo(min(time, end_time), interruptible)
             if (status.reason() != status.ReturnReason.kReachedBoundaryTime
                     or time >= end_time):
                 return status, watch

@@ -271,7 +271,7 @@ class RateWatch:
 
 
 def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time: float,
-                          piece_end=None):
+                          piece_end=None, *, interruptible: bool = True):
     """``simulator.AdvanceTo(end_time)``; if ``choice.follows_rate`` (the explicit RK3 chosen
     here), in pieces of :data:`REMEASURE_PERIOD`, after each of which the loop's
     fastest rate is measured (:class:`RateWatch`) and the integrator's max step set to
@@ -285,7 +285,9 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     step); ``"note"`` if the loop is not linearised: a sensor's or a discrete
     plant's state, or a block without ``AutoDiffXd``, e.g. a live viewer). ``piece_end()``,
     if given, is called at the end of each piece but the last, before the rate is measured
-    (``simulate``: the step recorder's pending sample, ``step_log.py``)."""
+    (``simulate``: the step recorder's pending sample, ``step_log.py``). ``interruptible``:
+    pydrake's Ctrl-C check at every step (``Simulator.AdvanceTo``'s flag); False when a
+    Python monitor runs at every step anyway (Python handles the signal there)."""
     watch = {"times": [], "rates": [], "max_steps": [], "note": ""}
     context = simulator.get_context()
     rate_of = None
@@ -301,7 +303,7 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     else:
         watch["note"] = f"max step fixed: {choice.reason}"
     if rate_of is None:
-        return simulator.AdvanceTo(end_time), watch
+        return simulator.AdvanceTo(end_time, interruptible), watch
     plant = diagram.GetSubsystemByName("plant")
     integrator = simulator.get_mutable_integrator()
     watch.update({"rolling_rates": [], "expected_rolling": [], "mean_steps": [],
@@ -310,7 +312,7 @@ def advance_watching_rate(simulator, diagram, choice: IntegratorChoice, end_time
     while True:
         start, steps = context.get_time(), integrator.get_num_steps_taken()
         target = min(end_time, start + REMEASURE_PERIOD)
-        status = simulator.AdvanceTo(target)
+        status = simulator.AdvanceTo(target, interruptible)
         if (status.reason() != status.ReturnReason.kReachedBoundaryTime
                 or target >= end_time):
             return status, watch

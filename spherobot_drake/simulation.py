@@ -262,9 +262,12 @@ def simulate(scenario: str | Scenario = "circle", *, duration: float | None = No
         simulator.Initialize()
         initial_updates = simulator.get_num_discrete_updates()
         run_monitor.restart_clock()
+        # The run monitor is Python and runs at every step, where Python handles Ctrl-C:
+        # pydrake's own check a step is not needed (tests/test_simulation_interrupt.py).
         status, rate_watch = advance_watching_rate(
             simulator, diagram, choice, scenario.duration,
-            piece_end=recorder.take_now if recorder is not None else None)
+            piece_end=recorder.take_now if recorder is not None else None,
+            interruptible=False)
         if recorder is not None:
             recorder.take_now()  # the run's last state (as the loggers' last publish)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
