@@ -169,7 +169,7 @@ class RunMonitor:
         # With a recorder of the same context: the plant's state as a slice of the root's
         # whole continuous state, which arm() takes too (one read of the state a step).
         self._plant_slice = None
-        self._root_state = None
+        self._root_state = self._state_vector = None
 
     def restart_clock(self) -> None:
         """Start the wall-clock limit now."""
@@ -208,11 +208,17 @@ class RunMonitor:
             self._plant_slice = (recorder.state_slice(self.plant)
                                  if recorder is not None and self._state_is_continuous
                                  and recorder.records_in(root_context) else None)
+            # The state vector read below, the context's own object for its life (its
+            # wrapper keeps the context's alive): not asked for again at every step.
+            self._state_vector = (
+                root_context.get_continuous_state_vector() if self._plant_slice is not None
+                else self._plant_context.get_continuous_state_vector()
+                if self._state_is_continuous else None)
         if self._plant_slice is not None:
-            self._root_state = root_context.get_continuous_state_vector().CopyToVector()
+            self._root_state = self._state_vector.CopyToVector()
             values = self._root_state[self._plant_slice].tolist()
         elif self._state_is_continuous:
-            values = self._plant_context.get_continuous_state_vector().CopyToVector().tolist()
+            values = self._state_vector.CopyToVector().tolist()
         else:
             values = self.state_port.Eval(self._plant_context).tolist()  # Python floats
         effects = (t, True, None, None) if progress else None

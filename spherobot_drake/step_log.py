@@ -93,6 +93,7 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             #: ``(time, state bytes, on_taken)`` of the step end to take, or None.
             self._pending = None
             self._diagram = self._root = self._context = self._scratch = None
+            self._root_state = None
             self.times: list[float] = []
             self.rows: list[np.ndarray] = []
             #: Samples computed in a scratch context (the first stage was elsewhere).
@@ -109,6 +110,10 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             holds this recorder) from now on, with no samples yet."""
             self._diagram, self._root = diagram, root_context
             self._context = self.GetMyContextFromRoot(root_context)
+            # The root's continuous state vector: the context's own object for its life
+            # (its wrapper keeps the root's alive), read at every step without asking the
+            # context for it again (a call into Drake less).
+            self._root_state = root_context.get_continuous_state_vector()
             self._pending, self._scratch = None, None
             self.__class__ = Impl
             self.times, self.rows, self.fallbacks = [], [], 0
@@ -119,10 +124,9 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
             step's end); ``on_taken()`` is called once it is taken. ``state``: that
             context's whole continuous state, if the caller has just copied it (the run
             monitor: one read instead of two), else read here."""
-            root = self._root
             if state is None:
-                state = root.get_continuous_state_vector().CopyToVector()
-            self._pending = (root.get_time(), state.tobytes(), on_taken)
+                state = self._root_state.CopyToVector()
+            self._pending = (self._root.get_time(), state.tobytes(), on_taken)
             self.__class__ = Armed
 
         def records_in(self, root_context) -> bool:
@@ -160,8 +164,7 @@ def StepRecorder_(T):  # noqa: N802 (Drake's template naming)
         def _take(self, context) -> None:
             time, state, on_taken = self._pending
             if (context is self._context and context.get_time() == time
-                    and self._root.get_continuous_state_vector().CopyToVector().tobytes()
-                    == state):
+                    and self._root_state.CopyToVector().tobytes() == state):
                 with logged_pass():  # (each block's law read once: caching.py)
                     value = self.logged.Eval(context)
             else:
