@@ -23,7 +23,8 @@ whether the error is the transient's or the step's in force: runs whose max step
 given time (:func:`scheduled_advance`); the metric for the same speed commanded along x and
 along y (:func:`command_rows`). Last, other settings and schemes (RK3 under error
 control alone at tighter accuracies, Bogacki–Shampine 3, RK5, fixed-step RK2) on the direction
-run and the 60 s circle (:func:`scheme_rows`).
+run and the 60 s circle (:func:`scheme_rows`), and the fixed RK2 row on the saturated run and
+the presets' circles (:func:`fixed_rk2_rows`).
 
 Run from the repository root (~2 min)::
 
@@ -53,7 +54,8 @@ from spherobot_drake.scenarios import Scenario
 from spherobot_drake.simulation import simulate
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
-from speed_table import METRIC_BOUND, SMOOTH_REFERENCE, deviations, rk3  # noqa: E402, I001
+from speed_table import (  # noqa: E402, I001
+    METRIC_BOUND, SCENARIOS, SMOOTH_REFERENCE, deviations, rk3)
 
 #: The direction scenario's command [m/s] and its steady window's start [s]
 #: (``metrics.direction_metrics``' defaults).
@@ -327,6 +329,31 @@ def scheme_rows() -> None:
         print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
 
 
+#: Drake's fixed-step RK2 at 15 ms (:func:`fixed_rk2_rows`), the one row of :data:`SCHEMES`
+#: that meets both runs' bounds with fewer circle evaluations than RK3.
+FIXED_RK2 = SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=0.015,
+                            use_error_control=False)
+
+
+def fixed_rk2_rows() -> None:
+    """:data:`FIXED_RK2` beyond the two runs: the saturated 3 m/s run (``speed_table``'s,
+    against its reference) and every preset's 60 s circle (outcome, evaluations)."""
+    scenario, duration, reference_config, metrics_of = SCENARIOS["3 m/s (saturated)"]
+    reference = simulate(scenario, duration=duration, simulator_config=reference_config,
+                         log_scheme="periodic")
+    result = simulate(scenario, duration=duration, simulator_config=FIXED_RK2)
+    path, worst, metric = deviations(result, reference, metrics_of)
+    print(f"\nfixed RK2 15 ms, saturated 3 m/s run: {result.statistics['final_time']:.2f} of "
+          f"{duration:g} s, outcome {result.outcome.status}, path {path * 1e6:.0f} µm, worst "
+          f"metric {worst * 100:.2f} % ({metric})")
+    for name in PRESET_NAMES:
+        result = simulate("circle", duration=60.0, params=RobotParams.preset(name),
+                          simulator_config=FIXED_RK2)
+        print(f"fixed RK2 15 ms, {name} circle 60 s: {result.statistics['final_time']:.2f} s, "
+              f"{result.statistics['derivative_evaluations']} evaluations, outcome "
+              f"{result.outcome.status}", flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=float, nargs="+", default=[0.022, 0.03, 0.04],
@@ -351,6 +378,7 @@ def main(argv=None) -> int:
     command_rows()
     if not args.no_schemes:
         scheme_rows()
+        fixed_rk2_rows()
     return 0
 
 
