@@ -33,7 +33,8 @@ Parts:
   the reference; the same runs as session 10's ``off`` and ``ref``) with σ at its rolling rate
   and the growth ``exp(σ T)`` over its 30 s at full rate.
 * ``--gains``: σ at 6 1/s for one robot with one gain scaled at a time (stage 2's ωn₂ and ζ₂,
-  the mapper's ``K_e``, stage 1's ωn₁).
+  the mapper's ``K_e`` and rate gain, stage 1's ωn₁), then one setting changed at a time (the
+  mapper's rate feed-forward off, stage 1's ζ₁, the PD servo as stage 2).
 """
 
 from __future__ import annotations
@@ -165,7 +166,8 @@ def case_rows(cases=CASES, window: float = 3.0) -> None:
         full = float(np.median(rolling[reference.times >= ramp]))
         sigma = rolling_modes(params, full, controller).least_damped.real
         amplitude = misalignment(reference.states[:, :STATE_SIZE])
-        growth, _ = envelope_growth(reference.times, amplitude, start=math.ceil(ramp))
+        # From the ramp's end, and not over a start from rest (no rolling axis yet).
+        growth, _ = envelope_growth(reference.times, amplitude, start=max(math.ceil(ramp), 3.0))
         ours = np.interp(reference.times, record.times, record.states[:, StateIndex.X]), \
             np.interp(reference.times, record.times, record.states[:, StateIndex.Y])
         gap = np.hypot(ours[0] - reference.states[:, StateIndex.X],
@@ -215,27 +217,56 @@ def family_rows(names=None, rates=FAMILY_ROLLING) -> list[dict]:
                   f"({off['worst'][1]}) | {'yes' if within else 'no'} | {' / '.join(met)} | "
                   f"{case['reference'].status} |", flush=True)
     print_calibration()
+    print_bins(rows)
     return rows
+
+
+#: Edges [1/s] of the σ bins that :func:`print_bins` counts.
+SIGMA_BINS = (0.0, 0.1, 0.15, 0.2, math.inf)
+
+
+def print_bins(rows: list[dict]) -> None:
+    """Per σ bin (:data:`SIGMA_BINS`): the runs, how many error control alone keeps within the
+    bounds, and how many references meet issue 13's targets (rows of :func:`family_rows`)."""
+    print("\n| sigma [1/s] | runs | error control within the bounds | reference meets the "
+          "targets |\n|---|---|---|---|")
+    for low, high in zip(SIGMA_BINS[:-1], SIGMA_BINS[1:]):
+        inside = [r for r in rows if low <= r["sigma"] < high]
+        print(f"| {low:g}-{high:g} | {len(inside)} | {sum(r['within'] for r in inside)} | "
+              f"{sum(r['reference_met'] for r in inside)} |")
 
 
 def gain_rows(name: str = "38", rate: float = 6.0) -> None:
     """Print σ at ``rate`` for ``name`` with one gain of ``ControllerConfig.for_robot`` scaled
-    at a time."""
+    at a time, then with one setting changed at a time."""
     params = robot(name)
     base = ControllerConfig.for_robot(params)
 
-    def scaled(block: str, field: str, factor: float) -> ControllerConfig:
+    def changed(block: str, field: str, value) -> ControllerConfig:
         part = getattr(base, block)
-        return dataclasses.replace(base, **{block: dataclasses.replace(
-            part, **{field: getattr(part, field) * factor})})
-    print(f"\n## robot {name} at {rate:g} 1/s: sigma [1/s] with one gain scaled\n"
-          "| gain | value | x 0.25 | x 0.5 | x 1 | x 2 | x 4 |\n|---|---|---|---|---|---|---|")
+        return dataclasses.replace(base, **{block: dataclasses.replace(part, **{field: value})})
+
+    def sigma(controller: ControllerConfig) -> str:
+        return f"{rolling_modes(params, rate, controller).least_damped.real:+.4f}"
+    print(f"\n## robot {name} at {rate:g} 1/s: sigma [1/s] with one gain scaled (x 1: "
+          f"{sigma(base)})\n| gain | value | x 0.25 | x 0.5 | x 2 | x 4 |\n|" + "---|" * 6)
     for block, field in (("pfl", "natural_frequency"), ("pfl", "damping_ratio"),
-                         ("angle_mapper", "error_gain"), ("task_space", "natural_frequency")):
-        cells = [f"{rolling_modes(params, rate, scaled(block, field, f)).least_damped.real:+.4f}"
-                 for f in (0.25, 0.5, 1.0, 2.0, 4.0)]
-        print(f"| {block}.{field} | {getattr(getattr(base, block), field):.4g} | "
-              + " | ".join(cells) + " |", flush=True)
+                         ("angle_mapper", "error_gain"), ("angle_mapper", "rate_gain"),
+                         ("task_space", "natural_frequency")):
+        value = getattr(getattr(base, block), field)
+        cells = [sigma(changed(block, field, value * f)) for f in (0.25, 0.5, 2.0, 4.0)]
+        print(f"| {block}.{field} | {value:.4g} | " + " | ".join(cells) + " |", flush=True)
+    print("\n| setting | sigma [1/s] |\n|---|---|")
+    for label, controller in (
+            ("angle_mapper.rate_feed_forward = False",
+             changed("angle_mapper", "rate_feed_forward", False)),
+            ("task_space.damping_ratio = 0.7", changed("task_space", "damping_ratio", 0.7)),
+            ("task_space.damping_ratio = 1.5", changed("task_space", "damping_ratio", 1.5)),
+            ("stage 2: the PD servo", dataclasses.replace(base, stage2="servo")),
+            *((f"task_space.natural_frequency x {f:g} (stage 1 nearly open)",
+               changed("task_space", "natural_frequency",
+                       base.task_space.natural_frequency * f)) for f in (0.1, 0.01, 0.001))):
+        print(f"| {label} | {sigma(controller)} |", flush=True)
 
 
 def main(argv=None) -> int:

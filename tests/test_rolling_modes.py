@@ -2,6 +2,8 @@
 co-moving generator, the plant alone neutral, the loop's wobble growing, and the nonlinear
 run growing at the predicted rate (README, "Fast rolling")."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.common.eigen_geometry import Quaternion
@@ -15,6 +17,7 @@ from spherobot_drake.analysis.rolling_modes import (
 )
 from spherobot_drake.dynamics import STATE_SIZE, StateIndex
 from spherobot_drake.params import RobotParams
+from spherobot_drake.scenarios import ControllerConfig
 
 PAPER = RobotParams.preset("paper")
 
@@ -69,3 +72,24 @@ def test_nonlinear_misalignment_grows_at_the_comoving_exponent():
     growth, peaks = envelope_growth(record.times, amplitude)
     assert peaks[0] == pytest.approx(0.020, abs=0.001)
     assert growth == pytest.approx(rolling_modes(PAPER, 6.0).least_damped.real, rel=0.03)
+
+
+def test_stage1_drives_the_wobble_and_the_pfl_gains_do_not_enter():
+    """Stage 2's PFL makes alpha follow alpha_d exactly, so its gains leave sigma alone; with
+    stage 1 nearly open sigma falls in proportion to its natural frequency (README)."""
+    base = ControllerConfig.for_robot(PAPER)
+    sigma = rolling_modes(PAPER, 6.0, base).least_damped.real
+
+    def with_(block, **fields):
+        return dataclasses.replace(base, **{block: dataclasses.replace(getattr(base, block),
+                                                                       **fields)})
+    faster_pfl = with_("pfl", natural_frequency=4.0 * base.pfl.natural_frequency,
+                       damping_ratio=0.5)
+    assert rolling_modes(PAPER, 6.0, faster_pfl).least_damped.real == pytest.approx(
+        sigma, abs=1e-9)
+    open_loop = [rolling_modes(PAPER, 6.0, with_(
+        "task_space", natural_frequency=f * base.task_space.natural_frequency)
+    ).least_damped.real for f in (0.1, 0.01)]
+    assert open_loop[0] == pytest.approx(0.0061, abs=2e-4)
+    assert open_loop[1] == pytest.approx(0.0011, abs=1e-4)
+    assert sigma > 10.0 * open_loop[0] > 0.0
