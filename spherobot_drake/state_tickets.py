@@ -16,11 +16,19 @@ well is recomputed: that is :func:`state_and_time`.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 
 import numpy as np
 
 __all__ = ["state_and_time", "declare_state_copy_port"]
+
+
+def _nothing() -> None:
+    """A dead weak reference's stand-in (returns None)."""
+
+
+_DEAD = _nothing
 
 
 def state_and_time(system) -> set:
@@ -36,10 +44,26 @@ def declare_state_copy_port(system, name: str, size: int,
     itself, which is copied in one call: ``VectorBase.SetFrom``), with
     :func:`state_and_time` as its prerequisites, in place of Drake's
     ``DeclareStateOutputPort`` (see the module). ``read`` None: the whole continuous state
-    (``context.get_continuous_state_vector()``, read without a further Python call)."""
+    (``context.get_continuous_state_vector()``, read without a further Python call).
+
+    With ``read`` None the port keeps weak references to the last context it copied and
+    that context's state vector: while both Python wrappers are alive (a run holds them,
+    ``context_views.py``) the next copy in the same context takes the vector from there
+    instead of asking the context again (a call into Drake less). The vector is the
+    context's own object, not a copy of its values, so what is copied is always the state
+    now; with no wrapper alive the references are dead and the context is asked."""
     if read is None:
+        kept = [_DEAD, _DEAD]  # weak references: (last context, its state vector)
+
         def calc(context, output) -> None:
-            output.SetFrom(context.get_continuous_state_vector())
+            if kept[0]() is context:
+                vector = kept[1]()
+                if vector is not None:
+                    output.SetFrom(vector)
+                    return
+            vector = context.get_continuous_state_vector()
+            kept[0], kept[1] = weakref.ref(context), weakref.ref(vector)
+            output.SetFrom(vector)
     else:
         def calc(context, output) -> None:
             value = read(context)

@@ -10,21 +10,28 @@ derivative evaluation of the closed loop: the plant's ``state`` output and the a
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
 
 from spherobot_drake import closed_loop, simulation
+from spherobot_drake.context_views import hold_context_views
 from spherobot_drake.params import RobotParams
 from spherobot_drake.state_tickets import declare_state_copy_port
 
 SCHEMES = ("runge_kutta3", "runge_kutta5", "bogacki_shampine3", "radau3")
 
 
-def _probed_run(monkeypatch, scheme: str, duration: float = 1.0) -> tuple[int, int, int]:
+def _probed_run(monkeypatch, scheme: str, duration: float = 1.0, *,
+                views: bool = False) -> tuple[int, int, int]:
     """(stale reads, plant evaluations, error-control shrinkages) of the circle's closed
-    loop run for ``duration`` [s] at accuracy 3e-5 (RK5 rejects 8 steps there; 2 at 1e-4)."""
+    loop run for ``duration`` [s] at accuracy 3e-5 (RK5 rejects 8 steps there; 2 at 1e-4);
+    ``views``: with the context's wrappers held, as ``simulate`` holds them
+    (``context_views.py``: the state-copy ports then reuse the state vectors')."""
     scenario = simulation.resolve_scenario("circle", duration)
     controller = closed_loop.controller_with_mode(
         None, closed_loop.task_space_mode_for(scenario.reference))
@@ -51,8 +58,11 @@ def _probed_run(monkeypatch, scheme: str, duration: float = 1.0) -> tuple[int, i
         derivatives(self, context, out)
 
     monkeypatch.setattr(type(plant), "DoCalcTimeDerivatives", probe)
+    held = hold_context_views(diagram, root) if views else None
     simulator.Initialize()
     simulator.AdvanceTo(duration)
+    if held is not None:
+        held.release()
     shrinkages = simulator.get_integrator().get_num_step_shrinkages_from_error_control()
     return counts[0], counts[1], shrinkages
 
@@ -60,6 +70,14 @@ def _probed_run(monkeypatch, scheme: str, duration: float = 1.0) -> tuple[int, i
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_no_controller_reads_a_rejected_state(monkeypatch, scheme):
     stale, evaluations, shrinkages = _probed_run(monkeypatch, scheme)
+    assert evaluations > 500
+    assert shrinkages >= 5, "the run must reject steps for the check to mean anything"
+    assert stale == 0, f"{stale} of {evaluations} evaluations read a stale state ({scheme})"
+
+
+@pytest.mark.parametrize("scheme", ["runge_kutta5", "bogacki_shampine3"])
+def test_no_controller_reads_a_rejected_state_with_the_wrappers_held(monkeypatch, scheme):
+    stale, evaluations, shrinkages = _probed_run(monkeypatch, scheme, views=True)
     assert evaluations > 500
     assert shrinkages >= 5, "the run must reject steps for the check to mean anything"
     assert stale == 0, f"{stale} of {evaluations} evaluations read a stale state ({scheme})"
@@ -98,3 +116,49 @@ def test_state_copy_port_is_recomputed_when_only_the_time_changes():
     context.SetTime(1.0)
     assert holder.copy.Eval(context).tolist() == [3.0, 4.0]
     assert holder.drake.Eval(context).tolist() == [1.0, 2.0]  # Drake's: stale
+
+
+class _WholeState(LeafSystem):
+    """Two continuous states and their copy port with ``read`` None (the whole state)."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareContinuousState(2)
+        self.copy = declare_state_copy_port(self, "x", 2)
+
+
+def test_whole_state_copy_with_held_wrappers_is_each_contexts_state_now():
+    """``read`` None keeps weak references to the last context and its state vector: with
+    the wrappers alive (held here as a run holds them) the copy is still each context's
+    own state, and after the restore in miniature (a write through the held vector, then
+    the time) the state written."""
+    system = _WholeState()
+    a, b = system.CreateDefaultContext(), system.CreateDefaultContext()
+    held_a = a.get_mutable_continuous_state_vector()
+    held_b = b.get_mutable_continuous_state_vector()
+    held_a.SetFromVector([1.0, 2.0])
+    held_b.SetFromVector([5.0, 6.0])
+    for time in (0.5, 1.0):  # another context in between, then a new time
+        assert system.copy.Eval(a).tolist() == [1.0, 2.0]
+        assert system.copy.Eval(b).tolist() == [5.0, 6.0]
+        a.SetTime(time)
+        b.SetTime(time)
+    assert system.copy.Eval(a).tolist() == [1.0, 2.0]
+    held_a.SetFromVector([3.0, 4.0])  # the integrator's restore: no notice, then the time
+    a.SetTime(2.0)
+    assert system.copy.Eval(a).tolist() == [3.0, 4.0]  # (the kept vector, read now)
+    assert system.copy.Eval(b).tolist() == [5.0, 6.0]
+
+
+def test_whole_state_copy_keeps_no_context_alive():
+    system = _WholeState()
+    context = system.CreateDefaultContext()
+    context.SetContinuousState([7.0, 8.0])
+    assert system.copy.Eval(context).tolist() == [7.0, 8.0]
+    gone = weakref.ref(context)
+    del context
+    gc.collect()
+    assert gone() is None
+    fresh = system.CreateDefaultContext()  # (perhaps at the same address)
+    fresh.SetContinuousState([9.0, 1.0])
+    assert system.copy.Eval(fresh).tolist() == [9.0, 1.0]

@@ -155,7 +155,7 @@ def PendulumAngleMapper_(T):
                         signals.ANGLE_MAPPER_STATE.name, self.controller_state.index)
                 else:
                     self.state_output = declare_state_copy_port(
-                        self, signals.ANGLE_MAPPER_STATE.name, 4, self._state_vector)
+                        self, signals.ANGLE_MAPPER_STATE.name, 4, None)  # all of it
             else:
                 self.DeclareVectorOutputPort("alpha_desired", 2, self._calc_alpha)
                 self.DeclareVectorOutputPort("alpha_rate_desired", 2, self._calc_alpha_rate)
@@ -247,12 +247,6 @@ def PendulumAngleMapper_(T):
                                   self._take_held_start)
             builder.Connect(held, self.held_state_port)
             return held
-
-        def _state_vector(self, context):
-            """``(α_d, α̇_d)``: the context's Drake vector of the continuous state (no copy),
-            which the state-copy port copies in one call (a sampled state has Drake's own
-            port)."""
-            return context.get_continuous_state_vector()
 
         def _calc_state_alpha(self, context, output) -> None:
             output.SetFromVector(self.state_output.Eval(context)[0:2])
