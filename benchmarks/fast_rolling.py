@@ -28,7 +28,10 @@ Parts:
   error control's mean step, the state whose replayed error set most steps
   (``integrator_diagnosis.limiting_shares``), the reference's largest ``sin δ`` and ``α_P``'s
   peak-to-peak, the path error, and ``h (sin δ)^(1/3)`` (constant if the error control
-  resolves an oscillation of amplitude ``δ`` at a fixed rate: RK3's error ~ ``δ (wh)^3``).
+  resolves an oscillation of amplitude ``δ`` at a fixed rate: RK3's error ~ ``δ (wh)^3``),
+  and the loop's least-damped eigenvalue at the reference's state in the window's middle,
+  of the snapshot and co-moving with the shell's body rate there
+  (``rolling_modes.least_damped_along``: indicative only off steady rolling).
 * ``--family``: every fast circle of ``rolling_steps.py --family`` (error control alone and
   the reference; the same runs as session 10's ``off`` and ``ref``) with σ at its rolling rate
   and the growth ``exp(σ T)`` over its 30 s at full rate.
@@ -53,6 +56,7 @@ from spherobot_drake.analysis.rolling_modes import (
     FREE_MODE,
     comoving_generator,
     envelope_growth,
+    least_damped_along,
     misalignment,
     rolling_modes,
     rolling_run,
@@ -147,6 +151,16 @@ def recorded(params, scenario, trajectory, controller, config=None):
     return diagram, scratch, record
 
 
+def modes_at(diagram, context, record, time: float) -> str:
+    """``least_damped_along`` at the recorded state nearest ``time`` [s], as a table cell."""
+    k = min(int(np.searchsorted(record.times, time)), len(record.times) - 1)
+    context.SetTime(record.times[k])
+    context.SetContinuousState(record.states[k])
+    snapshot, comoving = least_damped_along(diagram, context)
+    return (f"{snapshot.real:+.3f} ± {abs(snapshot.imag):.2f}j / "
+            f"{comoving.real:+.3f} ± {abs(comoving.imag):.2f}j")
+
+
 def case_rows(cases=CASES, window: float = 3.0) -> None:
     """Print, per robot and rate, the 3 s windows of the default run and its reference."""
     for name, rate in cases:
@@ -177,7 +191,8 @@ def case_rows(cases=CASES, window: float = 3.0) -> None:
               f"{growth:+.4f} 1/s in the reference; default run {len(record.steps)} steps, hand "
               f"step vs Drake {mismatch:.1e}\n| t [s] | rolling [1/s] | mean step [ms] | "
               "step set by (share) | max sin(delta) | alpha_P peak-to-peak [rad] | "
-              "h sin(delta)^(1/3) [ms] | path vs reference [mm] |\n|" + "---|" * 8)
+              "h sin(delta)^(1/3) [ms] | path vs reference [mm] | least-damped at the window's "
+              "middle, snapshot / co-moving [1/s] |\n|" + "---|" * 9)
         for start in np.arange(0.0, scenario.duration - 1e-9, window):
             mine = (record.times[1:] > start) & (record.times[1:] <= start + window)
             theirs = (reference.times >= start) & (reference.times < start + window)
@@ -188,8 +203,8 @@ def case_rows(cases=CASES, window: float = 3.0) -> None:
             print(f"| {start:g}-{start + window:g} | {rolling[theirs].mean():.2f} | "
                   f"{step * 1e3:.2f} | {top[0].split(' ')[0]} ({top[1] * 100:.0f} %) | "
                   f"{peak:.4f} | {np.ptp(reference.states[theirs, StateIndex.ALPHA_P]):.3f} | "
-                  f"{step * peak ** (1 / 3) * 1e3:.2f} | {gap[theirs].max() * 1e3:.3f} |",
-                  flush=True)
+                  f"{step * peak ** (1 / 3) * 1e3:.2f} | {gap[theirs].max() * 1e3:.3f} | "
+                  f"{modes_at(diagram, scratch, reference, start + window / 2)} |", flush=True)
 
 
 def family_rows(names=None, rates=FAMILY_ROLLING) -> list[dict]:

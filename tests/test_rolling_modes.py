@@ -14,6 +14,8 @@ from spherobot_drake.analysis.rolling_modes import (
     FREE_MODE,
     comoving_generator,
     envelope_growth,
+    least_damped_along,
+    rolling_simulator,
 )
 from spherobot_drake.dynamics import STATE_SIZE, StateIndex
 from spherobot_drake.params import RobotParams
@@ -93,3 +95,15 @@ def test_stage1_drives_the_wobble_and_the_pfl_gains_do_not_enter():
     assert open_loop[0] == pytest.approx(0.0061, abs=2e-4)
     assert open_loop[1] == pytest.approx(0.0011, abs=1e-4)
     assert sigma > 10.0 * open_loop[0] > 0.0
+
+
+def test_the_run_loop_at_steady_rolling_gives_the_same_exponents():
+    """least_damped_along on the run's own loop (trajectory source, t = 0) at the steady
+    state: the snapshot and co-moving eigenvalues of rolling_modes' analysis diagram."""
+    diagram, simulator = rolling_simulator(PAPER, 6.0, 1.0, offset=0.0)
+    snapshot, comoving = least_damped_along(diagram, simulator.get_context())
+    modes = rolling_modes(PAPER, 6.0)
+    assert comoving.real == pytest.approx(modes.least_damped.real, abs=1e-9)
+    assert abs(comoving.imag) == pytest.approx(abs(modes.least_damped.imag), abs=1e-8)
+    free = modes.snapshot[np.abs(modes.snapshot) >= FREE_MODE]
+    assert snapshot.real == pytest.approx(free.real.max(), abs=1e-9)

@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
+from pydrake.systems.framework import InputPortSelection, OutputPortSelection
+from pydrake.systems.primitives import FirstOrderTaylorApproximation
 from pydrake.trajectories import PiecewisePolynomial
 
 from ..closed_loop import controller_with_mode
@@ -150,16 +152,14 @@ def misalignment(plant_states: np.ndarray) -> np.ndarray:
     return out
 
 
-def rolling_run(params: RobotParams, rolling_rate: float, duration: float,
-                simulator_config: SimulatorConfig, offset: float = 0.02,
-                controller: ControllerConfig | None = None) -> StepRecord:
-    """The nonlinear run :func:`rolling_modes` linearises, perturbed: the run's own loop
-    (``simulation.loop_simulator``, trajectory mode) on a straight line along +y at
-    ``rolling_rate`` [1/s] (speed ``w r``), from the steady rolling state with the shell
-    turned ``offset`` [rad] about the vertical (its spar axis off the rolling axis by that
-    much) and the mapper's state on the plant's, for ``duration`` [s] with
-    ``simulator_config``. Returns every accepted step (``integrator_diagnosis.record_steps``;
-    ``misalignment(record.states[:, :STATE_SIZE])`` is the wobble's amplitude)."""
+def rolling_simulator(params: RobotParams, rolling_rate: float, duration: float,
+                      offset: float = 0.02, controller: ControllerConfig | None = None):
+    """``(diagram, simulator)``: the run's own loop (``simulation.loop_simulator``,
+    trajectory mode; ``controller`` default ``ControllerConfig.for_robot(params)``) on a
+    straight line along +y at ``rolling_rate`` [1/s] (speed ``w r``) lasting ``duration``
+    [s], at the steady rolling state of :func:`rolling_modes` with the shell turned
+    ``offset`` [rad] about the vertical (its spar axis off the rolling axis by that much)
+    and the mapper's state on the plant's; Drake's default integrator, not initialised."""
     controller = controller_with_mode(
         controller if controller is not None else ControllerConfig.for_robot(params),
         "trajectory")
@@ -167,7 +167,7 @@ def rolling_run(params: RobotParams, rolling_rate: float, duration: float,
     times = np.array([0.0, duration + 1.0])
     line = PiecewisePolynomial.FirstOrderHold(times, np.array([[0.0, 0.0], speed * times]))
     scenario = Scenario(name="line", reference="trajectory", duration=duration)
-    _, simulator, _ = loop_simulator(params, scenario, line, controller)
+    diagram, simulator, _ = loop_simulator(params, scenario, line, controller)
     plant_state = steady_rolling_state(params, speed)
     plant_state[StateIndex.QUATERNION] = quaternion_from_rotation(rot_z(offset))
     context = simulator.get_mutable_context()
@@ -177,6 +177,17 @@ def rolling_run(params: RobotParams, rolling_rate: float, duration: float,
         state[STATE_SIZE:] = np.concatenate([plant_state[StateIndex.ALPHA],
                                              plant_state[StateIndex.ALPHA_DOT]])
     context.SetContinuousState(state)
+    return diagram, simulator
+
+
+def rolling_run(params: RobotParams, rolling_rate: float, duration: float,
+                simulator_config: SimulatorConfig, offset: float = 0.02,
+                controller: ControllerConfig | None = None) -> StepRecord:
+    """The nonlinear run :func:`rolling_modes` linearises, perturbed
+    (:func:`rolling_simulator`), for ``duration`` [s] with ``simulator_config``. Returns
+    every accepted step (``integrator_diagnosis.record_steps``;
+    ``misalignment(record.states[:, :STATE_SIZE])`` is the wobble's amplitude)."""
+    _, simulator = rolling_simulator(params, rolling_rate, duration, offset, controller)
     ApplySimulatorConfig(simulator_config, simulator)
     simulator.Initialize()
     return record_steps(simulator, duration)
@@ -195,3 +206,27 @@ def envelope_growth(times: np.ndarray, amplitude: np.ndarray, start: float = 0.0
     if len(peaks[keep]) < 3:
         return math.nan, peaks
     return float(np.polyfit(edges[keep], np.log(peaks[keep]), 1)[0]), peaks
+
+
+def least_damped_along(diagram, context) -> tuple[complex, complex]:
+    """``(snapshot, co-moving)``: the eigenvalue with the largest real part [1/s] (free
+    directions dropped) of a run's loop ``diagram`` (its plant's state first, as
+    ``simulation.loop_simulator`` builds it) linearised at ``context`` (Drake's
+    ``FirstOrderTaylorApproximation``), of ``A`` and of ``A − G⁻¹Ġ`` with the shell's body
+    rate there (``R_ISᵀ ω_S``). Along a run that is not steady rolling the second is
+    indicative only: the motion is no relative equilibrium, so no constant matrix gives its
+    exponents."""
+    taylor = FirstOrderTaylorApproximation(diagram, context,
+                                           input_port_index=InputPortSelection.kNoInput,
+                                           output_port_index=OutputPortSelection.kNoOutput)
+    A = taylor.A()
+    state = context.get_continuous_state_vector().CopyToVector()
+    quaternion = state[StateIndex.QUATERNION]
+    rotation = rotation_from_quaternion(quaternion / np.linalg.norm(quaternion))
+    body_rate = rotation.T @ state[StateIndex.OMEGA]
+    picks = []
+    for matrix in (A, A - comoving_generator(body_rate, len(state))):
+        values = np.linalg.eigvals(matrix)
+        values = values[np.abs(values) >= FREE_MODE]
+        picks.append(complex(values[np.argmax(values.real)]))
+    return picks[0], picks[1]
