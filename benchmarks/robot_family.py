@@ -107,6 +107,16 @@ def scenarios_for(params: RobotParams, controller: ControllerConfig, quick: bool
     return cases
 
 
+def case_inputs(controller: ControllerConfig, scenario: Scenario, extra):
+    """``(controller, trajectory)`` a case of :func:`scenarios_for` runs with: a waypoint
+    case's ``extra`` is stage 1's speed bound [m/s], a trajectory case's its trajectory."""
+    import dataclasses
+    if scenario.reference == "waypoints":
+        controller = dataclasses.replace(controller, task_space=dataclasses.replace(
+            controller.task_space, max_speed=extra))
+    return controller, (extra if scenario.reference == "trajectory" else None)
+
+
 def measure(result, params: RobotParams, controller: ControllerConfig, kind: str,
             extra=None) -> dict:
     """The target metrics of one run."""
@@ -172,12 +182,7 @@ def preset_rows(quick: bool, only: str = "") -> list[dict]:
             kind, scenario, extra = case
             if path_only and kind != path_only:
                 continue
-            config = controller
-            trajectory = extra if scenario.reference == "trajectory" else None
-            if scenario.reference == "waypoints":
-                import dataclasses
-                config = dataclasses.replace(controller, task_space=dataclasses.replace(
-                    controller.task_space, max_speed=extra))
+            config, trajectory = case_inputs(controller, scenario, extra)
             started = time.perf_counter()
             result = simulate(scenario, params=params, controller=config,
                               trajectory=trajectory)

@@ -4,24 +4,16 @@ is the sinusoid's, and its scheduled max step is the integrator's."""
 
 from __future__ import annotations
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
+from benchmark_modules import load_benchmark
 
 from spherobot_drake import simulation
-
-BENCHMARKS = pathlib.Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 @pytest.fixture(scope="module")
 def decomposition():
-    spec = importlib.util.spec_from_file_location("ripple_decomposition",
-                                                  BENCHMARKS / "ripple_decomposition.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("ripple_decomposition")
 
 
 #: A ripple like the paper robot's direction run's: 0.7 mm/s at the rolling period [s].
