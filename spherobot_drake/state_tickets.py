@@ -53,16 +53,19 @@ def declare_state_copy_port(system, name: str, size: int,
     context's own object, not a copy of its values, so what is copied is always the state
     now; with no wrapper alive the references are dead and the context is asked."""
     if read is None:
-        kept = [_DEAD, _DEAD]  # weak references: (last context, its state vector)
+        # Weak references (last context, its state vector), as one tuple replaced whole: a
+        # thread evaluating the same system in another context never sees half a pair.
+        kept = [(_DEAD, _DEAD)]
 
         def calc(context, output) -> None:
-            if kept[0]() is context:
-                vector = kept[1]()
+            last_context, last_vector = kept[0]
+            if last_context() is context:
+                vector = last_vector()
                 if vector is not None:
                     output.SetFrom(vector)
                     return
             vector = context.get_continuous_state_vector()
-            kept[0], kept[1] = weakref.ref(context), weakref.ref(vector)
+            kept[0] = (weakref.ref(context), weakref.ref(vector))
             output.SetFrom(vector)
     else:
         def calc(context, output) -> None:
