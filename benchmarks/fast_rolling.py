@@ -10,6 +10,7 @@ Run from the repository root::
     python benchmarks/fast_rolling.py --cases           # five fast circles' histories (~3 min)
     python benchmarks/fast_rolling.py --family          # the 75 fast circles (~20 min)
     python benchmarks/fast_rolling.py --gains           # which gains move the exponent
+    python benchmarks/fast_rolling.py --damped          # the opt-in wobble damping (~15 min)
 
 Parts:
 
@@ -37,12 +38,14 @@ Parts:
   and the growth ``exp(σ T)`` over its 30 s at full rate.
 * ``--gains``: σ at 6 1/s for one robot with one gain scaled at a time (stage 2's ωn₂ and ζ₂,
   the mapper's ``K_e`` and rate gain, stage 1's ωn₁), then one setting changed at a time (the
-  mapper's rate feed-forward off, stage 1's ζ₁, the PD servo as stage 2).
+  mapper's rate feed-forward off, stage 1's ζ₁, the PD servo as stage 2, the paper's exact
+  mapper, stage 1 nearly open: ωn₁ x 0.1 .. x 0.001).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import pathlib
@@ -80,10 +83,32 @@ from rolling_steps import FAMILY_ROLLING, family_case, fast_circle, small_robots
 from speed_table import SMOOTH_REFERENCE  # noqa: E402
 
 RATES = (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0)
+#: ``TaskSpaceConfig.wobble_damping`` of ``--damped`` (c = 1: the rolling axis turns toward the
+#: spar axis at stage 1's own rate ωn₁; ``control/wobble_damping.py``).
+DAMPING = 1.0
+#: Fast circles of session 10's table where error control alone missed the bounds.
+MISSED = (("38", 8.0), ("36", 6.0), ("1", 8.0), ("46", 10.0), ("35", 10.0))
 #: (robot, rolling rate [1/s]) of the nonlinear cross-check.
 LINES = (("38", 2.0), ("38", 6.0), ("38", 10.0), ("paper", 6.0), ("desk_toy", 12.6))
 #: (robot, rolling rate [1/s] or None for the robot's own 60 s paper circle) of ``--cases``.
 CASES = (("38", 6.0), ("38", 8.0), ("36", 6.0), ("34", 10.0), ("desk_toy", None))
+
+
+@contextlib.contextmanager
+def damped(gain: float = DAMPING):
+    """Every ``ControllerConfig.for_robot`` (and so ``simulate``'s default gains, robot_family's
+    and rolling_steps') with ``task_space.wobble_damping = gain`` inside the block."""
+    original = ControllerConfig.__dict__["for_robot"]
+
+    def for_robot(cls, params, **options):
+        config = original.__func__(cls, params, **options)
+        config.task_space = dataclasses.replace(config.task_space, wobble_damping=gain)
+        return config
+    ControllerConfig.for_robot = classmethod(for_robot)
+    try:
+        yield
+    finally:
+        ControllerConfig.for_robot = original
 
 
 def robot(name: str) -> RobotParams:
@@ -207,17 +232,21 @@ def case_rows(cases=CASES, window: float = 3.0) -> None:
                   f"{modes_at(diagram, scratch, reference, start + window / 2)} |", flush=True)
 
 
-def family_rows(names=None, rates=FAMILY_ROLLING) -> list[dict]:
+def family_rows(names=None, rates=FAMILY_ROLLING, pairs=None) -> list[dict]:
     """Print σ, ``exp(σ 30 s)`` and the outcome of error control alone against the
-    reference for every fast circle (module docstring; bounds: path 1 mm, metrics 2 %)."""
+    reference for every fast circle (module docstring; bounds: path 1 mm, metrics 2 %), or
+    only those in ``pairs`` (``(robot, rate)``)."""
     print_calibration()
     print("\n## fast circles (rolling_steps.fast_circle): error control alone against RK5 1e-8"
           "\n| robot | v/r [1/s] | sigma [1/s] | exp(sigma 30 s) | path [µm] | worst metric | "
           "within the bounds | targets ref / off | outcome ref |\n|---|---|---|---|---|---|---|"
           "---|---|")
     rows = []
+    wanted = None if pairs is None else {(str(n).lstrip("#"), float(w)) for n, w in pairs}
     for name, params in small_robots(names):
         for rate in rates:
+            if wanted is not None and (name.lstrip("#"), float(rate)) not in wanted:
+                continue
             case = family_case(params, rate, labels=("off",))
             sigma = rolling_modes(params, rate).least_damped.real
             off = case["off"]
@@ -237,7 +266,7 @@ def family_rows(names=None, rates=FAMILY_ROLLING) -> list[dict]:
 
 
 #: Edges [1/s] of the σ bins that :func:`print_bins` counts.
-SIGMA_BINS = (0.0, 0.1, 0.15, 0.2, math.inf)
+SIGMA_BINS = (-math.inf, 0.1, 0.15, 0.2, math.inf)
 
 
 def print_bins(rows: list[dict]) -> None:
@@ -247,7 +276,9 @@ def print_bins(rows: list[dict]) -> None:
           "targets |\n|---|---|---|---|")
     for low, high in zip(SIGMA_BINS[:-1], SIGMA_BINS[1:]):
         inside = [r for r in rows if low <= r["sigma"] < high]
-        print(f"| {low:g}-{high:g} | {len(inside)} | {sum(r['within'] for r in inside)} | "
+        label = (f"< {high:g}" if low == -math.inf else f">= {low:g}" if high == math.inf
+                 else f"{low:g}-{high:g}")
+        print(f"| {label} | {len(inside)} | {sum(r['within'] for r in inside)} | "
               f"{sum(r['reference_met'] for r in inside)} |")
 
 
@@ -278,10 +309,62 @@ def gain_rows(name: str = "38", rate: float = 6.0) -> None:
             ("task_space.damping_ratio = 0.7", changed("task_space", "damping_ratio", 0.7)),
             ("task_space.damping_ratio = 1.5", changed("task_space", "damping_ratio", 1.5)),
             ("stage 2: the PD servo", dataclasses.replace(base, stage2="servo")),
+            ("angle_mapper.mode = paper (eq. 27-28 exactly, no mapper dynamics)",
+             changed("angle_mapper", "mode", "paper")),
             *((f"task_space.natural_frequency x {f:g} (stage 1 nearly open)",
                changed("task_space", "natural_frequency",
                        base.task_space.natural_frequency * f)) for f in (0.1, 0.01, 0.001))):
         print(f"| {label} | {sigma(controller)} |", flush=True)
+
+
+def damped_rows() -> None:
+    """``--damped``: the opt-in wobble damping (``TaskSpaceConfig.wobble_damping`` =
+    :data:`DAMPING`) against none: σ for the presets and six small robots, the nonlinear
+    lines, the desk toy's 60 s paper circle (each against its own RK5 1e-8 reference), the
+    presets' five issue-13 paths, and fast circles that missed (:data:`MISSED`)."""
+    from integrator_study import path_gap, run  # noqa: PLC0415
+    from robot_family import preset_rows  # noqa: PLC0415
+    from speed_table import metric_values  # noqa: PLC0415
+
+    from spherobot_drake.metrics import circle_metrics  # noqa: PLC0415
+    names = list(PRESET_NAMES) + [str(i) for i in (1, 11, 33, 34, 36, 38)]
+    print("\n## least-damped co-moving exponent [1/s], wobble damping off -> on (c = "
+          f"{DAMPING:g})\n| robot | " + " | ".join(f"{w:g} 1/s" for w in RATES) + " |\n|"
+          + "---|" * (len(RATES) + 1))
+    for name in names:
+        params = robot(name)
+        off = [rolling_modes(params, w).least_damped.real for w in RATES]
+        with damped():
+            on = [rolling_modes(params, w).least_damped.real for w in RATES]
+        print(f"| {name} | " + " | ".join(f"{a:+.3f} -> {b:+.3f}" for a, b in zip(off, on))
+              + " |", flush=True)
+    with damped():
+        line_rows()
+    print_calibration()
+    print("\n## desk toy, paper circle 60 s, default integrator, each against its own RK5 1e-8 "
+          "reference\n| wobble damping | evaluations | steps | CPU [s] | x real time (CPU) | "
+          "path [µm] | worst metric | RMS error [mm] | outcome |\n|" + "---|" * 9)
+    params = RobotParams.preset("desk_toy")
+    for label, gain in (("off", 0.0), (f"on (c = {DAMPING:g})", DAMPING)):
+        with damped(gain):
+            reference, _ = run("circle", 60.0, SMOOTH_REFERENCE, params=params)
+            result, cpu = run("circle", 60.0, None, params=params)
+        theirs, ours = (metric_values(circle_metrics, r) for r in (reference, result))
+        worst, key = max((abs(ours[k] - v) / abs(v), k) for k, v in theirs.items())
+        stats = result.statistics
+        print(f"| {label} | {stats['derivative_evaluations']} | {stats['steps']} | {cpu:.2f} | "
+              f"{60.0 / cpu:.1f} | {path_gap(result, reference) * 1e6:.0f} | "
+              f"{worst * 100:.2f} % ({key}) | {ours['rms_error'] * 1e3:.3g} | "
+              f"{result.status} |", flush=True)
+    print_calibration()
+    print("\n## the presets' five paths (issue 13's targets), wobble damping on")
+    with damped():
+        rows = preset_rows(False)
+    print(f"\ntargets met with the damping on: {sum(r['met'] for r in rows)}/{len(rows)}")
+    print("\n## fast circles where error control alone missed (session 10), damping on")
+    with damped():
+        family_rows([n for n, _ in MISSED], rates=sorted({w for _, w in MISSED}),
+                    pairs=MISSED)
 
 
 def main(argv=None) -> int:
@@ -290,6 +373,8 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", action="store_true", help="five fast circles' histories")
     parser.add_argument("--family", action="store_true", help="the 75 fast circles")
     parser.add_argument("--gains", action="store_true", help="which gains move sigma")
+    parser.add_argument("--damped", action="store_true",
+                        help="the opt-in wobble damping against none (~15 min)")
     parser.add_argument("--robots", default="", metavar="I,J,...",
                         help="with --family or the exponents: only these robots")
     args = parser.parse_args(argv)
@@ -302,6 +387,8 @@ def main(argv=None) -> int:
         family_rows(names)
     elif args.gains:
         gain_rows()
+    elif args.damped:
+        damped_rows()
     else:
         exponent_rows(names or list(PRESET_NAMES) + [str(i) for i in (1, 11, 33, 34, 36, 38)])
     return 0

@@ -31,6 +31,7 @@ from .tilt import (
     tilt_from_vector,
     tilt_vector_pair,
 )
+from .wobble_damping import wobble_damping_acceleration
 
 __all__ = ["TaskSpaceConfig", "TaskSpaceController", "TaskSpaceController_", "MODES",
            "trajectory_acceleration", "setpoint_acceleration", "integration_weight"]
@@ -191,6 +192,7 @@ def TaskSpaceController_(T):
                                    self.mode == "trajectory", self.kp,
                                    self.kd if c.mode != "velocity" else None, self.params,
                                    c.max_tilt, self._tilt_constants, c.gimbal_guard_gain)
+            self._wobble_gain = c.wobble_damping
             self.DeclareVectorOutputPort("tilt", 2, self._calc_tilt)
             self.tilt_vector_port = self.DeclareVectorOutputPort("tilt_vector", 2,
                                                                  self._calc_tilt_vector)
@@ -229,11 +231,20 @@ def TaskSpaceController_(T):
             guard = None if guard_gain == 0.0 else self._guard(state)
             if guard is not None:
                 accel = np.asarray(accel) + guard
+            if self._wobble_gain != 0.0:  # opt-in (wobble_damping.py); off: not evaluated
+                accel = np.asarray(accel) + self._wobble(state)
             tilt, saturated = tilt_vector_pair(params, accel, max_tilt, tilt_constants)
             # (a_d stays a pair in trajectory mode: only the acceleration_desired output, read
             # at the loggers' publish, needs an array.)
             # tuple.__new__: the NamedTuple without its Python-level __new__ (a call less).
             return tuple.__new__(_LawValues, (accel, error, velocity, guard, tilt, saturated))
+
+        def _wobble(self, state):
+            """The wobble damping's acceleration [m/s²] (``wobble_damping.py``)."""
+            c = self.config
+            return wobble_damping_acceleration(state[StateIndex.QUATERNION],
+                                               state[StateIndex.OMEGA], c.wobble_damping,
+                                               c.natural_frequency, self.params.radius)
 
         def _guard(self, state):
             """The gimbal guard's acceleration [m/s²], or None when it is disabled."""

@@ -39,6 +39,9 @@ class TaskSpaceConfig:
             ``|α_P| <= π/2 − margin`` (``gimbal_guard.py``); 0 (default) disables it.
         gimbal_guard_margin: distance [rad] kept from gimbal lock, in (0, π/2).
         gimbal_guard_width: width [rad] of the band below the limit where the term acts, > 0.
+        wobble_damping: c [-] >= 0 of the opt-in term that turns the rolling axis toward the
+            spar axis at fast rolling (``wobble_damping.py``; experimental); 0 (default)
+            disables it.
         derivative_filter_time_constant: τ [s], > 0, of the first-order filter that estimates
             the robot's acceleration for the derivative term (used only when Kd > 0).
         anti_windup_band: δ [-] in [0, 1], velocity mode: while the error pushes into the
@@ -68,6 +71,7 @@ class TaskSpaceConfig:
     gimbal_guard_margin: float = 0.25
     gimbal_guard_width: float = 0.5
     anti_windup_band: float = 0.05
+    wobble_damping: float = 0.0
 
     def validate(self) -> "TaskSpaceConfig":
         """Raise ``ValueError`` naming the first invalid field; return ``self``."""
@@ -93,6 +97,8 @@ class TaskSpaceConfig:
         if margin + width >= 0.5 * math.pi:
             raise ValueError(f"TaskSpaceConfig.gimbal_guard_margin + gimbal_guard_width = "
                              f"{margin + width!r} is invalid; allowed: < pi/2")
+        require_positive_finite("TaskSpaceConfig.wobble_damping", self.wobble_damping,
+                                allow_zero=True)
         weight = require_positive_finite("TaskSpaceConfig.velocity_setpoint_weight",
                                          self.velocity_setpoint_weight, allow_zero=True)
         if weight > 1.0:
