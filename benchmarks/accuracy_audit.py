@@ -2,16 +2,19 @@
 
 Run from the repository root::
 
-    python benchmarks/accuracy_audit.py            # every robot below, every path (~40 min)
+    python benchmarks/accuracy_audit.py            # every robot below, every path (~2 h)
     python benchmarks/accuracy_audit.py --quick    # two cheap rows (< 3 min)
     python benchmarks/accuracy_audit.py --robots big,#2 --paths circle,waypoints
     python benchmarks/accuracy_audit.py --shard 0/2   # half the rows (run 1/2 alongside)
+    python benchmarks/accuracy_audit.py --summary-from LOG0 LOG1   # the shards' summary
+    python benchmarks/accuracy_audit.py --caps --robots #42 --paths direction  # RK3 caps
 
 For each robot (:func:`audit_robots`) and each of ``robot_family.scenarios_for``'s paths
-(direction step 20 s, circle 30 s, figure-eight 30 s, the square of waypoints, and the seeded
-random drive cut to :data:`RANDOM_DURATION`) that ``feasibility.check_scenario`` calls
-feasible, the run with ``simulate``'s own integrator (``integrator_choice``: RK3 1e-2, error
-control, max step from the loop's rate) and the same run at RK5 1e-8, max step 5 ms
+(direction step 20 s, circle and figure-eight 60 s, the square of waypoints cut to
+:data:`MAX_DURATION`, and the seeded random drive cut to :data:`RANDOM_DURATION`) that
+``feasibility.check_scenario`` calls feasible, the run with ``simulate``'s own integrator
+(``integrator_choice``: RK3 1e-2, error control, max step from the loop's rate, at most 22 ms)
+and the same run at RK5 1e-8, max step 5 ms
 (``speed_table.SMOOTH_REFERENCE``), both with the gains from the robot. Per row: the
 integrator chosen and its max step, evaluations, x real time (CPU), the largest path gap at
 the common 50 Hz samples, every target metric's deviation (:func:`row_metrics`) and issue 13's
@@ -30,6 +33,10 @@ Bounds (:func:`within_bounds`):
   for angles, 0.05 for the share of samples at a torque limit (0.1 percentage point, a tenth
   of the 1 % target and about one 50 Hz sample of a 20 s window).
 * the targets verdict (met / not met) the same as the reference's.
+
+``--caps``: rows again with the explicit RK3's cap ``integrator_choice.MAX_STEP`` at 22, 16
+and 11 ms (:func:`cap_rows`): what the rows outside the bounds need (README, issue 17,
+"Session 11: the default integrator on robots and paths we are not shown").
 """
 
 from __future__ import annotations
@@ -58,10 +65,12 @@ from speed_table import SMOOTH_REFERENCE  # noqa: E402
 #: take up to 155 s and end before the last waypoint then, in both runs).
 RANDOM_DURATION = 40.0
 MAX_DURATION = 60.0
-#: Family robots of the full audit (seeded family, ``robot_family.family_robots``): the first
-#: eight that are not among ``rolling_steps.SMALL_ROBOTS`` (r < 0.2 m; measured on fast
-#: circles in session 10).
-FAMILY_INDICES = (0, 2, 4, 6, 7, 8, 9, 10)
+#: Family robots of the full audit (seeded family, ``robot_family.family_robots``): #0–#10
+#: and the rest of ``rolling_steps.SMALL_ROBOTS`` (r < 0.2 m; session 10 ran those on fast
+#: circles only).
+FAMILY_INDICES = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 14, 29, 33, 34, 35, 36, 38, 42, 46, 48)
+#: ``--caps``: the explicit RK3's max-step caps [s] tried (``integrator_choice.MAX_STEP``).
+CAPS = (0.022, 0.016, 0.011)
 #: Relative bound on every metric [-] and the path's [m] floor.
 METRIC_BOUND = 0.02
 PATH_FLOOR = 5e-4
@@ -162,18 +171,25 @@ def within_bounds(path: float, bound: float, relative: dict[str, float],
             and met[0] == met[1])
 
 
-def audit_row(name, params, controller, case) -> dict:
-    """One case (:func:`audit_cases`) with the default integrator and at the reference."""
-    kind, scenario, config, trajectory, verdict = case
-    runs = {}
-    for label, simulator_config in (("default", None), ("reference", SMOOTH_REFERENCE)):
-        from spherobot_drake.simulation import simulate
-        start = time.process_time()
-        result = simulate(scenario, params=params, controller=config, trajectory=trajectory,
-                          simulator_config=simulator_config,
-                          log_scheme="resample" if simulator_config is None else "periodic")
-        runs[label] = (result, time.process_time() - start)
-    (ours, cpu), (reference, _) = runs["default"], runs["reference"]
+def run_case(params, case, simulator_config=None):
+    """``(result, CPU [s])`` of ``case`` (:func:`audit_cases`) with ``simulator_config``
+    (None: ``simulate``'s own integrator, logs resampled; else 50 Hz periodic logs)."""
+    from spherobot_drake.simulation import simulate
+    _, scenario, config, trajectory, _ = case
+    start = time.process_time()
+    result = simulate(scenario, params=params, controller=config, trajectory=trajectory,
+                      simulator_config=simulator_config,
+                      log_scheme="resample" if simulator_config is None else "periodic")
+    return result, time.process_time() - start
+
+
+def audit_row(name, params, controller, case, reference=None) -> dict:
+    """One case (:func:`audit_cases`) with the default integrator against the reference run
+    (made here if not given)."""
+    kind, scenario, config, _, verdict = case
+    ours, cpu = run_case(params, case)
+    if reference is None:
+        reference, _ = run_case(params, case, SMOOTH_REFERENCE)
     mine, theirs = (row_metrics(r, params, config, kind) for r in (ours, reference))
     relative = deviations(mine, theirs)
     met = tuple(measure(r, params, config, kind)["met"] for r in (ours, reference))
@@ -187,8 +203,34 @@ def audit_row(name, params, controller, case) -> dict:
             "reference_evaluations": reference.statistics["derivative_evaluations"],
             "real_time": scenario.duration / cpu, "path_gap": gap, "path_bound": bound,
             "relative": relative, "metrics": mine, "reference_metrics": theirs, "met": met,
-            "status": (ours.status, reference.status),
+            "status": (ours.status, reference.status), "reference": reference,
             "within": within_bounds(gap, bound, relative, met)}
+
+
+def cap_rows(robots, paths, caps=CAPS) -> None:
+    """Print each case again with ``integrator_choice.MAX_STEP`` (the explicit RK3's cap) at
+    each of ``caps`` [s] (restored afterwards), with the shell's rolling rate of the command
+    (the path's largest reference speed / r [1/s]) and the pendulum's share of the mass."""
+    from spherobot_drake import integrator_choice
+    print("| robot | path | rolling v/r [1/s] | pendulum share | cap [ms] | evaluations | "
+          "path gap [mm] | deviation per metric | within |\n|" + "---|" * 9)
+    saved = integrator_choice.MAX_STEP
+    for name, params, controller in robots:
+        for case in audit_cases(params, controller, paths):
+            reference = None
+            for cap in caps:
+                integrator_choice.MAX_STEP = cap
+                try:
+                    row = audit_row(name, params, controller, case, reference)
+                finally:
+                    integrator_choice.MAX_STEP = saved
+                reference = row["reference"]
+                speed = np.linalg.norm(reference.v_ref, axis=1).max()
+                cells = ", ".join(f"{k} {v * 100:.2f} %" for k, v in row["relative"].items())
+                print(f"| {name} | {case[0]} | {speed / params.radius:.2f} | "
+                      f"{params.pendulum_mass / params.total_mass:.2f} | {cap * 1e3:.3g} | "
+                      f"{row['evaluations']} | {row['path_gap'] * 1e3:.3f} | {cells} | "
+                      f"{'yes' if row['within'] else 'NO'} |", flush=True)
 
 
 HEADER = ("| robot | path | s | integrator (max step at start, fastest rate) | evaluations "
@@ -282,6 +324,8 @@ def main(argv=None) -> int:
                         help="only these (direction, circle, figure-eight, waypoints, random)")
     parser.add_argument("--shard", default="0/1", metavar="K/N",
                         help="only the rows numbered K modulo N (to run N processes)")
+    parser.add_argument("--caps", action="store_true",
+                        help="instead: the rows again with the RK3 cap at 22, 16 and 11 ms")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the summary over the rows in these logs (shards)")
     args = parser.parse_args(argv)
@@ -292,6 +336,9 @@ def main(argv=None) -> int:
     paths = args.paths.split(",") if args.paths else None
     if args.quick:
         robots, paths = robots or QUICK_ROBOTS, paths or QUICK_PATHS
+    if args.caps:
+        cap_rows(audit_robots(robots), paths)
+        return 0
     audit(audit_robots(robots), paths, tuple(int(k) for k in args.shard.split("/")))
     return 0
 

@@ -61,7 +61,7 @@ def test_the_big_robot_is_the_paper_robot_similar(audit):
         paper.spar_viscous / paper.pendulum_inertia[0] / math.sqrt(3.0))
     names = [name for name, _, _ in audit.audit_robots()]
     assert {"big", "heavy", "light pendulum", "high friction", "servo"} <= set(names)
-    assert len(names) == len(audit.FAMILY_INDICES) + 5
+    assert len(names) == len(audit.FAMILY_INDICES) + 5 == 27
 
 
 def test_a_cheap_row_is_within_the_bounds(audit):
@@ -79,3 +79,24 @@ def test_a_cheap_row_is_within_the_bounds(audit):
     assert relative["ripple"] == pytest.approx(0.0178, abs=0.002)
     assert relative["tracking"] == pytest.approx(0.0162, abs=0.002)
     assert max(relative["torque share"], relative["max alpha_P"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_a_row_outside_the_bounds_comes_inside_at_a_shorter_cap(audit, monkeypatch):
+    """Family robot #42 (r = 0.193 m, pendulum 64 % of the mass) on its direction step: the
+    default's 22 ms cap leaves the speed's RMS error 3.06 % off the reference's (the README's
+    measured negative result); a 16 ms cap brings it within the bounds (1.07 %)."""
+    from spherobot_drake import integrator_choice
+    (name, params, controller), = audit.audit_robots(["#42"])
+    (case,) = audit.audit_cases(params, controller, ["direction"])
+    row = audit.audit_row(name, params, controller, case)
+    assert row["max_step"] == 0.022 and row["evaluations"] == pytest.approx(2745, rel=0.02)
+    assert not row["within"] and row["met"] == (True, True)  # the targets do not change
+    assert row["relative"]["tracking"] == pytest.approx(0.0306, abs=0.003)
+    assert row["relative"]["ripple"] == pytest.approx(0.0251, abs=0.003)
+    assert row["path_gap"] < 5e-5
+    monkeypatch.setattr(integrator_choice, "MAX_STEP", 0.016)
+    shorter = audit.audit_row(name, params, controller, case, row["reference"])
+    assert shorter["within"] and shorter["max_step"] == 0.016
+    assert shorter["relative"]["tracking"] == pytest.approx(0.0107, abs=0.002)
+    assert shorter["evaluations"] == pytest.approx(3765, rel=0.02)
