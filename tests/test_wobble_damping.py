@@ -63,3 +63,16 @@ def test_damping_makes_the_wobble_decay_at_fast_rolling():
                                                                               abs=5e-4)
     assert rolling_modes(PAPER, 6.0, on).least_damped.real == pytest.approx(-0.775, abs=2e-3)
     assert rolling_modes(PAPER, 2.0, on).least_damped.real == pytest.approx(0.014, abs=1e-3)
+
+
+def test_linearize_at_rest_works_with_the_term_and_it_vanishes_there():
+    """Drake's Linearize (AutoDiffXd) of the closed loop at rest with the term on: the term is
+    of third order in the shell's rate, so the model equals the one without it."""
+    from spherobot_drake.analysis import linearize_closed_loop
+    base = ControllerConfig.for_robot(PAPER)
+    on = dataclasses.replace(base, task_space=dataclasses.replace(base.task_space,
+                                                                  wobble_damping=1.0))
+    with_term = linearize_closed_loop(PAPER, on)
+    without = linearize_closed_loop(PAPER, base)
+    assert with_term.is_equilibrium
+    np.testing.assert_allclose(with_term.A, without.A, rtol=0, atol=1e-12)
