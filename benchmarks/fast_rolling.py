@@ -317,6 +317,26 @@ def gain_rows(name: str = "38", rate: float = 6.0) -> None:
         print(f"| {label} | {sigma(controller)} |", flush=True)
 
 
+def presets_circles(run, metric_values, circle_metrics) -> None:
+    """Every preset's 60 s paper circle with ``simulate``'s own integrator, the wobble damping
+    off and on: evaluations, CPU, real-time factor and the RMS error (what switching the
+    default would change)."""
+    print("\n## the presets' 60 s circles, default integrator, wobble damping off / on\n"
+          "| preset | evaluations off / on | CPU [s] off / on | x real time (CPU) off / on | "
+          "RMS error [mm] off / on |\n|---|---|---|---|---|")
+    for name in PRESET_NAMES:
+        params = RobotParams.preset(name)
+        cells = []
+        for gain in (0.0, DAMPING):
+            with damped(gain):
+                result, cpu = run("circle", 60.0, None, params=params)
+            cells.append((result.statistics["derivative_evaluations"], cpu,
+                          metric_values(circle_metrics, result)["rms_error"]))
+        (e0, c0, r0), (e1, c1, r1) = cells
+        print(f"| {name} | {e0} / {e1} | {c0:.2f} / {c1:.2f} | {60 / c0:.1f} / {60 / c1:.1f} | "
+              f"{r0 * 1e3:.3g} / {r1 * 1e3:.3g} |", flush=True)
+
+
 def damped_rows() -> None:
     """``--damped``: the opt-in wobble damping (``TaskSpaceConfig.wobble_damping`` =
     :data:`DAMPING`) against none: σ for the presets and six small robots, the nonlinear
@@ -357,6 +377,7 @@ def damped_rows() -> None:
               f"{worst * 100:.2f} % ({key}) | {ours['rms_error'] * 1e3:.3g} | "
               f"{result.status} |", flush=True)
     print_calibration()
+    presets_circles(run, metric_values, circle_metrics)
     print("\n## the presets' five paths (issue 13's targets), wobble damping on")
     with damped():
         rows = preset_rows(False)
