@@ -52,6 +52,7 @@ import numpy as np
 
 from spherobot_drake.feasibility import check_scenario
 from spherobot_drake.params import RobotParams
+from spherobot_drake.presets import PRESET_NAMES
 from spherobot_drake.scenarios import ControllerConfig
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
@@ -103,7 +104,7 @@ def audit_robots(names=None) -> list[tuple[str, RobotParams, ControllerConfig]]:
     ``heavy`` (every mass and inertia x3, the same motors), ``light pendulum`` (0.4 kg of
     2.4 kg, share 0.17; the family's is 0.2–0.7), ``high friction`` (viscous
     0.2 N·m·s/rad, 20x, and Coulomb 0.05 N·m on both joints) and ``servo`` (stage 2 the PD
-    servo instead of the PFL).
+    servo instead of the PFL), and the presets (``presets.PRESET_NAMES``) on these paths.
     Gains: ``ControllerConfig.for_robot``."""
     paper = RobotParams.preset("paper")
     wanted = {int(n[1:]) for n in names or () if n.startswith("#")} or set(FAMILY_INDICES)
@@ -112,6 +113,7 @@ def audit_robots(names=None) -> list[tuple[str, RobotParams, ControllerConfig]]:
                ("light pendulum", paper.replace(pendulum_mass=0.4)),
                ("high friction", paper.replace(spar_viscous=0.2, pendulum_viscous=0.2,
                                                spar_coulomb=0.05, pendulum_coulomb=0.05))]
+    robots += [(name, RobotParams.preset(name)) for name in PRESET_NAMES]
     chosen = [(n, p, ControllerConfig.for_robot(p)) for n, p in robots]
     chosen.append(("servo", paper, ControllerConfig.for_robot(
         paper, base=ControllerConfig(stage2="servo"))))

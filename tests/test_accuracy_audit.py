@@ -61,7 +61,7 @@ def test_the_big_robot_is_the_paper_robot_similar(audit):
         paper.spar_viscous / paper.pendulum_inertia[0] / math.sqrt(3.0))
     names = [name for name, _, _ in audit.audit_robots()]
     assert {"big", "heavy", "light pendulum", "high friction", "servo"} <= set(names)
-    assert len(names) == len(audit.FAMILY_INDICES) + 5 == 27
+    assert len(names) == len(audit.FAMILY_INDICES) + 5 + 4 == 31
 
 
 def test_a_cheap_row_is_within_the_bounds(audit):
@@ -70,7 +70,8 @@ def test_a_cheap_row_is_within_the_bounds(audit):
     assert case[4] == "feasible" and case[1].duration == 20.0
     row = audit.audit_row(name, params, controller, case)
     assert row["within"] and row["met"] == (True, True)
-    # The friction's rate (about 190 1/s) sets the max step, not the 22 ms cap.
+    # The friction's rate (about 190 1/s) sets the max step at the start (the first 3 s; the
+    # re-measured loop's 27.5 1/s gives the 22 ms cap after that).
     assert row["integrator"] == "runge_kutta3"
     assert row["max_step"] == pytest.approx(7.27e-3, rel=0.01)
     assert row["evaluations"] == pytest.approx(3573, rel=0.02)
