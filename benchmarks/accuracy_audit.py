@@ -326,8 +326,9 @@ def main(argv=None) -> int:
                         help="only these (direction, circle, figure-eight, waypoints, random)")
     parser.add_argument("--shard", default="0/1", metavar="K/N",
                         help="only the rows numbered K modulo N (to run N processes)")
-    parser.add_argument("--caps", action="store_true",
-                        help="instead: the rows again with the RK3 cap at 22, 16 and 11 ms")
+    parser.add_argument("--caps", nargs="?", const=",".join(f"{c * 1e3:g}" for c in CAPS),
+                        metavar="MS,...", help="instead: the rows again with the RK3 cap at "
+                        "these [ms] (default 22, 16 and 11)")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the summary over the rows in these logs (shards)")
     args = parser.parse_args(argv)
@@ -339,7 +340,7 @@ def main(argv=None) -> int:
     if args.quick:
         robots, paths = robots or QUICK_ROBOTS, paths or QUICK_PATHS
     if args.caps:
-        cap_rows(audit_robots(robots), paths)
+        cap_rows(audit_robots(robots), paths, [float(c) * 1e-3 for c in args.caps.split(",")])
         return 0
     audit(audit_robots(robots), paths, tuple(int(k) for k in args.shard.split("/")))
     return 0
