@@ -11,6 +11,7 @@ Run from the repository root::
     python benchmarks/fast_rolling.py --family          # the 75 fast circles (~20 min)
     python benchmarks/fast_rolling.py --gains           # which gains move the exponent
     python benchmarks/fast_rolling.py --damped          # the opt-in wobble damping (~15 min)
+    python benchmarks/fast_rolling.py --family --with-damping   # any part with it on
 
 Parts:
 
@@ -398,8 +399,16 @@ def main(argv=None) -> int:
                         help="the opt-in wobble damping against none (~15 min)")
     parser.add_argument("--robots", default="", metavar="I,J,...",
                         help="with --family or the exponents: only these robots")
+    parser.add_argument("--with-damping", action="store_true",
+                        help="run the chosen part with the opt-in wobble damping on (c = 1)")
     args = parser.parse_args(argv)
     names = args.robots.split(",") if args.robots else None
+    with damped() if args.with_damping else contextlib.nullcontext():
+        return run_part(args, names)
+
+
+def run_part(args, names) -> int:
+    """The part of :func:`main` that ``args`` chose."""
     if args.lines:
         line_rows()
     elif args.cases:
