@@ -34,6 +34,7 @@ Bounds (:func:`within_bounds`):
   of the 1 % target and about one 50 Hz sample of a 20 s window).
 * the targets verdict (met / not met) the same as the reference's.
 
+``--check-reference``: the reference against RK5 1e-10 at 2 ms (:func:`reference_rows`).
 ``--caps``: rows again with the explicit RK3's cap ``integrator_choice.MAX_STEP`` at 22, 16
 and 11 ms (:func:`cap_rows`): what the rows outside the bounds need (README, issue 17,
 "Session 11: the default integrator on robots and paths we are not shown").
@@ -49,6 +50,7 @@ import sys
 import time
 
 import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
 
 from spherobot_drake.feasibility import check_scenario
 from spherobot_drake.params import RobotParams
@@ -293,6 +295,26 @@ def print_summary(rows: list[dict]) -> None:
               f"{min(cost):.3f}-{max(cost):.3f} |")
 
 
+#: ``--check-reference``: a tighter RK5 than the reference (accuracy 1e-10, max step 2 ms).
+TIGHTER = SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=0.002,
+                          accuracy=1e-10, use_error_control=True)
+
+
+def reference_rows(robots, paths) -> None:
+    """Print each case's reference (RK5 1e-8, 5 ms) against :data:`TIGHTER`: the path gap
+    [m] and each metric's deviation (:func:`deviations`)."""
+    print("| robot | path | evaluations, tighter | path gap [m] | deviation per metric |\n|"
+          + "---|" * 5)
+    for name, params, controller in robots:
+        for case in audit_cases(params, controller, paths):
+            runs = [run_case(params, case, c)[0] for c in (SMOOTH_REFERENCE, TIGHTER)]
+            metrics = [row_metrics(r, params, case[2], case[0]) for r in runs]
+            cells = ", ".join(f"{k} {v * 100:.4f} %"
+                              for k, v in deviations(*metrics).items())
+            print(f"| {name} | {case[0]} | {runs[1].statistics['derivative_evaluations']} | "
+                  f"{path_gap(*runs):.1e} | {cells} |", flush=True)
+
+
 def rows_from_logs(paths: list[str]) -> list[dict]:
     """The rows :func:`print_row` printed into the logs ``paths`` (e.g. the shards of one
     audit), with the keys :func:`print_summary` reads."""
@@ -329,6 +351,8 @@ def main(argv=None) -> int:
     parser.add_argument("--caps", nargs="?", const=",".join(f"{c * 1e3:g}" for c in CAPS),
                         metavar="MS,...", help="instead: the rows again with the RK3 cap at "
                         "these [ms] (default 22, 16 and 11)")
+    parser.add_argument("--check-reference", action="store_true",
+                        help="instead: the reference against RK5 1e-10 at 2 ms")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the summary over the rows in these logs (shards)")
     args = parser.parse_args(argv)
@@ -339,6 +363,9 @@ def main(argv=None) -> int:
     paths = args.paths.split(",") if args.paths else None
     if args.quick:
         robots, paths = robots or QUICK_ROBOTS, paths or QUICK_PATHS
+    if args.check_reference:
+        reference_rows(audit_robots(robots), paths)
+        return 0
     if args.caps:
         cap_rows(audit_robots(robots), paths, [float(c) * 1e-3 for c in args.caps.split(",")])
         return 0
