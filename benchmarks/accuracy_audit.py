@@ -62,6 +62,7 @@ from integrator_study import path_gap  # noqa: E402, I001  (benchmarks/integrato
 from machine import print_calibration  # noqa: E402
 from robot_family import case_inputs, family_robots, measure, scenarios_for  # noqa: E402
 from speed_table import SMOOTH_REFERENCE  # noqa: E402
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402
 
 #: Length [s] the seeded random drive (``robot_family``'s 5 min drive) is cut to, and every
 #: other path's longest (circle and figure-eight: 60 s; the slowest robots' waypoint squares
@@ -355,7 +356,14 @@ def main(argv=None) -> int:
                         help="instead: the reference against RK5 1e-10 at 2 ms")
     parser.add_argument("--summary-from", nargs="+", metavar="LOG",
                         help="only print the summary over the rows in these logs (shards)")
+    add_wobble_damping_argument(parser)
     args = parser.parse_args(argv)
+    with wobble_damping(args.wobble_damping):
+        return run(args)
+
+
+def run(args) -> int:
+    """The rows ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     if args.summary_from:
         print_summary(rows_from_logs(args.summary_from))
         return 0

@@ -11,6 +11,7 @@ is missed.
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 import time
 from collections.abc import Callable
@@ -20,6 +21,9 @@ from pydrake.systems.analysis import SimulatorConfig
 import spherobot_drake
 from spherobot_drake.metrics import circle_metrics, direction_metrics
 from spherobot_drake.simulation import default_simulator_config
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402, I001
 
 
 def check(config: SimulatorConfig | None, simulate: Callable | None = None) -> bool:
@@ -62,7 +66,14 @@ def main(argv=None, *, simulate: Callable | None = None) -> int:
     parser.add_argument("--accuracy", type=float)
     parser.add_argument("--max-step", type=float)
     parser.add_argument("--fixed-step", action="store_true")
+    add_wobble_damping_argument(parser)
     args = parser.parse_args(argv)
+    with wobble_damping(args.wobble_damping):
+        return run(args, simulate)
+
+
+def run(args, simulate: Callable | None = None) -> int:
+    """The check ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     config = None
     if args.scheme or args.accuracy or args.max_step or args.fixed_step:
         config = default_simulator_config()

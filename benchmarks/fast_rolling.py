@@ -82,6 +82,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).parent))
 from machine import print_calibration  # noqa: E402, I001  (benchmarks/machine.py)
 from rolling_steps import FAMILY_ROLLING, family_case, fast_circle, small_robots  # noqa: E402
 from speed_table import SMOOTH_REFERENCE  # noqa: E402
+from wobble_option import wobble_damping  # noqa: E402
 
 RATES = (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0)
 #: ``TaskSpaceConfig.wobble_damping`` of ``--damped`` (c = 1: the rolling axis turns toward the
@@ -95,21 +96,11 @@ LINES = (("38", 2.0), ("38", 6.0), ("38", 10.0), ("paper", 6.0), ("desk_toy", 12
 CASES = (("38", 6.0), ("38", 8.0), ("36", 6.0), ("34", 10.0), ("desk_toy", None))
 
 
-@contextlib.contextmanager
 def damped(gain: float = DAMPING):
     """Every ``ControllerConfig.for_robot`` (and so ``simulate``'s default gains, robot_family's
-    and rolling_steps') with ``task_space.wobble_damping = gain`` inside the block."""
-    original = ControllerConfig.__dict__["for_robot"]
-
-    def for_robot(cls, params, **options):
-        config = original.__func__(cls, params, **options)
-        config.task_space = dataclasses.replace(config.task_space, wobble_damping=gain)
-        return config
-    ControllerConfig.for_robot = classmethod(for_robot)
-    try:
-        yield
-    finally:
-        ControllerConfig.for_robot = original
+    and rolling_steps') and every ``simulate`` run with ``task_space.wobble_damping = gain``
+    inside the block (``wobble_option.wobble_damping``, the scripts' ``--wobble-damping``)."""
+    return wobble_damping(gain)
 
 
 def robot(name: str) -> RobotParams:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import pathlib
 import sys
 
 import numpy as np
@@ -34,6 +35,9 @@ from spherobot_drake.metrics import keyhole_metrics, keyhole_passes, tumbled
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario, named_scenario
 from spherobot_drake.simulation import simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402, I001
 
 ROBOTS = {
     "paper": RobotParams(),
@@ -193,7 +197,14 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     parser.add_argument("--compare", action="store_true",
                         help="only the comparison with other pointing gains and damping")
+    add_wobble_damping_argument(parser)
     args = parser.parse_args(argv)
+    with wobble_damping(args.wobble_damping):
+        return run(args)
+
+
+def run(args) -> int:
+    """The tables ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     if args.compare:
         compare_table()
         return 0

@@ -23,6 +23,8 @@ gravity; all keep the default 5 N·m torque limits.
 from __future__ import annotations
 
 import argparse
+import pathlib
+import sys
 import time
 
 import numpy as np
@@ -32,6 +34,9 @@ from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig, named_scenario
 from spherobot_drake.sensors import SensorConfig
 from spherobot_drake.simulation import simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402, I001
 
 ROBOTS = {
     "paper": RobotParams(),
@@ -96,7 +101,14 @@ def main() -> None:
                         help=f"comma-separated subset of {', '.join(ROBOTS)}")
     parser.add_argument("--quick", action="store_true",
                         help="only 10+10 and 20+20 ms, predictor rows only")
+    add_wobble_damping_argument(parser)
     args = parser.parse_args()
+    with wobble_damping(args.wobble_damping):
+        run(args, parser)
+
+
+def run(args, parser) -> None:
+    """The rows ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     robots = [name.strip() for name in args.robots.split(",") if name.strip()]
     unknown = sorted(set(robots) - set(ROBOTS))
     if unknown:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import pathlib
 import sys
 import time
 
@@ -26,6 +27,9 @@ from spherobot_drake.metrics import tracking_metrics
 from spherobot_drake.params import RobotParams
 from spherobot_drake.scenarios import ControllerConfig, Scenario
 from spherobot_drake.simulation import simulate
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402, I001
 
 
 def run_drive(seed: int, duration: float, mapper: str = "robust"):
@@ -49,7 +53,14 @@ def main(argv=None) -> int:
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=600.0, help="seconds per drive")
     parser.add_argument("--mapper", default="robust", choices=("robust", "paper"))
+    add_wobble_damping_argument(parser)
     args = parser.parse_args(argv)
+    with wobble_damping(args.wobble_damping):
+        return run(args)
+
+
+def run(args) -> int:
+    """The drives ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     print(f"{args.seeds} drives of {args.duration:g} s, mapper {args.mapper}")
     print(f"{'seed':>4} {'passes':>6} {'rms_cm':>7} {'max_cm':>7} {'peak_tau/lim':>12} "
           f"{'at_limit_%':>10} {'max_pointing_rad':>16} {'ok':>5} {'met':>4} {'wall_s':>7}")

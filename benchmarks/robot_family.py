@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import pathlib
+import sys
 import time
 
 import numpy as np
@@ -38,6 +40,9 @@ from spherobot_drake.presets import PRESET_NAMES, load_preset
 from spherobot_drake.scenarios import CircleSpec, ControllerConfig, Scenario
 from spherobot_drake.simulation import simulate
 from spherobot_drake.studies.families import random_robot_params
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: E402, I001
 
 #: Share of the envelope a preset's path is sized to use (with the tracking margin).
 ENVELOPE_SHARE = 0.5
@@ -352,7 +357,14 @@ def main() -> None:
                         help="only the family's direction steps (with --robots: those)")
     parser.add_argument("--untransported", action="store_true",
                         help="with --direction: the gains without rule step 0, to compare")
+    add_wobble_damping_argument(parser)
     args = parser.parse_args()
+    with wobble_damping(args.wobble_damping):
+        run(args)
+
+
+def run(args) -> None:
+    """The runs ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     if args.margins:
         family_margins(args.family)
         return
