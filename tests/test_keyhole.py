@@ -256,8 +256,14 @@ def test_random_drives_benchmark_prints_a_row_per_drive(capsys):
     spec = importlib.util.spec_from_file_location("random_drives", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.main(["--seeds", "2", "--duration", "6"]) == 0
-    rows = [line.split() for line in capsys.readouterr().out.splitlines()
-            if line.strip()[:1].isdigit() and "drives" not in line]
+    assert module.main(["--seeds", "2", "--duration", "6", "--when"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in out if line.strip()[:1].isdigit() and "drives" not in line]
     assert [row[0] for row in rows] == ["0", "1"]
     assert all(row[-3] == "True" and row[-2] == "yes" for row in rows)
+    # --when: a line per drive, the peak torque's and the max error's times inside the run
+    # (no pass in 6 s).
+    when = [line.split() for line in out if line.startswith("     seed ")]
+    assert [w[1] for w in when] == ["0:", "1:"]
+    assert all(0.0 <= float(w[5]) <= 6.0 and 0.0 <= float(w[10]) <= 6.0 for w in when)
+    assert all(w[-2:] == ["passes:", "none"] for w in when)
