@@ -7,6 +7,7 @@ Run from the repository root::
     python benchmarks/speed_table.py --quick    # circle only, fewer settings
     python benchmarks/speed_table.py --only presets   # or table, saturated, contact
     python benchmarks/speed_table.py --only presets --targets  # + issue 13's rows (~5 min)
+    python benchmarks/speed_table.py --only presets --wobble-damping 1  # the opt-in term on
     python benchmarks/speed_table.py --only overheads  # a run's costs outside its steps
 
 Each row: integrator, accuracy, max step, logging (50 Hz periodic loggers, or every step
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import pathlib
 import statistics
 import sys
 import time
@@ -306,7 +308,17 @@ def main(argv=None) -> int:
                         help="with the presets' rows: issue 13's targets of each preset")
     parser.add_argument("--fixed-rolling-steps", action="store_true",
                         help="the presets' rows with simulate's opt-in fixed rolling steps")
+    sys.path.insert(0, str(pathlib.Path(__file__).parent))
+    from wobble_option import add_wobble_damping_argument, wobble_damping  # noqa: PLC0415
+    add_wobble_damping_argument(parser)
     args = parser.parse_args(argv)
+    with wobble_damping(args.wobble_damping):
+        _run(args)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> None:
+    """The parts ``main``'s arguments ask for (inside ``--wobble-damping``'s setting)."""
     if args.only == "saturated":   # the table's 3 m/s rows alone
         table(["3 m/s (saturated)"], list(SETTINGS), args.repeats)
     if args.only in (None, "table"):
@@ -320,7 +332,6 @@ def main(argv=None) -> int:
         contact_row()
     if args.only == "overheads":
         overhead_rows(repeats=args.repeats)
-    return 0
 
 
 if __name__ == "__main__":

@@ -42,6 +42,7 @@ def test_the_option_sets_every_controller_and_restores_the_defaults_after():
     ("latency_study", ["--quick", "--robots", "small"]),
     ("accuracy_audit", ["--quick"]),
     ("check_targets", []),
+    ("speed_table", ["--only", "presets"]),
 ])
 @pytest.mark.parametrize("gain", [0.0, 1.0])
 def test_each_scripts_flag_reaches_the_first_runs_controller(script, argv, gain, monkeypatch):
